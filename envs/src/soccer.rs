@@ -1,0 +1,1 @@
+//! TODO: soccer (being written).

@@ -1,0 +1,1 @@
+//! Agglomerative clustering with Ward linkage, heap-free, on caller-provided storage.

@@ -1,0 +1,44 @@
+//! # pearl-core
+//!
+//! The heap-free, `no_std` core of PEARL, the reinforcement-learning method of "Context-Sensitive
+//! Abstractions for Reinforcement Learning with Parameterized Actions" (AAAI 2026).
+//!
+//! ## A tour, top down
+//!
+//! - [`env`]: the [`env::Env`] trait a domain implements (reset, step, spaces).
+//! - [`space`]: state variables and action parameters, their kinds and bounds; [`space::Action`].
+//! - [`tree`]: the SPA-CAT, a tree over the state space whose leaves are abstract states.
+//! - [`apt`]: the action parameter trees each abstract state owns, one per action label.
+//! - [`q`]: the Q-table over (abstract state, abstract action).
+//! - [`td`]: TD(λ) with accumulating traces.
+//! - [`stats`]: the statistics refinement needs, in bounded memory.
+//! - [`refine`]: heterogeneity, selection, uniform refinement.
+//! - [`cluster`], [`svm`]: the small learners of flexible refinement.
+//! - [`rng`]: the seeded PCG32 generator every random draw comes from.
+//! - [`math`]: the only module that calls `libm`; the [`math::Value`] number type (f32 or Q16.16).
+//!
+//! Nothing here allocates: every arena is storage that the caller lends, and a full arena is an
+//! ordinary error the caller sees.
+#![no_std]
+#![forbid(unsafe_code)]
+#![deny(missing_docs)]
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
+
+#[cfg(test)]
+extern crate std;
+
+pub mod apt;
+pub mod cluster;
+pub mod env;
+pub mod math;
+pub mod q;
+pub mod refine;
+pub mod rng;
+pub mod space;
+pub mod stats;
+pub mod svm;
+pub mod td;
+pub mod tree;

@@ -1,0 +1,239 @@
+//! The only place in pearl-core that does transcendental or rounding maths.
+//!
+//! Every function here is a thin wrapper over [`libm`], so results are bit-identical on the host
+//! (x86_64) and on Cortex-M targets, whatever else the build links in. Method syntax such as
+//! `x.sqrt()` is never used in this crate: when a workspace build turns `std` on, those methods
+//! silently resolve to the platform's maths library, which can differ from `libm` by an ulp.
+//!
+//! The [`Value`] trait is the number type of Q-values and TD(λ) arithmetic; it is implemented for
+//! `f32` and for the Q16.16 fixed-point type [`Fix`] (`fixed::types::I16F16`) with saturating
+//! arithmetic, so no reward, α, γ or λ in range can overflow or panic.
+
+pub use fixed::types::I16F16 as Fix;
+
+/// `sqrt` in `f64` (libm).
+#[inline]
+pub fn sqrt(x: f64) -> f64 {
+    libm::sqrt(x)
+}
+/// `sqrt` in `f32` (libm).
+#[inline]
+pub fn sqrtf(x: f32) -> f32 {
+    libm::sqrtf(x)
+}
+/// `|x|` in `f64`.
+#[inline]
+pub fn abs(x: f64) -> f64 {
+    libm::fabs(x)
+}
+/// `|x|` in `f32`.
+#[inline]
+pub fn absf(x: f32) -> f32 {
+    libm::fabsf(x)
+}
+/// `floor` in `f64`.
+#[inline]
+pub fn floor(x: f64) -> f64 {
+    libm::floor(x)
+}
+/// `floor` in `f32`.
+#[inline]
+pub fn floorf(x: f32) -> f32 {
+    libm::floorf(x)
+}
+/// `ceil` in `f64`.
+#[inline]
+pub fn ceil(x: f64) -> f64 {
+    libm::ceil(x)
+}
+/// Round half away from zero, `f64`.
+#[inline]
+pub fn round(x: f64) -> f64 {
+    libm::round(x)
+}
+/// `sin` in `f64`.
+#[inline]
+pub fn sin(x: f64) -> f64 {
+    libm::sin(x)
+}
+/// `cos` in `f64`.
+#[inline]
+pub fn cos(x: f64) -> f64 {
+    libm::cos(x)
+}
+/// `cos` in `f32`.
+#[inline]
+pub fn cosf(x: f32) -> f32 {
+    libm::cosf(x)
+}
+/// `atan2(y, x)` in `f64`.
+#[inline]
+pub fn atan2(y: f64, x: f64) -> f64 {
+    libm::atan2(y, x)
+}
+/// `acos` in `f64`.
+#[inline]
+pub fn acos(x: f64) -> f64 {
+    libm::acos(x)
+}
+/// `e^x` in `f64`.
+#[inline]
+pub fn exp(x: f64) -> f64 {
+    libm::exp(x)
+}
+/// Natural logarithm in `f64`.
+#[inline]
+pub fn ln(x: f64) -> f64 {
+    libm::log(x)
+}
+/// `x^y` in `f64`.
+#[inline]
+pub fn pow(x: f64, y: f64) -> f64 {
+    libm::pow(x, y)
+}
+/// `sqrt(x² + y²)` in `f64` without undue overflow (libm `hypot`).
+#[inline]
+pub fn hypot(x: f64, y: f64) -> f64 {
+    libm::hypot(x, y)
+}
+/// `x` clamped to `[lo, hi]`; NaN maps to `lo`.
+#[inline]
+pub fn clamp(x: f64, lo: f64, hi: f64) -> f64 {
+    if x >= hi {
+        hi
+    } else if x >= lo {
+        x
+    } else {
+        lo
+    }
+}
+/// `x` clamped to `[lo, hi]` in `f32`; NaN maps to `lo`.
+#[inline]
+pub fn clampf(x: f32, lo: f32, hi: f32) -> f32 {
+    if x >= hi {
+        hi
+    } else if x >= lo {
+        x
+    } else {
+        lo
+    }
+}
+
+/// The number type of Q-values, TD errors and traces.
+///
+/// Implemented for `f32` and for [`Fix`] (Q16.16). All arithmetic is total: the fixed-point
+/// implementation saturates at its range (±32 768) instead of overflowing, and conversion of a
+/// NaN gives zero, so the TD(λ) update never panics whatever its inputs.
+pub trait Value: Copy + PartialOrd + PartialEq + Default + core::fmt::Debug {
+    /// The additive identity.
+    const ZERO: Self;
+    /// The multiplicative identity.
+    const ONE: Self;
+    /// Converts from `f32`, saturating at the type's range (NaN gives zero).
+    fn from_f32(x: f32) -> Self;
+    /// Converts from `f64`, saturating at the type's range (NaN gives zero).
+    fn from_f64(x: f64) -> Self;
+    /// Converts to `f32` (exact for Q16.16 values up to rounding of the last bits).
+    fn to_f32(self) -> f32;
+    /// `self + rhs`, saturating.
+    fn add(self, rhs: Self) -> Self;
+    /// `self - rhs`, saturating.
+    fn sub(self, rhs: Self) -> Self;
+    /// `self * rhs`, saturating.
+    fn mul(self, rhs: Self) -> Self;
+    /// The larger of the two (the first on ties).
+    #[inline]
+    fn max(self, rhs: Self) -> Self {
+        if rhs > self { rhs } else { self }
+    }
+}
+
+impl Value for f32 {
+    const ZERO: Self = 0.0;
+    const ONE: Self = 1.0;
+    #[inline]
+    fn from_f32(x: f32) -> Self {
+        if x.is_nan() { 0.0 } else { x }
+    }
+    #[inline]
+    fn from_f64(x: f64) -> Self {
+        if x.is_nan() { 0.0 } else { x as f32 }
+    }
+    #[inline]
+    fn to_f32(self) -> f32 {
+        self
+    }
+    #[inline]
+    fn add(self, rhs: Self) -> Self {
+        self + rhs
+    }
+    #[inline]
+    fn sub(self, rhs: Self) -> Self {
+        self - rhs
+    }
+    #[inline]
+    fn mul(self, rhs: Self) -> Self {
+        self * rhs
+    }
+}
+
+impl Value for Fix {
+    const ZERO: Self = Fix::ZERO;
+    const ONE: Self = Fix::ONE;
+    #[inline]
+    fn from_f32(x: f32) -> Self {
+        if x.is_nan() {
+            Fix::ZERO
+        } else {
+            Fix::saturating_from_num(x)
+        }
+    }
+    #[inline]
+    fn from_f64(x: f64) -> Self {
+        if x.is_nan() {
+            Fix::ZERO
+        } else {
+            Fix::saturating_from_num(x)
+        }
+    }
+    #[inline]
+    fn to_f32(self) -> f32 {
+        self.to_num::<f32>()
+    }
+    #[inline]
+    fn add(self, rhs: Self) -> Self {
+        self.saturating_add(rhs)
+    }
+    #[inline]
+    fn sub(self, rhs: Self) -> Self {
+        self.saturating_sub(rhs)
+    }
+    #[inline]
+    fn mul(self, rhs: Self) -> Self {
+        self.saturating_mul(rhs)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fixed_saturates_instead_of_overflowing() {
+        let big = Fix::from_f32(30_000.0);
+        assert_eq!(big.add(big), Fix::MAX);
+        assert_eq!(Fix::from_f32(-30_000.0).sub(big), Fix::MIN);
+        assert_eq!(big.mul(big), Fix::MAX);
+        assert_eq!(Fix::from_f64(1e12), Fix::MAX);
+        assert_eq!(Fix::from_f64(f64::NAN), Fix::ZERO);
+        assert_eq!(<f32 as Value>::from_f64(f64::NAN), 0.0);
+    }
+
+    #[test]
+    fn clamp_handles_nan_and_edges() {
+        assert_eq!(clamp(f64::NAN, -1.0, 1.0), -1.0);
+        assert_eq!(clamp(2.0, -1.0, 1.0), 1.0);
+        assert_eq!(clamp(-2.0, -1.0, 1.0), -1.0);
+        assert_eq!(clampf(0.5, -1.0, 1.0), 0.5);
+    }
+}

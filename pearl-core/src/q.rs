@@ -1,0 +1,1 @@
+//! The Q-table over (abstract state, abstract action), with copy-on-split.

@@ -1,0 +1,1 @@
+//! Heterogeneity, selection of what to refine, and uniform (bisection) refinement.

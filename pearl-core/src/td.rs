@@ -1,0 +1,1 @@
+//! TD(λ) with accumulating traces in a fixed-capacity trace set.

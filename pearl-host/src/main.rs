@@ -1,0 +1,4 @@
+//! The `pearl` command line.
+fn main() {
+    println!("pearl");
+}

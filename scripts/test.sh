@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# The project's whole check, as the README states it and as CI runs it:
+# format, lints, tests, the no_std core on two Cortex-M targets, docs without warnings.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+step() { printf '\n==> %s\n' "$*"; }
+
+step "toolchain targets and components"
+rustup target add thumbv7em-none-eabihf thumbv6m-none-eabi >/dev/null
+rustup component add rustfmt clippy >/dev/null 2>&1 || true
+
+step "cargo fmt --check"
+cargo fmt --all -- --check
+
+step "clippy -D warnings"
+cargo clippy --workspace --all-targets -- -D warnings
+
+step "tests"
+cargo test --workspace --release
+
+step "pearl-core for thumbv7em-none-eabihf and thumbv6m-none-eabi"
+cargo build -p pearl-core --no-default-features --target thumbv7em-none-eabihf
+cargo build -p pearl-core --no-default-features --target thumbv6m-none-eabi
+cargo build -p pearl-core --features serde --target thumbv6m-none-eabi
+cargo build -p envs --target thumbv6m-none-eabi
+
+step "docs without warnings"
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
+
+echo
+echo "all checks passed"
