@@ -1,1 +1,521 @@
-//! What refinement needs: TD-error dispersion per pair and bounded concrete samples per leaf.
+//! What refinement needs, in bounded memory.
+//!
+//! Gathered during the training episodes of one refinement interval (algorithm.md §2, paper
+//! Alg. 1 lines 8–11) and emptied after each refinement phase:
+//!
+//! - [`PairStats`]: per abstract action (an abstract action belongs to exactly one abstract
+//!   state, so this is per (s̄, ā)), a [`Welford`] accumulator of the abstract TD errors
+//!   δ(s̄, ā) computed against the Q snapshot taken at the start of the interval (paper eq. 1).
+//! - [`LeafStats`]: per abstract state, Welford accumulators of every state variable over the
+//!   visited concrete states (the *spread* that uniform refinement bisects along) and of the
+//!   concrete value estimates V̂(s_i) (paper eq. 2), whose standard deviation is the value term of
+//!   the heterogeneity (paper eq. 3).
+//! - [`SamplePool`]: per abstract state, a reservoir of concrete samples (state, abstract
+//!   action, δ̂, V̂) for flexible refinement (paper eq. 4). Each abstract state visited in the
+//!   interval gets a block of `per_leaf` slots from a pool lent by the caller; once a block is
+//!   full, reservoir sampling (Vitter's algorithm R, with the caller's generator) keeps a uniform
+//!   sample of everything seen. When the pool has no free block, a newly visited state keeps no
+//!   samples (counted in [`SamplePool::dropped`]): its flexible split is then skipped.
+//! - [`ConcreteMemo`]: the reference's one-step "concrete" Q table Q_c(s, ā), keyed by the state
+//!   rounded to 5 decimals, as a fixed-capacity open-addressing table. A state it does not hold
+//!   reads as the abstract value Q̄(s̄, ā) (algorithm.md §2). When the probe window of a new key
+//!   is full, the oldest-probed slot is overwritten (documented and tested).
+//!
+//! Standard deviations are population SDs (numpy's `np.std`, ddof = 0).
+
+use crate::math;
+use crate::rng::Pcg32;
+use crate::space::MAX_STATE_VARS;
+
+/// Running mean and variance (Welford's algorithm), in `f64` for accuracy with large rewards.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Welford {
+    n: u32,
+    mean: f64,
+    m2: f64,
+}
+
+impl Welford {
+    /// No observation yet.
+    pub const EMPTY: Welford = Welford {
+        n: 0,
+        mean: 0.0,
+        m2: 0.0,
+    };
+
+    /// Adds an observation (NaN is ignored).
+    #[inline]
+    pub fn push(&mut self, x: f64) {
+        if x.is_nan() {
+            return;
+        }
+        self.n = self.n.saturating_add(1);
+        let d = x - self.mean;
+        self.mean += d / f64::from(self.n);
+        self.m2 += d * (x - self.mean);
+    }
+    /// Number of observations.
+    pub fn count(&self) -> u32 {
+        self.n
+    }
+    /// Mean (0 without observations).
+    pub fn mean(&self) -> f64 {
+        self.mean
+    }
+    /// Population variance (0 with fewer than two observations).
+    pub fn variance(&self) -> f64 {
+        if self.n < 2 {
+            0.0
+        } else {
+            let v = self.m2 / f64::from(self.n);
+            if v > 0.0 { v } else { 0.0 }
+        }
+    }
+    /// Population standard deviation.
+    pub fn sd(&self) -> f64 {
+        math::sqrt(self.variance())
+    }
+}
+
+/// TD-error statistics per abstract action, indexed by the abstract action's index.
+pub struct PairStats<'a> {
+    slots: &'a mut [Welford],
+}
+
+impl<'a> PairStats<'a> {
+    /// Statistics over `slots` (one per APT node of the abstraction; extra slots are unused).
+    pub fn new(slots: &'a mut [Welford]) -> Self {
+        for s in slots.iter_mut() {
+            *s = Welford::EMPTY;
+        }
+        PairStats { slots }
+    }
+    /// Records the TD error `delta` of abstract action `action`; an index outside the storage
+    /// is ignored.
+    #[inline]
+    pub fn record(&mut self, action: usize, delta: f64) {
+        if let Some(s) = self.slots.get_mut(action) {
+            s.push(delta);
+        }
+    }
+    /// The accumulator of `action` (empty for an index outside the storage).
+    #[inline]
+    pub fn get(&self, action: usize) -> Welford {
+        self.slots.get(action).copied().unwrap_or(Welford::EMPTY)
+    }
+    /// Forgets everything.
+    pub fn clear(&mut self) {
+        for s in self.slots.iter_mut() {
+            *s = Welford::EMPTY;
+        }
+    }
+}
+
+/// Per abstract state: spread of the visited concrete states and dispersion of V̂.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LeafStat {
+    /// One accumulator per state variable, over the concrete states visited.
+    pub vars: [Welford; MAX_STATE_VARS],
+    /// Over the concrete value estimates V̂(s_i) of the primitive steps taken from this state.
+    pub v_hat: Welford,
+}
+
+impl LeafStat {
+    /// Nothing recorded.
+    pub const EMPTY: LeafStat = LeafStat {
+        vars: [Welford::EMPTY; MAX_STATE_VARS],
+        v_hat: Welford::EMPTY,
+    };
+}
+
+/// [`LeafStat`] per SPA-CAT node, indexed by the node index.
+pub struct LeafStats<'a> {
+    slots: &'a mut [LeafStat],
+}
+
+impl<'a> LeafStats<'a> {
+    /// Statistics over `slots` (one per SPA-CAT node).
+    pub fn new(slots: &'a mut [LeafStat]) -> Self {
+        for s in slots.iter_mut() {
+            *s = LeafStat::EMPTY;
+        }
+        LeafStats { slots }
+    }
+    /// Records a visit of concrete state `s` in abstract state `leaf`.
+    #[inline]
+    pub fn record_state(&mut self, leaf: usize, s: &[f32]) {
+        if let Some(slot) = self.slots.get_mut(leaf) {
+            for (w, &x) in slot.vars.iter_mut().zip(s.iter()) {
+                w.push(f64::from(x));
+            }
+        }
+    }
+    /// Records a concrete value estimate V̂ in abstract state `leaf`.
+    #[inline]
+    pub fn record_v_hat(&mut self, leaf: usize, v_hat: f64) {
+        if let Some(slot) = self.slots.get_mut(leaf) {
+            slot.v_hat.push(v_hat);
+        }
+    }
+    /// The statistics of `leaf` (empty outside the storage).
+    pub fn get(&self, leaf: usize) -> LeafStat {
+        self.slots.get(leaf).copied().unwrap_or(LeafStat::EMPTY)
+    }
+    /// Forgets everything.
+    pub fn clear(&mut self) {
+        for s in self.slots.iter_mut() {
+            *s = LeafStat::EMPTY;
+        }
+    }
+}
+
+/// One concrete sample kept for flexible refinement.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sample {
+    /// The concrete state s_i.
+    pub state: [f32; MAX_STATE_VARS],
+    /// The abstract action taken there (its index).
+    pub action: u32,
+    /// δ̂(s_i, ā) of paper eq. 2.
+    pub delta_hat: f32,
+    /// V̂(s_i) of paper eq. 2.
+    pub v_hat: f32,
+}
+
+impl Sample {
+    /// An empty slot.
+    pub const EMPTY: Sample = Sample {
+        state: [0.0; MAX_STATE_VARS],
+        action: 0,
+        delta_hat: 0.0,
+        v_hat: 0.0,
+    };
+}
+
+/// Marks a node without a block.
+const NO_BLOCK: u32 = u32::MAX;
+
+/// Per-node bookkeeping of the [`SamplePool`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BlockRef {
+    block: u32,
+    seen: u32,
+}
+
+impl BlockRef {
+    /// A node without samples.
+    pub const EMPTY: BlockRef = BlockRef {
+        block: NO_BLOCK,
+        seen: 0,
+    };
+}
+
+/// Reservoirs of concrete samples, one block of `per_leaf` slots per visited abstract state.
+pub struct SamplePool<'a> {
+    samples: &'a mut [Sample],
+    refs: &'a mut [BlockRef],
+    per_leaf: usize,
+    next_block: usize,
+    dropped: u32,
+}
+
+impl<'a> SamplePool<'a> {
+    /// A pool over `samples`, cut into blocks of `per_leaf`, with one [`BlockRef`] per SPA-CAT
+    /// node in `refs`. `per_leaf == 0` keeps nothing.
+    pub fn new(samples: &'a mut [Sample], refs: &'a mut [BlockRef], per_leaf: usize) -> Self {
+        let mut pool = SamplePool {
+            samples,
+            refs,
+            per_leaf,
+            next_block: 0,
+            dropped: 0,
+        };
+        pool.clear();
+        pool
+    }
+
+    fn blocks(&self) -> usize {
+        self.samples.len().checked_div(self.per_leaf).unwrap_or(0)
+    }
+
+    /// Offers a sample of abstract state `leaf`; reservoir sampling decides whether it is kept.
+    pub fn offer(&mut self, leaf: usize, sample: &Sample, rng: &mut Pcg32) {
+        let blocks = self.blocks();
+        let next_block = self.next_block;
+        let per_leaf = self.per_leaf;
+        let Some(r) = self.refs.get_mut(leaf) else {
+            return;
+        };
+        if r.block == NO_BLOCK {
+            if next_block >= blocks {
+                self.dropped = self.dropped.saturating_add(1);
+                return;
+            }
+            r.block = next_block as u32;
+            self.next_block += 1;
+        }
+        let seen = r.seen as usize;
+        r.seen = r.seen.saturating_add(1);
+        let slot = if seen < per_leaf {
+            Some(seen)
+        } else {
+            let j = rng.below(r.seen) as usize;
+            (j < per_leaf).then_some(j)
+        };
+        if let Some(j) = slot {
+            let idx = r.block as usize * per_leaf + j;
+            if let Some(dst) = self.samples.get_mut(idx) {
+                *dst = *sample;
+            }
+        }
+    }
+
+    /// The kept samples of `leaf` (empty when it has none).
+    pub fn samples(&self, leaf: usize) -> &[Sample] {
+        let Some(r) = self.refs.get(leaf) else {
+            return &[];
+        };
+        if r.block == NO_BLOCK {
+            return &[];
+        }
+        let n = (r.seen as usize).min(self.per_leaf);
+        let start = r.block as usize * self.per_leaf;
+        self.samples.get(start..start + n).unwrap_or(&[])
+    }
+
+    /// How many samples were offered to `leaf` in this interval.
+    pub fn seen(&self, leaf: usize) -> u32 {
+        self.refs.get(leaf).map_or(0, |r| r.seen)
+    }
+
+    /// Samples refused because the pool had no free block.
+    pub fn dropped(&self) -> u32 {
+        self.dropped
+    }
+
+    /// Forgets everything (the sample slots are not wiped, only released).
+    pub fn clear(&mut self) {
+        for r in self.refs.iter_mut() {
+            *r = BlockRef::EMPTY;
+        }
+        self.next_block = 0;
+        self.dropped = 0;
+    }
+}
+
+/// One entry of the [`ConcreteMemo`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MemoSlot {
+    key: u64,
+    action: u32,
+    used: bool,
+    q: f32,
+}
+
+impl MemoSlot {
+    /// An unused slot.
+    pub const EMPTY: MemoSlot = MemoSlot {
+        key: 0,
+        action: 0,
+        used: false,
+        q: 0.0,
+    };
+}
+
+/// How many slots a lookup probes.
+const PROBES: usize = 8;
+
+/// The concrete one-step Q memo Q_c(s, ā), keyed by the state rounded to 5 decimals.
+///
+/// Keys are 64-bit hashes of the rounded state: two different rounded states that share a hash
+/// (probability about n²/2⁶⁵) would share an entry.
+pub struct ConcreteMemo<'a> {
+    slots: &'a mut [MemoSlot],
+}
+
+/// The memo key of a concrete state: FNV-1a over the state rounded to 5 decimals.
+pub fn state_key(s: &[f32]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &x in s {
+        let q = math::round(f64::from(x) * 1e5) as i64;
+        for b in q.to_le_bytes() {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    crate::rng::splitmix64(h)
+}
+
+impl<'a> ConcreteMemo<'a> {
+    /// A memo over `slots` (zero slots: every lookup falls back).
+    pub fn new(slots: &'a mut [MemoSlot]) -> Self {
+        for s in slots.iter_mut() {
+            *s = MemoSlot::EMPTY;
+        }
+        ConcreteMemo { slots }
+    }
+
+    fn home(&self, key: u64, action: u32) -> usize {
+        let h = crate::rng::splitmix64(key ^ u64::from(action).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        (h % self.slots.len().max(1) as u64) as usize
+    }
+
+    /// Q_c of (state key, abstract action), if held.
+    pub fn get(&self, key: u64, action: u32) -> Option<f32> {
+        let n = self.slots.len();
+        if n == 0 {
+            return None;
+        }
+        let home = self.home(key, action);
+        for p in 0..PROBES.min(n) {
+            let s = self.slots.get((home + p) % n)?;
+            if !s.used {
+                return None;
+            }
+            if s.key == key && s.action == action {
+                return Some(s.q);
+            }
+        }
+        None
+    }
+
+    /// Sets Q_c of (state key, abstract action). When the probe window holds other keys only,
+    /// the slot at the home position is overwritten.
+    pub fn set(&mut self, key: u64, action: u32, q: f32) {
+        let n = self.slots.len();
+        if n == 0 {
+            return;
+        }
+        let home = self.home(key, action);
+        let mut target = home;
+        for p in 0..PROBES.min(n) {
+            let i = (home + p) % n;
+            match self.slots.get(i) {
+                Some(s) if !s.used || (s.key == key && s.action == action) => {
+                    target = i;
+                    break;
+                }
+                _ => {}
+            }
+        }
+        if let Some(s) = self.slots.get_mut(target) {
+            *s = MemoSlot {
+                key,
+                action,
+                used: true,
+                q,
+            };
+        }
+    }
+
+    /// Number of used slots.
+    pub fn len(&self) -> usize {
+        self.slots.iter().filter(|s| s.used).count()
+    }
+
+    /// `true` when no slot is used.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::vec;
+
+    #[test]
+    fn welford_matches_two_pass() {
+        let xs = [3.0, -1.0, 4.0, 1.0, -5.0, 9.0, 2.0, 6.0];
+        let mut w = Welford::EMPTY;
+        for &x in &xs {
+            w.push(x);
+        }
+        let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+        let var = xs.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / xs.len() as f64;
+        assert!((w.mean() - mean).abs() < 1e-12);
+        assert!((w.variance() - var).abs() < 1e-12);
+        assert_eq!(w.count(), 8);
+        let mut one = Welford::EMPTY;
+        one.push(5.0);
+        one.push(f64::NAN);
+        assert_eq!(one.count(), 1);
+        assert_eq!(one.sd(), 0.0);
+    }
+
+    #[test]
+    fn reservoir_is_bounded_and_uniform() {
+        let mut samples = vec![Sample::EMPTY; 4 * 10];
+        let mut refs = vec![BlockRef::EMPTY; 8];
+        let mut pool = SamplePool::new(&mut samples, &mut refs, 10);
+        let mut rng = Pcg32::new(1, 2);
+        // Leaf 3 sees 1000 samples numbered by their action; the kept ones are spread out.
+        let mut kept_hist = [0u32; 10];
+        for trial in 0..200 {
+            pool.clear();
+            for i in 0..1000u32 {
+                let s = Sample {
+                    action: i,
+                    ..Sample::EMPTY
+                };
+                pool.offer(3, &s, &mut rng);
+            }
+            assert_eq!(pool.samples(3).len(), 10);
+            assert_eq!(pool.seen(3), 1000);
+            for s in pool.samples(3) {
+                kept_hist[(s.action / 100) as usize] += 1;
+            }
+            let _ = trial;
+        }
+        // 2000 kept samples over 10 deciles: each decile near 200.
+        for c in kept_hist {
+            assert!((140..260).contains(&c), "{kept_hist:?}");
+        }
+    }
+
+    #[test]
+    fn pool_out_of_blocks_drops_and_counts() {
+        let mut samples = vec![Sample::EMPTY; 2 * 3];
+        let mut refs = vec![BlockRef::EMPTY; 5];
+        let mut pool = SamplePool::new(&mut samples, &mut refs, 3);
+        let mut rng = Pcg32::new(1, 2);
+        for leaf in 0..5 {
+            pool.offer(leaf, &Sample::EMPTY, &mut rng);
+        }
+        assert_eq!(pool.samples(0).len(), 1);
+        assert_eq!(pool.samples(1).len(), 1);
+        assert_eq!(pool.samples(2).len(), 0);
+        assert_eq!(pool.dropped(), 3);
+        pool.offer(99, &Sample::EMPTY, &mut rng); // outside: ignored
+        let mut none: [Sample; 0] = [];
+        let mut refs0 = [BlockRef::EMPTY; 2];
+        let mut empty = SamplePool::new(&mut none, &mut refs0, 0);
+        empty.offer(0, &Sample::EMPTY, &mut rng);
+        assert!(empty.samples(0).is_empty());
+    }
+
+    #[test]
+    fn memo_set_get_and_full_window() {
+        let mut slots = vec![MemoSlot::EMPTY; 16];
+        let mut memo = ConcreteMemo::new(&mut slots);
+        let k1 = state_key(&[0.2, 0.9, 0.0, 0.0]);
+        let k2 = state_key(&[0.2, 0.9, 0.0, 0.000_001]); // same after rounding
+        assert_eq!(k1, k2);
+        assert_eq!(memo.get(k1, 3), None);
+        memo.set(k1, 3, 1.5);
+        assert_eq!(memo.get(k1, 3), Some(1.5));
+        assert_eq!(memo.get(k1, 4), None);
+        memo.set(k1, 3, 2.5);
+        assert_eq!(memo.get(k1, 3), Some(2.5));
+        assert_eq!(memo.len(), 1);
+        // Fill far beyond capacity: never more than 16 used, never a panic.
+        for i in 0..1000u32 {
+            memo.set(u64::from(i) * 7919, i, i as f32);
+        }
+        assert!(memo.len() <= 16);
+        let mut none: [MemoSlot; 0] = [];
+        let mut zero = ConcreteMemo::new(&mut none);
+        zero.set(1, 1, 1.0);
+        assert_eq!(zero.get(1, 1), None);
+    }
+}
