@@ -30,6 +30,7 @@
 #[cfg(test)]
 extern crate std;
 
+pub mod agent;
 pub mod apt;
 pub mod cluster;
 pub mod env;

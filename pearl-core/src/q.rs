@@ -1,1 +1,726 @@
-//! The Q-table over (abstract state, abstract action), with copy-on-split.
+//! The Q-table over (abstract state, abstract action), with copy-on-split, and the combined
+//! [`Abstraction`] (SPA-CAT + APTs + Q) that the agent uses.
+//!
+//! There is one Q value per APT node, indexed by [`ActionId`]: an abstract action belongs to
+//! exactly one abstract state, so the id names the pair (s̄, ā). Values of internal APT nodes and
+//! of the APTs of split states are kept but no longer used. All values start at 0
+//! (algorithm.md §1). Refinement carries values over (algorithm.md §3.6, reference
+//! `Abstraction.refine_abstract_state` / `refine_abstract_action`): a split state's children
+//! each get a full copy of its APTs with their Q values, and every sub-action of a bisected
+//! action starts with its parent's value.
+//!
+//! # Storage and sizing
+//!
+//! Everything lives in the four slices of [`Storage`], lent by the caller (`vec![X::EMPTY; n]`
+//! on the host, `static` arrays on a device). Per-slot RAM: [`Node`] 28 bytes, [`AptNode`] 28
+//! bytes, a Q value 4 bytes (`f32` or [`crate::math::Fix`]), a [`LinearClassifier`] 1 864 bytes.
+//! The APT and Q slices should have the same length (the usable APT capacity is the shorter of
+//! the two). Suggested sizes:
+//!
+//! | domain | abstract states / actions (reference, end) | nodes | APT + Q slots | RAM |
+//! |---|---|---|---|---|
+//! | Office | ~500 / ~4 000 | 1 024 | 12 288 | ≈ 420 KiB |
+//! | Soccer-uniform | ~700 / ~60 000 | 2 048 | 131 072 | ≈ 4.1 MiB |
+//!
+//! (APT slots count internal nodes and the APTs left behind by split states, about twice the
+//! number of abstract actions; exhaustion is an ordinary [`RefineError::Full`].)
+//!
+//! # Handles
+//!
+//! [`NodeId`]s and [`ActionId`]s stay valid as indices forever (nothing is freed), but after a
+//! split the old leaf and its actions are no longer current: leaf-only queries on them return
+//! `None`/`false`/[`RefineError::NotALeaf`], and `q` of an old action still reads its last
+//! value. Ids past the used part read as `None` or 0; nothing indexes out of bounds.
+
+use crate::apt::{ActionId, ActionIter, ActionRange, AptForest, AptNode, ParamBox, Sampling};
+use crate::math::Value;
+use crate::rng::Pcg32;
+use crate::space::{Action, ActionSpace, StateSpace};
+use crate::svm::LinearClassifier;
+use crate::tree::{
+    Arena, Children, LeafData, MAX_AXIS_VARS, NewError, Node, NodeId, RefineError, SpaCat,
+    SplitRule, StateBox,
+};
+
+/// The caller-lent arenas of an [`Abstraction`].
+#[derive(Debug)]
+pub struct Storage<'a, V> {
+    /// SPA-CAT nodes (`vec![Node::EMPTY; n]`).
+    pub nodes: &'a mut [Node],
+    /// Classifiers of flexible splits (`vec![LinearClassifier::EMPTY; n]`; may be empty).
+    pub classifiers: &'a mut [LinearClassifier],
+    /// APT nodes (`vec![AptNode::EMPTY; n]`).
+    pub actions: &'a mut [AptNode],
+    /// Q values, one per APT node (`vec![V::ZERO; n]`).
+    pub q: &'a mut [V],
+}
+
+/// The state and action abstraction with its Q-table.
+#[derive(Debug)]
+pub struct Abstraction<'a, V: Value> {
+    tree: SpaCat<'a>,
+    apts: AptForest<'a>,
+    q: &'a mut [V],
+    n_actions: u32,
+}
+
+impl<'a, V: Value> Abstraction<'a, V> {
+    /// The initial abstraction: one abstract state (the whole space) whose APTs are the whole
+    /// parameter boxes, all Q values 0; default [`SplitRule`].
+    ///
+    /// # Errors
+    /// [`NewError::NoActions`], or [`NewError::TooSmall`] when the node, APT or Q slice is
+    /// empty or the APT/Q slices cannot hold one root per label.
+    pub fn new(
+        state_space: &StateSpace,
+        action_space: &ActionSpace,
+        storage: Storage<'a, V>,
+    ) -> Result<Self, NewError> {
+        Self::with_rule(state_space, action_space, storage, SplitRule::DEFAULT)
+    }
+
+    /// As [`Abstraction::new`] with an explicit split rule (shared by states and actions).
+    ///
+    /// # Errors
+    /// As [`Abstraction::new`].
+    pub fn with_rule(
+        state_space: &StateSpace,
+        action_space: &ActionSpace,
+        storage: Storage<'a, V>,
+        rule: SplitRule,
+    ) -> Result<Self, NewError> {
+        let Storage {
+            nodes,
+            classifiers,
+            actions,
+            q,
+        } = storage;
+        if q.is_empty() {
+            return Err(NewError::TooSmall(Arena::Q));
+        }
+        let cap = actions.len().min(q.len());
+        let actions = actions.get_mut(..cap).unwrap_or_default();
+        let mut tree = SpaCat::with_rule(state_space, nodes, classifiers, rule)?;
+        let mut apts = AptForest::new(action_space, actions, rule)?;
+        let base = apts
+            .add_roots(NodeId::ROOT)
+            .map_err(|_| NewError::TooSmall(Arena::Actions))?;
+        let n = apts.n_labels() as u32;
+        for a in 0..n {
+            if let Some(v) = q.get_mut((base.0 + a) as usize) {
+                *v = V::ZERO;
+            }
+        }
+        tree.set_leaf_data(
+            NodeId::ROOT,
+            LeafData {
+                first_action: base,
+                apt_nodes: n,
+                actions: n,
+            },
+        );
+        Ok(Abstraction {
+            tree,
+            apts,
+            q,
+            n_actions: n,
+        })
+    }
+
+    // ---------------------------------------------------------------- structure
+
+    /// The SPA-CAT.
+    pub fn tree(&self) -> &SpaCat<'a> {
+        &self.tree
+    }
+    /// The APT arena.
+    pub fn apts(&self) -> &AptForest<'a> {
+        &self.apts
+    }
+    /// The split rule.
+    pub fn rule(&self) -> &SplitRule {
+        self.tree.rule()
+    }
+    /// Number of abstract states (SPA-CAT leaves).
+    pub fn num_states(&self) -> usize {
+        self.tree.num_leaves()
+    }
+    /// Number of abstract actions (APT leaves over all abstract states).
+    pub fn num_actions(&self) -> usize {
+        self.n_actions as usize
+    }
+    /// Number of action labels.
+    pub fn num_labels(&self) -> usize {
+        self.apts.n_labels()
+    }
+    /// The abstract states, in id order. A [`NodeId`] is `< tree().capacity()`, so per-state
+    /// tables can be indexed by it.
+    pub fn leaves(&self) -> impl Iterator<Item = NodeId> + '_ {
+        self.tree.leaves()
+    }
+    /// Whether `leaf` is a current abstract state.
+    pub fn is_state(&self, leaf: NodeId) -> bool {
+        self.tree.is_leaf(leaf)
+    }
+    /// Whether `a` is a current abstract action (an APT leaf of a current abstract state).
+    pub fn is_action(&self, a: ActionId) -> bool {
+        self.apts
+            .node(a)
+            .is_some_and(|n| n.is_leaf() && self.tree.is_leaf(n.owner()))
+    }
+    /// The abstract state that owns APT node `a` (not necessarily a current one).
+    pub fn state_of_action(&self, a: ActionId) -> Option<NodeId> {
+        self.apts.node(a).map(AptNode::owner)
+    }
+    /// The label of APT node `a`.
+    pub fn label_of(&self, a: ActionId) -> Option<u8> {
+        self.apts.node(a).map(AptNode::label)
+    }
+    /// The box of a node (classifier children share their parent's box).
+    pub fn state_box(&self, leaf: NodeId) -> Option<StateBox> {
+        self.tree.state_box(leaf)
+    }
+    /// The parameter box of APT node `a`.
+    pub fn action_box(&self, a: ActionId) -> Option<ParamBox> {
+        self.apts.param_box(a)
+    }
+    /// Whether variable `var` of abstract state `leaf` can be cut (algorithm.md §1).
+    pub fn is_refinable_var(&self, leaf: NodeId, var: usize) -> bool {
+        self.tree.is_refinable_var(leaf, var)
+    }
+    /// Whether some variable of abstract state `leaf` can be cut (reference `clean_buffer`:
+    /// states with no refinable variable are skipped).
+    pub fn is_refinable_state(&self, leaf: NodeId) -> bool {
+        (0..self.tree.n_vars()).any(|v| self.tree.is_refinable_var(leaf, v))
+    }
+    /// Whether abstract action `a` is current and has a parameter that can be cut.
+    pub fn is_refinable_action(&self, a: ActionId) -> bool {
+        self.is_action(a) && self.apts.is_refinable(a)
+    }
+
+    // ---------------------------------------------------------------- lookup
+
+    /// The abstract state of concrete state `s` (see [`SpaCat::lookup`]: clamped, never fails).
+    pub fn state_of(&self, s: &[f32]) -> NodeId {
+        self.tree.lookup(s)
+    }
+    /// [`Abstraction::state_of`] for an `f64` observation (each value rounded to `f32` first).
+    pub fn state_of_f64(&self, s: &[f64]) -> NodeId {
+        let mut x = [0.0f32; crate::space::MAX_STATE_VARS];
+        let n = s.len().min(x.len());
+        for (xi, si) in x.iter_mut().zip(s.iter()).take(n) {
+            *xi = *si as f32;
+        }
+        self.tree.lookup(x.get(..n).unwrap_or_default())
+    }
+    /// The abstract action of `leaf` holding the concrete action `action` (reference
+    /// `Abstraction.action`); parameters are clamped to their bounds first. `None` when `leaf`
+    /// is not a current abstract state or the label is unknown.
+    pub fn action_of(&self, leaf: NodeId, action: &Action) -> Option<ActionId> {
+        let root = self.root_of(leaf, action.label)?;
+        self.apts.lookup(root, &action.params)
+    }
+    /// The abstract action of `leaf` with the same label and box as `a` (for instance `a`'s copy
+    /// in a child of `a`'s split state), found by looking up `a`'s lower corner. `None` if
+    /// `leaf` is not current or has no such action.
+    pub fn translate_action(&self, a: ActionId, leaf: NodeId) -> Option<ActionId> {
+        let b = self.apts.param_box(a)?;
+        let mut act = Action::new(b.label);
+        for j in 0..usize::from(b.n).min(act.params.len()) {
+            act.params[j] = f64::from(b.lo[j]);
+        }
+        let found = self.action_of(leaf, &act)?;
+        (self.apts.param_box(found)? == b).then_some(found)
+    }
+    fn root_of(&self, leaf: NodeId, label: u8) -> Option<ActionId> {
+        let data = self.tree.leaf_data(leaf)?;
+        if usize::from(label) >= self.num_labels() {
+            return None;
+        }
+        Some(ActionId(data.first_action.0.checked_add(u32::from(label))?))
+    }
+    /// The abstract actions of `leaf`, all labels in order (empty for a non-leaf). No
+    /// allocation.
+    pub fn actions(&self, leaf: NodeId) -> ActionIter<'_> {
+        match self.tree.leaf_data(leaf) {
+            Some(d) => self.apts.leaves(d.first_action, self.num_labels() as u32),
+            None => ActionIter::empty(),
+        }
+    }
+    /// The abstract actions of `leaf` with label `label` (empty for a non-leaf or an unknown
+    /// label).
+    pub fn actions_of_label(&self, leaf: NodeId, label: u8) -> ActionIter<'_> {
+        match self.root_of(leaf, label) {
+            Some(root) => self.apts.leaves(root, 1),
+            None => ActionIter::empty(),
+        }
+    }
+    /// A concrete action drawn from abstract action `a` (see [`AptForest::sample`]).
+    pub fn sample(&self, a: ActionId, mode: Sampling, rng: &mut Pcg32) -> Option<Action> {
+        self.apts.sample(a, mode, rng)
+    }
+
+    // ---------------------------------------------------------------- Q values
+
+    /// Q(s̄, ā) for the abstract action `a` (0 for an unused id).
+    pub fn q(&self, a: ActionId) -> V {
+        self.q.get(a.index()).copied().unwrap_or(V::ZERO)
+    }
+    /// The Q value of `a`, mutably (`None` for an id past the arena).
+    pub fn q_mut(&mut self, a: ActionId) -> Option<&mut V> {
+        if a.index() >= self.apts.len() {
+            return None;
+        }
+        self.q.get_mut(a.index())
+    }
+    /// Sets Q of `a`; `false` for an unused id.
+    pub fn set_q(&mut self, a: ActionId, v: V) -> bool {
+        match self.q_mut(a) {
+            Some(slot) => {
+                *slot = v;
+                true
+            }
+            None => false,
+        }
+    }
+    /// The used Q values, indexed by [`ActionId`] (for snapshots).
+    pub fn q_values(&self) -> &[V] {
+        self.q.get(..self.apts.len()).unwrap_or_default()
+    }
+    /// The used Q values, mutably (for [`crate::td::Traces::update`]).
+    pub fn q_values_mut(&mut self) -> &mut [V] {
+        let n = self.apts.len();
+        self.q.get_mut(..n).unwrap_or_default()
+    }
+    /// max_ā Q(s̄, ā) over the abstract actions of `leaf` (0 when it has none, e.g. a
+    /// non-leaf). The bootstrap of the TD target (algorithm.md §2).
+    pub fn max_q(&self, leaf: NodeId) -> V {
+        let mut best: Option<V> = None;
+        for a in self.actions(leaf) {
+            let v = self.q(a);
+            if best.is_none_or(|b| v > b) {
+                best = Some(v);
+            }
+        }
+        best.unwrap_or(V::ZERO)
+    }
+    /// The greedy abstract action of `leaf`: arg-max of Q, ties broken uniformly at random with
+    /// one draw from `rng` (algorithm.md §2; reference `Qtable.get_best_action`). `None` when
+    /// `leaf` is not a current abstract state.
+    pub fn greedy(&self, leaf: NodeId, rng: &mut Pcg32) -> Option<ActionId> {
+        let mut best: Option<V> = None;
+        let mut ties = 0u32;
+        for a in self.actions(leaf) {
+            let v = self.q(a);
+            if best.is_none_or(|b| v > b) {
+                best = Some(v);
+                ties = 1;
+            } else if best == Some(v) {
+                ties += 1;
+            }
+        }
+        let best = best?;
+        let k = rng.below(ties);
+        self.actions(leaf)
+            .filter(|&a| self.q(a) == best)
+            .nth(k as usize)
+    }
+    /// An exploratory abstract action of `leaf`: a label uniformly, then one of its abstract
+    /// actions uniformly (algorithm.md §2; reference `get_random_action`). Two draws from
+    /// `rng`. `None` when `leaf` is not a current abstract state.
+    pub fn random_action(&self, leaf: NodeId, rng: &mut Pcg32) -> Option<ActionId> {
+        if !self.tree.is_leaf(leaf) {
+            return None;
+        }
+        let label = rng.below(self.num_labels() as u32) as u8;
+        let count = self.actions_of_label(leaf, label).count() as u32;
+        let k = rng.below(count);
+        self.actions_of_label(leaf, label).nth(k as usize)
+    }
+
+    // ---------------------------------------------------------------- refinement
+
+    /// Uniform refinement of abstract state `leaf` on `vars` (see [`SpaCat::bisect`]): `2^m`
+    /// children, each with a full copy of `leaf`'s APTs and Q values (algorithm.md §3.3, §3.6).
+    ///
+    /// # Errors
+    /// Those of [`SpaCat::bisect`], and [`RefineError::Full`]`(Actions)` when the copies do not
+    /// fit. Capacity is checked first; on error nothing changes.
+    pub fn bisect_state(&mut self, leaf: NodeId, vars: &[usize]) -> Result<Children, RefineError> {
+        let (_, n) = self.tree.plan_bisect(leaf, vars)?;
+        let data = self.check_copies(leaf, n)?;
+        let children = self.tree.bisect(leaf, vars)?;
+        self.fill_children(leaf, data, children)
+    }
+
+    /// Flexible refinement of abstract state `leaf` by classifier `clf` (see
+    /// [`SpaCat::split_classifier`]); every child gets a full copy of `leaf`'s APTs and Q values.
+    ///
+    /// # Errors
+    /// Those of [`SpaCat::split_classifier`], and [`RefineError::Full`]`(Actions)`. Capacity
+    /// is checked first; on error nothing changes.
+    pub fn split_state_classifier(
+        &mut self,
+        leaf: NodeId,
+        clf: &LinearClassifier,
+    ) -> Result<Children, RefineError> {
+        let n = self.tree.plan_classifier(leaf, clf)?;
+        let data = self.check_copies(leaf, n)?;
+        let children = self.tree.split_classifier(leaf, clf)?;
+        self.fill_children(leaf, data, children)
+    }
+
+    fn check_copies(&self, leaf: NodeId, n: u16) -> Result<LeafData, RefineError> {
+        let data = self.tree.leaf_data(leaf).ok_or(RefineError::NotALeaf)?;
+        let needed = u64::from(n) * u64::from(data.apt_nodes);
+        if needed > self.apts.free() as u64 {
+            return Err(RefineError::Full(Arena::Actions));
+        }
+        Ok(data)
+    }
+
+    fn fill_children(
+        &mut self,
+        leaf: NodeId,
+        data: LeafData,
+        children: Children,
+    ) -> Result<Children, RefineError> {
+        let start = self.apts.len();
+        let n_labels = self.num_labels() as u32;
+        for child in children.iter() {
+            let q = &mut *self.q;
+            let copied = self
+                .apts
+                .copy_trees(data.first_action, n_labels, child, |src, dst| {
+                    let v = q.get(src.index()).copied().unwrap_or(V::ZERO);
+                    if let Some(slot) = q.get_mut(dst.index()) {
+                        *slot = v;
+                    }
+                });
+            let base = match copied {
+                Ok(b) => b,
+                Err(e) => {
+                    // Unreachable after the capacity check; roll back all the same.
+                    self.apts.truncate(start);
+                    self.tree.undo_split(leaf, data, children);
+                    return Err(e);
+                }
+            };
+            self.tree.set_leaf_data(
+                child,
+                LeafData {
+                    first_action: base,
+                    ..data
+                },
+            );
+        }
+        let extra = u32::from(children.len).saturating_sub(1);
+        self.n_actions = self
+            .n_actions
+            .saturating_add(extra.saturating_mul(data.actions));
+        Ok(children)
+    }
+
+    /// Action refinement (algorithm.md §3.5): bisects abstract action `a` on every refinable
+    /// parameter; every sub-action starts with `a`'s Q value (§3.6).
+    ///
+    /// # Errors
+    /// [`RefineError::NotALeaf`] when `a` is not a current abstract action,
+    /// [`RefineError::NotRefinable`], [`RefineError::Full`]`(Actions)`. On error nothing
+    /// changes.
+    pub fn bisect_action(&mut self, a: ActionId) -> Result<ActionRange, RefineError> {
+        if !self.is_action(a) {
+            return Err(RefineError::NotALeaf);
+        }
+        let owner = self.state_of_action(a).ok_or(RefineError::NotALeaf)?;
+        let mut data = self.tree.leaf_data(owner).ok_or(RefineError::NotALeaf)?;
+        let children = self.apts.bisect(a)?;
+        let v = self.q(a);
+        for c in children.iter() {
+            if let Some(slot) = self.q.get_mut(c.index()) {
+                *slot = v;
+            }
+        }
+        data.apt_nodes = data.apt_nodes.saturating_add(children.len);
+        data.actions = data.actions.saturating_add(children.len.saturating_sub(1));
+        if !self.tree.set_leaf_data(owner, data) {
+            self.apts.undo_bisect(a, children);
+            return Err(RefineError::NotALeaf);
+        }
+        self.n_actions = self
+            .n_actions
+            .saturating_add(children.len.saturating_sub(1));
+        Ok(children)
+    }
+
+    /// The initial abstraction (algorithm.md §5; reference `initialize_abstraction`): for each
+    /// round of `rounds`, every current abstract state is bisected on the round's variables that
+    /// it can still cut (a round of more than [`MAX_AXIS_VARS`] variables is done as
+    /// consecutive splits of at most that many, which gives the same partition); then every
+    /// abstract action is bisected `action_bisections` times (Soccer: 3, i.e. 8 intervals per
+    /// parameter). Call it on a fresh abstraction (it works on any, refining every leaf).
+    ///
+    /// Examples: Office `[[x, y], [coffee, mail]]`; Transport `[[0, 1, 2, 3], [2, 3]]` (city
+    /// variables into 4); Soccer one round of its 9 variables (512 states).
+    ///
+    /// # Errors
+    /// The first [`RefineError`] of a split (an out-of-range variable, a full arena); the
+    /// abstraction is then valid but only partly initialised.
+    pub fn initial_split(
+        &mut self,
+        rounds: &[&[usize]],
+        action_bisections: u8,
+    ) -> Result<(), RefineError> {
+        for round in rounds {
+            for chunk in round.chunks(MAX_AXIS_VARS) {
+                if let Some(&v) = chunk.iter().find(|&&v| v >= self.tree.n_vars()) {
+                    return Err(RefineError::BadVariable(v));
+                }
+                let end = self.tree.len();
+                for i in 0..end {
+                    let id = NodeId(i as u16);
+                    if !self.tree.is_leaf(id) {
+                        continue;
+                    }
+                    let mut vars = [0usize; MAX_AXIS_VARS];
+                    let mut m = 0;
+                    for &v in chunk {
+                        if self.tree.is_refinable_var(id, v) && !vars[..m].contains(&v) {
+                            vars[m] = v;
+                            m += 1;
+                        }
+                    }
+                    if m > 0 {
+                        self.bisect_state(id, &vars[..m])?;
+                    }
+                }
+            }
+        }
+        for _ in 0..action_bisections {
+            let end = self.apts.len();
+            for i in 0..end {
+                let a = ActionId(i as u32);
+                if self.is_refinable_action(a) {
+                    self.bisect_action(a)?;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::Fix;
+    use crate::space::{ActionSpec, Param, Var};
+    use std::vec;
+    use std::vec::Vec;
+
+    fn spaces() -> (StateSpace, ActionSpace) {
+        (
+            StateSpace::new(&[
+                Var::continuous(0.0, 1.0),
+                Var::continuous(-1.0, 1.0),
+                Var::flag(),
+            ])
+            .unwrap(),
+            ActionSpace::new(&[
+                ActionSpec::new(&[Param::real(-0.05, 0.0)]).unwrap(),
+                ActionSpec::new(&[]).unwrap(),
+                ActionSpec::new(&[Param::real(0.0, 1.0), Param::integer(0.0, 3.0)]).unwrap(),
+            ])
+            .unwrap(),
+        )
+    }
+
+    struct Bufs<V> {
+        nodes: Vec<Node>,
+        clfs: Vec<LinearClassifier>,
+        apt: Vec<AptNode>,
+        q: Vec<V>,
+    }
+    impl<V: Value> Bufs<V> {
+        fn new(n: usize, c: usize, a: usize) -> Self {
+            Bufs {
+                nodes: vec![Node::EMPTY; n],
+                clfs: vec![LinearClassifier::EMPTY; c],
+                apt: vec![AptNode::EMPTY; a],
+                q: vec![V::ZERO; a],
+            }
+        }
+        fn storage(&mut self) -> Storage<'_, V> {
+            Storage {
+                nodes: &mut self.nodes,
+                classifiers: &mut self.clfs,
+                actions: &mut self.apt,
+                q: &mut self.q,
+            }
+        }
+    }
+
+    #[test]
+    fn q_entry_sizes() {
+        assert_eq!(core::mem::size_of::<f32>(), 4);
+        assert_eq!(core::mem::size_of::<Fix>(), 4);
+    }
+
+    #[test]
+    fn new_errors() {
+        let (s, a) = spaces();
+        let mut b = Bufs::<f32>::new(4, 0, 0);
+        assert_eq!(
+            Abstraction::new(&s, &a, b.storage()).err(),
+            Some(NewError::TooSmall(Arena::Q))
+        );
+        let mut b = Bufs::<f32>::new(0, 0, 8);
+        assert_eq!(
+            Abstraction::new(&s, &a, b.storage()).err(),
+            Some(NewError::TooSmall(Arena::Nodes))
+        );
+        let mut b = Bufs::<f32>::new(4, 0, 2);
+        assert_eq!(
+            Abstraction::new(&s, &a, b.storage()).err(),
+            Some(NewError::TooSmall(Arena::Actions))
+        );
+        let mut b = Bufs::<f32>::new(4, 0, 3);
+        let ab = Abstraction::new(&s, &a, b.storage()).unwrap();
+        assert_eq!((ab.num_states(), ab.num_actions()), (1, 3));
+    }
+
+    #[test]
+    fn refinement_copies_values() {
+        let (s, a) = spaces();
+        let mut b = Bufs::<f32>::new(64, 2, 512);
+        let mut ab = Abstraction::new(&s, &a, b.storage()).unwrap();
+        let root = NodeId::ROOT;
+        let kick = ab.actions_of_label(root, 2).next().unwrap();
+        ab.set_q(kick, 2.5);
+        let sub = ab.bisect_action(kick).unwrap();
+        assert_eq!(sub.len, 4);
+        assert!(sub.iter().all(|c| ab.q(c) == 2.5));
+        assert_eq!(ab.num_actions(), 6);
+        assert_eq!(ab.bisect_action(kick), Err(RefineError::NotALeaf));
+        let one = ab.actions_of_label(root, 1).next().unwrap();
+        assert_eq!(ab.bisect_action(one), Err(RefineError::NotRefinable));
+        ab.set_q(ActionId(sub.first.0 + 1), 7.0);
+        let ch = ab.bisect_state(root, &[0, 2]).unwrap();
+        assert_eq!((ab.num_states(), ab.num_actions()), (4, 24));
+        for c in ch.iter() {
+            let qs: Vec<f32> = ab.actions(c).map(|x| ab.q(x)).collect();
+            assert_eq!(qs, [0.0, 0.0, 2.5, 7.0, 2.5, 2.5]);
+            assert_eq!(ab.max_q(c), 7.0);
+            let t = ab.translate_action(ActionId(sub.first.0 + 1), c).unwrap();
+            assert_eq!(ab.q(t), 7.0);
+            assert_eq!(ab.state_of_action(t), Some(c));
+        }
+        // The old leaf and its actions are stale.
+        assert!(!ab.is_action(kick) && !ab.is_action(sub.first));
+        assert_eq!(ab.actions(root).count(), 0);
+        assert_eq!(ab.max_q(root), 0.0);
+        let mut rng = Pcg32::new(1, 1);
+        assert_eq!(ab.greedy(root, &mut rng), None);
+        assert_eq!(ab.bisect_action(sub.first), Err(RefineError::NotALeaf));
+        // Lookup of a state and of an action.
+        let leaf = ab.state_of(&[0.7, 0.0, 1.0]);
+        assert_eq!(leaf, NodeId(ch.first.0 + 3));
+        let x = ab.action_of(leaf, &Action::with2(2, 0.7, 1.0)).unwrap();
+        assert_eq!(ab.q(x), 7.0);
+        let y = ab.action_of(leaf, &Action::with2(2, 0.1, 2.0)).unwrap();
+        assert_eq!(ab.q(y), 2.5);
+        assert_eq!(ab.greedy(leaf, &mut rng), Some(x));
+        assert_eq!(ab.action_of(leaf, &Action::new(9)), None);
+    }
+
+    #[test]
+    fn greedy_ties_and_random_actions_are_uniform() {
+        let (s, a) = spaces();
+        let mut b = Bufs::<Fix>::new(8, 0, 64);
+        let mut ab = Abstraction::new(&s, &a, b.storage()).unwrap();
+        ab.initial_split(&[], 1).unwrap();
+        // Labels: 0 → 2 actions, 1 → 1, 2 → 4.
+        let counts: Vec<usize> = (0..3)
+            .map(|l| ab.actions_of_label(NodeId::ROOT, l).count())
+            .collect();
+        assert_eq!(counts, [2, 1, 4]);
+        let all: Vec<ActionId> = ab.actions(NodeId::ROOT).collect();
+        ab.set_q(all[1], Fix::from_num(1));
+        ab.set_q(all[5], Fix::from_num(1));
+        let mut rng = Pcg32::new(3, 3);
+        let mut hits = [0u32; 2];
+        for _ in 0..2000 {
+            let g = ab.greedy(NodeId::ROOT, &mut rng).unwrap();
+            assert!(g == all[1] || g == all[5]);
+            hits[usize::from(g == all[5])] += 1;
+        }
+        assert!(hits.iter().all(|&h| (850..1150).contains(&h)), "{hits:?}");
+        let mut per_label = [0u32; 3];
+        for _ in 0..3000 {
+            let r = ab.random_action(NodeId::ROOT, &mut rng).unwrap();
+            per_label[usize::from(ab.label_of(r).unwrap())] += 1;
+        }
+        assert!(
+            per_label.iter().all(|&h| (850..1150).contains(&h)),
+            "{per_label:?}"
+        );
+    }
+
+    #[test]
+    fn full_arena_during_state_split_changes_nothing() {
+        let (s, a) = spaces();
+        // 3 roots + 4 copies of 3 = 15 fits, a second split of a child needs 12 more.
+        let mut b = Bufs::<f32>::new(64, 1, 20);
+        let mut ab = Abstraction::new(&s, &a, b.storage()).unwrap();
+        let ch = ab.bisect_state(NodeId::ROOT, &[0, 1]).unwrap();
+        assert_eq!(ab.apts().len(), 15);
+        let nodes: Vec<Node> = ab.tree().nodes().to_vec();
+        let apt: Vec<AptNode> = ab.apts().nodes().to_vec();
+        let (ns, na) = (ab.num_states(), ab.num_actions());
+        assert_eq!(
+            ab.bisect_state(ch.first, &[0, 1]),
+            Err(RefineError::Full(Arena::Actions))
+        );
+        let mut clf = LinearClassifier::EMPTY;
+        clf.n_classes = 2;
+        assert_eq!(
+            ab.split_state_classifier(ch.first, &clf),
+            Err(RefineError::Full(Arena::Actions))
+        );
+        assert_eq!(ab.tree().nodes(), &nodes[..]);
+        assert_eq!(ab.apts().nodes(), &apt[..]);
+        assert_eq!((ab.num_states(), ab.num_actions()), (ns, na));
+        // Exactly full: 5 free slots, a kick bisection needs 4, then 1 is left.
+        let kick = ab.actions_of_label(ch.first, 2).next().unwrap();
+        ab.bisect_action(kick).unwrap();
+        let kick2 = ab
+            .actions_of_label(NodeId(ch.first.0 + 1), 2)
+            .next()
+            .unwrap();
+        assert_eq!(
+            ab.bisect_action(kick2),
+            Err(RefineError::Full(Arena::Actions))
+        );
+        let a0 = ab.actions_of_label(ch.first, 0).next().unwrap();
+        assert_eq!(ab.apts().free(), 1);
+        assert_eq!(ab.bisect_action(a0), Err(RefineError::Full(Arena::Actions)));
+    }
+
+    #[test]
+    fn initial_split_rounds() {
+        let (s, a) = spaces();
+        let mut b = Bufs::<f32>::new(64, 0, 1024);
+        let mut ab = Abstraction::new(&s, &a, b.storage()).unwrap();
+        ab.initial_split(&[&[0, 1], &[2, 2, 0]], 2).unwrap();
+        // x,y → 4; then flag and x again → 4 × 4.
+        assert_eq!(ab.num_states(), 16);
+        // Per state: label 0 → 4, label 1 → 1, label 2: real 4 intervals × integer 4 = 16.
+        for leaf in ab.leaves() {
+            assert_eq!(ab.actions(leaf).count(), 21);
+        }
+        assert_eq!(ab.num_actions(), 16 * 21);
+        assert_eq!(
+            ab.initial_split(&[&[7]], 0),
+            Err(RefineError::BadVariable(7))
+        );
+    }
+}

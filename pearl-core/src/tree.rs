@@ -1,1 +1,1084 @@
 //! The SPA-CAT arena: nodes (axis split, classifier split, leaf) and lookup as one walk.
+//!
+//! The SPA-CAT (paper, "State and Action Abstractions") is a tree over the state space whose
+//! leaves are the abstract states. An internal node splits its region either
+//!
+//! - by **axis bisection** ([`Node::Axis`], uniform refinement): `m ≤` [`MAX_AXIS_VARS`] chosen
+//!   variables are cut at their midpoints, giving `2^m` children stored contiguously; the child
+//!   index is the bit pattern "`s[vars[i]] ≥ mids[i]`" (bit `i` for the `i`-th split variable), or
+//! - by a **classifier** ([`Node::Classifier`], flexible refinement): an index into the classifier
+//!   arena; the child is [`LinearClassifier::predict`]. Its children share the parent's box.
+//!
+//! # Interval semantics (algorithm.md §1)
+//!
+//! A box is `[lo, hi)` per variable — lower bound inclusive, upper exclusive — except where `hi` is
+//! the space's upper bound, which is inclusive. [`SpaCat::lookup`] first **clamps** every value to
+//! the space's bounds (NaN goes to the lower bound, a missing trailing variable reads as its lower
+//! bound), so every `f32` vector, in range or not, reaches exactly one leaf; a value equal to the
+//! space's upper bound goes to the top child.
+//!
+//! Integer and flag variables: a box holds the integers in it (`ceil(lo) ..= ceil(hi) − 1`, or
+//! `..= floor(hi)` when the upper bound is closed). It is refinable while it holds at least two
+//! integers; it is cut on an integer boundary so each child holds at least one: the integers
+//! `{a..=b}` become `{a..=m}` and `{m+1..=b}` with `m = ⌊(a+b)/2⌋`, i.e. the split value is
+//! `m + 1`. (The reference cuts integer variables at the real midpoint; for an even number of
+//! integers the partition is the same, for an odd number the middle integer goes to the lower
+//! child here and to the upper child there. Its rule can also make empty children, which cannot
+//! happen here.) Continuous variables are refinable while wider than [`SplitRule::min_width`]
+//! (default 0.001) and cut at the exact `f32` midpoint (computed in `f64` and rounded once); the
+//! reference rounds the midpoint to 3 decimals in `float32`, available as
+//! [`Midpoint::Round3`].
+//!
+//! # Handles and memory
+//!
+//! Nodes live in a caller-lent slice (`&mut [Node]`, empty slots are [`Node::EMPTY`]); a
+//! [`NodeId`] is an index into it (at most 65 535 nodes are used). Children are always allocated
+//! after their parent, so lookup walks strictly increasing indices: it is one loop, bounded by the
+//! number of nodes, and can neither fail nor loop. A node that is split stays in the arena as an
+//! internal node; a [`NodeId`] that is not a leaf (a stale handle after a split, or an index past
+//! the used part) makes the leaf-only operations return [`RefineError::NotALeaf`] or `None`.
+//!
+//! RAM cost (checked by a unit test): one [`Node`] is **28 bytes**; one [`LinearClassifier`] is
+//! 1 864 bytes (its fixed-size weight matrix), and only flexible refinement uses them (one per
+//! classifier split). A uniform split of `m` variables uses `2^m` nodes and leaves the parent in
+//! place, so a tree with `L` leaves built by `m`-variable splits has about `L·2^m/(2^m − 1)`
+//! nodes: size the node arena at about twice the expected number of abstract states (Office:
+//! ~500 states → 1 024 nodes, 28 KiB; Soccer-uniform: ~700 states → 2 048 nodes, 56 KiB).
+
+use crate::apt::ActionId;
+use crate::space::{MAX_STATE_VARS, StateSpace, VarKind};
+use crate::svm::{LinearClassifier, MAX_CLASSES};
+
+/// Most variables one axis split can cut at once (`2^4 = 16` children). Larger requests (e.g.
+/// Soccer's initial split of 9 variables) are done by [`crate::q::Abstraction::initial_split`] as
+/// consecutive splits of at most this many variables, which gives the same partition.
+pub const MAX_AXIS_VARS: usize = 4;
+
+/// Most nodes a SPA-CAT uses (ids are `u16`, `u16::MAX` is [`NodeId::NONE`]).
+pub const MAX_NODES: usize = u16::MAX as usize;
+
+/// A handle to a SPA-CAT node: its index in the node arena.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct NodeId(pub u16);
+
+impl NodeId {
+    /// No node (the root's parent).
+    pub const NONE: NodeId = NodeId(u16::MAX);
+    /// The root of every SPA-CAT.
+    pub const ROOT: NodeId = NodeId(0);
+    /// The index as `usize`.
+    #[inline]
+    pub const fn index(self) -> usize {
+        self.0 as usize
+    }
+}
+
+/// What a leaf records about its action parameter trees (set by [`crate::q::Abstraction`]).
+///
+/// The APT roots of the leaf's labels are the consecutive ids `first_action + label`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct LeafData {
+    /// The APT root of label 0; label `l`'s root is `first_action + l`.
+    pub first_action: ActionId,
+    /// Number of APT nodes (internal and leaf) in this leaf's APTs.
+    pub apt_nodes: u32,
+    /// Number of abstract actions (APT leaves) of this leaf, over all labels.
+    pub actions: u32,
+}
+
+impl LeafData {
+    /// A leaf without APTs.
+    pub const EMPTY: LeafData = LeafData {
+        first_action: ActionId::NONE,
+        apt_nodes: 0,
+        actions: 0,
+    };
+}
+
+/// One slot of the SPA-CAT node arena.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Node {
+    /// An unused slot.
+    Empty,
+    /// An abstract state.
+    Leaf {
+        /// The parent node ([`NodeId::NONE`] for the root).
+        parent: NodeId,
+        /// The leaf's action parameter trees.
+        data: LeafData,
+    },
+    /// Bisection of `n_vars` variables at `mids`; `2^n_vars` children from `first_child` on.
+    Axis {
+        /// The parent node.
+        parent: NodeId,
+        /// The first of the `2^n_vars` contiguous children.
+        first_child: NodeId,
+        /// Number of split variables, `1..=MAX_AXIS_VARS`.
+        n_vars: u8,
+        /// The split variables (the first `n_vars` entries are used).
+        vars: [u8; MAX_AXIS_VARS],
+        /// The split values: `s[vars[i]] ≥ mids[i]` sets bit `i` of the child index.
+        mids: [f32; MAX_AXIS_VARS],
+    },
+    /// A classifier split: child `predict(s)` of the `n_children` contiguous children.
+    Classifier {
+        /// The parent node.
+        parent: NodeId,
+        /// The first of the `n_children` contiguous children.
+        first_child: NodeId,
+        /// Number of children (= the classifier's classes), `2..=MAX_CLASSES`.
+        n_children: u8,
+        /// Index into the classifier arena.
+        classifier: u16,
+    },
+}
+
+impl Node {
+    /// An empty slot, for `vec![Node::EMPTY; n]` or a `static` array.
+    pub const EMPTY: Node = Node::Empty;
+
+    /// The parent of a used node (`None` for the root and for empty slots).
+    pub fn parent(&self) -> Option<NodeId> {
+        let p = match self {
+            Node::Empty => return None,
+            Node::Leaf { parent, .. }
+            | Node::Axis { parent, .. }
+            | Node::Classifier { parent, .. } => *parent,
+        };
+        if p == NodeId::NONE { None } else { Some(p) }
+    }
+
+    /// `true` for a leaf.
+    pub fn is_leaf(&self) -> bool {
+        matches!(self, Node::Leaf { .. })
+    }
+}
+
+/// How boxes are cut.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub struct SplitRule {
+    /// A real interval is refinable while `hi − lo > min_width` (algorithm.md §1: 0.001).
+    pub min_width: f32,
+    /// Where a real interval is cut.
+    pub midpoint: Midpoint,
+}
+
+impl SplitRule {
+    /// `min_width` 0.001, exact midpoints.
+    pub const DEFAULT: SplitRule = SplitRule {
+        min_width: 0.001,
+        midpoint: Midpoint::Exact,
+    };
+    /// A rule with the given minimum width and midpoint.
+    pub const fn new(min_width: f32, midpoint: Midpoint) -> Self {
+        SplitRule {
+            min_width,
+            midpoint,
+        }
+    }
+}
+
+impl Default for SplitRule {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
+}
+
+/// Where a real interval `[lo, hi)` is cut.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub enum Midpoint {
+    /// `(lo + hi) / 2` computed in `f64` and rounded once to `f32` (pearl's default).
+    Exact,
+    /// The reference's rule: the midpoint rounded to 3 decimals (`round(x·1000)/1000`, half away
+    /// from zero), as `f32`. When that value is not strictly inside `(lo, hi)` the exact
+    /// midpoint is used instead, so no child is ever empty.
+    Round3,
+}
+
+/// Which arena an error is about.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub enum Arena {
+    /// SPA-CAT nodes.
+    Nodes,
+    /// Classifiers of classifier splits.
+    Classifiers,
+    /// APT nodes (the usable size is the smaller of the APT and Q slices).
+    Actions,
+    /// Q values.
+    Q,
+    /// TD(λ) traces.
+    Traces,
+}
+
+impl core::fmt::Display for Arena {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            Arena::Nodes => "SPA-CAT node",
+            Arena::Classifiers => "classifier",
+            Arena::Actions => "APT node",
+            Arena::Q => "Q-value",
+            Arena::Traces => "trace",
+        })
+    }
+}
+
+/// Why a structure could not be built.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub enum NewError {
+    /// The arena has no slot (or too few for the initial structure).
+    TooSmall(Arena),
+    /// The action space has no label, so no abstract action could exist.
+    NoActions,
+}
+
+impl core::fmt::Display for NewError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            NewError::TooSmall(a) => write!(f, "the {a} arena is too small"),
+            NewError::NoActions => f.write_str("the action space has no label"),
+        }
+    }
+}
+
+impl core::error::Error for NewError {}
+
+/// Why a refinement was refused. In every case the abstraction is left exactly as it was.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub enum RefineError {
+    /// The arena has no room for the new nodes (an ordinary outcome: refinement stops).
+    Full(Arena),
+    /// The handle is not a current leaf (an internal node, a stale or foreign handle).
+    NotALeaf,
+    /// A requested variable (or every parameter) cannot be cut any more.
+    NotRefinable,
+    /// A variable index is out of range or repeated; the index.
+    BadVariable(usize),
+    /// An empty variable list, or more than [`MAX_AXIS_VARS`] variables.
+    BadVariableCount,
+    /// A classifier with fewer than 2 or more than [`MAX_CLASSES`] classes.
+    BadClassifier,
+}
+
+impl core::fmt::Display for RefineError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            RefineError::Full(a) => write!(f, "the {a} arena is full"),
+            RefineError::NotALeaf => f.write_str("not a current leaf"),
+            RefineError::NotRefinable => f.write_str("not refinable"),
+            RefineError::BadVariable(v) => write!(f, "variable {v} is out of range or repeated"),
+            RefineError::BadVariableCount => {
+                write!(f, "an axis split needs 1..={MAX_AXIS_VARS} variables")
+            }
+            RefineError::BadClassifier => {
+                write!(f, "a classifier split needs 2..={MAX_CLASSES} classes")
+            }
+        }
+    }
+}
+
+impl core::error::Error for RefineError {}
+
+/// A contiguous run of sibling nodes: the children of one split.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Children {
+    /// The first child.
+    pub first: NodeId,
+    /// How many children.
+    pub len: u16,
+}
+
+impl Children {
+    /// The children's ids, in order.
+    pub fn iter(&self) -> impl Iterator<Item = NodeId> + use<> {
+        let first = self.first.0;
+        (0..self.len).map(move |i| NodeId(first.saturating_add(i)))
+    }
+    /// Whether `id` is one of these children.
+    pub fn contains(&self, id: NodeId) -> bool {
+        id.0 >= self.first.0 && u32::from(id.0) < u32::from(self.first.0) + u32::from(self.len)
+    }
+}
+
+/// The box of a node: per variable `[lo, hi)`, or `[lo, hi]` where the bound is the space's own
+/// upper bound (bit `v` of `closed`). Integer variables hold the integers in the box.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StateBox {
+    /// Number of variables.
+    pub n: u8,
+    /// Per variable: its kind.
+    pub kinds: [VarKind; MAX_STATE_VARS],
+    /// Per variable: the inclusive lower bound.
+    pub lo: [f32; MAX_STATE_VARS],
+    /// Per variable: the upper bound (exclusive unless closed).
+    pub hi: [f32; MAX_STATE_VARS],
+    /// Bit `v`: the upper bound of variable `v` is inclusive (it is the space's upper bound).
+    pub closed: u32,
+}
+
+impl StateBox {
+    /// Whether `s` lies in the box (lower inclusive, upper exclusive unless closed). `s` must
+    /// have the box's length.
+    pub fn contains(&self, s: &[f32]) -> bool {
+        let n = usize::from(self.n);
+        if s.len() != n {
+            return false;
+        }
+        (0..n).all(|v| {
+            let x = s.get(v).copied().unwrap_or(f32::NAN);
+            let lo = self.lo.get(v).copied().unwrap_or(0.0);
+            let hi = self.hi.get(v).copied().unwrap_or(0.0);
+            x >= lo && (x < hi || (self.closed & (1 << v) != 0 && x <= hi))
+        })
+    }
+
+    /// Whether variable `v` of this box can be cut under `rule`.
+    pub fn is_refinable(&self, v: usize, rule: &SplitRule) -> bool {
+        self.split_value(v, rule).is_some()
+    }
+
+    /// The value variable `v` would be cut at, if it is refinable.
+    pub fn split_value(&self, v: usize, rule: &SplitRule) -> Option<f32> {
+        if v >= usize::from(self.n) {
+            return None;
+        }
+        let integer = !matches!(self.kinds.get(v)?, VarKind::Continuous);
+        split_value(
+            integer,
+            *self.lo.get(v)?,
+            *self.hi.get(v)?,
+            self.closed & (1 << v) != 0,
+            rule,
+        )
+    }
+}
+
+/// The integers `first ..= last` held by `[lo, hi)` (or `[lo, hi]` if `closed`); empty when
+/// `first > last`. Shared by state boxes and APT parameter boxes.
+pub(crate) fn integer_range(lo: f32, hi: f32, closed: bool) -> (i64, i64) {
+    let first = crate::math::ceil(f64::from(lo)) as i64;
+    let last = if closed {
+        crate::math::floor(f64::from(hi)) as i64
+    } else {
+        (crate::math::ceil(f64::from(hi)) as i64).saturating_sub(1)
+    };
+    (first, last)
+}
+
+/// The split value of one interval, or `None` if it is not refinable (algorithm.md §1).
+///
+/// Integer intervals `{a..=b}` (`b ≥ a + 1`) split at `⌊(a+b)/2⌋ + 1`; real intervals wider than
+/// `min_width` split at the midpoint chosen by `rule` (strictly inside the interval).
+pub(crate) fn split_value(
+    integer: bool,
+    lo: f32,
+    hi: f32,
+    closed: bool,
+    rule: &SplitRule,
+) -> Option<f32> {
+    if !(lo.is_finite() && hi.is_finite()) {
+        return None;
+    }
+    if integer {
+        let (a, b) = integer_range(lo, hi, closed);
+        if b.saturating_sub(a) < 1 {
+            return None;
+        }
+        let m = a.saturating_add(b).div_euclid(2);
+        let t = m.saturating_add(1) as f32;
+        // Each side must keep an integer: a < t ≤ b (exact for |t| < 2^24).
+        (t > lo && t <= hi).then_some(t)
+    } else {
+        let width = f64::from(hi) - f64::from(lo);
+        if width.is_nan() || width <= f64::from(rule.min_width) {
+            return None;
+        }
+        let exact = ((f64::from(lo) + f64::from(hi)) * 0.5) as f32;
+        let mid = match rule.midpoint {
+            Midpoint::Exact => exact,
+            Midpoint::Round3 => {
+                let r = (crate::math::round(((f64::from(lo) + f64::from(hi)) * 0.5) * 1000.0)
+                    / 1000.0) as f32;
+                if r > lo && r < hi { r } else { exact }
+            }
+        };
+        (mid > lo && mid < hi).then_some(mid)
+    }
+}
+
+/// The SPA-CAT: a tree over the state space in caller-lent arenas.
+#[derive(Debug)]
+pub struct SpaCat<'a> {
+    nodes: &'a mut [Node],
+    classifiers: &'a mut [LinearClassifier],
+    len: u16,
+    n_classifiers: u16,
+    n_leaves: u16,
+    n_vars: u8,
+    kinds: [VarKind; MAX_STATE_VARS],
+    lo: [f32; MAX_STATE_VARS],
+    hi: [f32; MAX_STATE_VARS],
+    rule: SplitRule,
+}
+
+impl<'a> SpaCat<'a> {
+    /// A SPA-CAT over `space` with a single leaf (the root), default [`SplitRule`].
+    ///
+    /// `nodes` and `classifiers` are the arenas (only the first [`MAX_NODES`] node slots are
+    /// used; `classifiers` may be empty when only uniform refinement is used). Bounds are stored
+    /// as `f32`.
+    ///
+    /// # Errors
+    /// [`NewError::TooSmall`]`(Nodes)` when `nodes` is empty.
+    pub fn new(
+        space: &StateSpace,
+        nodes: &'a mut [Node],
+        classifiers: &'a mut [LinearClassifier],
+    ) -> Result<Self, NewError> {
+        Self::with_rule(space, nodes, classifiers, SplitRule::DEFAULT)
+    }
+
+    /// As [`SpaCat::new`] with an explicit split rule.
+    ///
+    /// # Errors
+    /// [`NewError::TooSmall`]`(Nodes)` when `nodes` is empty.
+    pub fn with_rule(
+        space: &StateSpace,
+        nodes: &'a mut [Node],
+        classifiers: &'a mut [LinearClassifier],
+        rule: SplitRule,
+    ) -> Result<Self, NewError> {
+        let cap = nodes.len().min(MAX_NODES);
+        let nodes = match nodes.get_mut(..cap) {
+            Some(n) if !n.is_empty() => n,
+            _ => return Err(NewError::TooSmall(Arena::Nodes)),
+        };
+        let ccap = classifiers.len().min(usize::from(u16::MAX));
+        let classifiers = classifiers.get_mut(..ccap).unwrap_or_default();
+        let mut kinds = [VarKind::Continuous; MAX_STATE_VARS];
+        let mut lo = [0.0f32; MAX_STATE_VARS];
+        let mut hi = [0.0f32; MAX_STATE_VARS];
+        for (i, v) in space.vars().iter().enumerate().take(MAX_STATE_VARS) {
+            kinds[i] = v.kind;
+            lo[i] = v.low as f32;
+            hi[i] = v.high as f32;
+        }
+        nodes[0] = Node::Leaf {
+            parent: NodeId::NONE,
+            data: LeafData::EMPTY,
+        };
+        Ok(SpaCat {
+            nodes,
+            classifiers,
+            len: 1,
+            n_classifiers: 0,
+            n_leaves: 1,
+            n_vars: space.len().min(MAX_STATE_VARS) as u8,
+            kinds,
+            lo,
+            hi,
+            rule,
+        })
+    }
+
+    /// The split rule.
+    pub fn rule(&self) -> &SplitRule {
+        &self.rule
+    }
+    /// Number of state variables.
+    pub fn n_vars(&self) -> usize {
+        usize::from(self.n_vars)
+    }
+    /// The used nodes (index = [`NodeId`]).
+    pub fn nodes(&self) -> &[Node] {
+        self.nodes.get(..usize::from(self.len)).unwrap_or_default()
+    }
+    /// The node `id`, if used.
+    pub fn node(&self, id: NodeId) -> Option<&Node> {
+        self.nodes().get(id.index())
+    }
+    /// Number of used nodes.
+    pub fn len(&self) -> usize {
+        usize::from(self.len)
+    }
+    /// Always `false`: the root always exists.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+    /// Number of node slots.
+    pub fn capacity(&self) -> usize {
+        self.nodes.len()
+    }
+    /// Number of free node slots.
+    pub fn free(&self) -> usize {
+        self.capacity().saturating_sub(self.len())
+    }
+    /// Number of leaves (abstract states).
+    pub fn num_leaves(&self) -> usize {
+        usize::from(self.n_leaves)
+    }
+    /// Number of classifiers stored / classifier slots.
+    pub fn classifiers_used(&self) -> (usize, usize) {
+        (usize::from(self.n_classifiers), self.classifiers.len())
+    }
+    /// The classifier of a classifier node.
+    pub fn classifier(&self, id: NodeId) -> Option<&LinearClassifier> {
+        match self.node(id)? {
+            Node::Classifier { classifier, .. } => self.classifiers.get(usize::from(*classifier)),
+            _ => None,
+        }
+    }
+    /// Whether `id` is a current leaf.
+    pub fn is_leaf(&self, id: NodeId) -> bool {
+        self.node(id).is_some_and(Node::is_leaf)
+    }
+    /// The children of an internal node.
+    pub fn children(&self, id: NodeId) -> Option<Children> {
+        match self.node(id)? {
+            Node::Axis {
+                first_child,
+                n_vars,
+                ..
+            } => Some(Children {
+                first: *first_child,
+                len: 1u16 << (*n_vars).min(MAX_AXIS_VARS as u8),
+            }),
+            Node::Classifier {
+                first_child,
+                n_children,
+                ..
+            } => Some(Children {
+                first: *first_child,
+                len: u16::from(*n_children),
+            }),
+            _ => None,
+        }
+    }
+    /// The leaves, in id order.
+    pub fn leaves(&self) -> impl Iterator<Item = NodeId> + '_ {
+        self.nodes()
+            .iter()
+            .enumerate()
+            .filter(|(_, n)| n.is_leaf())
+            .map(|(i, _)| NodeId(i as u16))
+    }
+    /// The APT record of a leaf.
+    pub fn leaf_data(&self, id: NodeId) -> Option<LeafData> {
+        match self.node(id)? {
+            Node::Leaf { data, .. } => Some(*data),
+            _ => None,
+        }
+    }
+    /// Sets the APT record of a leaf; `false` if `id` is not a leaf.
+    pub(crate) fn set_leaf_data(&mut self, id: NodeId, new: LeafData) -> bool {
+        let len = self.len();
+        match self
+            .nodes
+            .get_mut(..len)
+            .and_then(|n| n.get_mut(id.index()))
+        {
+            Some(Node::Leaf { data, .. }) => {
+                *data = new;
+                true
+            }
+            _ => false,
+        }
+    }
+
+    /// The leaf (abstract state) of state `s` (algorithm.md §1: every state maps to exactly one
+    /// leaf).
+    ///
+    /// Each value is first clamped to the space's bounds (NaN to the lower bound; variables
+    /// missing from `s` read as their lower bound; extra values are ignored). The walk is one
+    /// loop over strictly increasing node ids, so it ends within [`SpaCat::len`] steps; on a
+    /// well-formed tree (the only kind this type builds) it always ends at a leaf.
+    pub fn lookup(&self, s: &[f32]) -> NodeId {
+        let x = self.clamp_state(s);
+        self.lookup_clamped(&x)
+    }
+
+    /// `s` clamped to the space (see [`SpaCat::lookup`]).
+    pub fn clamp_state(&self, s: &[f32]) -> [f32; MAX_STATE_VARS] {
+        let mut x = [0.0f32; MAX_STATE_VARS];
+        let n = self.n_vars();
+        for (v, xv) in x.iter_mut().enumerate().take(n) {
+            let lo = self.lo[v];
+            let raw = s.get(v).copied().unwrap_or(lo);
+            *xv = crate::math::clampf(raw, lo, self.hi[v]);
+        }
+        x
+    }
+
+    fn lookup_clamped(&self, x: &[f32; MAX_STATE_VARS]) -> NodeId {
+        let nodes = self.nodes();
+        let mut id = 0usize;
+        for _ in 0..nodes.len() {
+            let next = match nodes.get(id) {
+                Some(Node::Axis {
+                    first_child,
+                    n_vars,
+                    vars,
+                    mids,
+                    ..
+                }) => {
+                    let mut c = 0usize;
+                    for i in 0..usize::from(*n_vars).min(MAX_AXIS_VARS) {
+                        let v = usize::from(vars[i]);
+                        if x.get(v).copied().unwrap_or(f32::NAN) >= mids[i] {
+                            c |= 1 << i;
+                        }
+                    }
+                    first_child.index() + c
+                }
+                Some(Node::Classifier {
+                    first_child,
+                    n_children,
+                    classifier,
+                    ..
+                }) => {
+                    let c = self
+                        .classifiers
+                        .get(usize::from(*classifier))
+                        .map_or(0, |clf| clf.predict(&x[..self.n_vars()]));
+                    first_child.index() + c.min(usize::from(*n_children).saturating_sub(1))
+                }
+                _ => break,
+            };
+            if next <= id || next >= nodes.len() {
+                break;
+            }
+            id = next;
+        }
+        NodeId(id as u16)
+    }
+
+    /// The depth of node `id` (the root has depth 0), or `None` for an unused id.
+    pub fn depth(&self, id: NodeId) -> Option<usize> {
+        self.node(id)?;
+        let mut d = 0;
+        let mut cur = id;
+        while let Some(p) = self.node(cur).and_then(Node::parent) {
+            if p >= cur {
+                break;
+            }
+            d += 1;
+            cur = p;
+        }
+        Some(d)
+    }
+
+    /// The root box: the whole state space (every upper bound closed).
+    pub fn root_box(&self) -> StateBox {
+        let n = self.n_vars();
+        StateBox {
+            n: self.n_vars,
+            kinds: self.kinds,
+            lo: self.lo,
+            hi: self.hi,
+            closed: if n >= 32 { u32::MAX } else { (1u32 << n) - 1 },
+        }
+    }
+
+    /// The box of node `id` (classifier children share their parent's box), or `None` for an
+    /// unused id. Computed by walking to the root, `O(depth · MAX_AXIS_VARS)`.
+    pub fn state_box(&self, id: NodeId) -> Option<StateBox> {
+        self.node(id)?;
+        let mut b = self.root_box();
+        let mut cur = id;
+        while let Some(p) = self.node(cur).and_then(Node::parent) {
+            if p >= cur {
+                break;
+            }
+            if let Some(Node::Axis {
+                first_child,
+                n_vars,
+                vars,
+                mids,
+                ..
+            }) = self.node(p)
+            {
+                let c = cur.index().saturating_sub(first_child.index());
+                for i in 0..usize::from(*n_vars).min(MAX_AXIS_VARS) {
+                    let v = usize::from(vars[i]);
+                    if v >= MAX_STATE_VARS {
+                        continue;
+                    }
+                    if c & (1 << i) != 0 {
+                        if mids[i] > b.lo[v] {
+                            b.lo[v] = mids[i];
+                        }
+                    } else if mids[i] <= b.hi[v] {
+                        b.hi[v] = mids[i];
+                        b.closed &= !(1u32 << v);
+                    }
+                }
+            }
+            cur = p;
+        }
+        Some(b)
+    }
+
+    /// Whether variable `var` of leaf `id` can be cut (algorithm.md §1); `false` for a non-leaf
+    /// or an out-of-range variable.
+    pub fn is_refinable_var(&self, id: NodeId, var: usize) -> bool {
+        self.is_leaf(id)
+            && self
+                .state_box(id)
+                .is_some_and(|b| b.is_refinable(var, &self.rule))
+    }
+
+    /// Validates an axis split of `leaf` on `vars` without changing anything: returns the split
+    /// values (in the order of `vars`) and the number of children.
+    ///
+    /// # Errors
+    /// As [`SpaCat::bisect`].
+    pub fn plan_bisect(
+        &self,
+        leaf: NodeId,
+        vars: &[usize],
+    ) -> Result<([f32; MAX_AXIS_VARS], u16), RefineError> {
+        if !self.is_leaf(leaf) {
+            return Err(RefineError::NotALeaf);
+        }
+        if vars.is_empty() || vars.len() > MAX_AXIS_VARS {
+            return Err(RefineError::BadVariableCount);
+        }
+        let b = self.state_box(leaf).ok_or(RefineError::NotALeaf)?;
+        let mut mids = [0.0f32; MAX_AXIS_VARS];
+        for (i, &v) in vars.iter().enumerate() {
+            if v >= self.n_vars() || vars.get(..i).is_some_and(|prev| prev.contains(&v)) {
+                return Err(RefineError::BadVariable(v));
+            }
+            mids[i] = b
+                .split_value(v, &self.rule)
+                .ok_or(RefineError::NotRefinable)?;
+        }
+        let n = 1u16 << vars.len();
+        if self.free() < usize::from(n) {
+            return Err(RefineError::Full(Arena::Nodes));
+        }
+        Ok((mids, n))
+    }
+
+    /// Uniform refinement (paper "Learning Abstraction Trees"): bisects leaf `leaf` on the
+    /// variables `vars` (each at its midpoint), making `2^vars.len()` new leaves stored
+    /// contiguously; child `c` lies in the upper half of `vars[i]` iff bit `i` of `c` is set. The
+    /// children start with [`LeafData::EMPTY`].
+    ///
+    /// # Errors
+    /// [`RefineError::NotALeaf`], [`RefineError::BadVariableCount`] (none or more than
+    /// [`MAX_AXIS_VARS`]), [`RefineError::BadVariable`] (out of range or repeated),
+    /// [`RefineError::NotRefinable`] (some variable cannot be cut),
+    /// [`RefineError::Full`]`(Nodes)`. On error nothing changes.
+    pub fn bisect(&mut self, leaf: NodeId, vars: &[usize]) -> Result<Children, RefineError> {
+        let (mids, n) = self.plan_bisect(leaf, vars)?;
+        let mut vs = [0u8; MAX_AXIS_VARS];
+        for (i, &v) in vars.iter().enumerate().take(MAX_AXIS_VARS) {
+            vs[i] = v as u8;
+        }
+        let node = Node::Axis {
+            parent: self
+                .node(leaf)
+                .and_then(Node::parent)
+                .unwrap_or(NodeId::NONE),
+            first_child: NodeId(self.len),
+            n_vars: vars.len() as u8,
+            vars: vs,
+            mids,
+        };
+        self.attach(leaf, node, n)
+    }
+
+    /// Flexible refinement (paper "Learning flexible refinements"): splits leaf `leaf` by the
+    /// classifier `clf` into `clf.n_classes` new leaves (child `c` = class `c`), which share the
+    /// parent's box. The classifier is copied into the classifier arena.
+    ///
+    /// # Errors
+    /// [`RefineError::NotALeaf`], [`RefineError::BadClassifier`] (fewer than 2 or more than
+    /// [`MAX_CLASSES`] classes), [`RefineError::Full`]`(Nodes)` or `(Classifiers)`. On error
+    /// nothing changes.
+    pub fn split_classifier(
+        &mut self,
+        leaf: NodeId,
+        clf: &LinearClassifier,
+    ) -> Result<Children, RefineError> {
+        let n = self.plan_classifier(leaf, clf)?;
+        let ci = self.n_classifiers;
+        let slot = self
+            .classifiers
+            .get_mut(usize::from(ci))
+            .ok_or(RefineError::Full(Arena::Classifiers))?;
+        slot.clone_from(clf);
+        let node = Node::Classifier {
+            parent: self
+                .node(leaf)
+                .and_then(Node::parent)
+                .unwrap_or(NodeId::NONE),
+            first_child: NodeId(self.len),
+            n_children: n as u8,
+            classifier: ci,
+        };
+        let ch = self.attach(leaf, node, n)?;
+        self.n_classifiers = ci.saturating_add(1);
+        Ok(ch)
+    }
+
+    /// Validates a classifier split without changing anything; returns the number of children.
+    ///
+    /// # Errors
+    /// As [`SpaCat::split_classifier`].
+    pub fn plan_classifier(
+        &self,
+        leaf: NodeId,
+        clf: &LinearClassifier,
+    ) -> Result<u16, RefineError> {
+        if !self.is_leaf(leaf) {
+            return Err(RefineError::NotALeaf);
+        }
+        let n = usize::from(clf.n_classes);
+        if !(2..=MAX_CLASSES).contains(&n) {
+            return Err(RefineError::BadClassifier);
+        }
+        if usize::from(self.n_classifiers) >= self.classifiers.len() {
+            return Err(RefineError::Full(Arena::Classifiers));
+        }
+        if self.free() < n {
+            return Err(RefineError::Full(Arena::Nodes));
+        }
+        Ok(n as u16)
+    }
+
+    /// Turns `leaf` into the internal node `node` and appends `n` leaf children.
+    fn attach(&mut self, leaf: NodeId, node: Node, n: u16) -> Result<Children, RefineError> {
+        let first = self.len;
+        let end = usize::from(first) + usize::from(n);
+        if end > self.nodes.len() {
+            return Err(RefineError::Full(Arena::Nodes));
+        }
+        let slot = self
+            .nodes
+            .get_mut(leaf.index())
+            .ok_or(RefineError::NotALeaf)?;
+        *slot = node;
+        for child in self.nodes.iter_mut().take(end).skip(usize::from(first)) {
+            *child = Node::Leaf {
+                parent: leaf,
+                data: LeafData::EMPTY,
+            };
+        }
+        self.len = end as u16;
+        self.n_leaves = self.n_leaves.saturating_add(n).saturating_sub(1);
+        Ok(Children {
+            first: NodeId(first),
+            len: n,
+        })
+    }
+
+    /// Undoes the last split, which must have produced `children` from `leaf` with record
+    /// `data`: used to roll back a refinement whose APT copy failed.
+    pub(crate) fn undo_split(&mut self, leaf: NodeId, data: LeafData, children: Children) {
+        if u32::from(children.first.0) + u32::from(children.len) != u32::from(self.len) {
+            return;
+        }
+        let parent = self
+            .node(leaf)
+            .and_then(Node::parent)
+            .unwrap_or(NodeId::NONE);
+        if let Some(Node::Classifier { .. }) = self.node(leaf) {
+            self.n_classifiers = self.n_classifiers.saturating_sub(1);
+        }
+        for c in children.iter() {
+            if let Some(slot) = self.nodes.get_mut(c.index()) {
+                *slot = Node::EMPTY;
+            }
+        }
+        if let Some(slot) = self.nodes.get_mut(leaf.index()) {
+            *slot = Node::Leaf { parent, data };
+        }
+        self.len = children.first.0;
+        self.n_leaves = self.n_leaves.saturating_add(1).saturating_sub(children.len);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::space::Var;
+    use std::vec;
+
+    fn space() -> StateSpace {
+        StateSpace::new(&[
+            Var::continuous(0.0, 1.0),
+            Var::integer(0.0, 3.0),
+            Var::flag(),
+        ])
+        .unwrap()
+    }
+
+    #[test]
+    fn sizes() {
+        assert_eq!(core::mem::size_of::<Node>(), 28);
+        assert_eq!(core::mem::size_of::<LinearClassifier>(), 1864);
+    }
+
+    #[test]
+    fn zero_capacity_is_an_error() {
+        let s = space();
+        let mut nodes: [Node; 0] = [];
+        assert_eq!(
+            SpaCat::new(&s, &mut nodes, &mut []).err(),
+            Some(NewError::TooSmall(Arena::Nodes))
+        );
+    }
+
+    #[test]
+    fn bisect_and_lookup_with_boundaries() {
+        let s = space();
+        let mut nodes = vec![Node::EMPTY; 16];
+        let mut t = SpaCat::new(&s, &mut nodes, &mut []).unwrap();
+        let ch = t.bisect(NodeId::ROOT, &[0, 1]).unwrap();
+        assert_eq!(ch.len, 4);
+        assert_eq!(t.num_leaves(), 4);
+        // x at the midpoint goes up; city 2 = split value m+1 with m = 1.
+        assert_eq!(t.lookup(&[0.5, 2.0, 0.0]), NodeId(ch.first.0 + 3));
+        assert_eq!(t.lookup(&[0.4999, 1.0, 0.0]), ch.first);
+        // Upper bound of the space is inclusive; outside values are clamped.
+        assert_eq!(t.lookup(&[1.0, 3.0, 1.0]), NodeId(ch.first.0 + 3));
+        assert_eq!(t.lookup(&[7.0, -3.0, 1.0]), NodeId(ch.first.0 + 1));
+        assert_eq!(t.lookup(&[f32::NAN, f32::NAN, 1.0]), ch.first);
+        let b = t.state_box(NodeId(ch.first.0 + 1)).unwrap();
+        assert_eq!((b.lo[0], b.hi[0]), (0.5, 1.0));
+        assert_eq!((b.lo[1], b.hi[1]), (0.0, 2.0));
+        assert_eq!(b.closed & 0b11, 0b01);
+        // City box {0,1}: refinable once more; then {0} is not.
+        let lower = NodeId(ch.first.0);
+        assert!(t.is_refinable_var(lower, 1));
+        let ch2 = t.bisect(lower, &[1]).unwrap();
+        assert!(!t.is_refinable_var(ch2.first, 1));
+        assert_eq!(t.bisect(ch2.first, &[1]), Err(RefineError::NotRefinable));
+        assert_eq!(t.bisect(lower, &[0]), Err(RefineError::NotALeaf));
+        assert_eq!(
+            t.bisect(ch2.first, &[0, 0]),
+            Err(RefineError::BadVariable(0))
+        );
+        assert_eq!(t.bisect(ch2.first, &[5]), Err(RefineError::BadVariable(5)));
+    }
+
+    #[test]
+    fn odd_integer_box_and_degenerate_top() {
+        // {2, 3} closed at 3: split at 3 gives [2,3) = {2} and [3,3] = {3}.
+        let s = StateSpace::new(&[Var::integer(2.0, 3.0)]).unwrap();
+        let mut nodes = vec![Node::EMPTY; 8];
+        let mut t = SpaCat::new(&s, &mut nodes, &mut []).unwrap();
+        let ch = t.bisect(NodeId::ROOT, &[0]).unwrap();
+        assert_eq!(t.lookup(&[2.0]), ch.first);
+        assert_eq!(t.lookup(&[3.0]), NodeId(ch.first.0 + 1));
+        let lo = t.state_box(ch.first).unwrap();
+        assert_eq!((lo.lo[0], lo.hi[0], lo.closed), (2.0, 3.0, 0));
+        assert!(!t.is_refinable_var(ch.first, 0));
+        assert!(!t.is_refinable_var(NodeId(ch.first.0 + 1), 0));
+        // {0,1,2}: lower child {0,1}.
+        assert_eq!(
+            split_value(true, 0.0, 2.0, true, &SplitRule::DEFAULT),
+            Some(2.0)
+        );
+        assert_eq!(
+            split_value(true, 0.0, 2.0, false, &SplitRule::DEFAULT),
+            Some(1.0)
+        );
+        assert_eq!(
+            split_value(true, 0.0, 1.0, false, &SplitRule::DEFAULT),
+            None
+        );
+    }
+
+    #[test]
+    fn midpoint_rules() {
+        let exact = SplitRule::DEFAULT;
+        let r3 = SplitRule::new(0.001, Midpoint::Round3);
+        assert_eq!(
+            split_value(false, 0.0, 0.3337, false, &exact),
+            Some(0.16685)
+        );
+        assert_eq!(split_value(false, 0.0, 0.3337, false, &r3), Some(0.167));
+        // Too narrow.
+        assert_eq!(split_value(false, 0.0, 0.001, false, &exact), None);
+        assert_eq!(
+            split_value(false, 0.0, 0.0011, false, &exact),
+            Some(0.00055)
+        );
+        assert_eq!(split_value(false, 0.0, 0.0011, false, &r3), Some(0.001));
+        // Round3 would give 0.0 (= lo): the exact midpoint is used.
+        let fine = SplitRule::new(0.0001, Midpoint::Round3);
+        assert_eq!(split_value(false, 0.0, 0.0009, false, &fine), Some(0.00045));
+    }
+
+    #[test]
+    fn full_arena_leaves_tree_unchanged() {
+        let s = space();
+        let mut nodes = vec![Node::EMPTY; 5];
+        let mut t = SpaCat::new(&s, &mut nodes, &mut []).unwrap();
+        t.bisect(NodeId::ROOT, &[0, 1]).unwrap();
+        assert_eq!(t.free(), 0);
+        let before: std::vec::Vec<Node> = t.nodes().to_vec();
+        assert_eq!(
+            t.bisect(NodeId(1), &[0]),
+            Err(RefineError::Full(Arena::Nodes))
+        );
+        let mut clf = LinearClassifier::EMPTY;
+        clf.n_classes = 2;
+        assert_eq!(
+            t.split_classifier(NodeId(1), &clf),
+            Err(RefineError::Full(Arena::Classifiers))
+        );
+        assert_eq!(t.nodes(), &before[..]);
+    }
+
+    #[test]
+    fn classifier_split() {
+        let s = space();
+        let mut nodes = vec![Node::EMPTY; 8];
+        let mut clfs = vec![LinearClassifier::EMPTY; 1];
+        let mut t = SpaCat::new(&s, &mut nodes, &mut clfs).unwrap();
+        let mut clf = LinearClassifier::EMPTY;
+        clf.n_features = 1;
+        clf.n_classes = 2;
+        clf.vars[0] = 0;
+        clf.scale[0] = 1.0;
+        clf.weights[1][0] = 1.0;
+        clf.bias[1] = -0.25; // class 1 iff x > 0.25
+        let mut bad = clf.clone();
+        bad.n_classes = 1;
+        assert_eq!(
+            t.split_classifier(NodeId::ROOT, &bad),
+            Err(RefineError::BadClassifier)
+        );
+        let ch = t.split_classifier(NodeId::ROOT, &clf).unwrap();
+        assert_eq!(t.lookup(&[0.1, 0.0, 0.0]), ch.first);
+        assert_eq!(t.lookup(&[0.9, 0.0, 0.0]), NodeId(ch.first.0 + 1));
+        assert_eq!(t.lookup(&[9.0, 0.0, 0.0]), NodeId(ch.first.0 + 1));
+        assert_eq!(t.state_box(ch.first), Some(t.root_box()));
+        assert_eq!(t.depth(ch.first), Some(1));
+        assert_eq!(
+            t.split_classifier(ch.first, &clf),
+            Err(RefineError::Full(Arena::Classifiers))
+        );
+    }
+}

@@ -1,0 +1,854 @@
+//! The PEARL loop (paper Alg. 1; algorithm.md §2–4): act, execute an abstract action until the
+//! abstract state changes, learn with TD(λ), gather statistics, refine every `n_refine`
+//! episodes, evaluate greedily.
+//!
+//! The [`Agent`] owns nothing but borrowed arenas ([`AgentStorage`]), its configuration and its
+//! generators, so it runs on a device as well as on the host. A trial is
+//!
+//! ```text
+//! for episode in 1..=E:
+//!     train_episode            (ε-greedy, TD(λ), statistics; ε decays)
+//!     if episode % eval_every == 0:  evaluate (100 greedy episodes, own streams, no learning)
+//!     if episode % n_refine == 0 and episode < E:  refine (β decays, statistics cleared)
+//! ```
+//!
+//! which [`Agent::run`] performs; the host calls the same three methods itself to time them.
+//!
+//! Random streams (all [`Pcg32`], seeded from the trial's seed by [`Streams::new`]): the
+//! policy and parameter draws of training, the environment during training, the statistics'
+//! reservoir sampling, and — never touching the others — the policy and the environment of
+//! evaluation. So an evaluation does not change what training does next.
+
+use crate::apt::{ActionId, Sampling};
+use crate::env::Env;
+use crate::math::{self, Value};
+use crate::q::{Abstraction, Storage};
+use crate::refine::{self, ActionCandidate, Dispersion, SelectConfig, Selection, StateCandidate};
+use crate::rng::Pcg32;
+use crate::space::MAX_STATE_VARS;
+use crate::stats::{
+    BlockRef, ConcreteMemo, LeafStat, LeafStats, MemoSlot, PairStats, Sample, SamplePool, Welford,
+    state_key,
+};
+use crate::td::{TraceEntry, Traces};
+use crate::tree::{Children, MAX_AXIS_VARS, NewError, NodeId, RefineError};
+
+/// Which refinement paradigm splits abstract states.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
+pub enum Variant {
+    /// Bisection of the variables of largest spread (PEARL-uniform).
+    Uniform,
+    /// Clustering plus a linear SVM boundary (PEARL-flexible).
+    Flexible,
+}
+
+/// The β schedule of the heterogeneity (algorithm.md §3.7).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum BetaMode {
+    /// β annealed from `beta_start` by `beta_decay` per phase down to `beta_min` (default).
+    TdToV,
+    /// β = 1 always: TD-error dispersion only.
+    Td,
+    /// β = 0 always: value dispersion only.
+    V,
+}
+
+/// The discount applied to the bootstrap after a k-step abstract action.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum Bootstrap {
+    /// γ, whatever k (paper and reference; default).
+    Gamma,
+    /// γ^k (semi-MDP).
+    GammaK,
+}
+
+/// What flexible refinement clusters (algorithm.md §3.4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum ClusterValue {
+    /// J(s) = β·δ̂(s) + (1−β)·V̂(s) (paper eq. 4; default).
+    Paper,
+    /// δ̂(s) only (the reference).
+    TdOnly,
+}
+
+/// The agent's hyperparameters (paper tables 1–2; algorithm.md §5). Build with
+/// [`AgentConfig::new`] and change fields.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[non_exhaustive]
+pub struct AgentConfig {
+    /// Step size α.
+    pub alpha: f64,
+    /// Discount γ.
+    pub gamma: f64,
+    /// Trace decay λ.
+    pub lambda: f64,
+    /// ε at the first episode.
+    pub epsilon_start: f64,
+    /// ε ← max(ε·decay, ε_min) after every training episode.
+    pub epsilon_decay: f64,
+    /// Floor of ε.
+    pub epsilon_min: f64,
+    /// Most primitive steps in an episode (the learner's `h`).
+    pub horizon: u32,
+    /// Episodes between refinement phases.
+    pub n_refine: u32,
+    /// Episodes between greedy evaluations.
+    pub eval_every: u32,
+    /// Greedy episodes per evaluation.
+    pub eval_episodes: u32,
+    /// β at the start.
+    pub beta_start: f64,
+    /// β decrease per refinement phase.
+    pub beta_decay: f64,
+    /// Floor of β.
+    pub beta_min: f64,
+    /// The β schedule.
+    pub beta_mode: BetaMode,
+    /// Most states refined per phase.
+    pub k_cap: u32,
+    /// Most abstract actions refined per phase.
+    pub k_cap_actions: u32,
+    /// Variables a uniform state refinement bisects.
+    pub variables_to_split: u8,
+    /// Uniform or flexible state refinement.
+    pub variant: Variant,
+    /// Most clusters of a flexible split.
+    pub max_clusters: u8,
+    /// How concrete parameters are drawn from an abstract action.
+    pub sampling: Sampling,
+    /// Treat an episode cut by the horizon (`truncated`) as terminal in the TD target, as the
+    /// reference does (default `true`).
+    pub timeout_terminal: bool,
+    /// Bootstrap discount after a k-step abstract action.
+    pub bootstrap: Bootstrap,
+    /// TD-error dispersion measure.
+    pub td_dispersion: Dispersion,
+    /// Value dispersion measure.
+    pub value_dispersion: Dispersion,
+    /// What a flexible split clusters.
+    pub cluster_value: ClusterValue,
+    /// Refine abstract actions too (default `true`).
+    pub refine_actions: bool,
+}
+
+impl AgentConfig {
+    /// The paper's shared defaults with the given α, γ, λ and ε decay: ε 1 → 0.05,
+    /// n_refine 100, evaluations of 100 episodes every 100, β 1 → 0.15 by 0.02, uniform, k caps
+    /// 5/5, 2 variables per split, 3 clusters, uniform parameter draws, horizon 400.
+    pub const fn new(alpha: f64, gamma: f64, lambda: f64, epsilon_decay: f64) -> Self {
+        AgentConfig {
+            alpha,
+            gamma,
+            lambda,
+            epsilon_start: 1.0,
+            epsilon_decay,
+            epsilon_min: 0.05,
+            horizon: 400,
+            n_refine: 100,
+            eval_every: 100,
+            eval_episodes: 100,
+            beta_start: 1.0,
+            beta_decay: 0.02,
+            beta_min: 0.15,
+            beta_mode: BetaMode::TdToV,
+            k_cap: 5,
+            k_cap_actions: 5,
+            variables_to_split: 2,
+            variant: Variant::Uniform,
+            max_clusters: 3,
+            sampling: Sampling::Uniform,
+            timeout_terminal: true,
+            bootstrap: Bootstrap::Gamma,
+            td_dispersion: Dispersion::Sd,
+            value_dispersion: Dispersion::Sd,
+            cluster_value: ClusterValue::Paper,
+            refine_actions: true,
+        }
+    }
+}
+
+/// Every arena the agent borrows. Size each from the domain (see [`crate::q`] for the
+/// abstraction's, and the field docs here).
+pub struct AgentStorage<'a, V> {
+    /// The abstraction's arenas.
+    pub abstraction: Storage<'a, V>,
+    /// The Q snapshot of the interval: as long as `abstraction.q`.
+    pub snapshot: &'a mut [V],
+    /// Eligibility traces (16 is plenty for λ ≤ 0.1).
+    pub traces: &'a mut [TraceEntry<V>],
+    /// TD-error statistics, one per APT slot (as long as `abstraction.actions`).
+    pub pair_stats: &'a mut [Welford],
+    /// Per-state statistics, one per SPA-CAT node (as long as `abstraction.nodes`).
+    pub leaf_stats: &'a mut [LeafStat],
+    /// The sample pool of flexible refinement (`blocks × samples_per_state` slots; may be empty
+    /// for the uniform variant).
+    pub samples: &'a mut [Sample],
+    /// One reservoir handle per SPA-CAT node.
+    pub sample_refs: &'a mut [BlockRef],
+    /// Samples kept per abstract state and interval (the reservoir size; the pool holds
+    /// `samples.len() / samples_per_state` states' reservoirs).
+    pub samples_per_state: usize,
+    /// The concrete Q memo (may be empty: every lookup then falls back to the abstract value).
+    pub memo: &'a mut [MemoSlot],
+    /// Selection buffer of candidate states (at least `k_cap`; larger keeps the exact top-k
+    /// when many states are candidates).
+    pub state_candidates: &'a mut [StateCandidate],
+    /// Selection buffer of candidate actions (at least `k_cap_actions`).
+    pub action_candidates: &'a mut [ActionCandidate],
+}
+
+/// Why an [`Agent`] could not be built.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub enum AgentError {
+    /// An arena was too small for the initial abstraction.
+    New(NewError),
+    /// The initial split did not fit or named a bad variable.
+    Initial(RefineError),
+    /// The snapshot, statistics or trace storage is shorter than required (the name).
+    StorageTooSmall(&'static str),
+}
+
+impl core::fmt::Display for AgentError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            AgentError::New(e) => write!(f, "initial abstraction: {e}"),
+            AgentError::Initial(e) => write!(f, "initial split: {e}"),
+            AgentError::StorageTooSmall(what) => write!(f, "storage `{what}` is too small"),
+        }
+    }
+}
+
+impl core::error::Error for AgentError {}
+
+/// The generators of one trial, each its own PCG32 stream of the trial's seed.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Streams {
+    /// Training: the environment's draws.
+    pub env: Pcg32,
+    /// Evaluation: the policy's tie-breaks and parameter draws.
+    pub eval: Pcg32,
+    /// Evaluation: the environment's draws.
+    pub eval_env: Pcg32,
+}
+
+impl Streams {
+    /// Stream numbers: 0 training policy (inside the agent), 1 training environment,
+    /// 2 statistics (inside the agent), 3 evaluation policy, 4 evaluation environment.
+    pub const fn new(seed: u64) -> Self {
+        Streams {
+            env: Pcg32::from_seed_stream(seed, 1),
+            eval: Pcg32::from_seed_stream(seed, 3),
+            eval_env: Pcg32::from_seed_stream(seed, 4),
+        }
+    }
+}
+
+/// What one episode did.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct EpisodeStats {
+    /// The undiscounted return (sum of primitive rewards).
+    pub ret: f64,
+    /// The goal was reached.
+    pub success: bool,
+    /// Primitive steps.
+    pub steps: u32,
+    /// Abstract actions executed (macro steps).
+    pub decisions: u32,
+}
+
+/// What a greedy evaluation measured.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct EvalStats {
+    /// Fraction of episodes that reached the goal.
+    pub success_rate: f64,
+    /// Mean undiscounted return.
+    pub mean_return: f64,
+}
+
+/// What one refinement phase did.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct RefineReport {
+    /// The selection.
+    pub selection: Selection,
+    /// States actually split.
+    pub states_split: u32,
+    /// Abstract actions actually bisected (children of split states counted each).
+    pub actions_split: u32,
+    /// Selected states left alone (nothing to cut, or a flexible split skipped).
+    pub states_skipped: u32,
+    /// A split did not fit an arena: refinement stopped there.
+    pub arena_full: bool,
+    /// β used in this phase.
+    pub beta: f64,
+    /// The refinement fraction used.
+    pub fraction: f64,
+}
+
+/// The PEARL agent over value type `V` (`f32` or [`crate::math::Fix`]).
+pub struct Agent<'a, V: Value> {
+    cfg: AgentConfig,
+    abs: Abstraction<'a, V>,
+    snapshot: &'a mut [V],
+    traces: Traces<'a, V>,
+    pairs: PairStats<'a>,
+    leaves: LeafStats<'a>,
+    pool: SamplePool<'a>,
+    memo: ConcreteMemo<'a>,
+    state_sel: &'a mut [StateCandidate],
+    action_sel: &'a mut [ActionCandidate],
+    rng: Pcg32,
+    stats_rng: Pcg32,
+    epsilon: f64,
+    beta: f64,
+    last_success: f64,
+    episodes: u32,
+    full_events: u32,
+}
+
+/// The concrete state as `f32`, and how many variables it has.
+fn to_f32(obs: &[f64]) -> ([f32; MAX_STATE_VARS], usize) {
+    let mut s = [0.0f32; MAX_STATE_VARS];
+    let n = obs.len().min(MAX_STATE_VARS);
+    for (d, &x) in s.iter_mut().zip(obs.iter()) {
+        *d = x as f32;
+    }
+    (s, n)
+}
+
+impl<'a, V: Value> Agent<'a, V> {
+    /// An agent with the initial abstraction: the state variables of `initial_split` bisected
+    /// once (each inner slice one round, algorithm.md §5) and every abstract action bisected
+    /// `action_bisections` times.
+    ///
+    /// # Errors
+    /// [`AgentError`] when an arena is too small.
+    pub fn new<E: Env>(
+        cfg: AgentConfig,
+        env: &E,
+        storage: AgentStorage<'a, V>,
+        initial_split: &[&[usize]],
+        action_bisections: u8,
+        seed: u64,
+    ) -> Result<Self, AgentError> {
+        let AgentStorage {
+            abstraction,
+            snapshot,
+            traces,
+            pair_stats,
+            leaf_stats,
+            samples,
+            sample_refs,
+            samples_per_state,
+            memo,
+            state_candidates,
+            action_candidates,
+        } = storage;
+        if snapshot.len() < abstraction.q.len() {
+            return Err(AgentError::StorageTooSmall("snapshot"));
+        }
+        if pair_stats.len() < abstraction.actions.len().min(abstraction.q.len()) {
+            return Err(AgentError::StorageTooSmall("pair_stats"));
+        }
+        if leaf_stats.len() < abstraction.nodes.len() {
+            return Err(AgentError::StorageTooSmall("leaf_stats"));
+        }
+        let mut abs = Abstraction::new(env.observation_space(), env.action_space(), abstraction)
+            .map_err(AgentError::New)?;
+        abs.initial_split(initial_split, action_bisections)
+            .map_err(AgentError::Initial)?;
+        let traces = Traces::new(traces, V::from_f32(crate::td::F32_THRESHOLD))
+            .map_err(|_| AgentError::StorageTooSmall("traces"))?;
+        let per_leaf = samples_per_state.min(samples.len());
+        let mut agent = Agent {
+            cfg,
+            abs,
+            snapshot,
+            traces,
+            pairs: PairStats::new(pair_stats),
+            leaves: LeafStats::new(leaf_stats),
+            pool: SamplePool::new(samples, sample_refs, per_leaf),
+            memo: ConcreteMemo::new(memo),
+            state_sel: state_candidates,
+            action_sel: action_candidates,
+            rng: Pcg32::from_seed_stream(seed, 0),
+            stats_rng: Pcg32::from_seed_stream(seed, 2),
+            epsilon: cfg.epsilon_start,
+            beta: match cfg.beta_mode {
+                BetaMode::TdToV => cfg.beta_start,
+                BetaMode::Td => 1.0,
+                BetaMode::V => 0.0,
+            },
+            last_success: 0.0,
+            episodes: 0,
+            full_events: 0,
+        };
+        agent.take_snapshot();
+        Ok(agent)
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &AgentConfig {
+        &self.cfg
+    }
+    /// The abstraction learned so far.
+    pub fn abstraction(&self) -> &Abstraction<'a, V> {
+        &self.abs
+    }
+    /// Current ε.
+    pub fn epsilon(&self) -> f64 {
+        self.epsilon
+    }
+    /// Current β.
+    pub fn beta(&self) -> f64 {
+        self.beta
+    }
+    /// Training episodes run so far.
+    pub fn episodes(&self) -> u32 {
+        self.episodes
+    }
+    /// How many refinement phases hit a full arena.
+    pub fn arena_full_events(&self) -> u32 {
+        self.full_events
+    }
+    /// Samples the statistics' pool refused for lack of blocks in the current interval.
+    pub fn samples_dropped(&self) -> u32 {
+        self.pool.dropped()
+    }
+
+    fn take_snapshot(&mut self) {
+        let q = self.abs.q_values();
+        for (d, &v) in self.snapshot.iter_mut().zip(q.iter()) {
+            *d = v;
+        }
+    }
+
+    fn snap(&self, a: ActionId) -> V {
+        self.snapshot.get(a.index()).copied().unwrap_or(V::ZERO)
+    }
+
+    fn snap_max(&self, leaf: NodeId) -> V {
+        let mut best: Option<V> = None;
+        for a in self.abs.actions(leaf) {
+            let v = self.snap(a);
+            if best.is_none_or(|b| v > b) {
+                best = Some(v);
+            }
+        }
+        best.unwrap_or(V::ZERO)
+    }
+
+    /// Records one primitive step for refinement (paper eq. 2): δ̂(s, ā) against the snapshot,
+    /// the concrete memo's one-step update, V̂(s), the state's spread, and a reservoir sample.
+    #[allow(clippy::too_many_arguments)]
+    fn record_primitive(
+        &mut self,
+        s: &[f32],
+        leaf: NodeId,
+        a: ActionId,
+        r: f64,
+        next_leaf: NodeId,
+        terminal: bool,
+    ) {
+        let gamma = self.cfg.gamma;
+        let alpha = self.cfg.alpha;
+        let key = state_key(s);
+        let snap_a = f64::from(self.snap(a).to_f32());
+        let qc = self.memo.get(key, a.0).map_or(snap_a, f64::from);
+        let boot_snap = if terminal {
+            0.0
+        } else {
+            f64::from(self.snap_max(next_leaf).to_f32())
+        };
+        let delta_hat = r + gamma * boot_snap - qc;
+        // The memo's own update bootstraps from the live abstract values (reference
+        // `estimate_concrete_qvalue`).
+        let boot_live = if terminal {
+            0.0
+        } else {
+            f64::from(self.abs.max_q(next_leaf).to_f32())
+        };
+        let qc_new = qc + alpha * (r + gamma * boot_live - qc);
+        self.memo.set(key, a.0, qc_new as f32);
+        // V̂(s) = max_ā [Q(s, ā) + α·δ̂(s, ā)]: the taken action's estimate against the other
+        // actions' snapshot values (their δ̂ at s is unobserved, i.e. taken as 0).
+        let mut v_hat = qc + alpha * delta_hat;
+        for b in self.abs.actions(leaf) {
+            if b != a {
+                let v = f64::from(self.snap(b).to_f32());
+                if v > v_hat {
+                    v_hat = v;
+                }
+            }
+        }
+        self.leaves.record_state(leaf.index(), s);
+        self.leaves.record_v_hat(leaf.index(), v_hat);
+        if self.cfg.variant == Variant::Flexible {
+            let mut state = [0.0f32; MAX_STATE_VARS];
+            for (d, &x) in state.iter_mut().zip(s.iter()) {
+                *d = x;
+            }
+            let sample = Sample {
+                state,
+                action: a.0,
+                delta_hat: delta_hat as f32,
+                v_hat: v_hat as f32,
+            };
+            self.pool.offer(leaf.index(), &sample, &mut self.stats_rng);
+        }
+    }
+
+    /// One episode. With `learn`, ε-greedy on the agent's own stream with TD(λ) and statistics;
+    /// without, greedy on `policy_rng` (ties, parameter draws) and nothing changes.
+    fn episode<E: Env>(
+        &mut self,
+        env: &mut E,
+        env_rng: &mut Pcg32,
+        mut policy_rng: Option<&mut Pcg32>,
+    ) -> EpisodeStats {
+        let learn = policy_rng.is_none();
+        let mut out = EpisodeStats::default();
+        if learn {
+            self.traces.clear();
+        }
+        let obs = env.reset(env_rng);
+        let (mut s, n) = to_f32(&obs);
+        let mut leaf = self.abs.state_of(s.get(..n).unwrap_or_default());
+        let gamma = V::from_f64(self.cfg.gamma);
+        let alpha = V::from_f64(self.cfg.alpha);
+        let gl = V::from_f64(self.cfg.gamma * self.cfg.lambda);
+        let horizon = self.cfg.horizon;
+        let mut done = false;
+        while !done && out.steps < horizon {
+            // ---- choose an abstract action
+            let chosen = match policy_rng.as_deref_mut() {
+                Some(prng) => self.abs.greedy(leaf, prng),
+                None => {
+                    if self.rng.next_f64() < self.epsilon {
+                        self.abs.random_action(leaf, &mut self.rng)
+                    } else {
+                        self.abs.greedy(leaf, &mut self.rng)
+                    }
+                }
+            };
+            let Some(a) = chosen else { break };
+            out.decisions += 1;
+            // ---- execute it until the abstract state changes
+            let mut r_disc = 0.0f64;
+            let mut r_total = 0.0f64;
+            let mut disc = 1.0f64;
+            let mut k = 0u32;
+            let mut terminal = false;
+            let mut next_leaf = leaf;
+            loop {
+                let rng = match policy_rng.as_deref_mut() {
+                    Some(prng) => prng,
+                    None => &mut self.rng,
+                };
+                let Some(action) = self.abs.sample(a, self.cfg.sampling, rng) else {
+                    done = true;
+                    break;
+                };
+                let step = env.step(&action, env_rng);
+                let (s2, n2) = to_f32(&step.obs);
+                next_leaf = self.abs.state_of(s2.get(..n2).unwrap_or_default());
+                let r = step.reward;
+                r_total += r;
+                r_disc += disc * r;
+                disc *= self.cfg.gamma;
+                k += 1;
+                out.steps += 1;
+                out.ret += r;
+                out.success |= step.info.success;
+                done = step.done();
+                terminal = step.terminated || (step.truncated && self.cfg.timeout_terminal);
+                if learn {
+                    self.record_primitive(
+                        s.get(..n).unwrap_or_default(),
+                        leaf,
+                        a,
+                        r,
+                        next_leaf,
+                        terminal,
+                    );
+                }
+                let unchanged = state_key(s.get(..n).unwrap_or_default())
+                    == state_key(s2.get(..n2).unwrap_or_default());
+                s = s2;
+                if done || out.steps >= horizon || unchanged || next_leaf != leaf {
+                    break;
+                }
+            }
+            // ---- learn from the abstract transition
+            if learn {
+                let r_bar = if r_disc != 0.0 { r_disc } else { r_total };
+                let g_boot = match self.cfg.bootstrap {
+                    Bootstrap::Gamma => gamma,
+                    Bootstrap::GammaK => V::from_f64(math::pow(self.cfg.gamma, f64::from(k))),
+                };
+                let rb = V::from_f64(r_bar);
+                let delta = crate::td::td_error(
+                    rb,
+                    g_boot,
+                    self.abs.max_q(next_leaf),
+                    self.abs.q(a),
+                    terminal,
+                );
+                self.traces
+                    .step(self.abs.q_values_mut(), a, delta, alpha, gl);
+                // Statistics: δ against the interval's snapshot (paper eq. 1).
+                let g = match self.cfg.bootstrap {
+                    Bootstrap::Gamma => self.cfg.gamma,
+                    Bootstrap::GammaK => math::pow(self.cfg.gamma, f64::from(k)),
+                };
+                let boot = if terminal {
+                    0.0
+                } else {
+                    f64::from(self.snap_max(next_leaf).to_f32())
+                };
+                let d_snap = r_bar + g * boot - f64::from(self.snap(a).to_f32());
+                self.pairs.record(a.index(), d_snap);
+            }
+            leaf = next_leaf;
+        }
+        if learn {
+            self.episodes += 1;
+            let e = self.epsilon * self.cfg.epsilon_decay;
+            self.epsilon = if e > self.cfg.epsilon_min {
+                e
+            } else {
+                self.cfg.epsilon_min
+            };
+        }
+        out
+    }
+
+    /// One training episode: ε-greedy, TD(λ), statistics; ε decays at the end.
+    pub fn train_episode<E: Env>(&mut self, env: &mut E, env_rng: &mut Pcg32) -> EpisodeStats {
+        self.episode(env, env_rng, None)
+    }
+
+    /// One greedy episode without learning; ties and parameter draws from `policy_rng`.
+    pub fn greedy_episode<E: Env>(
+        &mut self,
+        env: &mut E,
+        env_rng: &mut Pcg32,
+        policy_rng: &mut Pcg32,
+    ) -> EpisodeStats {
+        self.episode(env, env_rng, Some(policy_rng))
+    }
+
+    /// `episodes` greedy episodes (algorithm.md §4); remembers the success rate for the next
+    /// refinement fraction.
+    pub fn evaluate<E: Env>(
+        &mut self,
+        env: &mut E,
+        env_rng: &mut Pcg32,
+        policy_rng: &mut Pcg32,
+        episodes: u32,
+    ) -> EvalStats {
+        let mut succ = 0u32;
+        let mut total = 0.0f64;
+        for _ in 0..episodes {
+            let ep = self.greedy_episode(env, env_rng, policy_rng);
+            succ += u32::from(ep.success);
+            total += ep.ret;
+        }
+        let n = f64::from(episodes.max(1));
+        let out = EvalStats {
+            success_rate: f64::from(succ) / n,
+            mean_return: total / n,
+        };
+        self.last_success = out.success_rate;
+        out
+    }
+
+    /// One refinement phase (algorithm.md §3): select, split states, bisect actions, carry values
+    /// over; then β decays, the statistics are emptied and a new snapshot is taken.
+    pub fn refine(&mut self) -> RefineReport {
+        let fraction = refine::refinement_fraction(self.epsilon, self.last_success);
+        let sel_cfg = SelectConfig {
+            beta: self.beta,
+            fraction,
+            k_cap: self.cfg.k_cap as usize,
+            k_cap_actions: self.cfg.k_cap_actions as usize,
+            td_dispersion: self.cfg.td_dispersion,
+            value_dispersion: self.cfg.value_dispersion,
+        };
+        let selection = refine::select(
+            &self.abs,
+            &self.pairs,
+            &self.leaves,
+            &sel_cfg,
+            self.state_sel,
+            self.action_sel,
+        );
+        let mut report = RefineReport {
+            selection,
+            beta: self.beta,
+            fraction,
+            ..RefineReport::default()
+        };
+        // States, in increasing index order as the reference does.
+        let ns = selection.states.min(self.state_sel.len());
+        if let Some(sel) = self.state_sel.get_mut(..ns) {
+            sel.sort_unstable_by_key(|c| c.leaf.0);
+        }
+        let mut split_children: [(NodeId, Option<Children>); 64] = [(NodeId::NONE, None); 64];
+        let mut n_split = 0usize;
+        'states: for i in 0..ns {
+            let Some(&cand) = self.state_sel.get(i) else {
+                break;
+            };
+            let result = match self.cfg.variant {
+                Variant::Uniform => {
+                    let mut vars = [0usize; MAX_AXIS_VARS];
+                    let m = refine::uniform_vars(
+                        &self.abs,
+                        &self.leaves,
+                        cand.leaf,
+                        usize::from(self.cfg.variables_to_split),
+                        &mut vars,
+                    );
+                    if m == 0 {
+                        Err(RefineError::NotRefinable)
+                    } else {
+                        self.abs
+                            .bisect_state(cand.leaf, vars.get(..m).unwrap_or_default())
+                    }
+                }
+                Variant::Flexible => self.flexible_split(&cand),
+            };
+            match result {
+                Ok(children) => {
+                    report.states_split += 1;
+                    if let Some(slot) = split_children.get_mut(n_split) {
+                        *slot = (cand.leaf, Some(children));
+                        n_split += 1;
+                    }
+                }
+                Err(RefineError::Full(_)) => {
+                    report.arena_full = true;
+                    break 'states;
+                }
+                Err(_) => report.states_skipped += 1,
+            }
+        }
+        // Actions: in the state itself, or in each child of a state split above.
+        if self.cfg.refine_actions && !report.arena_full {
+            let na = selection.actions.min(self.action_sel.len());
+            'actions: for i in 0..na {
+                let Some(&cand) = self.action_sel.get(i) else {
+                    break;
+                };
+                let owner = self.abs.apts().node(cand.action).map(|n| n.owner());
+                let children = split_children
+                    .get(..n_split)
+                    .unwrap_or_default()
+                    .iter()
+                    .find(|(p, _)| Some(*p) == owner)
+                    .and_then(|(_, c)| *c);
+                let mut targets = [ActionId::NONE; 1 << MAX_AXIS_VARS];
+                let mut nt = 0usize;
+                match children {
+                    Some(ch) => {
+                        for c in ch.iter() {
+                            if let Some(t) = self.abs.translate_action(cand.action, c)
+                                && let Some(slot) = targets.get_mut(nt)
+                            {
+                                *slot = t;
+                                nt += 1;
+                            }
+                        }
+                    }
+                    None => {
+                        targets[0] = cand.action;
+                        nt = 1;
+                    }
+                }
+                for &t in targets.get(..nt).unwrap_or_default() {
+                    match self.abs.bisect_action(t) {
+                        Ok(_) => report.actions_split += 1,
+                        Err(RefineError::Full(_)) => {
+                            report.arena_full = true;
+                            break 'actions;
+                        }
+                        Err(_) => {}
+                    }
+                }
+            }
+        }
+        if report.arena_full {
+            self.full_events += 1;
+        }
+        // β schedule, statistics emptied, new snapshot (algorithm.md §3.7–3.8).
+        if self.cfg.beta_mode == BetaMode::TdToV {
+            let b = self.beta - self.cfg.beta_decay;
+            self.beta = if b > self.cfg.beta_min {
+                b
+            } else {
+                self.cfg.beta_min
+            };
+        }
+        self.pairs.clear();
+        self.leaves.clear();
+        self.pool.clear();
+        self.take_snapshot();
+        report
+    }
+
+    /// Flexible refinement of one state (algorithm.md §3.4).
+    fn flexible_split(&mut self, _cand: &StateCandidate) -> Result<Children, RefineError> {
+        // Wired to crate::cluster and crate::svm by the flexible-refinement issue.
+        Err(RefineError::NotRefinable)
+    }
+
+    /// A whole trial of `episodes` training episodes (see the module docs), calling `on_event`
+    /// after each training episode, evaluation and refinement.
+    pub fn run<E: Env>(
+        &mut self,
+        env: &mut E,
+        streams: &mut Streams,
+        episodes: u32,
+        mut on_event: impl FnMut(Event, &Self),
+    ) {
+        for ep in 1..=episodes {
+            let stats = self.train_episode(env, &mut streams.env);
+            on_event(Event::Episode(ep, stats), self);
+            if self.cfg.eval_every > 0 && ep % self.cfg.eval_every == 0 {
+                let ev = self.evaluate(
+                    env,
+                    &mut streams.eval_env,
+                    &mut streams.eval,
+                    self.cfg.eval_episodes,
+                );
+                on_event(Event::Eval(ep, ev), self);
+            }
+            if self.cfg.n_refine > 0 && ep % self.cfg.n_refine == 0 && ep < episodes {
+                let rep = self.refine();
+                on_event(Event::Refine(ep, rep), self);
+            }
+        }
+    }
+}
+
+/// What [`Agent::run`] reports.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Event {
+    /// A training episode ended (its 1-based number).
+    Episode(u32, EpisodeStats),
+    /// A greedy evaluation after that many training episodes.
+    Eval(u32, EvalStats),
+    /// A refinement phase after that many training episodes.
+    Refine(u32, RefineReport),
+}
