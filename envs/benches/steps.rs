@@ -1,7 +1,43 @@
-//! Benchmark (being written).
-use criterion::{Criterion, criterion_group, criterion_main};
+//! Primitive steps per second of each domain, with random actions (as `envs::check` draws them)
+//! and resets whenever an episode ends.
+//!
+//! `cargo bench -p envs --bench steps`; criterion reports the time of a batch of 1 000 steps.
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use envs::any::{AnyEnv, Domain, DomainOptions};
+use envs::check::random_action;
+use pearl_core::env::Env;
+use pearl_core::rng::Pcg32;
+use std::hint::black_box;
 
-fn placeholder(_c: &mut Criterion) {}
+fn steps(c: &mut Criterion) {
+    let mut group = c.benchmark_group("primitive_steps");
+    group.throughput(Throughput::Elements(1_000));
+    for domain in Domain::ALL {
+        let mut env = AnyEnv::new(domain, &DomainOptions::default()).expect("embedded config");
+        let mut env_rng = Pcg32::new(1, 1);
+        let mut act_rng = Pcg32::new(1, 2);
+        // Pre-draw the actions so the bench times the environment, not the action sampler.
+        let space = env.action_space().clone();
+        let actions: Vec<_> = (0..4_096)
+            .map(|_| random_action(&space, &mut act_rng))
+            .collect();
+        env.reset(&mut env_rng);
+        let mut i = 0usize;
+        group.bench_function(domain.name(), |b| {
+            b.iter(|| {
+                for _ in 0..1_000 {
+                    let step = env.step(&actions[i % actions.len()], &mut env_rng);
+                    i += 1;
+                    if step.done() {
+                        env.reset(&mut env_rng);
+                    }
+                    black_box(&step);
+                }
+            })
+        });
+    }
+    group.finish();
+}
 
-criterion_group!(benches, placeholder);
+criterion_group!(benches, steps);
 criterion_main!(benches);

@@ -1,5 +1,26 @@
 //! # pearl-host
 //!
 //! The desktop side of pearl: the `pearl` command line, experiments, files and plots.
+//!
+//! - [`cli`]: the clap `Args` of every command.
+//! - [`config`]: the experiment [`config::Config`], overrides and validation; [`presets`]: the
+//!   embedded `presets/<family>/<domain>_<variant>.toml` files.
+//! - [`trial`]: the interface to the learner, `run_trial(cfg, trial, progress)`.
+//! - [`runner`]: trials in parallel (rayon), progress bar, resume, shards.
+//! - [`output`]: the files of a run directory, the summary, merging shard directories.
+//! - [`plot`]: learning-curve figures (plotters with an embedded font).
+//! - one module per command: [`train`], [`plot`], [`summary`].
+//! - [`error`]: [`error::HostError`], whose messages name the file, line, key or value at fault.
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
+
+pub mod cli;
+pub mod config;
+pub mod error;
+pub mod output;
+pub mod plot;
+pub mod presets;
+pub mod runner;
+pub mod summary;
+pub mod train;
+pub mod trial;

@@ -1,4 +1,24 @@
-//! The `pearl` command line.
-fn main() {
-    println!("pearl");
+//! The `pearl` command line. One module per command; see `pearl_host::cli` to add one.
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+use pearl_host::cli::{Cli, Command};
+use pearl_host::error::HostError;
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result: Result<(), HostError> = match &cli.command {
+        Command::Train(args) => pearl_host::train::run(args).map(drop),
+        Command::Plot(args) => pearl_host::plot::run(args).map(drop),
+        Command::Summary(args) => pearl_host::summary::run(args).map(drop),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
 }

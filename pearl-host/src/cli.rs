@@ -1,0 +1,104 @@
+//! The `pearl` command line: one clap `Args` struct per command (CleanRL style: every field's doc
+//! comment is its help text). Each command lives in its own module (`train`, `plot`, `summary`,
+//! ...); to add one, add a variant to [`Command`] with its `Args` here, a module, and a match arm
+//! in `main.rs`.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+
+use crate::config::{Domain, Variant};
+use crate::presets::Family;
+
+/// PEARL: reinforcement learning with parameterized actions through learned state and action
+/// abstractions (AAAI 2026), in Rust.
+#[derive(Debug, Parser)]
+#[command(name = "pearl", version, about, long_about = None)]
+pub struct Cli {
+    /// The command to run.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The commands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run trials of one domain and variant; write CSV/JSON files, a summary and a plot.
+    Train(TrainArgs),
+    /// Draw learning curves of one or more runs (PNG and SVG).
+    Plot(PlotArgs),
+    /// Merge the shard directories of one experiment and print (or write) their summary.
+    Summary(SummaryArgs),
+}
+
+/// `pearl train`.
+#[derive(Debug, Args, Clone)]
+pub struct TrainArgs {
+    /// The domain.
+    #[arg(long, value_enum, default_value_t = Domain::Office)]
+    pub domain: Domain,
+    /// The refinement variant (default: flexible where the domain has a flexible preset, else
+    /// uniform).
+    #[arg(long, value_enum)]
+    pub variant: Option<Variant>,
+    /// How many trials to run.
+    #[arg(long, default_value_t = 10)]
+    pub trials: u64,
+    /// The first trial's index; trial k has seed k. With --trials N this runs the shard
+    /// K..K+N of a larger experiment.
+    #[arg(long, default_value_t = 0)]
+    pub first_trial: u64,
+    /// Training episodes per trial (overrides the preset's `episodes`).
+    #[arg(long)]
+    pub episodes: Option<u32>,
+    /// The run directory (default: `runs/<domain>__<variant>__<unix_time>`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Worker threads (default: the number of CPUs).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Continue a run in --out: keep trials that have a done.json, rerun the others.
+    #[arg(long)]
+    pub resume: bool,
+    /// The preset family: the paper's tables or the reference code's YAML files.
+    #[arg(long, value_enum, default_value_t = Family::Paper)]
+    pub preset: Family,
+    /// A TOML file whose keys override the preset (any subset of the preset's keys).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Override one key, e.g. --set alpha=0.1 or --set compat.bootstrap=gamma-k; repeatable,
+    /// applied in order after --config and --episodes.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Draw no plot at the end.
+    #[arg(long)]
+    pub no_plot: bool,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// `pearl plot`.
+#[derive(Debug, Args, Clone)]
+pub struct PlotArgs {
+    /// Runs to draw, one curve each: `DIR`, or the shard directories of one run joined by
+    /// commas (`DIR1,DIR2`), optionally labelled (`LABEL=DIR1,DIR2`).
+    #[arg(required = true, value_name = "RUN")]
+    pub runs: Vec<String>,
+    /// The figure file; both FILE.png and FILE.svg are written (default: the single run's
+    /// DIR/plot, or ./pearl-plot for several runs).
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+}
+
+/// `pearl summary`.
+#[derive(Debug, Args, Clone)]
+pub struct SummaryArgs {
+    /// The shard directories of one experiment (merged by trial index; their configurations
+    /// must be equal).
+    #[arg(required = true, value_name = "DIR")]
+    pub dirs: Vec<PathBuf>,
+    /// Also write the merged summary as JSON to this file.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+}

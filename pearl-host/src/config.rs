@@ -1,0 +1,895 @@
+//! The experiment configuration: one [`Config`] per run, resolved from a preset plus overrides.
+//!
+//! Resolution order (later wins): the embedded preset ([`crate::presets`]), then `--config FILE`
+//! (a partial TOML file with the same keys), then flags such as `--episodes`, then every
+//! `--set key=value` in command-line order. Nested keys are written with a dot:
+//! `--set compat.bootstrap=gamma-k`.
+//!
+//! Every preset holds every key, so a key that the preset does not have is unknown: it is an
+//! error naming the key and where it came from (file and line, or the `--set` argument).
+//! [`Config::validate`] then checks each value's range with one message per key.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+/// The benchmark domain (algorithm.md §5; domains.md).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Domain {
+    /// Continuous 3×3-room OfficeWorld.
+    Office,
+    /// Konidaris' Pinball.
+    Pinball,
+    /// Multi-city Transport (the reference's "logistics").
+    Transport,
+    /// Robot Soccer Goal (the reference's "goal").
+    Soccer,
+}
+
+impl Domain {
+    /// Every domain, in the order of the paper's tables.
+    pub const ALL: [Domain; 4] = [
+        Domain::Office,
+        Domain::Pinball,
+        Domain::Transport,
+        Domain::Soccer,
+    ];
+
+    /// The name used in files, presets and the CLI.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Domain::Office => "office",
+            Domain::Pinball => "pinball",
+            Domain::Transport => "transport",
+            Domain::Soccer => "soccer",
+        }
+    }
+
+    /// Number of state variables PEARL observes (domains.md: Office `[x, y, coffee, mail]`,
+    /// Pinball `[x, y, ẋ, ẏ]`, Transport `[x, y, package, city]`, Soccer the 17-value
+    /// observation), used to check variable indices in the configuration.
+    pub fn state_dims(self) -> usize {
+        match self {
+            Domain::Office | Domain::Pinball | Domain::Transport => 4,
+            Domain::Soccer => 17,
+        }
+    }
+}
+
+impl fmt::Display for Domain {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// How abstract states are refined (paper "PEARL-uniform" and "PEARL-flexible").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Variant {
+    /// Axis bisection of the most spread variables (algorithm.md §3.3).
+    Uniform,
+    /// Clustering of J values and a linear classifier (algorithm.md §3.4).
+    Flexible,
+}
+
+impl Variant {
+    /// Both variants.
+    pub const ALL: [Variant; 2] = [Variant::Uniform, Variant::Flexible];
+
+    /// The name used in files, presets and the CLI.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Variant::Uniform => "uniform",
+            Variant::Flexible => "flexible",
+        }
+    }
+}
+
+impl fmt::Display for Variant {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// How the heterogeneity weight β evolves (paper eq. 3 and its ablations; algorithm.md §3.7).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BetaMode {
+    /// β starts at `beta_start` and falls by `beta_decay` per refinement phase to `beta_min`.
+    TdToV,
+    /// β = 1 always: TD-error dispersion only.
+    Td,
+    /// β = 0 always: value dispersion only.
+    V,
+}
+
+/// The classifier of flexible refinement (algorithm.md §6, "SVM kernel on Pinball").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Kernel {
+    /// A linear SVM on the normalised state variables.
+    Linear,
+    /// Random Fourier features followed by a linear SVM, approximating an rbf kernel.
+    Rff,
+}
+
+/// How a concrete parameter is drawn inside an abstract action's box (algorithm.md §2).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Sampling {
+    /// Uniformly inside the interval (Office, Transport).
+    Uniform,
+    /// The interval's midpoint (Pinball, Soccer).
+    Midpoint,
+}
+
+/// The bootstrap discount after a k-step abstract action (algorithm.md §6).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Bootstrap {
+    /// γ, whatever the number of primitive steps (paper and reference).
+    Gamma,
+    /// γ^k for a k-step macro (semi-MDP).
+    GammaK,
+}
+
+/// A dispersion statistic in the heterogeneity (algorithm.md §6).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Dispersion {
+    /// The standard deviation (paper eq. 3).
+    Sd,
+    /// The reference code's statistic (values: signed std/mean; TD errors: std / max(mean, 1)).
+    Reference,
+}
+
+/// The value flexible refinement clusters (algorithm.md §6, "clustering value J").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ClusterValue {
+    /// J = β·δ̂ + (1−β)·V̂ (paper eq. 4).
+    Paper,
+    /// δ̂ only (reference code).
+    TdOnly,
+}
+
+/// Which Soccer rules (domains.md §4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SoccerVariant {
+    /// PEARL's changes: goal reward 200, split shoot ranges, state clipping written back.
+    Pearl,
+    /// Upstream gym-goal.
+    GymGoal,
+}
+
+/// Soccer's kick-to target (domains.md §4, "kick-to bug").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum KickTo {
+    /// Upstream behaviour: the target is (x, x).
+    UpstreamX,
+    /// The target is (x, y).
+    Corrected,
+}
+
+/// Arena capacities lent to pearl-core, allocated once per trial (style.md, "Capacity without a
+/// heap"). An exhausted arena stops refinement and is counted, never a crash.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Capacity {
+    /// SPA-CAT nodes, internal and leaves (at most 65 535: `NodeId` is a `u16`).
+    pub state_nodes: u32,
+    /// Action-parameter-tree nodes over all abstract states.
+    pub apt_nodes: u32,
+    /// Concrete samples kept per abstract state for refinement statistics.
+    pub samples_per_state: u32,
+}
+
+/// Reference-compatibility switches: where the reference code differs from the paper
+/// (algorithm.md §6). The `paper` presets take the paper's side, the `reference` ones the code's.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Compat {
+    /// Uniform refinement bisects one variable whatever `variables_to_split` says (reference bug).
+    pub variables_to_split_bug: bool,
+    /// Bootstrap discount after a k-step abstract action.
+    pub bootstrap: Bootstrap,
+    /// Dispersion of V̂ in the heterogeneity.
+    pub value_dispersion: Dispersion,
+    /// Dispersion of the TD errors in the heterogeneity.
+    pub td_dispersion: Dispersion,
+    /// The value that flexible refinement clusters.
+    pub cluster_value: ClusterValue,
+    /// Merge clusters whose centroids are closer than 0.1 after the SVM (reference only).
+    pub merge_close_clusters: bool,
+    /// The environment's own time limit (Soccer's 100 macro-steps) is terminal: no bootstrap.
+    pub timeout_is_terminal: bool,
+}
+
+/// Environment options.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvOptions {
+    /// Stochasticity on: Office/Transport slip (p = 0.1), Soccer entity noise.
+    pub noise: bool,
+    /// Soccer only: which rules.
+    pub soccer_variant: SoccerVariant,
+    /// Soccer only: the kick-to target.
+    pub kick_to: KickTo,
+}
+
+/// Everything one trial needs besides its seed. Written to `DIR/config.toml` by `pearl train`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// The domain.
+    pub domain: Domain,
+    /// Uniform or flexible refinement.
+    pub variant: Variant,
+    /// Training episodes per trial.
+    pub episodes: u32,
+    /// Primitive-step cap per episode, h.
+    pub horizon: u32,
+    /// TD step size α.
+    pub alpha: f64,
+    /// Discount γ.
+    pub gamma: f64,
+    /// Trace decay λ.
+    pub lambda: f64,
+    /// Initial exploration rate ε.
+    pub epsilon_start: f64,
+    /// ε ← max(ε·epsilon_decay, epsilon_min) after every training episode.
+    pub epsilon_decay: f64,
+    /// Floor of ε.
+    pub epsilon_min: f64,
+    /// Greedy evaluation after every `eval_every`-th training episode (none when it exceeds
+    /// `episodes`; the trial then has no final success rate).
+    pub eval_every: u32,
+    /// Greedy episodes per evaluation.
+    pub eval_episodes: u32,
+    /// A refinement phase every this many training episodes.
+    pub n_refine: u32,
+    /// How β evolves.
+    pub beta_mode: BetaMode,
+    /// Initial β (`td-to-v`).
+    pub beta_start: f64,
+    /// β decrease per refinement phase (`td-to-v`).
+    pub beta_decay: f64,
+    /// Floor of β (`td-to-v`).
+    pub beta_min: f64,
+    /// At most this many abstract states refined per phase.
+    pub k_cap: u32,
+    /// At most this many abstract actions refined per phase.
+    pub k_cap_actions: u32,
+    /// Flexible: at most this many clusters.
+    pub max_clusters: u32,
+    /// Uniform: variables bisected per refined state.
+    pub variables_to_split: u32,
+    /// Flexible: the classifier.
+    pub kernel: Kernel,
+    /// A continuous interval is refinable while wider than this.
+    pub min_width: f64,
+    /// How a concrete parameter is drawn inside an abstract action.
+    pub sampling: Sampling,
+    /// Initial state abstraction: stages of variable indices; each stage bisects its variables
+    /// in every leaf (the reference's `initial_refinement_order`).
+    pub initial_split: Vec<Vec<u32>>,
+    /// Initial action abstraction: bisections of every parameter interval (Soccer: 3).
+    pub initial_action_bisections: u32,
+    /// Arena capacities.
+    pub capacity: Capacity,
+    /// Reference-compatibility switches.
+    pub compat: Compat,
+    /// Environment options.
+    pub env: EnvOptions,
+}
+
+/// Where a configuration value came from, for error messages.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Origin {
+    /// An embedded preset, e.g. `paper/office_flexible`.
+    Preset(String),
+    /// A TOML file, with the 1-based line of the key when known.
+    File {
+        /// The file.
+        path: PathBuf,
+        /// The 1-based line.
+        line: Option<usize>,
+    },
+    /// A dedicated command-line flag such as `--episodes`.
+    Flag(String),
+    /// A `--set key=value` argument (the whole argument).
+    Set(String),
+}
+
+impl fmt::Display for Origin {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Origin::Preset(name) => write!(f, "preset {name}"),
+            Origin::File {
+                path,
+                line: Some(line),
+            } => write!(f, "{}: line {line}", path.display()),
+            Origin::File { path, line: None } => write!(f, "{}", path.display()),
+            Origin::Flag(flag) => write!(f, "{flag}"),
+            Origin::Set(arg) => write!(f, "--set {arg}"),
+        }
+    }
+}
+
+/// A configuration error: the key at fault (dotted, e.g. `compat.bootstrap`), where its value
+/// came from, and what is wrong.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ConfigError {
+    /// The dotted key, when the error concerns one key.
+    pub key: Option<String>,
+    /// Where the offending value came from, when known.
+    pub origin: Option<Origin>,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl ConfigError {
+    fn key(key: &str, message: impl Into<String>) -> Self {
+        ConfigError {
+            key: Some(key.to_string()),
+            origin: None,
+            message: message.into(),
+        }
+    }
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if let Some(origin) = &self.origin {
+            write!(f, "{origin}: ")?;
+        }
+        if let Some(key) = &self.key {
+            write!(f, "key `{key}`: ")?;
+        }
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+/// One override of one (dotted) key.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Override {
+    /// The dotted key, e.g. `alpha` or `capacity.state_nodes`.
+    pub key: String,
+    /// The new value.
+    pub value: toml::Value,
+    /// Where it came from.
+    pub origin: Origin,
+}
+
+impl Override {
+    /// An override from a `--set key=value` argument. The value is read as a TOML value
+    /// (`0.1`, `true`, `[[0, 1]]`, `"linear"`); anything that is not valid TOML is taken as a
+    /// string, so `--set kernel=rff` needs no quotes.
+    ///
+    /// # Errors
+    /// The argument has no `=` or an empty key.
+    pub fn from_set(arg: &str) -> Result<Self, ConfigError> {
+        let origin = Origin::Set(arg.to_string());
+        let Some((key, raw)) = arg.split_once('=') else {
+            return Err(ConfigError {
+                key: None,
+                origin: Some(origin),
+                message: "expected KEY=VALUE, e.g. --set alpha=0.1".into(),
+            });
+        };
+        let key = key.trim();
+        if key.is_empty() {
+            return Err(ConfigError {
+                key: None,
+                origin: Some(origin),
+                message: "empty key before `=`".into(),
+            });
+        }
+        let raw = raw.trim();
+        let value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
+            Ok(mut t) => t
+                .remove("v")
+                .unwrap_or_else(|| toml::Value::String(raw.into())),
+            Err(_) => toml::Value::String(raw.to_string()),
+        };
+        Ok(Override {
+            key: key.to_string(),
+            value,
+            origin,
+        })
+    }
+
+    /// The overrides a partial TOML file makes: one per leaf key (arrays are leaves), each
+    /// with its line in the file.
+    ///
+    /// # Errors
+    /// The text is not valid TOML (the message gives the line and column).
+    pub fn from_file_text(path: &Path, text: &str) -> Result<Vec<Self>, ConfigError> {
+        let table: toml::Table = toml::from_str(text).map_err(|e| ConfigError {
+            key: None,
+            origin: Some(Origin::File {
+                path: path.to_path_buf(),
+                line: e.span().map(|s| line_of(text, s.start)),
+            }),
+            message: e.message().to_string(),
+        })?;
+        let mut leaves = Vec::new();
+        flatten("", &table, &mut leaves);
+        let spans = key_lines(text);
+        Ok(leaves
+            .into_iter()
+            .map(|(key, value)| {
+                let line = spans.iter().find(|(k, _)| *k == key).map(|&(_, line)| line);
+                Override {
+                    origin: Origin::File {
+                        path: path.to_path_buf(),
+                        line,
+                    },
+                    key,
+                    value,
+                }
+            })
+            .collect())
+    }
+}
+
+/// The 1-based line of byte `offset` in `text`.
+fn line_of(text: &str, offset: usize) -> usize {
+    text.as_bytes()
+        .iter()
+        .take(offset)
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1
+}
+
+/// Every leaf key of a TOML document with the line where it is written.
+fn key_lines(text: &str) -> Vec<(String, usize)> {
+    fn walk(
+        prefix: &str,
+        table: &toml::de::DeTable<'_>,
+        text: &str,
+        out: &mut Vec<(String, usize)>,
+    ) {
+        for (key, value) in table {
+            let name = join(prefix, key.get_ref());
+            match value.get_ref() {
+                toml::de::DeValue::Table(sub) => walk(&name, sub, text, out),
+                _ => out.push((name, line_of(text, key.span().start))),
+            }
+        }
+    }
+    let mut out = Vec::new();
+    if let Ok(doc) = toml::de::DeTable::parse(text) {
+        walk("", doc.get_ref(), text, &mut out);
+    }
+    out
+}
+
+fn join(prefix: &str, key: &str) -> String {
+    if prefix.is_empty() {
+        key.to_string()
+    } else {
+        format!("{prefix}.{key}")
+    }
+}
+
+/// Flatten a table to `(dotted key, leaf value)` pairs, in the table's order.
+fn flatten(prefix: &str, table: &toml::Table, out: &mut Vec<(String, toml::Value)>) {
+    for (key, value) in table {
+        let name = join(prefix, key);
+        match value {
+            toml::Value::Table(sub) => flatten(&name, sub, out),
+            other => out.push((name, other.clone())),
+        }
+    }
+}
+
+/// Set `key` (dotted) in `table` to `value`, where `table` is a complete configuration.
+fn set_key(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<(), String> {
+    let parts: Vec<&str> = key.split('.').collect();
+    let mut current = table;
+    let mut walked = String::new();
+    for (i, part) in parts.iter().enumerate() {
+        let Some(slot) = current.get(*part) else {
+            let place = if walked.is_empty() {
+                "at the top level".to_string()
+            } else {
+                format!("in [{walked}]")
+            };
+            let mut names: Vec<&str> = current.keys().map(String::as_str).collect();
+            names.sort_unstable();
+            let close = names
+                .iter()
+                .map(|n| (edit_distance(n, part), *n))
+                .filter(|&(d, _)| d <= 2)
+                .min();
+            return Err(match close {
+                Some((_, n)) => format!("unknown key; did you mean `{}`?", join(&walked, n)),
+                None => format!("unknown key; known keys {place}: {}", names.join(", ")),
+            });
+        };
+        let last = i + 1 == parts.len();
+        match (slot.is_table(), last) {
+            (true, true) => {
+                return Err(format!(
+                    "`{key}` is a table; set one of its keys, e.g. {key}.{}",
+                    slot.as_table()
+                        .and_then(|t| t.keys().next())
+                        .map_or("KEY", String::as_str)
+                ));
+            }
+            (false, false) => return Err(format!("unknown key; `{walked}{part}` is not a table")),
+            (false, true) => {
+                // An integer where the preset has a float is that float (`alpha = 1`).
+                let value = match (slot, value) {
+                    (toml::Value::Float(_), toml::Value::Integer(i)) => {
+                        toml::Value::Float(i as f64)
+                    }
+                    (_, v) => v,
+                };
+                current.insert((*part).to_string(), value);
+                return Ok(());
+            }
+            (true, false) => {
+                walked = join(&walked, part);
+                match current.get_mut(*part).and_then(toml::Value::as_table_mut) {
+                    Some(t) => current = t,
+                    None => return Err("unknown key".into()),
+                }
+            }
+        }
+    }
+    Err("empty key".into())
+}
+
+/// Levenshtein distance between two keys, for "did you mean" hints.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut diag = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let up = row[j + 1];
+            row[j + 1] = (up + 1).min(row[j] + 1).min(diag + usize::from(ca != cb));
+            diag = up;
+        }
+    }
+    row[b.len()]
+}
+
+/// A toml deserialisation error's message without its position (the caller names the key).
+fn short_message(e: &toml::de::Error) -> String {
+    e.message().trim().to_string()
+}
+
+impl Config {
+    /// Read a complete configuration (a preset or a run directory's `config.toml`).
+    ///
+    /// # Errors
+    /// Invalid TOML, an unknown or missing key, a wrong type, or a value out of range; the
+    /// error names `origin`, the line and the key.
+    pub fn from_toml_str(text: &str, origin: Origin) -> Result<Self, ConfigError> {
+        let cfg: Config = toml::from_str(text).map_err(|e| {
+            let origin = match &origin {
+                Origin::File { path, .. } => Origin::File {
+                    path: path.clone(),
+                    line: e.span().map(|s| line_of(text, s.start)),
+                },
+                other => other.clone(),
+            };
+            ConfigError {
+                key: None,
+                origin: Some(origin),
+                message: short_message(&e),
+            }
+        })?;
+        cfg.validate().map_err(|mut e| {
+            e.origin = Some(origin.clone());
+            e
+        })?;
+        Ok(cfg)
+    }
+
+    /// Resolve a configuration: the complete `base` text (a preset) with `overrides` applied in
+    /// order, then validated.
+    ///
+    /// # Errors
+    /// The base does not parse; an override names an unknown key or gives a value of the wrong
+    /// type; or the result is out of range. The error names the key and the override's origin.
+    pub fn resolve(
+        base: &str,
+        base_origin: Origin,
+        overrides: &[Override],
+    ) -> Result<Self, ConfigError> {
+        let mut table: toml::Table = toml::from_str(base).map_err(|e| ConfigError {
+            key: None,
+            origin: Some(base_origin.clone()),
+            message: e.to_string(),
+        })?;
+        // The base alone must be a complete, well-typed configuration.
+        Config::deserialize(table.clone()).map_err(|e| ConfigError {
+            key: None,
+            origin: Some(base_origin.clone()),
+            message: e.to_string(),
+        })?;
+        for o in overrides {
+            set_key(&mut table, &o.key, o.value.clone()).map_err(|message| ConfigError {
+                key: Some(o.key.clone()),
+                origin: Some(o.origin.clone()),
+                message,
+            })?;
+            // Deserialise after every override so that a type error names its key.
+            Config::deserialize(table.clone()).map_err(|e| ConfigError {
+                key: Some(o.key.clone()),
+                origin: Some(o.origin.clone()),
+                message: short_message(&e),
+            })?;
+        }
+        let cfg = Config::deserialize(table).map_err(|e| ConfigError {
+            key: None,
+            origin: Some(base_origin.clone()),
+            message: e.to_string(),
+        })?;
+        cfg.validate().map_err(|mut e| {
+            // Blame the last override of that key, else the base.
+            let origin = e
+                .key
+                .as_ref()
+                .and_then(|k| overrides.iter().rev().find(|o| &o.key == k))
+                .map_or(base_origin, |o| o.origin.clone());
+            e.origin = Some(origin);
+            e
+        })?;
+        Ok(cfg)
+    }
+
+    /// The configuration as a TOML document (every key), as `config.toml` holds it.
+    pub fn to_toml(&self) -> String {
+        let body = toml::to_string(self).unwrap_or_else(|e| format!("# not serialisable: {e}\n"));
+        format!(
+            "# The resolved configuration of this run, written by `pearl train`.\n\
+             # `pearl train --config config.toml` runs it again.\n\n{body}"
+        )
+    }
+
+    /// The dotted keys whose values differ between `self` and `other` (empty when equal).
+    pub fn diff(&self, other: &Config) -> Vec<String> {
+        let flat = |c: &Config| {
+            let mut out = Vec::new();
+            if let Ok(toml::Value::Table(t)) = toml::Value::try_from(c) {
+                flatten("", &t, &mut out);
+            }
+            out
+        };
+        let a = flat(self);
+        let b = flat(other);
+        let mut keys: Vec<String> = a
+            .iter()
+            .filter(|(k, v)| b.iter().find(|(k2, _)| k2 == k).map(|(_, v2)| v2) != Some(v))
+            .map(|(k, _)| k.clone())
+            .collect();
+        for (k, _) in &b {
+            if !a.iter().any(|(k2, _)| k2 == k) {
+                keys.push(k.clone());
+            }
+        }
+        keys
+    }
+
+    /// Check every value's range. One message per key; the first failure is returned.
+    ///
+    /// # Errors
+    /// A [`ConfigError`] naming the key and the allowed range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        fn unit(key: &str, x: f64) -> Result<(), ConfigError> {
+            if (0.0..=1.0).contains(&x) {
+                Ok(())
+            } else {
+                Err(ConfigError::key(key, format!("must be in [0, 1], got {x}")))
+            }
+        }
+        fn open_unit(key: &str, x: f64) -> Result<(), ConfigError> {
+            if x > 0.0 && x <= 1.0 {
+                Ok(())
+            } else {
+                Err(ConfigError::key(key, format!("must be in (0, 1], got {x}")))
+            }
+        }
+        fn at_least(key: &str, x: u32, min: u32) -> Result<(), ConfigError> {
+            if x >= min {
+                Ok(())
+            } else {
+                Err(ConfigError::key(
+                    key,
+                    format!("must be at least {min}, got {x}"),
+                ))
+            }
+        }
+        at_least("episodes", self.episodes, 1)?;
+        at_least("horizon", self.horizon, 1)?;
+        open_unit("alpha", self.alpha)?;
+        unit("gamma", self.gamma)?;
+        unit("lambda", self.lambda)?;
+        unit("epsilon_start", self.epsilon_start)?;
+        open_unit("epsilon_decay", self.epsilon_decay)?;
+        unit("epsilon_min", self.epsilon_min)?;
+        if self.epsilon_min > self.epsilon_start {
+            return Err(ConfigError::key(
+                "epsilon_min",
+                format!(
+                    "must not exceed epsilon_start ({}), got {}",
+                    self.epsilon_start, self.epsilon_min
+                ),
+            ));
+        }
+        at_least("eval_every", self.eval_every, 1)?;
+        at_least("eval_episodes", self.eval_episodes, 1)?;
+        at_least("n_refine", self.n_refine, 1)?;
+        unit("beta_start", self.beta_start)?;
+        unit("beta_decay", self.beta_decay)?;
+        unit("beta_min", self.beta_min)?;
+        if self.beta_min > self.beta_start {
+            return Err(ConfigError::key(
+                "beta_min",
+                format!(
+                    "must not exceed beta_start ({}), got {}",
+                    self.beta_start, self.beta_min
+                ),
+            ));
+        }
+        at_least("max_clusters", self.max_clusters, 2)?;
+        let dims = self.domain.state_dims();
+        if self.variables_to_split < 1 || self.variables_to_split as usize > dims {
+            return Err(ConfigError::key(
+                "variables_to_split",
+                format!(
+                    "must be in 1..={dims} ({} has {dims} state variables), got {}",
+                    self.domain, self.variables_to_split
+                ),
+            ));
+        }
+        if !(self.min_width > 0.0 && self.min_width.is_finite()) {
+            return Err(ConfigError::key(
+                "min_width",
+                format!("must be a positive finite number, got {}", self.min_width),
+            ));
+        }
+        for (s, stage) in self.initial_split.iter().enumerate() {
+            if stage.is_empty() {
+                return Err(ConfigError::key(
+                    "initial_split",
+                    format!("stage {s} is empty; remove it or name variables"),
+                ));
+            }
+            for (i, &v) in stage.iter().enumerate() {
+                if v as usize >= dims {
+                    return Err(ConfigError::key(
+                        "initial_split",
+                        format!(
+                            "stage {s} names variable {v}, but {} has variables 0..{dims}",
+                            self.domain
+                        ),
+                    ));
+                }
+                if stage[..i].contains(&v) {
+                    return Err(ConfigError::key(
+                        "initial_split",
+                        format!("stage {s} names variable {v} twice"),
+                    ));
+                }
+            }
+        }
+        if self.initial_action_bisections > 10 {
+            return Err(ConfigError::key(
+                "initial_action_bisections",
+                format!(
+                    "must be at most 10 (2^10 intervals per parameter), got {}",
+                    self.initial_action_bisections
+                ),
+            ));
+        }
+        let c = &self.capacity;
+        if !(1..=65_535).contains(&c.state_nodes) {
+            return Err(ConfigError::key(
+                "capacity.state_nodes",
+                format!(
+                    "must be in 1..=65535 (node handles are u16), got {}",
+                    c.state_nodes
+                ),
+            ));
+        }
+        at_least("capacity.apt_nodes", c.apt_nodes, 1)?;
+        at_least("capacity.samples_per_state", c.samples_per_state, 2)?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const BASE: &str = include_str!("../../presets/paper/office_flexible.toml");
+
+    fn base() -> Origin {
+        Origin::Preset("paper/office_flexible".into())
+    }
+
+    #[test]
+    fn set_parses_values_and_bare_strings() {
+        let o = Override::from_set("alpha=0.2").unwrap();
+        assert_eq!(o.value, toml::Value::Float(0.2));
+        let o = Override::from_set("kernel=rff").unwrap();
+        assert_eq!(o.value, toml::Value::String("rff".into()));
+        let o = Override::from_set("initial_split=[[0,1]]").unwrap();
+        assert!(o.value.is_array());
+        assert!(Override::from_set("alpha").is_err());
+        assert!(Override::from_set("=1").is_err());
+    }
+
+    #[test]
+    fn integer_for_float_is_accepted() {
+        let o = Override::from_set("epsilon_start=1").unwrap();
+        let cfg = Config::resolve(BASE, base(), &[o]).unwrap();
+        assert_eq!(cfg.epsilon_start, 1.0);
+    }
+
+    #[test]
+    fn nested_keys_and_tables() {
+        let o = Override::from_set("compat.bootstrap=gamma-k").unwrap();
+        let cfg = Config::resolve(BASE, base(), &[o]).unwrap();
+        assert_eq!(cfg.compat.bootstrap, Bootstrap::GammaK);
+        let o = Override::from_set("compat=1").unwrap();
+        let e = Config::resolve(BASE, base(), &[o]).unwrap_err();
+        assert_eq!(e.key.as_deref(), Some("compat"));
+        assert!(e.message.contains("is a table"), "{e}");
+    }
+
+    #[test]
+    fn wrong_type_names_key() {
+        let o = Override::from_set("kernel=rbf").unwrap();
+        let e = Config::resolve(BASE, base(), &[o]).unwrap_err();
+        assert_eq!(e.key.as_deref(), Some("kernel"));
+        assert!(e.to_string().contains("--set kernel=rbf"), "{e}");
+        assert!(e.message.contains("unknown variant `rbf`"), "{e}");
+    }
+
+    #[test]
+    fn file_overrides_carry_lines() {
+        let text = "alpha = 0.2\n\n[compat]\nbootstrap = \"gamma-k\"\n";
+        let o = Override::from_file_text(Path::new("x.toml"), text).unwrap();
+        assert_eq!(o.len(), 2);
+        assert_eq!(
+            o[1].origin,
+            Origin::File {
+                path: "x.toml".into(),
+                line: Some(4)
+            }
+        );
+        assert_eq!(o[1].key, "compat.bootstrap");
+    }
+
+    #[test]
+    fn diff_names_keys() {
+        let a = Config::from_toml_str(BASE, base()).unwrap();
+        let mut b = a.clone();
+        assert!(a.diff(&b).is_empty());
+        b.alpha = 0.3;
+        b.capacity.apt_nodes = 7;
+        assert_eq!(a.diff(&b), vec!["alpha", "capacity.apt_nodes"]);
+    }
+
+    #[test]
+    fn round_trips_through_toml() {
+        let a = Config::from_toml_str(BASE, base()).unwrap();
+        let b = Config::from_toml_str(&a.to_toml(), Origin::Preset("x".into())).unwrap();
+        assert_eq!(a, b);
+    }
+}

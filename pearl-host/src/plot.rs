@@ -1,0 +1,406 @@
+//! Figures: learning curves of one or more runs, mean ± standard deviation over trials.
+//!
+//! Three panels (paper "Metrics"): the training return as a 100-episode moving average, the
+//! greedy success rate at every evaluation, and the number of abstract states. Each run is one
+//! colour: its mean as a line, ± one (population) standard deviation over trials as a band.
+//! Written as PNG and SVG with plotters, with DejaVu Sans embedded in the binary
+//! (`pearl-host/assets/DejaVuSans.ttf`), so no system font is needed.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::cli::PlotArgs;
+use crate::error::HostError;
+use crate::output::{self, Experiment};
+
+/// The embedded font (DejaVu Sans 2.37, Bitstream Vera license: `assets/DejaVuSans-LICENSE.txt`).
+const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+
+/// The moving-average window of the training-return panel, in episodes.
+pub const RETURN_WINDOW: usize = 100;
+
+/// At most this many points per drawn curve (longer curves are thinned evenly).
+const MAX_POINTS: usize = 1000;
+
+/// Colours of the curves (matplotlib's tab10).
+const COLOURS: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
+/// A curve: x values, mean and standard deviation over trials at each x.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Band {
+    /// The x values (episodes).
+    pub x: Vec<f64>,
+    /// The mean over trials.
+    pub mean: Vec<f64>,
+    /// The population standard deviation over trials.
+    pub std: Vec<f64>,
+}
+
+/// One run (possibly several shard directories): its label and its three curves.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Series {
+    /// The legend label.
+    pub label: String,
+    /// Number of trials in the curves.
+    pub n_trials: usize,
+    /// Training return, 100-episode moving average.
+    pub ret: Band,
+    /// Greedy success rate at each evaluation.
+    pub success: Band,
+    /// Abstract states per episode.
+    pub states: Band,
+}
+
+/// The trailing moving average of `xs` over `window` values (fewer at the start: the mean of
+/// the values so far).
+pub fn moving_average(xs: &[f64], window: usize) -> Vec<f64> {
+    let window = window.max(1);
+    let mut out = Vec::with_capacity(xs.len());
+    let mut sum = 0.0;
+    for (i, &x) in xs.iter().enumerate() {
+        sum += x;
+        if i >= window {
+            sum -= xs[i - window];
+        }
+        out.push(sum / (i + 1).min(window) as f64);
+    }
+    out
+}
+
+/// Mean and standard deviation over `rows` (one per trial) at each index, up to the shortest
+/// row's length.
+pub fn band(x: &[f64], rows: &[Vec<f64>]) -> Band {
+    let n = rows.iter().map(Vec::len).min().unwrap_or(0).min(x.len());
+    let mut b = Band {
+        x: x[..n].to_vec(),
+        mean: Vec::with_capacity(n),
+        std: Vec::with_capacity(n),
+    };
+    let mut column = Vec::with_capacity(rows.len());
+    for i in 0..n {
+        column.clear();
+        column.extend(rows.iter().map(|r| r[i]));
+        let (m, s) = output::mean_std(&column).unwrap_or((f64::NAN, f64::NAN));
+        b.mean.push(m);
+        b.std.push(s);
+    }
+    b
+}
+
+/// Split a `pearl plot` argument into its label and directories: `[LABEL=]DIR[,DIR...]`.
+pub fn parse_run_arg(arg: &str) -> (Option<String>, Vec<PathBuf>) {
+    let (label, dirs) = match arg.split_once('=') {
+        Some((l, d)) if !l.is_empty() && !l.contains(['/', ',']) => (Some(l.to_string()), d),
+        _ => (None, arg),
+    };
+    let dirs = dirs
+        .split(',')
+        .filter(|d| !d.is_empty())
+        .map(PathBuf::from)
+        .collect();
+    (label, dirs)
+}
+
+impl Series {
+    /// Load the curves of the run in `dirs` (shards of one experiment, merged by trial index).
+    ///
+    /// # Errors
+    /// See [`Experiment::open`]; a trial's CSV file is missing or malformed.
+    pub fn load(label: Option<String>, dirs: &[PathBuf]) -> Result<Self, HostError> {
+        let exp = Experiment::open(dirs)?;
+        let mut returns = Vec::new();
+        let mut states = Vec::new();
+        let mut success = Vec::new();
+        let mut eval_x: Option<Vec<f64>> = None;
+        let mut ep_x: Option<Vec<f64>> = None;
+        for (_, tdir) in &exp.trials {
+            let eps = output::read_episodes(&tdir.join(output::EPISODES_FILE))?;
+            let evals = output::read_evals(&tdir.join(output::EVAL_FILE))?;
+            let r: Vec<f64> = eps.iter().map(|e| e.ret).collect();
+            returns.push(moving_average(&r, RETURN_WINDOW));
+            states.push(eps.iter().map(|e| f64::from(e.abstract_states)).collect());
+            success.push(evals.iter().map(|e| e.success_rate).collect());
+            let ex: Vec<f64> = eps.iter().map(|e| f64::from(e.episode)).collect();
+            if ep_x.as_ref().is_none_or(|x| ex.len() > x.len()) {
+                ep_x = Some(ex);
+            }
+            let vx: Vec<f64> = evals.iter().map(|e| f64::from(e.episode)).collect();
+            if eval_x.as_ref().is_none_or(|x| vx.len() > x.len()) {
+                eval_x = Some(vx);
+            }
+        }
+        let ep_x = ep_x.unwrap_or_default();
+        let eval_x = eval_x.unwrap_or_default();
+        let label = label.unwrap_or_else(|| {
+            let first = exp
+                .dirs
+                .first()
+                .and_then(|d| d.file_name())
+                .map_or_else(|| "run".into(), |n| n.to_string_lossy().into_owned());
+            if exp.dirs.len() > 1 {
+                format!("{first} (+{} shards)", exp.dirs.len() - 1)
+            } else {
+                first
+            }
+        });
+        Ok(Series {
+            label: format!("{label} (n={})", exp.trials.len()),
+            n_trials: exp.trials.len(),
+            ret: band(&ep_x, &returns),
+            success: band(&eval_x, &success),
+            states: band(&ep_x, &states),
+        })
+    }
+}
+
+fn font() {
+    static ONCE: OnceLock<bool> = OnceLock::new();
+    ONCE.get_or_init(|| {
+        plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_ok()
+    });
+}
+
+/// Indices of at most [`MAX_POINTS`] evenly spread points of `n`, always with the last.
+fn thin(n: usize) -> Vec<usize> {
+    if n <= MAX_POINTS {
+        return (0..n).collect();
+    }
+    let step = n.div_ceil(MAX_POINTS);
+    let mut idx: Vec<usize> = (0..n).step_by(step).collect();
+    if idx.last() != Some(&(n - 1)) {
+        idx.push(n - 1);
+    }
+    idx
+}
+
+type Panel<'a> = (&'a str, &'a str, fn(&Series) -> &Band);
+
+fn draw_on<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    series: &[Series],
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    root.fill(&WHITE)?;
+    let panels: [Panel; 3] = [
+        (
+            "Training return (100-episode moving average)",
+            "return",
+            |s| &s.ret,
+        ),
+        ("Greedy success rate", "success rate", |s| &s.success),
+        ("Abstract states", "abstract states", |s| &s.states),
+    ];
+    let areas = root.split_evenly((1, 3));
+    // One x range for the three panels: the longest run.
+    let x_max = series
+        .iter()
+        .flat_map(|s| [&s.ret, &s.success, &s.states])
+        .flat_map(|b| b.x.iter().copied())
+        .fold(1.0f64, f64::max);
+    // The legend goes where there is a curve: the success panel, else the return panel.
+    let legend = if series.iter().any(|s| !s.success.x.is_empty()) {
+        1
+    } else {
+        0
+    };
+    for (p, ((title, ylabel, get), area)) in panels.iter().zip(areas.iter()).enumerate() {
+        let mut y_min = f64::INFINITY;
+        let mut y_max = f64::NEG_INFINITY;
+        for s in series {
+            let b = get(s);
+            for i in 0..b.x.len() {
+                if b.mean[i].is_finite() {
+                    y_min = y_min.min(b.mean[i] - b.std[i]);
+                    y_max = y_max.max(b.mean[i] + b.std[i]);
+                }
+            }
+        }
+        if p == 1 || !y_min.is_finite() || !y_max.is_finite() {
+            (y_min, y_max) = (0.0, 1.0);
+        }
+        if y_max - y_min < 1e-9 {
+            y_min -= 1.0;
+            y_max += 1.0;
+        }
+        let pad = 0.05 * (y_max - y_min);
+        let (y_lo, y_hi) = if p == 1 {
+            (-0.02, 1.02)
+        } else {
+            (y_min - pad, y_max + pad)
+        };
+        let mut chart = ChartBuilder::on(area)
+            .caption(*title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(45)
+            .y_label_area_size(65)
+            .build_cartesian_2d(0f64..x_max, y_lo..y_hi)?;
+        let y_fmt = |y: &f64| {
+            if y_hi - y_lo >= 20.0 {
+                format!("{y:.0}")
+            } else {
+                format!("{y:.2}")
+            }
+        };
+        chart
+            .configure_mesh()
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_label_formatter(&y_fmt)
+            .x_desc("episode")
+            .y_desc(*ylabel)
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 16))
+            .light_line_style(WHITE.mix(0.0))
+            .draw()?;
+        for (i, s) in series.iter().enumerate() {
+            let colour = COLOURS[i % COLOURS.len()];
+            let b = get(s);
+            let idx: Vec<usize> = thin(b.x.len())
+                .into_iter()
+                .filter(|&j| b.mean[j].is_finite())
+                .collect();
+            if idx.is_empty() {
+                continue;
+            }
+            let mut outline: Vec<(f64, f64)> = idx
+                .iter()
+                .map(|&j| (b.x[j], b.mean[j] + b.std[j]))
+                .collect();
+            outline.extend(idx.iter().rev().map(|&j| (b.x[j], b.mean[j] - b.std[j])));
+            chart.draw_series(std::iter::once(Polygon::new(
+                outline,
+                colour.mix(0.2).filled(),
+            )))?;
+            let line = chart.draw_series(LineSeries::new(
+                idx.iter().map(|&j| (b.x[j], b.mean[j])),
+                colour.stroke_width(2),
+            ))?;
+            if p == legend {
+                line.label(s.label.clone()).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
+                });
+            }
+        }
+        if p == legend {
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::LowerRight)
+                .label_font(("sans-serif", 14))
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK.mix(0.5))
+                .draw()?;
+        }
+    }
+    root.present()
+}
+
+/// Draw `series` into `stem.png` (1800×560) and `stem.svg` (any extension of `stem` is
+/// replaced).
+///
+/// # Errors
+/// [`HostError::Plot`] when the backend fails (e.g. the directory is not writable).
+pub fn draw(series: &[Series], stem: &Path) -> Result<(), HostError> {
+    font();
+    let size = (1800, 560);
+    let png = stem.with_extension("png");
+    let svg = stem.with_extension("svg");
+    let plot_err = |path: &Path| {
+        let path = path.to_path_buf();
+        move |e: String| HostError::Plot {
+            path: path.clone(),
+            message: e,
+        }
+    };
+    {
+        let root = BitMapBackend::new(&png, size).into_drawing_area();
+        draw_on(&root, series).map_err(|e| plot_err(&png)(e.to_string()))?;
+    }
+    {
+        let root = SVGBackend::new(&svg, size).into_drawing_area();
+        draw_on(&root, series).map_err(|e| plot_err(&svg)(e.to_string()))?;
+    }
+    Ok(())
+}
+
+/// Run `pearl plot`.
+///
+/// # Errors
+/// A run cannot be loaded, or drawing fails.
+pub fn run(args: &PlotArgs) -> Result<PathBuf, HostError> {
+    let mut series = Vec::new();
+    let mut first_dir = None;
+    for arg in &args.runs {
+        let (label, dirs) = parse_run_arg(arg);
+        if dirs.is_empty() {
+            return Err(HostError::Usage(format!("`{arg}` names no directory")));
+        }
+        if first_dir.is_none() {
+            first_dir = dirs.first().cloned();
+        }
+        series.push(Series::load(label, &dirs)?);
+    }
+    let stem = match (&args.out, series.len(), first_dir) {
+        (Some(out), _, _) => out.clone(),
+        (None, 1, Some(dir)) => dir.join("plot"),
+        _ => PathBuf::from("pearl-plot"),
+    };
+    draw(&series, &stem)?;
+    println!(
+        "wrote {} and {}",
+        stem.with_extension("png").display(),
+        stem.with_extension("svg").display()
+    );
+    Ok(stem)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn moving_average_is_trailing() {
+        let m = moving_average(&[1.0, 3.0, 5.0, 7.0], 2);
+        assert_eq!(m, vec![1.0, 2.0, 4.0, 6.0]);
+    }
+
+    #[test]
+    fn band_truncates_to_shortest() {
+        let b = band(&[1.0, 2.0, 3.0], &[vec![0.0, 2.0, 4.0], vec![2.0, 4.0]]);
+        assert_eq!(b.x, vec![1.0, 2.0]);
+        assert_eq!(b.mean, vec![1.0, 3.0]);
+        assert_eq!(b.std, vec![1.0, 1.0]);
+    }
+
+    #[test]
+    fn run_args() {
+        assert_eq!(parse_run_arg("a/b"), (None, vec![PathBuf::from("a/b")]));
+        assert_eq!(
+            parse_run_arg("U=a,b"),
+            (
+                Some("U".into()),
+                vec![PathBuf::from("a"), PathBuf::from("b")]
+            )
+        );
+        assert_eq!(parse_run_arg("x/y=z").0, None);
+    }
+
+    #[test]
+    fn thinning_keeps_ends() {
+        let t = thin(5000);
+        assert!(t.len() <= MAX_POINTS + 1);
+        assert_eq!(t.first(), Some(&0));
+        assert_eq!(t.last(), Some(&4999));
+    }
+}

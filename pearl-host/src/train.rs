@@ -1,0 +1,140 @@
+//! `pearl train`: resolve the configuration, run the trials, write the summary and a plot.
+
+use std::path::{Path, PathBuf};
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use crate::cli::TrainArgs;
+use crate::config::{Config, Origin, Override, Variant};
+use crate::error::HostError;
+use crate::output;
+use crate::plot;
+use crate::presets;
+use crate::runner::{self, Plan, RunReport};
+use crate::trial;
+
+/// The configuration `args` ask for: the preset, then `--config`, `--episodes`, `--set`.
+///
+/// # Errors
+/// No preset for the domain and variant; the `--config` file is unreadable; an override names
+/// an unknown key or an out-of-range value.
+pub fn resolve_config(args: &TrainArgs) -> Result<Config, HostError> {
+    let variant = match args.variant {
+        Some(v) => v,
+        None if presets::find(args.preset, args.domain, Variant::Flexible).is_some() => {
+            Variant::Flexible
+        }
+        None => Variant::Uniform,
+    };
+    let preset = presets::find(args.preset, args.domain, variant).ok_or_else(|| {
+        HostError::Usage(format!(
+            "there is no {} preset for {} {variant}",
+            args.preset, args.domain
+        ))
+    })?;
+    let mut overrides = Vec::new();
+    if let Some(path) = &args.config {
+        let text = std::fs::read_to_string(path).map_err(|e| HostError::io("read", path, e))?;
+        overrides.extend(Override::from_file_text(path, &text)?);
+    }
+    if let Some(e) = args.episodes {
+        overrides.push(Override {
+            key: "episodes".into(),
+            value: toml::Value::Integer(i64::from(e)),
+            origin: Origin::Flag(format!("--episodes {e}")),
+        });
+    }
+    for s in &args.set {
+        overrides.push(Override::from_set(s)?);
+    }
+    let cfg = preset.resolve(&overrides)?;
+    // The domain and variant chosen on the command line stay those of the run.
+    for (key, differs) in [
+        ("domain", cfg.domain != args.domain),
+        ("variant", cfg.variant != variant),
+    ] {
+        if differs {
+            return Err(HostError::Usage(format!(
+                "key `{key}` is overridden to another value than --domain/--variant ({} {variant}); use --domain/--variant instead",
+                args.domain
+            )));
+        }
+    }
+    Ok(cfg)
+}
+
+/// The default run directory, `runs/<domain>__<variant>__<unix_time>`.
+pub fn default_out(cfg: &Config) -> PathBuf {
+    let t = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    Path::new("runs").join(format!("{}__{}__{t}", cfg.domain, cfg.variant))
+}
+
+/// Run `pearl train`.
+///
+/// # Errors
+/// Configuration and file errors; [`HostError::TrialsFailed`] when some trials failed (after
+/// the others' files, the summary and the plot are written).
+pub fn run(args: &TrainArgs) -> Result<RunReport, HostError> {
+    let cfg = resolve_config(args)?;
+    let out = match (&args.out, args.resume) {
+        (Some(out), _) => out.clone(),
+        (None, true) => {
+            return Err(HostError::Usage(
+                "--resume needs --out DIR, the run directory to continue".into(),
+            ));
+        }
+        (None, false) => default_out(&cfg),
+    };
+    let threads = args.threads.unwrap_or_else(|| {
+        std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+    });
+    if threads == 0 {
+        return Err(HostError::Usage("--threads must be at least 1".into()));
+    }
+    let plan = Plan {
+        out: out.clone(),
+        first_trial: args.first_trial,
+        trials: args.trials,
+        threads,
+        resume: args.resume,
+        command: output::command_line(),
+        progress: !args.quiet,
+    };
+    eprintln!(
+        "pearl train: {} {} ({} preset), trials {}..{}, {} episodes each, {threads} thread(s), into {}",
+        cfg.domain,
+        cfg.variant,
+        args.preset,
+        args.first_trial,
+        args.first_trial.saturating_add(args.trials),
+        cfg.episodes,
+        out.display()
+    );
+    let report = runner::run(&cfg, &plan, trial::run_trial)?;
+    if !report.skipped.is_empty() {
+        eprintln!(
+            "kept {} finished trial(s) from the earlier run",
+            report.skipped.len()
+        );
+    }
+    println!("{}", report.summary.text());
+    if !args.no_plot && report.summary.n_trials > 0 {
+        let figure = out.join("plot");
+        let series = vec![plot::Series::load(None, std::slice::from_ref(&out))?];
+        plot::draw(&series, &figure)?;
+        println!(
+            "wrote {} and {}",
+            figure.with_extension("png").display(),
+            figure.with_extension("svg").display()
+        );
+    }
+    println!("run directory: {}", out.display());
+    if !report.failed.is_empty() {
+        return Err(HostError::TrialsFailed {
+            failures: report.failed.clone(),
+            out,
+        });
+    }
+    Ok(report)
+}

@@ -1,0 +1,237 @@
+//! Smoke tests of the `pearl` binary with tiny budgets (CleanRL style): `pearl train` writes
+//! its files and a plot, `pearl plot` and `pearl summary` read them, bad input fails cleanly.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const TINY: [&str; 8] = [
+    "--set",
+    "eval_every=10",
+    "--set",
+    "eval_episodes=5",
+    "--set",
+    "n_refine=10",
+    "--episodes",
+    "30",
+];
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("cli-{name}"));
+    let _ = fs::remove_dir_all(&dir);
+    fs::create_dir_all(&dir).expect("scratch dir");
+    dir
+}
+
+fn pearl(args: &[&str], cwd: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pearl"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("run pearl")
+}
+
+fn ok(o: &Output) -> String {
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        o.status.success(),
+        "pearl failed: {}\nstdout:\n{stdout}\nstderr:\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+    );
+    stdout
+}
+
+fn is_png(path: &Path) -> bool {
+    fs::read(path).is_ok_and(|b| b.len() > 1000 && b.starts_with(b"\x89PNG\r\n\x1a\n"))
+}
+
+fn is_svg(path: &Path) -> bool {
+    fs::read_to_string(path).is_ok_and(|s| s.contains("<svg") && s.contains("</svg>"))
+}
+
+#[test]
+fn train_writes_every_file_and_a_plot() {
+    let dir = scratch("train");
+    let mut args = vec![
+        "train",
+        "--trials",
+        "3",
+        "--threads",
+        "2",
+        "--out",
+        "run",
+        "-q",
+    ];
+    args.extend_from_slice(&TINY);
+    let stdout = ok(&pearl(&args, &dir));
+    assert!(stdout.contains("office flexible: 3 trial(s)"), "{stdout}");
+    let run = dir.join("run");
+    assert!(run.join("config.toml").is_file());
+    let cfg = fs::read_to_string(run.join("config.toml")).expect("config");
+    assert!(
+        cfg.contains("episodes = 30") && cfg.contains("[compat]"),
+        "{cfg}"
+    );
+    for k in 0..3 {
+        let t = run.join(format!("trial_{k}"));
+        let eps = fs::read_to_string(t.join("episodes.csv")).expect("episodes.csv");
+        assert_eq!(eps.lines().count(), 31, "header + 30 episodes");
+        assert_eq!(
+            eps.lines().next(),
+            Some("episode,return,success,steps,abstract_states,abstract_actions,epsilon")
+        );
+        let ev = fs::read_to_string(t.join("eval.csv")).expect("eval.csv");
+        assert_eq!(ev.lines().count(), 4, "header + 3 evaluations");
+        let done: serde_json::Value =
+            serde_json::from_str(&fs::read_to_string(t.join("done.json")).expect("done"))
+                .expect("json");
+        for key in [
+            "trial",
+            "seed",
+            "final_success",
+            "final_return",
+            "abstract_states",
+            "abstract_actions",
+            "wall_s",
+        ] {
+            assert!(done.get(key).is_some(), "done.json lacks {key}: {done}");
+        }
+        assert_eq!(done["trial"], k);
+        assert_eq!(done["seed"], k);
+    }
+    let s: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(run.join("summary.json")).expect("summary"))
+            .expect("json");
+    assert_eq!(s["n_trials"], 3);
+    assert!(s["final_success_mean"].is_number() && s["final_success_std"].is_number());
+    assert!(s["git_commit"].as_str().is_some_and(|c| !c.is_empty()));
+    assert!(
+        s["command"]
+            .as_str()
+            .is_some_and(|c| c.contains("train") && c.contains("--out run")),
+        "{s}"
+    );
+    assert!(is_png(&run.join("plot.png")), "plot.png");
+    assert!(is_svg(&run.join("plot.svg")), "plot.svg");
+
+    // A second shard into the same directory, then --resume of the whole range runs nothing.
+    let mut args = vec![
+        "train",
+        "--first-trial",
+        "3",
+        "--trials",
+        "1",
+        "--out",
+        "run",
+        "-q",
+    ];
+    args.extend_from_slice(&TINY);
+    ok(&pearl(&args, &dir));
+    let mut args = vec![
+        "train",
+        "--trials",
+        "4",
+        "--out",
+        "run",
+        "--resume",
+        "-q",
+        "--no-plot",
+    ];
+    args.extend_from_slice(&TINY);
+    let stdout = ok(&pearl(&args, &dir));
+    assert!(stdout.contains("4 trial(s) [0 1 2 3]"), "{stdout}");
+    // Without --resume the finished trials are refused.
+    let mut args = vec!["train", "--trials", "4", "--out", "run", "-q"];
+    args.extend_from_slice(&TINY);
+    let o = pearl(&args, &dir);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--resume"));
+}
+
+#[test]
+fn plot_and_summary_read_runs_and_shards() {
+    let dir = scratch("plot");
+    for (out, first, extra) in [
+        ("a0", "0", "alpha=0.05"),
+        ("a1", "2", "alpha=0.05"),
+        ("b", "0", "alpha=0.1"),
+    ] {
+        let mut args = vec![
+            "train",
+            "--first-trial",
+            first,
+            "--trials",
+            "2",
+            "--out",
+            out,
+            "-q",
+            "--no-plot",
+            "--set",
+            extra,
+        ];
+        args.extend_from_slice(&TINY);
+        ok(&pearl(&args, &dir));
+    }
+    // Two runs on one figure; the first is two shards.
+    let stdout = ok(&pearl(
+        &["plot", "slow=a0,a1", "b", "--out", "cmp.png"],
+        &dir,
+    ));
+    assert!(
+        stdout.contains("cmp.png") && stdout.contains("cmp.svg"),
+        "{stdout}"
+    );
+    assert!(is_png(&dir.join("cmp.png")));
+    assert!(is_svg(&dir.join("cmp.svg")));
+    let svg = fs::read_to_string(dir.join("cmp.svg")).expect("svg");
+    assert!(
+        svg.contains("slow (n=4)") && svg.contains("b (n=2)"),
+        "legend labels"
+    );
+    // One run: the figure goes into its directory.
+    ok(&pearl(&["plot", "b"], &dir));
+    assert!(is_png(&dir.join("b/plot.png")));
+
+    // Summary of the shards as one experiment.
+    let stdout = ok(&pearl(
+        &["summary", "a0", "a1", "--out", "merged.json"],
+        &dir,
+    ));
+    assert!(stdout.contains("4 trial(s) [0 1 2 3]"), "{stdout}");
+    let m: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(dir.join("merged.json")).expect("merged"))
+            .expect("json");
+    assert_eq!(m["n_trials"], 4);
+    // Mismatched configurations are refused with the key named.
+    let o = pearl(&["summary", "a0", "b"], &dir);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("not shards of one experiment") && err.contains("alpha"),
+        "{err}"
+    );
+}
+
+#[test]
+fn bad_input_fails_with_the_key_and_writes_nothing() {
+    let dir = scratch("bad");
+    let o = pearl(&["train", "--set", "alpha=5", "--out", "x"], &dir);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("key `alpha`") && err.contains("(0, 1]"),
+        "{err}"
+    );
+    assert!(!dir.join("x").exists());
+
+    fs::write(dir.join("over.toml"), "gamma = 0.9\nkernal = \"rff\"\n").expect("write");
+    let o = pearl(&["train", "--config", "over.toml", "--out", "x"], &dir);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("over.toml: line 2: key `kernal`"), "{err}");
+
+    let o = pearl(&["plot", "nowhere"], &dir);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("nowhere"));
+}

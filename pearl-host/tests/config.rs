@@ -1,0 +1,253 @@
+//! Presets and configuration overrides: every preset parses and validates; unknown keys and
+//! out-of-range values are errors that name the key.
+
+use std::path::{Path, PathBuf};
+
+use clap::Parser;
+use pearl_host::cli::{Cli, Command};
+use pearl_host::config::{Config, Domain, Kernel, Origin, Override, Variant};
+use pearl_host::presets::{self, Family, PRESETS};
+
+fn preset(family: Family, domain: Domain, variant: Variant) -> Config {
+    let p = presets::find(family, domain, variant).expect("preset exists");
+    p.resolve(&[])
+        .unwrap_or_else(|e| panic!("{}: {e}", p.name()))
+}
+
+fn set(args: &[&str]) -> Result<Config, pearl_host::config::ConfigError> {
+    let overrides: Vec<Override> = args
+        .iter()
+        .map(|a| Override::from_set(a).expect("KEY=VALUE"))
+        .collect();
+    presets::find(Family::Paper, Domain::Office, Variant::Flexible)
+        .expect("preset")
+        .resolve(&overrides)
+}
+
+#[test]
+fn every_preset_parses_and_validates() {
+    assert_eq!(PRESETS.len(), 16, "2 families x 4 domains x 2 variants");
+    for family in [Family::Paper, Family::Reference] {
+        for domain in Domain::ALL {
+            for variant in Variant::ALL {
+                let p = presets::find(family, domain, variant)
+                    .unwrap_or_else(|| panic!("no preset {family}/{domain}_{variant}"));
+                let cfg = Config::from_toml_str(p.text, Origin::Preset(p.name()))
+                    .unwrap_or_else(|e| panic!("{e}"));
+                assert_eq!(cfg.domain, domain, "{}", p.name());
+                assert_eq!(cfg.variant, variant, "{}", p.name());
+                cfg.validate()
+                    .unwrap_or_else(|e| panic!("{}: {e}", p.name()));
+            }
+        }
+    }
+}
+
+#[test]
+fn every_preset_file_is_embedded() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../presets");
+    let mut files: Vec<PathBuf> = Vec::new();
+    for family in std::fs::read_dir(&root).expect("presets/") {
+        for f in std::fs::read_dir(family.expect("entry").path()).expect("family dir") {
+            files.push(f.expect("entry").path());
+        }
+    }
+    assert_eq!(files.len(), PRESETS.len());
+    for f in files {
+        let text = std::fs::read_to_string(&f).expect("read preset");
+        assert!(
+            PRESETS.iter().any(|p| p.text == text),
+            "{} is not embedded (or differs from the embedded text)",
+            f.display()
+        );
+    }
+}
+
+#[test]
+fn paper_and_reference_values() {
+    use Domain::*;
+    use Family::*;
+    use Variant::*;
+    // Paper table 1 vs the reference YAML for Office flexible.
+    let p = preset(Paper, Office, Flexible);
+    assert_eq!((p.k_cap, p.k_cap_actions, p.max_clusters), (2, 3, 3));
+    let r = preset(Reference, Office, Flexible);
+    assert_eq!((r.k_cap, r.k_cap_actions, r.max_clusters), (8, 8, 4));
+    // Pinball: the paper's decay 0.9997; the reference's 0.998 / ε_min 0 (flexible), 0.999.
+    assert_eq!(preset(Paper, Pinball, Flexible).epsilon_decay, 0.9997);
+    let r = preset(Reference, Pinball, Flexible);
+    assert_eq!((r.epsilon_decay, r.epsilon_min), (0.998, 0.0));
+    assert_eq!(r.kernel, Kernel::Rff);
+    assert_eq!(preset(Paper, Pinball, Flexible).kernel, Kernel::Linear);
+    assert_eq!(preset(Reference, Pinball, Uniform).epsilon_decay, 0.999);
+    // Transport uniform γ: paper 0.99, reference 0.9989 (its typo).
+    assert_eq!(preset(Paper, Transport, Uniform).gamma, 0.99);
+    assert_eq!(preset(Reference, Transport, Uniform).gamma, 0.9989);
+    // Soccer: λ = 0, horizon 150, 8 intervals per parameter, 9 initial split variables.
+    let s = preset(Paper, Soccer, Uniform);
+    assert_eq!(
+        (s.lambda, s.horizon, s.initial_action_bisections),
+        (0.0, 150, 3)
+    );
+    assert_eq!(s.initial_split, vec![vec![0, 1, 2, 3, 4, 10, 11, 12, 13]]);
+    assert_eq!(
+        (s.k_cap, s.k_cap_actions, s.variables_to_split),
+        (10, 10, 2)
+    );
+    // Uniform variables_to_split (paper table 2), and the reference bug switch.
+    for (d, v) in [(Office, 4), (Pinball, 2), (Transport, 4), (Soccer, 2)] {
+        assert_eq!(preset(Paper, d, Uniform).variables_to_split, v, "{d}");
+        assert!(!preset(Paper, d, Uniform).compat.variables_to_split_bug);
+        assert!(preset(Reference, d, Uniform).compat.variables_to_split_bug);
+    }
+    assert_eq!(
+        preset(Paper, Transport, Flexible).initial_split,
+        vec![vec![0, 1, 2, 3], vec![2, 3]]
+    );
+}
+
+#[test]
+fn unknown_key_is_an_error_naming_it() {
+    let e = set(&["alhpa=0.1"]).unwrap_err();
+    assert_eq!(e.key.as_deref(), Some("alhpa"));
+    let text = e.to_string();
+    assert!(text.contains("--set alhpa=0.1"), "{text}");
+    assert!(text.contains("did you mean `alpha`"), "{text}");
+
+    let e = set(&["compat.nonsense=true"]).unwrap_err();
+    assert_eq!(e.key.as_deref(), Some("compat.nonsense"));
+    assert!(e.to_string().contains("known keys in [compat]"), "{e}");
+
+    // In a --config file: the file, the line and the key.
+    let path = Path::new("override.toml");
+    let text = "alpha = 0.1\n\n[capacity]\nstate_nodes = 100\nbogus = 3\n";
+    let overrides = Override::from_file_text(path, text).expect("valid TOML");
+    let e = presets::find(Family::Paper, Domain::Office, Variant::Uniform)
+        .expect("preset")
+        .resolve(&overrides)
+        .unwrap_err();
+    assert_eq!(e.key.as_deref(), Some("capacity.bogus"));
+    assert!(
+        e.to_string()
+            .starts_with("override.toml: line 5: key `capacity.bogus`"),
+        "{e}"
+    );
+
+    // A complete file (a run's config.toml) with an extra key: deny_unknown_fields.
+    let p = presets::find(Family::Paper, Domain::Office, Variant::Uniform).expect("preset");
+    let text = p.text.replace("[capacity]", "surprise0 = 1\n[capacity]");
+    let e = Config::from_toml_str(
+        &text,
+        Origin::File {
+            path: "config.toml".into(),
+            line: None,
+        },
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("unknown field `surprise0`"), "{e}");
+    assert!(e.to_string().contains("config.toml: line"), "{e}");
+}
+
+#[test]
+fn out_of_range_values_are_errors_naming_the_key() {
+    let cases: &[(&str, &str)] = &[
+        ("alpha=1.5", "alpha"),
+        ("alpha=0", "alpha"),
+        ("gamma=-0.1", "gamma"),
+        ("lambda=2", "lambda"),
+        ("epsilon_decay=0", "epsilon_decay"),
+        ("epsilon_min=nan", "epsilon_min"),
+        ("episodes=0", "episodes"),
+        ("eval_every=0", "eval_every"),
+        ("beta_min=1.5", "beta_min"),
+        ("max_clusters=1", "max_clusters"),
+        ("variables_to_split=5", "variables_to_split"),
+        ("min_width=0", "min_width"),
+        ("initial_split=[[0, 7]]", "initial_split"),
+        ("initial_split=[[0, 0]]", "initial_split"),
+        ("capacity.state_nodes=70000", "capacity.state_nodes"),
+        ("capacity.samples_per_state=1", "capacity.samples_per_state"),
+    ];
+    for (arg, key) in cases {
+        let e = set(&[arg]).expect_err(arg);
+        assert_eq!(e.key.as_deref(), Some(*key), "{arg}: {e}");
+        assert!(
+            e.to_string().contains(&format!("--set {arg}")),
+            "{arg}: {e}"
+        );
+    }
+    // Wrong types name the key too.
+    for (arg, key) in [
+        ("k_cap=-1", "k_cap"),
+        ("kernel=rbf", "kernel"),
+        ("alpha=fast", "alpha"),
+    ] {
+        let e = set(&[arg]).expect_err(arg);
+        assert_eq!(e.key.as_deref(), Some(key), "{arg}: {e}");
+    }
+    // In range: accepted, and later overrides win.
+    let cfg = set(&["alpha=0.5", "alpha=0.25", "compat.bootstrap=gamma-k"]).expect("valid");
+    assert_eq!(cfg.alpha, 0.25);
+}
+
+#[test]
+fn train_without_flags_is_office_flexible_paper() {
+    let cli = Cli::try_parse_from(["pearl", "train"]).expect("parses");
+    let Command::Train(args) = cli.command else {
+        panic!("not train")
+    };
+    assert_eq!(args.trials, 10);
+    assert_eq!(args.first_trial, 0);
+    let cfg = pearl_host::train::resolve_config(&args).expect("default config");
+    assert_eq!(
+        cfg,
+        preset(Family::Paper, Domain::Office, Variant::Flexible)
+    );
+    let out = pearl_host::train::default_out(&cfg);
+    let name = out
+        .file_name()
+        .expect("name")
+        .to_string_lossy()
+        .into_owned();
+    assert!(out.starts_with("runs"), "{}", out.display());
+    assert!(name.starts_with("office__flexible__"), "{name}");
+    assert!(
+        name["office__flexible__".len()..].parse::<u64>().is_ok(),
+        "{name}"
+    );
+}
+
+#[test]
+fn flags_override_the_preset_and_domain_cannot_be_overridden() {
+    let cli = Cli::try_parse_from([
+        "pearl",
+        "train",
+        "--domain",
+        "soccer",
+        "--variant",
+        "uniform",
+        "--preset",
+        "reference",
+        "--episodes",
+        "7",
+        "--set",
+        "eval_every=7",
+    ])
+    .expect("parses");
+    let Command::Train(args) = cli.command else {
+        panic!("not train")
+    };
+    let cfg = pearl_host::train::resolve_config(&args).expect("valid");
+    assert_eq!(
+        (cfg.domain, cfg.variant, cfg.episodes),
+        (Domain::Soccer, Variant::Uniform, 7)
+    );
+    assert!(cfg.compat.merge_close_clusters, "reference family");
+
+    let cli = Cli::try_parse_from(["pearl", "train", "--set", "domain=pinball"]).expect("parses");
+    let Command::Train(args) = cli.command else {
+        panic!("not train")
+    };
+    let e = pearl_host::train::resolve_config(&args).unwrap_err();
+    assert!(e.to_string().contains("`domain`"), "{e}");
+}
