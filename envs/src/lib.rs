@@ -17,6 +17,7 @@
 #[cfg(test)]
 extern crate std;
 
+pub mod any;
 pub mod check;
 pub mod geom;
 pub mod office;
