@@ -31,7 +31,7 @@ use crate::stats::{
     state_key,
 };
 use crate::td::{TraceEntry, Traces};
-use crate::tree::{Children, MAX_AXIS_VARS, NewError, NodeId, RefineError};
+use crate::tree::{Children, MAX_AXIS_VARS, Midpoint, NewError, NodeId, RefineError, SplitRule};
 
 /// Which refinement paradigm splits abstract states.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -138,6 +138,8 @@ pub struct AgentConfig {
     pub cluster_value: ClusterValue,
     /// Refine abstract actions too (default `true`).
     pub refine_actions: bool,
+    /// A real interval stays refinable while wider than this (algorithm.md §1: 0.001).
+    pub min_width: f64,
 }
 
 impl AgentConfig {
@@ -172,6 +174,7 @@ impl AgentConfig {
             value_dispersion: Dispersion::Sd,
             cluster_value: ClusterValue::Paper,
             refine_actions: true,
+            min_width: 0.001,
         }
     }
 }
@@ -363,8 +366,14 @@ impl<'a, V: Value> Agent<'a, V> {
         if leaf_stats.len() < abstraction.nodes.len() {
             return Err(AgentError::StorageTooSmall("leaf_stats"));
         }
-        let mut abs = Abstraction::new(env.observation_space(), env.action_space(), abstraction)
-            .map_err(AgentError::New)?;
+        let rule = SplitRule::new(cfg.min_width as f32, Midpoint::Exact);
+        let mut abs = Abstraction::with_rule(
+            env.observation_space(),
+            env.action_space(),
+            abstraction,
+            rule,
+        )
+        .map_err(AgentError::New)?;
         abs.initial_split(initial_split, action_bisections)
             .map_err(AgentError::Initial)?;
         let traces = Traces::new(traces, V::from_f32(crate::td::F32_THRESHOLD))

@@ -5,7 +5,7 @@
 //!
 //! ## A tour, top down
 //!
-//! - [`env`]: the [`env::Env`] trait a domain implements (reset, step, spaces).
+//! - [`env`](mod@env): the [`env::Env`] trait a domain implements (reset, step, spaces).
 //! - [`space`]: state variables and action parameters, their kinds and bounds; [`space::Action`].
 //! - [`tree`]: the SPA-CAT, a tree over the state space whose leaves are abstract states.
 //! - [`apt`]: the action parameter trees each abstract state owns, one per action label.

@@ -1,11 +1,11 @@
 //! Heterogeneity, selection of what to refine, and uniform (bisection) refinement
 //! (algorithm.md §3; paper "Learning Abstraction Trees", eq. 3, and Alg. 1 lines 12–20).
 //!
-//! - [`heterogeneity`] H(s̄, ā) = β·SD[δ(s̄, ā)] + (1−β)·SD[V̂(s_i)]_{s_i ∈ s̄} (paper eq. 3);
+//! - [`heterogeneity`] H(s̄, ā) = β·SD\[δ(s̄, ā)\] + (1−β)·SD\[V̂(s_i)\]_{s_i ∈ s̄} (paper eq. 3);
 //!   H(s̄) = max_ā H(s̄, ā).
 //! - [`refinement_fraction`]: how much of the candidates to refine (reference
 //!   `PEARL.refinement_fraction`).
-//! - [`select`]: the top states by H(s̄) and the top abstract actions by SD[δ].
+//! - [`select`]: the top states by H(s̄) and the top abstract actions by SD\[δ\].
 //! - [`uniform_vars`]: which variables a uniform refinement bisects.
 //!
 //! Everything here reads the statistics of [`crate::stats`] and the abstraction; it writes
@@ -96,7 +96,7 @@ impl StateCandidate {
 pub struct ActionCandidate {
     /// The abstract action (it names its state).
     pub action: ActionId,
-    /// SD[δ(s̄, ā)] (or the reference's ratio).
+    /// SD\[δ(s̄, ā)\] (or the reference's ratio).
     pub sd: f64,
 }
 
@@ -146,7 +146,7 @@ pub struct Selection {
 ///
 /// States: every current abstract state with a refinable variable gets H(s̄) =
 /// max_ā H(s̄, ā); those with H > 0 are candidates; the top min(⌊f·count⌋, k_cap) are selected.
-/// Actions: every refinable abstract action with SD[δ] > 0; those above the mean of these
+/// Actions: every refinable abstract action with SD\[δ\] > 0; those above the mean of these
 /// positive values are counted; the top min(⌊f·count⌋, k_cap_actions) are selected.
 /// Selected states come out in `states[..sel.states]`, actions in `actions[..sel.actions]`,
 /// best first. The buffers bound the work: size them at least `k_cap` and `k_cap_actions`.
@@ -174,7 +174,7 @@ pub fn select<V: Value>(
                 sum_pos += sd;
                 n_pos += 1;
             }
-            // argmax SD[δ]; ties to the action with more samples, then the lower id.
+            // argmax SD\[δ\]; ties to the action with more samples, then the lower id.
             if sd > best_sd || (sd == best_sd && w.count() > best_n) {
                 best_sd = sd;
                 best_a = a;

@@ -29,6 +29,29 @@ pub enum Command {
     Plot(PlotArgs),
     /// Merge the shard directories of one experiment and print (or write) their summary.
     Summary(SummaryArgs),
+    /// Run a fixed action sequence through a domain and print the trajectory as CSV.
+    Replay(ReplayArgs),
+}
+
+/// `pearl replay`.
+#[derive(Debug, Args, Clone)]
+pub struct ReplayArgs {
+    /// The domain.
+    #[arg(long, value_enum)]
+    pub domain: Domain,
+    /// A CSV file with the header `label,p0,p1` (p1 empty for one-parameter actions).
+    #[arg(long)]
+    pub actions: PathBuf,
+    /// The initial state: the comma-separated state vector (Office, Transport, Pinball) or the
+    /// player's y (Soccer).
+    #[arg(long, allow_hyphen_values = true)]
+    pub start: Option<String>,
+    /// Switch the domain's noise off (slip probability 0; Soccer noise 0).
+    #[arg(long)]
+    pub no_noise: bool,
+    /// Seed of the environment's random stream.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
 }
 
 /// `pearl train`.

@@ -17,9 +17,11 @@
 pub mod cli;
 pub mod config;
 pub mod error;
+pub mod learner;
 pub mod output;
 pub mod plot;
 pub mod presets;
+pub mod replay;
 pub mod runner;
 pub mod summary;
 pub mod train;

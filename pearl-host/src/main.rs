@@ -13,6 +13,7 @@ fn main() -> ExitCode {
         Command::Train(args) => pearl_host::train::run(args).map(drop),
         Command::Plot(args) => pearl_host::plot::run(args).map(drop),
         Command::Summary(args) => pearl_host::summary::run(args).map(drop),
+        Command::Replay(args) => pearl_host::replay::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

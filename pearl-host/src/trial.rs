@@ -4,15 +4,19 @@
 //! the trial index (which is the seed, algorithm.md §4), it returns the same [`TrialOutput`]
 //! whatever runs beside it and on whichever thread.
 //!
-//! STAND-IN: the body of [`run_trial`] below fakes learning and is replaced by the real agent
-//! (pearl-core's `agent`). The types and the signature are the interface and stay.
+//! The learner is pearl-core's [`Agent`], on arenas from [`crate::learner`].
 
 use std::fmt;
 
-use pearl_core::math;
-use pearl_core::rng::Pcg32;
+use envs::any::{AnyEnv, Domain, DomainOptions};
+use pearl_core::agent::{
+    Agent, AgentConfig, BetaMode, Bootstrap, ClusterValue, Event, Streams, Variant,
+};
+use pearl_core::apt::Sampling;
+use pearl_core::refine::Dispersion;
 
 use crate::config::Config;
+use crate::learner::{Capacity, OwnedStorage};
 
 /// One training episode (algorithm.md §4, "Per training episode").
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -84,114 +88,186 @@ impl fmt::Display for TrialError {
 
 impl std::error::Error for TrialError {}
 
-/// Runs one trial; calls `progress` after every episode (and after every evaluation).
-///
-/// The trial's seed is `trial` (algorithm.md §4: seed = trial index).
+/// The agent configuration a host [`Config`] describes.
+pub fn agent_config(cfg: &Config) -> AgentConfig {
+    use crate::config as c;
+    let mut a = AgentConfig::new(cfg.alpha, cfg.gamma, cfg.lambda, cfg.epsilon_decay);
+    a.epsilon_start = cfg.epsilon_start;
+    a.epsilon_min = cfg.epsilon_min;
+    a.horizon = cfg.horizon;
+    a.n_refine = cfg.n_refine;
+    a.eval_every = cfg.eval_every;
+    a.eval_episodes = cfg.eval_episodes;
+    a.beta_start = cfg.beta_start;
+    a.beta_decay = cfg.beta_decay;
+    a.beta_min = cfg.beta_min;
+    a.beta_mode = match cfg.beta_mode {
+        c::BetaMode::TdToV => BetaMode::TdToV,
+        c::BetaMode::Td => BetaMode::Td,
+        c::BetaMode::V => BetaMode::V,
+    };
+    a.k_cap = cfg.k_cap;
+    a.k_cap_actions = cfg.k_cap_actions;
+    a.variables_to_split = if cfg.compat.variables_to_split_bug {
+        1
+    } else {
+        cfg.variables_to_split.min(u32::from(u8::MAX)) as u8
+    };
+    a.variant = match cfg.variant {
+        c::Variant::Uniform => Variant::Uniform,
+        c::Variant::Flexible => Variant::Flexible,
+    };
+    a.max_clusters = cfg.max_clusters.min(u32::from(u8::MAX)) as u8;
+    a.sampling = match cfg.sampling {
+        c::Sampling::Uniform => Sampling::Uniform,
+        c::Sampling::Midpoint => Sampling::Midpoint,
+    };
+    a.timeout_terminal = cfg.compat.timeout_is_terminal;
+    a.bootstrap = match cfg.compat.bootstrap {
+        c::Bootstrap::Gamma => Bootstrap::Gamma,
+        c::Bootstrap::GammaK => Bootstrap::GammaK,
+    };
+    let disp = |d: c::Dispersion| match d {
+        c::Dispersion::Sd => Dispersion::Sd,
+        c::Dispersion::Reference => Dispersion::Reference,
+    };
+    a.td_dispersion = disp(cfg.compat.td_dispersion);
+    a.value_dispersion = disp(cfg.compat.value_dispersion);
+    a.cluster_value = match cfg.compat.cluster_value {
+        c::ClusterValue::Paper => ClusterValue::Paper,
+        c::ClusterValue::TdOnly => ClusterValue::TdOnly,
+    };
+    a.min_width = cfg.min_width;
+    a
+}
+
+/// The environment a host [`Config`] describes.
 ///
 /// # Errors
-/// A [`TrialError`] when the trial cannot run (e.g. a configuration the learner rejects).
+/// A [`TrialError`] if the domain cannot be built (Pinball's embedded map failing to parse).
+pub fn make_env(cfg: &Config) -> Result<AnyEnv, TrialError> {
+    use crate::config as c;
+    let domain = match cfg.domain {
+        c::Domain::Office => Domain::Office,
+        c::Domain::Pinball => Domain::Pinball,
+        c::Domain::Transport => Domain::Transport,
+        c::Domain::Soccer => Domain::Soccer,
+    };
+    let opts = DomainOptions {
+        noise: cfg.env.noise,
+        soccer_variant: match cfg.env.soccer_variant {
+            c::SoccerVariant::Pearl => envs::soccer::SoccerVariant::Pearl,
+            c::SoccerVariant::GymGoal => envs::soccer::SoccerVariant::GymGoal,
+        },
+        kick_to: match cfg.env.kick_to {
+            c::KickTo::UpstreamX => envs::soccer::KickTo::UpstreamX,
+            c::KickTo::Corrected => envs::soccer::KickTo::Corrected,
+        },
+    };
+    AnyEnv::new(domain, &opts).map_err(|e| TrialError {
+        message: format!("{domain}: {e}"),
+    })
+}
+
+/// The arena sizes a host [`Config`] asks for.
+pub fn capacity(cfg: &Config) -> Capacity {
+    let nodes = cfg.capacity.state_nodes as usize;
+    Capacity {
+        nodes,
+        classifiers: nodes,
+        actions: cfg.capacity.apt_nodes as usize,
+        samples_per_state: cfg.capacity.samples_per_state as usize,
+        sample_states: nodes.min(4_096),
+        ..Capacity::default()
+    }
+}
+
+/// The initial split rounds of a host [`Config`], as pearl-core takes them.
+fn initial_split(cfg: &Config) -> Vec<Vec<usize>> {
+    cfg.initial_split
+        .iter()
+        .map(|round| round.iter().map(|&v| v as usize).collect())
+        .collect()
+}
+
+/// Runs one trial; calls `progress` after every episode (and after every evaluation).
+///
+/// The trial's seed is `trial` (algorithm.md §4: seed = trial index). Only `(cfg, trial)`
+/// decides the output: every random draw comes from the trial's own PCG32 streams.
+///
+/// # Errors
+/// A [`TrialError`] when the trial cannot run (an arena too small for the initial abstraction).
 pub fn run_trial(
     cfg: &Config,
     trial: u64,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<TrialOutput, TrialError> {
-    // STAND-IN: replaced by the real agent. Everything below fakes learning as a deterministic
-    // function of (cfg, trial) so that the host can be built and tested before the agent exists.
-    // It runs no environment and learns nothing.
-    stand_in(cfg, trial, progress)
-}
-
-// STAND-IN: replaced by the real agent.
-fn stand_in(
-    cfg: &Config,
-    trial: u64,
-    progress: &mut dyn FnMut(Progress),
-) -> Result<TrialOutput, TrialError> {
-    let mut train_rng = Pcg32::from_seed_stream(trial, 0);
-    let mut eval_rng = Pcg32::from_seed_stream(trial, 1);
-    let episodes = cfg.episodes;
-    // A per-trial "learning speed" and ceiling, so trials differ.
-    let speed = 0.15 + 0.35 * train_rng.next_f64();
-    let ceiling = 0.8 + 0.2 * train_rng.next_f64();
-    let greedy_p = |ep: u32| {
-        ceiling * (1.0 - math::exp(-f64::from(ep) / (speed * f64::from(episodes.max(1)))))
-    };
-    let initial: u32 = cfg
-        .initial_split
-        .iter()
-        .map(|stage| 1u32 << stage.len().min(16))
-        .product();
-    let mut states = initial.max(1);
-    let mut actions = states * 4 * (1 << cfg.initial_action_bisections.min(8));
-    let mut refine_full = 0;
-    let mut epsilon = cfg.epsilon_start;
+    let mut env = make_env(cfg)?;
+    let acfg = agent_config(cfg);
+    let cap = capacity(cfg);
+    let rounds = initial_split(cfg);
+    let round_refs: Vec<&[usize]> = rounds.iter().map(Vec::as_slice).collect();
+    let bisections = cfg.initial_action_bisections.min(u32::from(u8::MAX)) as u8;
+    let mut storage = OwnedStorage::<f32>::new(&cap, acfg.variant == Variant::Flexible);
+    let mut agent = Agent::new(acfg, &env, storage.lend(), &round_refs, bisections, trial)
+        .map_err(|e| TrialError {
+            message: format!("trial {trial}: {e}"),
+        })?;
     let mut out = TrialOutput {
-        episodes: Vec::with_capacity(episodes as usize),
+        episodes: Vec::with_capacity(cfg.episodes as usize),
         evals: Vec::new(),
         abstract_states: 0,
         abstract_actions: 0,
         refine_full: 0,
     };
-    let reward = |success: bool, steps: u32| {
-        if success {
-            1000.0 - f64::from(steps)
-        } else {
-            -f64::from(steps)
-        }
-    };
-    for episode in 1..=episodes {
-        let p = (1.0 - epsilon) * greedy_p(episode) + epsilon * 0.05;
-        let success = train_rng.bernoulli(p);
-        let steps = if success {
-            50 + train_rng.below(cfg.horizon.max(51) - 50)
-        } else {
-            cfg.horizon
-        };
-        let record = EpisodeRecord {
-            episode,
-            ret: reward(success, steps),
-            success,
-            steps,
-            abstract_states: states,
-            abstract_actions: actions,
-            epsilon,
-        };
-        out.episodes.push(record);
-        progress(Progress::Episode(record));
-        epsilon = (epsilon * cfg.epsilon_decay).max(cfg.epsilon_min);
-        if episode % cfg.n_refine == 0 {
-            let new_states = train_rng.below(cfg.k_cap + 1);
-            let new_actions = train_rng.below(cfg.k_cap_actions + 1) * 3;
-            if states + new_states > cfg.capacity.state_nodes
-                || actions + new_actions > cfg.capacity.apt_nodes
-            {
-                refine_full += 1;
-            } else {
-                states += new_states;
-                actions += new_actions + 4 * new_states;
+    let mut streams = Streams::new(trial);
+    agent.run(
+        &mut env,
+        &mut streams,
+        cfg.episodes,
+        |event, agent| match event {
+            Event::Episode(episode, s) => {
+                let abs = agent.abstraction();
+                let record = EpisodeRecord {
+                    episode,
+                    ret: s.ret,
+                    success: s.success,
+                    steps: s.steps,
+                    abstract_states: abs.num_states() as u32,
+                    abstract_actions: abs.num_actions() as u32,
+                    // ε used during the episode: the agent has already decayed it.
+                    epsilon: episode_epsilon(&acfg, episode),
+                };
+                out.episodes.push(record);
+                progress(Progress::Episode(record));
             }
-        }
-        if episode % cfg.eval_every == 0 {
-            let p = greedy_p(episode);
-            let mut wins = 0u32;
-            let mut total = 0.0;
-            for _ in 0..cfg.eval_episodes {
-                let success = eval_rng.bernoulli(p);
-                wins += u32::from(success);
-                total += reward(success, if success { 60 } else { cfg.horizon });
+            Event::Eval(episode, e) => {
+                let record = EvalRecord {
+                    episode,
+                    success_rate: e.success_rate,
+                    mean_return: e.mean_return,
+                };
+                out.evals.push(record);
+                progress(Progress::Eval(record));
             }
-            let n = f64::from(cfg.eval_episodes.max(1));
-            let eval = EvalRecord {
-                episode,
-                success_rate: f64::from(wins) / n,
-                mean_return: total / n,
-            };
-            out.evals.push(eval);
-            progress(Progress::Eval(eval));
+            Event::Refine(..) => {}
+        },
+    );
+    let abs = agent.abstraction();
+    out.abstract_states = abs.num_states() as u32;
+    out.abstract_actions = abs.num_actions() as u32;
+    out.refine_full = agent.arena_full_events();
+    Ok(out)
+}
+
+/// ε during training episode `episode` (1-based): `epsilon_start` decayed `episode − 1` times.
+fn episode_epsilon(cfg: &AgentConfig, episode: u32) -> f64 {
+    let mut e = cfg.epsilon_start;
+    for _ in 1..episode.min(100_000) {
+        e = (e * cfg.epsilon_decay).max(cfg.epsilon_min);
+        if e <= cfg.epsilon_min {
+            break;
         }
     }
-    out.abstract_states = states;
-    out.abstract_actions = actions;
-    out.refine_full = refine_full;
-    Ok(out)
+    e
 }

@@ -1,0 +1,155 @@
+//! Heap-allocated arenas for the agent and one trial of learning on the host.
+//!
+//! pearl-core borrows every arena; here they are `Vec`s sized from a [`Capacity`], lent to the
+//! [`Agent`] for the length of a trial.
+
+use envs::any::{AnyEnv, Domain};
+use pearl_core::agent::{Agent, AgentConfig, AgentError, AgentStorage, Event, Streams};
+use pearl_core::apt::AptNode;
+use pearl_core::math::Value;
+use pearl_core::q::Storage;
+use pearl_core::refine::{ActionCandidate, StateCandidate};
+use pearl_core::stats::{BlockRef, LeafStat, MemoSlot, Sample, Welford};
+use pearl_core::svm::LinearClassifier;
+use pearl_core::td::TraceEntry;
+use pearl_core::tree::Node;
+
+/// Arena sizes of one trial.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Capacity {
+    /// SPA-CAT nodes (at most 65 535).
+    pub nodes: usize,
+    /// Classifier slots of flexible splits.
+    pub classifiers: usize,
+    /// APT nodes (and Q values).
+    pub actions: usize,
+    /// Eligibility-trace slots.
+    pub traces: usize,
+    /// Concrete-memo slots.
+    pub memo: usize,
+    /// Reservoir size per abstract state (flexible refinement).
+    pub samples_per_state: usize,
+    /// Abstract states that can hold a reservoir in one interval.
+    pub sample_states: usize,
+    /// Candidate buffer size of the selection.
+    pub candidates: usize,
+}
+
+impl Default for Capacity {
+    fn default() -> Self {
+        Capacity {
+            nodes: 8_192,
+            classifiers: 2_048,
+            actions: 262_144,
+            traces: 64,
+            memo: 1 << 18,
+            samples_per_state: 1_000,
+            sample_states: 1_024,
+            candidates: 4_096,
+        }
+    }
+}
+
+/// Every arena of an [`Agent`], owned.
+pub struct OwnedStorage<V> {
+    nodes: Vec<Node>,
+    classifiers: Vec<LinearClassifier>,
+    actions: Vec<AptNode>,
+    q: Vec<V>,
+    snapshot: Vec<V>,
+    traces: Vec<TraceEntry<V>>,
+    pair_stats: Vec<Welford>,
+    leaf_stats: Vec<LeafStat>,
+    samples: Vec<Sample>,
+    sample_refs: Vec<BlockRef>,
+    samples_per_state: usize,
+    memo: Vec<MemoSlot>,
+    state_candidates: Vec<StateCandidate>,
+    action_candidates: Vec<ActionCandidate>,
+}
+
+impl<V: Value> OwnedStorage<V> {
+    /// Allocates arenas of the given sizes (`samples` only when `flexible`).
+    pub fn new(cap: &Capacity, flexible: bool) -> Self {
+        let nodes = cap.nodes.min(usize::from(u16::MAX));
+        let sample_slots = if flexible {
+            cap.samples_per_state * cap.sample_states
+        } else {
+            0
+        };
+        OwnedStorage {
+            nodes: vec![Node::EMPTY; nodes],
+            classifiers: vec![LinearClassifier::EMPTY; if flexible { cap.classifiers } else { 0 }],
+            actions: vec![AptNode::EMPTY; cap.actions],
+            q: vec![V::ZERO; cap.actions],
+            snapshot: vec![V::ZERO; cap.actions],
+            traces: vec![TraceEntry::EMPTY; cap.traces],
+            pair_stats: vec![Welford::EMPTY; cap.actions],
+            leaf_stats: vec![LeafStat::EMPTY; nodes],
+            samples: vec![Sample::EMPTY; sample_slots],
+            sample_refs: vec![BlockRef::EMPTY; nodes],
+            samples_per_state: cap.samples_per_state,
+            memo: vec![MemoSlot::EMPTY; cap.memo],
+            state_candidates: vec![StateCandidate::EMPTY; cap.candidates],
+            action_candidates: vec![ActionCandidate::EMPTY; cap.candidates],
+        }
+    }
+
+    /// Lends every arena.
+    pub fn lend(&mut self) -> AgentStorage<'_, V> {
+        AgentStorage {
+            abstraction: Storage {
+                nodes: &mut self.nodes,
+                classifiers: &mut self.classifiers,
+                actions: &mut self.actions,
+                q: &mut self.q,
+            },
+            snapshot: &mut self.snapshot,
+            traces: &mut self.traces,
+            pair_stats: &mut self.pair_stats,
+            leaf_stats: &mut self.leaf_stats,
+            samples: &mut self.samples,
+            sample_refs: &mut self.sample_refs,
+            samples_per_state: self.samples_per_state,
+            memo: &mut self.memo,
+            state_candidates: &mut self.state_candidates,
+            action_candidates: &mut self.action_candidates,
+        }
+    }
+}
+
+/// The learner-side facts of a domain that are not hyperparameters (algorithm.md §5): the
+/// initial split rounds and the initial action bisections.
+pub fn initial_abstraction(domain: Domain) -> (&'static [&'static [usize]], u8) {
+    match domain {
+        Domain::Office => (&[&[0, 1], &[2, 3]], 0),
+        Domain::Transport => (&[&[0, 1, 2, 3], &[3]], 0),
+        Domain::Pinball => (&[&[0, 1, 2, 3]], 0),
+        Domain::Soccer => (&[&[0, 1, 2, 3, 4, 10, 11, 12, 13]], 3),
+    }
+}
+
+/// Runs `episodes` training episodes of trial `seed`, calling `on_event` as [`Agent::run`]
+/// does, then `on_end` with the trained agent; returns what `on_end` returns.
+///
+/// # Errors
+/// [`AgentError`] when the arenas are too small for the initial abstraction.
+pub fn run_agent<V: Value, R>(
+    env: &mut AnyEnv,
+    cfg: AgentConfig,
+    cap: &Capacity,
+    seed: u64,
+    episodes: u32,
+    mut on_event: impl FnMut(Event, &Agent<'_, V>),
+    on_end: impl FnOnce(&Agent<'_, V>) -> R,
+) -> Result<R, AgentError> {
+    let domain = env.domain();
+    let flexible = cfg.variant == pearl_core::agent::Variant::Flexible;
+    let mut storage = OwnedStorage::<V>::new(cap, flexible);
+    let (split, bisections) = initial_abstraction(domain);
+    let mut agent = Agent::new(cfg, env, storage.lend(), split, bisections, seed)?;
+    let mut streams = Streams::new(seed);
+    agent.run(env, &mut streams, episodes, |e, a| on_event(e, a));
+    Ok(on_end(&agent))
+}
