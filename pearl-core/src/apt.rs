@@ -14,11 +14,10 @@
 //! in them and are cut as `{a..=b}` → `{a..=m}`, `{m+1..=b}`, `m = ⌊(a+b)/2⌋`. Lookup clamps
 //! each parameter to its bounds first (NaN to the lower bound).
 //!
-//! RAM cost (checked by a unit test): one [`AptNode`] is **28 bytes**. Size the arena as the
-//! number of APT nodes, internal ones included (a bisection of `k` parameters adds `2^k` nodes
-//! and keeps the parent), plus the APTs of states that were split (they stay in place, owned
-//! by the now internal node): Office (~4 000 abstract actions) needs about 10 000 nodes
-//! (280 KiB), Soccer-uniform (~60 000) about 100 000 (2.7 MiB, host only).
+//! RAM cost (checked by a unit test): one [`AptNode`] is **28 bytes** (plus 4 for its Q value).
+//! The arena holds internal APT nodes and the APTs of states that were split (they stay in
+//! place, owned by the now internal SPA-CAT node) as well as the abstract actions; see
+//! [`crate::q`] for sizing per domain.
 
 use crate::rng::Pcg32;
 use crate::space::{Action, ActionSpace, MAX_ACTIONS, MAX_PARAMS, ParamKind};

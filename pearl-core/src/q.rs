@@ -15,15 +15,24 @@
 //! on the host, `static` arrays on a device). Per-slot RAM: [`Node`] 28 bytes, [`AptNode`] 28
 //! bytes, a Q value 4 bytes (`f32` or [`crate::math::Fix`]), a [`LinearClassifier`] 1 864 bytes.
 //! The APT and Q slices should have the same length (the usable APT capacity is the shorter of
-//! the two). Suggested sizes:
+//! the two). APT slots hold, besides the abstract actions, the internal APT nodes (about one per
+//! leaf for 1-parameter labels, one per three leaves for 2-parameter labels) and the APTs that
+//! split states leave behind (a split into `c` children costs `c` copies while the parent's
+//! stays in place: about `1/(c − 1)` extra, i.e. ~7 % for 16-child uniform splits but ~100 % for
+//! 2-class flexible splits). Rules of thumb: APT slots ≈ 2.5 × abstract actions (uniform),
+//! ≈ 4 × (flexible); nodes ≈ 2 × abstract states.
 //!
-//! | domain | abstract states / actions (reference, end) | nodes | APT + Q slots | RAM |
+//! | domain (reference, end of run) | states / actions | nodes | APT + Q slots | RAM |
 //! |---|---|---|---|---|
-//! | Office | ~500 / ~4 000 | 1 024 | 12 288 | ≈ 420 KiB |
-//! | Soccer-uniform | ~700 / ~60 000 | 2 048 | 131 072 | ≈ 4.1 MiB |
+//! | Office flexible | 443 / 3 873 | 1 024 | 16 384 | ≈ 540 KiB |
+//! | Office uniform | 266 / 2 589 | 1 024 | 8 192 | ≈ 284 KiB |
+//! | Soccer-uniform | ~700 / ~60 000 | 2 048 | 163 840 | ≈ 5.1 MiB |
 //!
-//! (APT slots count internal nodes and the APTs left behind by split states, about twice the
-//! number of abstract actions; exhaustion is an ordinary [`RefineError::Full`].)
+//! Flexible refinement also needs one [`LinearClassifier`] (1 864 bytes) per classifier split:
+//! Office flexible, 16 → 443 states by 2–3-way splits, needs up to ~430 of them (≈ 780 KiB),
+//! the largest item on a device.
+//!
+//! Exhaustion is an ordinary [`RefineError::Full`]: refinement stops, learning goes on.
 //!
 //! # Handles
 //!
