@@ -861,3 +861,249 @@ pub enum Event {
     /// A refinement phase after that many training episodes.
     Refine(u32, RefineReport),
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::apt::AptNode;
+    use crate::env::{Info, StartError, Step};
+    use crate::math::Fix;
+    use crate::space::{Action, ActionSpace, ActionSpec, Obs, Param, StateSpace, Var, obs_from};
+    use crate::svm::LinearClassifier;
+    use crate::tree::Node;
+    use std::vec;
+    use std::vec::Vec;
+
+    /// A corridor x ∈ [0, 1]: `move(d)`, d ∈ [−0.1, 0.1]; −1 a step, +10 and done at x ≥ 0.9;
+    /// a noisy start in [0, 0.2]; horizon 60.
+    struct Corridor {
+        x: f64,
+        t: u32,
+        obs: StateSpace,
+        act: ActionSpace,
+    }
+
+    impl Corridor {
+        fn new() -> Self {
+            Corridor {
+                x: 0.0,
+                t: 0,
+                obs: StateSpace::new(&[Var::continuous(0.0, 1.0)]).unwrap(),
+                act: ActionSpace::new(&[ActionSpec::new(&[Param::real(-0.1, 0.1)]).unwrap()])
+                    .unwrap(),
+            }
+        }
+    }
+
+    impl Env for Corridor {
+        fn id(&self) -> &'static str {
+            "Corridor-v0"
+        }
+        fn observation_space(&self) -> &StateSpace {
+            &self.obs
+        }
+        fn action_space(&self) -> &ActionSpace {
+            &self.act
+        }
+        fn reset(&mut self, rng: &mut Pcg32) -> Obs {
+            self.x = rng.uniform(0.0, 0.2);
+            self.t = 0;
+            obs_from(&[self.x])
+        }
+        fn reset_from(&mut self, s: &[f64], _rng: &mut Pcg32) -> Result<Obs, StartError> {
+            self.x = s[0];
+            self.t = 0;
+            Ok(obs_from(&[self.x]))
+        }
+        fn step(&mut self, a: &Action, _rng: &mut Pcg32) -> Step {
+            let a = self.act.clip(a).unwrap();
+            self.t += 1;
+            self.x = (self.x + a.params[0]).clamp(0.0, 1.0);
+            let goal = self.x >= 0.9;
+            Step {
+                obs: obs_from(&[self.x]),
+                reward: if goal { 10.0 } else { -1.0 },
+                terminated: goal,
+                truncated: self.t >= 60,
+                info: Info { success: goal },
+            }
+        }
+    }
+
+    /// Three bisections of x: 8 abstract states to start with.
+    const CORRIDOR_SPLIT: &[&[usize]] = &[&[0], &[0], &[0]];
+
+    struct Arenas<V> {
+        nodes: Vec<Node>,
+        clfs: Vec<LinearClassifier>,
+        apt: Vec<AptNode>,
+        q: Vec<V>,
+        snap: Vec<V>,
+        traces: Vec<TraceEntry<V>>,
+        pairs: Vec<Welford>,
+        leaves: Vec<LeafStat>,
+        refs: Vec<BlockRef>,
+        memo: Vec<MemoSlot>,
+        sc: Vec<StateCandidate>,
+        ac: Vec<ActionCandidate>,
+    }
+
+    impl<V: Value> Arenas<V> {
+        fn new(nodes: usize, actions: usize) -> Self {
+            Arenas {
+                nodes: vec![Node::EMPTY; nodes],
+                clfs: vec![],
+                apt: vec![AptNode::EMPTY; actions],
+                q: vec![V::ZERO; actions],
+                snap: vec![V::ZERO; actions],
+                traces: vec![TraceEntry::EMPTY; 16],
+                pairs: vec![Welford::EMPTY; actions],
+                leaves: vec![LeafStat::EMPTY; nodes],
+                refs: vec![BlockRef::EMPTY; nodes],
+                memo: vec![MemoSlot::EMPTY; 4096],
+                sc: vec![StateCandidate::EMPTY; 64],
+                ac: vec![ActionCandidate::EMPTY; 64],
+            }
+        }
+        fn lend(&mut self) -> AgentStorage<'_, V> {
+            AgentStorage {
+                abstraction: Storage {
+                    nodes: &mut self.nodes,
+                    classifiers: &mut self.clfs,
+                    actions: &mut self.apt,
+                    q: &mut self.q,
+                },
+                snapshot: &mut self.snap,
+                traces: &mut self.traces,
+                pair_stats: &mut self.pairs,
+                leaf_stats: &mut self.leaves,
+                samples: &mut [],
+                sample_refs: &mut self.refs,
+                samples_per_state: 0,
+                memo: &mut self.memo,
+                state_candidates: &mut self.sc,
+                action_candidates: &mut self.ac,
+            }
+        }
+    }
+
+    fn config() -> AgentConfig {
+        let mut c = AgentConfig::new(0.1, 0.95, 0.5, 0.99);
+        c.horizon = 60;
+        c.n_refine = 20;
+        c.eval_every = 20;
+        c.eval_episodes = 20;
+        c.k_cap = 4;
+        c.k_cap_actions = 4;
+        c.variables_to_split = 1;
+        c
+    }
+
+    /// Runs `episodes` and returns every event's numbers, bit for bit, plus the final sizes.
+    fn trace<V: Value>(seed: u64, episodes: u32) -> (Vec<u64>, usize, usize, f64) {
+        let mut env = Corridor::new();
+        let mut arenas = Arenas::<V>::new(256, 4096);
+        let mut agent = Agent::new(config(), &env, arenas.lend(), CORRIDOR_SPLIT, 0, seed).unwrap();
+        let mut streams = Streams::new(seed);
+        let mut log = Vec::new();
+        let mut last_eval = 0.0;
+        agent.run(&mut env, &mut streams, episodes, |e, _| match e {
+            Event::Episode(_, s) => {
+                log.push(s.ret.to_bits());
+                log.push(u64::from(s.steps));
+            }
+            Event::Eval(_, ev) => {
+                log.push(ev.success_rate.to_bits());
+                last_eval = ev.success_rate;
+            }
+            Event::Refine(_, r) => {
+                log.push(u64::from(r.states_split) << 32 | u64::from(r.actions_split))
+            }
+        });
+        let abs = agent.abstraction();
+        (log, abs.num_states(), abs.num_actions(), last_eval)
+    }
+
+    #[test]
+    fn learns_the_corridor_and_refines() {
+        let (_, states, actions, success) = trace::<f32>(3, 300);
+        assert!(success >= 0.9, "greedy success {success}");
+        assert!(states > 2, "states {states}");
+        assert!(actions > states, "actions {actions}");
+    }
+
+    #[test]
+    fn fixed_point_agent_learns_too() {
+        let (_, _, _, success) = trace::<Fix>(3, 300);
+        assert!(success >= 0.9, "greedy success {success}");
+    }
+
+    #[test]
+    fn same_seed_same_run_other_seed_other_run() {
+        let (a, ..) = trace::<f32>(7, 120);
+        let (b, ..) = trace::<f32>(7, 120);
+        let (c, ..) = trace::<f32>(8, 120);
+        assert_eq!(a, b);
+        assert_ne!(a, c);
+    }
+
+    #[test]
+    fn full_arena_is_reported_not_fatal() {
+        let mut env = Corridor::new();
+        // Room for the initial 2 states and a few splits only.
+        let mut arenas = Arenas::<f32>::new(20, 80);
+        let mut agent = Agent::new(config(), &env, arenas.lend(), CORRIDOR_SPLIT, 0, 1).unwrap();
+        let mut streams = Streams::new(1);
+        let mut full = false;
+        agent.run(&mut env, &mut streams, 200, |e, _| {
+            if let Event::Refine(_, r) = e {
+                full |= r.arena_full;
+            }
+        });
+        assert!(full);
+        assert!(agent.arena_full_events() > 0);
+        assert!(agent.abstraction().num_states() <= 20);
+        // Still acts: a greedy episode runs to an end.
+        let ep = agent.greedy_episode(&mut env, &mut streams.eval_env, &mut streams.eval);
+        assert!(ep.steps > 0);
+    }
+
+    #[test]
+    fn storage_too_small_is_an_error() {
+        let env = Corridor::new();
+        let mut arenas = Arenas::<f32>::new(8, 64);
+        arenas.traces.clear();
+        assert_eq!(
+            Agent::new(config(), &env, arenas.lend(), &[&[0]], 0, 1).err(),
+            Some(AgentError::StorageTooSmall("traces"))
+        );
+        let mut arenas = Arenas::<f32>::new(8, 64);
+        arenas.snap.truncate(3);
+        assert_eq!(
+            Agent::new(config(), &env, arenas.lend(), &[&[0]], 0, 1).err(),
+            Some(AgentError::StorageTooSmall("snapshot"))
+        );
+        let mut arenas = Arenas::<f32>::new(0, 64);
+        assert!(matches!(
+            Agent::new(config(), &env, arenas.lend(), &[&[0]], 0, 1),
+            Err(AgentError::New(_))
+        ));
+    }
+
+    #[test]
+    fn evaluation_does_not_learn() {
+        let mut env = Corridor::new();
+        let mut arenas = Arenas::<f32>::new(64, 512);
+        let mut agent = Agent::new(config(), &env, arenas.lend(), &[&[0]], 0, 2).unwrap();
+        let mut streams = Streams::new(2);
+        for _ in 0..30 {
+            agent.train_episode(&mut env, &mut streams.env);
+        }
+        let before: Vec<f32> = agent.abstraction().q_values().to_vec();
+        let eps = agent.epsilon();
+        agent.evaluate(&mut env, &mut streams.eval_env, &mut streams.eval, 10);
+        assert_eq!(agent.abstraction().q_values(), &before[..]);
+        assert_eq!(agent.epsilon(), eps);
+        assert_eq!(agent.episodes(), 30);
+    }
+}

@@ -340,3 +340,159 @@ pub fn uniform_vars<V: Value>(
     }
     m
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::apt::AptNode;
+    use crate::q::Storage;
+    use crate::space::{ActionSpace, ActionSpec, Param, StateSpace, Var};
+    use crate::stats::LeafStat;
+    use crate::svm::LinearClassifier;
+    use crate::tree::Node;
+    use std::vec;
+
+    #[test]
+    fn fraction_schedule() {
+        assert!((refinement_fraction(1.0, 0.0) - 1.0).abs() < 1e-6);
+        assert!((refinement_fraction(0.05, 0.0) - 0.2).abs() < 1e-6);
+        assert_eq!(refinement_fraction(0.5, 0.9), 0.1);
+        let mid = refinement_fraction(0.5, 0.5);
+        assert!(mid > 0.2 && mid < 1.0);
+    }
+
+    #[test]
+    fn dispersions() {
+        let mut w = Welford::EMPTY;
+        for x in [10.0, 20.0, 30.0] {
+            w.push(x);
+        }
+        let sd = w.sd();
+        assert!((td_dispersion(&w, Dispersion::Sd) - sd).abs() < 1e-12);
+        assert!((td_dispersion(&w, Dispersion::Reference) - sd / 20.0).abs() < 1e-12);
+        assert!((value_dispersion(&w, Dispersion::Reference) - sd / 20.0).abs() < 1e-12);
+        let mut n = Welford::EMPTY;
+        for x in [-1.0, -3.0] {
+            n.push(x);
+        }
+        // TD: max(mean, 1) = 1; value: signed std/mean.
+        assert!((td_dispersion(&n, Dispersion::Reference) - 1.0).abs() < 1e-12);
+        assert!((value_dispersion(&n, Dispersion::Reference) + 0.5).abs() < 1e-12);
+        assert_eq!(heterogeneity(0.25, 4.0, 8.0), 7.0);
+    }
+
+    fn spaces() -> (StateSpace, ActionSpace) {
+        let s = StateSpace::new(&[
+            Var::continuous(0.0, 1.0),
+            Var::continuous(0.0, 1.0),
+            Var::flag(),
+        ])
+        .unwrap();
+        let a = ActionSpace::new(&[
+            ActionSpec::new(&[Param::real(0.0, 1.0)]).unwrap(),
+            ActionSpec::new(&[]).unwrap(),
+        ])
+        .unwrap();
+        (s, a)
+    }
+
+    #[test]
+    fn selection_ranks_and_caps() {
+        let (ss, aspace) = spaces();
+        let mut nodes = vec![Node::EMPTY; 64];
+        let mut clfs: [LinearClassifier; 0] = [];
+        let mut apt = vec![AptNode::EMPTY; 512];
+        let mut q = vec![0.0f32; 512];
+        let storage = Storage {
+            nodes: &mut nodes,
+            classifiers: &mut clfs,
+            actions: &mut apt,
+            q: &mut q,
+        };
+        let mut abs = Abstraction::new(&ss, &aspace, storage).unwrap();
+        abs.initial_split(&[&[0, 1]], 0).unwrap(); // 4 states, 2 actions each
+        let leaves: std::vec::Vec<NodeId> = abs.leaves().collect();
+        assert_eq!(leaves.len(), 4);
+        let mut pair_slots = vec![Welford::EMPTY; 512];
+        let mut pairs = PairStats::new(&mut pair_slots);
+        let mut leaf_slots = vec![LeafStat::EMPTY; 64];
+        let mut lstats = LeafStats::new(&mut leaf_slots);
+        // TD-error spreads: leaf i's refinable action gets SD = i+1 (for i < 3), leaf 3 none.
+        for (i, &leaf) in leaves.iter().enumerate().take(3) {
+            let a = abs.actions_of_label(leaf, 0).next().unwrap();
+            pairs.record(a.index(), -(i as f64 + 1.0));
+            pairs.record(a.index(), i as f64 + 1.0);
+        }
+        // Values: only leaf 3 disperses.
+        lstats.record_v_hat(leaves[3].index(), 0.0);
+        lstats.record_v_hat(leaves[3].index(), 20.0);
+        let cfg = SelectConfig {
+            beta: 0.5,
+            fraction: 1.0,
+            k_cap: 2,
+            k_cap_actions: 10,
+            td_dispersion: Dispersion::Sd,
+            value_dispersion: Dispersion::Sd,
+        };
+        let mut sbuf = [StateCandidate::EMPTY; 8];
+        let mut abuf = [ActionCandidate::EMPTY; 8];
+        let sel = select(&abs, &pairs, &lstats, &cfg, &mut sbuf, &mut abuf);
+        // H: leaf0 0.5, leaf1 1.0, leaf2 1.5, leaf3 5.0 → all four candidates, top 2 = leaf3, leaf2.
+        assert_eq!(sel.state_candidates, 4);
+        assert_eq!(sel.states, 2);
+        assert_eq!(sbuf[0].leaf, leaves[3]);
+        assert!((sbuf[0].h - 5.0).abs() < 1e-12);
+        assert_eq!(sbuf[1].leaf, leaves[2]);
+        // Actions: SDs 1, 2, 3 (mean 2): one above the mean → 1 selected, the largest.
+        assert_eq!(sel.action_candidates, 1);
+        assert_eq!(sel.actions, 1);
+        assert!((abuf[0].sd - 3.0).abs() < 1e-12);
+        // A fraction of 0.5 halves the states (⌊0.5·4⌋ = 2, capped by k_cap 2) and drops the action.
+        let half = SelectConfig {
+            fraction: 0.3,
+            ..cfg
+        };
+        let sel = select(&abs, &pairs, &lstats, &half, &mut sbuf, &mut abuf);
+        assert_eq!(sel.states, 1);
+        assert_eq!(sel.actions, 0);
+        // A one-slot buffer still yields the best state.
+        let mut tiny = [StateCandidate::EMPTY; 1];
+        let sel = select(&abs, &pairs, &lstats, &cfg, &mut tiny, &mut abuf);
+        assert_eq!(sel.states, 1);
+        assert_eq!(tiny[0].leaf, leaves[3]);
+        assert!(sel.overflow > 0);
+    }
+
+    #[test]
+    fn uniform_vars_by_spread_ties_to_higher_index() {
+        let (ss, aspace) = spaces();
+        let mut nodes = vec![Node::EMPTY; 16];
+        let mut clfs: [LinearClassifier; 0] = [];
+        let mut apt = vec![AptNode::EMPTY; 64];
+        let mut q = vec![0.0f32; 64];
+        let storage = Storage {
+            nodes: &mut nodes,
+            classifiers: &mut clfs,
+            actions: &mut apt,
+            q: &mut q,
+        };
+        let abs = Abstraction::new(&ss, &aspace, storage).unwrap();
+        let root = abs.leaves().next().unwrap();
+        let mut leaf_slots = vec![LeafStat::EMPTY; 16];
+        let mut lstats = LeafStats::new(&mut leaf_slots);
+        // Same spread on x and y, flag spread larger but unrefinable? (flag {0,1} is refinable.)
+        lstats.record_state(root.index(), &[0.0, 0.0, 0.0]);
+        lstats.record_state(root.index(), &[0.5, 0.5, 0.0]);
+        let mut out = [0usize; MAX_AXIS_VARS];
+        assert_eq!(uniform_vars(&abs, &lstats, root, 1, &mut out), 1);
+        assert_eq!(out[0], 1, "tie between x and y goes to the higher index");
+        assert_eq!(uniform_vars(&abs, &lstats, root, 4, &mut out), 2);
+        assert_eq!(&out[..2], &[0, 1], "flag has spread 0: excluded");
+        lstats.record_state(root.index(), &[0.5, 0.5, 1.0]);
+        assert_eq!(uniform_vars(&abs, &lstats, root, 1, &mut out), 1);
+        assert_eq!(out[0], 2, "the flag now spreads most");
+        let mut empty_slots = vec![LeafStat::EMPTY; 16];
+        let empty = LeafStats::new(&mut empty_slots);
+        assert_eq!(uniform_vars(&abs, &empty, root, 4, &mut out), 0);
+    }
+}
