@@ -1,3 +1,7 @@
-//! Cross-crate tests of pearl live in `tests/tests/`; this library holds their shared helpers.
+//! Cross-crate tests of pearl live in `tests/tests/`:
+//!
+//! - `env_check.rs`: Gymnasium's environment checker on all four domains;
+//! - `learning.rs`: learning end to end through the host's trial runner (snapshots, thread
+//!   independence, Office learns).
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
