@@ -31,6 +31,37 @@ pub enum Command {
     Summary(SummaryArgs),
     /// Run a fixed action sequence through a domain and print the trajectory as CSV.
     Replay(ReplayArgs),
+    /// Time whole trials, split into acting/learning, evaluation and refinement.
+    Bench(BenchArgs),
+}
+
+/// `pearl bench`.
+#[derive(Debug, Args, Clone)]
+pub struct BenchArgs {
+    /// The domain.
+    #[arg(long, value_enum, default_value_t = Domain::Office)]
+    pub domain: Domain,
+    /// The refinement variant.
+    #[arg(long, value_enum, default_value_t = Variant::Uniform)]
+    pub variant: Variant,
+    /// The preset family.
+    #[arg(long, value_enum, default_value_t = Family::Paper)]
+    pub preset: Family,
+    /// Training episodes (default: the preset's reference budget).
+    #[arg(long)]
+    pub episodes: Option<u32>,
+    /// The trial index (seed) to time.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// How many times to run the trial; the medians are reported.
+    #[arg(long, default_value_t = 5)]
+    pub repeats: u32,
+    /// Also write the report as JSON here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Do not print each repeat.
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 /// `pearl replay`.

@@ -14,14 +14,17 @@
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
+pub mod bench;
 pub mod cli;
 pub mod config;
 pub mod error;
+pub mod export;
 pub mod learner;
 pub mod output;
 pub mod plot;
 pub mod presets;
 pub mod replay;
+pub mod rollout;
 pub mod runner;
 pub mod summary;
 pub mod train;

@@ -14,6 +14,7 @@ fn main() -> ExitCode {
         Command::Plot(args) => pearl_host::plot::run(args).map(drop),
         Command::Summary(args) => pearl_host::summary::run(args).map(drop),
         Command::Replay(args) => pearl_host::replay::run(args),
+        Command::Bench(args) => pearl_host::bench::run(args).map(drop),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -190,6 +190,30 @@ fn initial_split(cfg: &Config) -> Vec<Vec<usize>> {
         .collect()
 }
 
+/// Builds trial `trial`'s environment and agent (seed = `trial`) on fresh arenas and hands both
+/// to `f`; returns what `f` returns.
+///
+/// # Errors
+/// A [`TrialError`] when the arenas are too small for the initial abstraction.
+pub fn with_agent<R>(
+    cfg: &Config,
+    trial: u64,
+    f: impl FnOnce(&mut Agent<'_, f32>, &mut AnyEnv) -> R,
+) -> Result<R, TrialError> {
+    let mut env = make_env(cfg)?;
+    let acfg = agent_config(cfg);
+    let cap = capacity(cfg);
+    let rounds = initial_split(cfg);
+    let round_refs: Vec<&[usize]> = rounds.iter().map(Vec::as_slice).collect();
+    let bisections = cfg.initial_action_bisections.min(u32::from(u8::MAX)) as u8;
+    let mut storage = OwnedStorage::<f32>::new(&cap, acfg.variant == Variant::Flexible);
+    let mut agent = Agent::new(acfg, &env, storage.lend(), &round_refs, bisections, trial)
+        .map_err(|e| TrialError {
+            message: format!("trial {trial}: {e}"),
+        })?;
+    Ok(f(&mut agent, &mut env))
+}
+
 /// Runs one trial; calls `progress` after every episode (and after every evaluation).
 ///
 /// The trial's seed is `trial` (algorithm.md §4: seed = trial index). Only `(cfg, trial)`
@@ -202,72 +226,53 @@ pub fn run_trial(
     trial: u64,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<TrialOutput, TrialError> {
-    let mut env = make_env(cfg)?;
-    let acfg = agent_config(cfg);
-    let cap = capacity(cfg);
-    let rounds = initial_split(cfg);
-    let round_refs: Vec<&[usize]> = rounds.iter().map(Vec::as_slice).collect();
-    let bisections = cfg.initial_action_bisections.min(u32::from(u8::MAX)) as u8;
-    let mut storage = OwnedStorage::<f32>::new(&cap, acfg.variant == Variant::Flexible);
-    let mut agent = Agent::new(acfg, &env, storage.lend(), &round_refs, bisections, trial)
-        .map_err(|e| TrialError {
-            message: format!("trial {trial}: {e}"),
-        })?;
-    let mut out = TrialOutput {
-        episodes: Vec::with_capacity(cfg.episodes as usize),
-        evals: Vec::new(),
-        abstract_states: 0,
-        abstract_actions: 0,
-        refine_full: 0,
-    };
-    let mut streams = Streams::new(trial);
-    agent.run(
-        &mut env,
-        &mut streams,
-        cfg.episodes,
-        |event, agent| match event {
-            Event::Episode(episode, s) => {
-                let abs = agent.abstraction();
-                let record = EpisodeRecord {
-                    episode,
-                    ret: s.ret,
-                    success: s.success,
-                    steps: s.steps,
-                    abstract_states: abs.num_states() as u32,
-                    abstract_actions: abs.num_actions() as u32,
-                    // ε used during the episode: the agent has already decayed it.
-                    epsilon: episode_epsilon(&acfg, episode),
-                };
-                out.episodes.push(record);
-                progress(Progress::Episode(record));
-            }
-            Event::Eval(episode, e) => {
-                let record = EvalRecord {
-                    episode,
-                    success_rate: e.success_rate,
-                    mean_return: e.mean_return,
-                };
-                out.evals.push(record);
-                progress(Progress::Eval(record));
-            }
-            Event::Refine(..) => {}
-        },
-    );
-    let abs = agent.abstraction();
-    out.abstract_states = abs.num_states() as u32;
-    out.abstract_actions = abs.num_actions() as u32;
-    out.refine_full = agent.arena_full_events();
-    Ok(out)
-}
-
-/// ε during training episode `episode` (1-based): `epsilon_start` decayed `episode − 1` times.
-fn episode_epsilon(cfg: &AgentConfig, episode: u32) -> f64 {
-    let mut e = cfg.epsilon_start;
-    for _ in 1..episode.min(100_000) {
-        e = (e * cfg.epsilon_decay).max(cfg.epsilon_min);
-        if e <= cfg.epsilon_min {
-            break;
-        }
-    }
-    e
+    with_agent(cfg, trial, |agent, env| {
+        let mut out = TrialOutput {
+            episodes: Vec::with_capacity(cfg.episodes as usize),
+            evals: Vec::new(),
+            abstract_states: 0,
+            abstract_actions: 0,
+            refine_full: 0,
+        };
+        let mut streams = Streams::new(trial);
+        // ε used during an episode: the agent decays it at the episode's end.
+        let mut epsilon = agent.epsilon();
+        agent.run(
+            env,
+            &mut streams,
+            cfg.episodes,
+            |event, agent| match event {
+                Event::Episode(episode, s) => {
+                    let abs = agent.abstraction();
+                    let record = EpisodeRecord {
+                        episode,
+                        ret: s.ret,
+                        success: s.success,
+                        steps: s.steps,
+                        abstract_states: abs.num_states() as u32,
+                        abstract_actions: abs.num_actions() as u32,
+                        epsilon,
+                    };
+                    epsilon = agent.epsilon();
+                    out.episodes.push(record);
+                    progress(Progress::Episode(record));
+                }
+                Event::Eval(episode, e) => {
+                    let record = EvalRecord {
+                        episode,
+                        success_rate: e.success_rate,
+                        mean_return: e.mean_return,
+                    };
+                    out.evals.push(record);
+                    progress(Progress::Eval(record));
+                }
+                Event::Refine(..) => {}
+            },
+        );
+        let abs = agent.abstraction();
+        out.abstract_states = abs.num_states() as u32;
+        out.abstract_actions = abs.num_actions() as u32;
+        out.refine_full = agent.arena_full_events();
+        out
+    })
 }

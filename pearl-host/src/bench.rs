@@ -1,0 +1,182 @@
+//! `pearl bench`: the cost of whole trials, split into acting and learning (training episodes),
+//! greedy evaluation, and refinement.
+//!
+//! Each repeat runs trial `seed` of the resolved configuration through [`Agent::run`] on one
+//! thread and attributes the time between consecutive events to the phase the event closes (a
+//! training episode, an evaluation, a refinement). The report gives the median over repeats of
+//! each part; the same seed is used every time, so the work is identical and only the machine's
+//! noise varies.
+
+use std::time::Instant;
+
+use pearl_core::agent::{Event, Streams};
+use serde::Serialize;
+
+use crate::cli::BenchArgs;
+use crate::error::HostError;
+use crate::output::write_atomic;
+use crate::presets;
+use crate::trial::with_agent;
+
+/// One repeat's times, in seconds.
+#[derive(Clone, Copy, Debug, Serialize, PartialEq)]
+pub struct BenchTimes {
+    /// The whole trial.
+    pub total_s: f64,
+    /// Training episodes: acting, TD(λ) and statistics.
+    pub act_learn_s: f64,
+    /// Greedy evaluations.
+    pub eval_s: f64,
+    /// Refinement phases.
+    pub refine_s: f64,
+}
+
+/// What `pearl bench` measured.
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchReport {
+    /// Domain name.
+    pub domain: String,
+    /// Variant name.
+    pub variant: String,
+    /// Preset family.
+    pub preset: String,
+    /// Training episodes per trial.
+    pub episodes: u32,
+    /// The trial index (seed).
+    pub seed: u64,
+    /// Primitive training steps per trial.
+    pub train_steps: u64,
+    /// Final abstract states.
+    pub abstract_states: usize,
+    /// Final abstract actions.
+    pub abstract_actions: usize,
+    /// Every repeat.
+    pub repeats: Vec<BenchTimes>,
+    /// The per-part medians over repeats.
+    pub median: BenchTimes,
+}
+
+fn median(mut xs: Vec<f64>) -> f64 {
+    xs.sort_by(f64::total_cmp);
+    let n = xs.len();
+    if n == 0 {
+        0.0
+    } else if n % 2 == 1 {
+        xs[n / 2]
+    } else {
+        0.5 * (xs[n / 2 - 1] + xs[n / 2])
+    }
+}
+
+/// Runs the benchmark and prints (and optionally writes) the report.
+///
+/// # Errors
+/// A [`HostError`] for a bad configuration or an unwritable output file.
+pub fn run(args: &BenchArgs) -> Result<BenchReport, HostError> {
+    let variant = args.variant;
+    let preset = presets::find(args.preset, args.domain, variant).ok_or_else(|| {
+        HostError::Usage(format!(
+            "no {} preset for {} {}",
+            args.preset.as_str(),
+            args.domain.as_str(),
+            variant.as_str()
+        ))
+    })?;
+    let mut cfg = preset.resolve(&[]).map_err(HostError::Config)?;
+    if let Some(e) = args.episodes {
+        cfg.episodes = e;
+    }
+    cfg.validate().map_err(HostError::Config)?;
+    let mut repeats = Vec::new();
+    let mut train_steps = 0u64;
+    let mut sizes = (0, 0);
+    for r in 0..args.repeats.max(1) {
+        let times = with_agent(&cfg, args.seed, |agent, env| {
+            let mut streams = Streams::new(args.seed);
+            let mut t = BenchTimes {
+                total_s: 0.0,
+                act_learn_s: 0.0,
+                eval_s: 0.0,
+                refine_s: 0.0,
+            };
+            let mut steps = 0u64;
+            let start = Instant::now();
+            let mut last = start;
+            agent.run(env, &mut streams, cfg.episodes, |event, _| {
+                let now = Instant::now();
+                let dt = now.duration_since(last).as_secs_f64();
+                last = now;
+                match event {
+                    Event::Episode(_, s) => {
+                        t.act_learn_s += dt;
+                        steps += u64::from(s.steps);
+                    }
+                    Event::Eval(..) => t.eval_s += dt,
+                    Event::Refine(..) => t.refine_s += dt,
+                }
+            });
+            t.total_s = start.elapsed().as_secs_f64();
+            let abs = agent.abstraction();
+            (t, steps, (abs.num_states(), abs.num_actions()))
+        })
+        .map_err(|e| HostError::Usage(e.to_string()))?;
+        if !args.quiet {
+            eprintln!(
+                "repeat {}: total {:.3} s (act+learn {:.3}, eval {:.3}, refine {:.3})",
+                r + 1,
+                times.0.total_s,
+                times.0.act_learn_s,
+                times.0.eval_s,
+                times.0.refine_s
+            );
+        }
+        repeats.push(times.0);
+        train_steps = times.1;
+        sizes = times.2;
+    }
+    let pick = |f: fn(&BenchTimes) -> f64| median(repeats.iter().map(f).collect());
+    let report = BenchReport {
+        domain: args.domain.as_str().to_string(),
+        variant: variant.as_str().to_string(),
+        preset: args.preset.as_str().to_string(),
+        episodes: cfg.episodes,
+        seed: args.seed,
+        train_steps,
+        abstract_states: sizes.0,
+        abstract_actions: sizes.1,
+        median: BenchTimes {
+            total_s: pick(|t| t.total_s),
+            act_learn_s: pick(|t| t.act_learn_s),
+            eval_s: pick(|t| t.eval_s),
+            refine_s: pick(|t| t.refine_s),
+        },
+        repeats,
+    };
+    let m = &report.median;
+    println!(
+        "{} {} ({} preset), trial {}, {} episodes, {} training steps, {} states / {} actions at the end",
+        report.domain,
+        report.variant,
+        report.preset,
+        report.seed,
+        report.episodes,
+        report.train_steps,
+        report.abstract_states,
+        report.abstract_actions
+    );
+    println!(
+        "median of {}: total {:.3} s = act+learn {:.3} s + evaluation {:.3} s + refinement {:.3} s; {:.0} training episodes/s",
+        report.repeats.len(),
+        m.total_s,
+        m.act_learn_s,
+        m.eval_s,
+        m.refine_s,
+        f64::from(report.episodes) / m.total_s.max(1e-12)
+    );
+    if let Some(out) = &args.out {
+        let json = serde_json::to_string_pretty(&report)
+            .map_err(|e| HostError::Usage(format!("bench report: {e}")))?;
+        write_atomic(out, json.as_bytes())?;
+    }
+    Ok(report)
+}

@@ -1,0 +1,520 @@
+//! Policy export: the deployable greedy policy of a trained agent as a postcard blob.
+//!
+//! The blob format is documented (and read, without allocation) in
+//! [`pearl_core::policy`]; here it is written with real `postcard` + serde on mirror structs
+//! ([`PolicyDraft::to_bytes`]). The golden-bytes tests of both crates pin the writer and the
+//! reader to the same bytes.
+//!
+//! What is exported (paper Alg. 1, greedy "act"; reference `Qtable.get_best_action`): the
+//! SPA-CAT's splits renumbered breadth-first (the reader's canonical form), and for each leaf its
+//! greedy abstract action — the label and parameter box of the arg-max Q abstract action. The
+//! learner breaks Q ties uniformly at random on every decision; a deployed policy must be
+//! deterministic, so the export takes the **first** maximum in the leaf's action order (the one
+//! the learner picks when the maximum is unique). Q values, statistics and the APTs' inner
+//! nodes are learning state and are not exported.
+
+use std::collections::VecDeque;
+
+use envs::any::{Domain, DomainOptions};
+use envs::soccer::{KickTo, SoccerVariant};
+use pearl_core::agent::Agent;
+use pearl_core::apt::{ActionId, Sampling};
+use pearl_core::math::Value;
+use pearl_core::policy::{MAGIC, MAX_SETTINGS, VERSION};
+use pearl_core::q::Abstraction;
+use pearl_core::space::{ActionSpace, ParamKind, StateSpace, VarKind};
+use pearl_core::tree::{MAX_AXIS_VARS, Node, NodeId};
+use serde::Serialize;
+
+// ------------------------------------------------------------------------------ domain tags
+
+/// The blob's domain tag of `domain` (its index in [`Domain::ALL`]).
+pub fn domain_tag(domain: Domain) -> u8 {
+    match domain {
+        Domain::Office => 0,
+        Domain::Pinball => 1,
+        Domain::Transport => 2,
+        Domain::Soccer => 3,
+    }
+}
+
+/// The blob's settings bytes of `opts`: `[noise, soccer variant, kick-to]`, each 0 or 1
+/// (variant 0 = PEARL, 1 = gym-goal; kick-to 0 = upstream x, 1 = corrected).
+pub fn settings_bytes(opts: &DomainOptions) -> Vec<u8> {
+    vec![
+        u8::from(opts.noise),
+        match opts.soccer_variant {
+            SoccerVariant::Pearl => 0,
+            SoccerVariant::GymGoal => 1,
+        },
+        match opts.kick_to {
+            KickTo::UpstreamX => 0,
+            KickTo::Corrected => 1,
+        },
+    ]
+}
+
+/// The domain and options a blob's tag and settings name (the inverse of [`domain_tag`] and
+/// [`settings_bytes`]); `None` for an unknown tag or malformed settings.
+pub fn decode_domain(tag: u8, settings: &[u8]) -> Option<(Domain, DomainOptions)> {
+    let domain = *Domain::ALL.get(usize::from(tag))?;
+    let &[noise, variant, kick] = settings else {
+        return None;
+    };
+    let opts = DomainOptions {
+        noise: match noise {
+            0 => false,
+            1 => true,
+            _ => return None,
+        },
+        soccer_variant: match variant {
+            0 => SoccerVariant::Pearl,
+            1 => SoccerVariant::GymGoal,
+            _ => return None,
+        },
+        kick_to: match kick {
+            0 => KickTo::UpstreamX,
+            1 => KickTo::Corrected,
+            _ => return None,
+        },
+    };
+    Some((domain, opts))
+}
+
+// ------------------------------------------------------------------------------ the draft
+
+/// One node of a [`PolicyDraft`], in the draft's (breadth-first) order.
+#[derive(Clone, Debug, PartialEq)]
+pub enum DraftNode {
+    /// An abstract state and its greedy abstract action.
+    Leaf {
+        /// The action label.
+        label: u8,
+        /// Per parameter of the label: the box's lower bound.
+        lo: Vec<f32>,
+        /// Per parameter: the upper bound.
+        hi: Vec<f32>,
+        /// Per parameter: the upper bound is inclusive.
+        closed: Vec<bool>,
+    },
+    /// An axis split: bit `i` of the child index is `s[vars[i]] ≥ thresholds[i]`.
+    Axis {
+        /// The split variables (1..=4).
+        vars: Vec<u8>,
+        /// The split values.
+        thresholds: Vec<f32>,
+        /// The first of the `2^vars.len()` children.
+        first_child: u16,
+    },
+    /// A classifier split: child `predict(s)` of `n_children`.
+    Classifier {
+        /// Index into [`PolicyDraft::classifiers`].
+        classifier: u32,
+        /// The first of the children.
+        first_child: u16,
+        /// Number of children (= the classifier's classes).
+        n_children: u8,
+    },
+}
+
+/// A compact linear classifier: only the used features and classes (cf.
+/// [`pearl_core::svm::LinearClassifier`], whose prediction this reproduces exactly).
+#[derive(Clone, Debug, PartialEq)]
+pub struct DraftClassifier {
+    /// The state variable of each feature.
+    pub vars: Vec<u8>,
+    /// Per feature: the offset subtracted.
+    pub offset: Vec<f32>,
+    /// Per feature: the scale multiplied.
+    pub scale: Vec<f32>,
+    /// Per class: one weight per feature.
+    pub weights: Vec<Vec<f32>>,
+    /// Per class: the bias.
+    pub bias: Vec<f32>,
+}
+
+/// An owned, editable policy: what [`PolicyDraft::to_bytes`] writes. Built from a trained
+/// agent by [`PolicyDraft::from_abstraction`] or by hand (tests).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PolicyDraft {
+    /// Opaque domain tag ([`domain_tag`]).
+    pub domain: u8,
+    /// Opaque domain settings ([`settings_bytes`]).
+    pub settings: Vec<u8>,
+    /// Step cap of an episode.
+    pub horizon: u32,
+    /// The training's parameter sampling.
+    pub sampling: Sampling,
+    /// The state variables: kind and `f32` bounds.
+    pub vars: Vec<(VarKind, f32, f32)>,
+    /// Per label its parameters: kind and `f32` bounds.
+    pub actions: Vec<Vec<(ParamKind, f32, f32)>>,
+    /// The nodes, root first, children of each internal node contiguous and in breadth-first
+    /// order.
+    pub nodes: Vec<DraftNode>,
+    /// The classifiers of classifier nodes.
+    pub classifiers: Vec<DraftClassifier>,
+}
+
+/// Why a policy could not be exported.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum ExportError {
+    /// The abstraction has more nodes than the format's `u16` child indices address.
+    TooManyNodes(usize),
+    /// A leaf has no abstract action (an abstraction defect).
+    LeafWithoutAction(u16),
+    /// Settings longer than the format allows.
+    SettingsTooLong(usize),
+    /// postcard failed.
+    Encode(postcard::Error),
+}
+
+impl std::fmt::Display for ExportError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ExportError::TooManyNodes(n) => write!(f, "{n} SPA-CAT nodes do not fit a policy"),
+            ExportError::LeafWithoutAction(id) => write!(f, "leaf {id} has no abstract action"),
+            ExportError::SettingsTooLong(n) => {
+                write!(f, "{n} settings bytes (at most {MAX_SETTINGS})")
+            }
+            ExportError::Encode(e) => write!(f, "postcard: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for ExportError {}
+
+/// The deterministic greedy abstract action of `leaf`: the first maximum of Q in
+/// [`Abstraction::actions`] order (the learner's `greedy` when the maximum is unique).
+pub fn greedy_first<V: Value>(abs: &Abstraction<'_, V>, leaf: NodeId) -> Option<ActionId> {
+    let mut best: Option<(ActionId, V)> = None;
+    for a in abs.actions(leaf) {
+        let v = abs.q(a);
+        if best.is_none_or(|(_, b)| v > b) {
+            best = Some((a, v));
+        }
+    }
+    best.map(|(a, _)| a)
+}
+
+fn space_vars(space: &StateSpace) -> Vec<(VarKind, f32, f32)> {
+    space
+        .vars()
+        .iter()
+        .map(|v| (v.kind, v.low as f32, v.high as f32))
+        .collect()
+}
+
+fn space_actions(space: &ActionSpace) -> Vec<Vec<(ParamKind, f32, f32)>> {
+    space
+        .actions()
+        .iter()
+        .map(|a| {
+            a.params
+                .iter()
+                .map(|p| (p.kind, p.low as f32, p.high as f32))
+                .collect()
+        })
+        .collect()
+}
+
+impl PolicyDraft {
+    /// The greedy policy of `abs` over the given spaces, with the domain tag and settings,
+    /// horizon and sampling to record. Nodes are renumbered breadth-first.
+    ///
+    /// # Errors
+    /// [`ExportError::LeafWithoutAction`], [`ExportError::TooManyNodes`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn from_abstraction<V: Value>(
+        abs: &Abstraction<'_, V>,
+        state: &StateSpace,
+        actions: &ActionSpace,
+        domain: u8,
+        settings: Vec<u8>,
+        horizon: u32,
+        sampling: Sampling,
+    ) -> Result<PolicyDraft, ExportError> {
+        let tree = abs.tree();
+        // Breadth-first order: the new index of a node is its position in `order`.
+        let mut order: Vec<NodeId> = Vec::with_capacity(tree.len());
+        let mut queue = VecDeque::from([NodeId::ROOT]);
+        while let Some(id) = queue.pop_front() {
+            order.push(id);
+            if let Some(ch) = tree.children(id) {
+                queue.extend(ch.iter());
+            }
+        }
+        if order.len() > usize::from(u16::MAX) {
+            return Err(ExportError::TooManyNodes(order.len()));
+        }
+        let mut nodes = Vec::with_capacity(order.len());
+        let mut classifiers = Vec::new();
+        // The children of the k-th internal node (in order) start right after all earlier
+        // internal nodes' children.
+        let mut next_child = 1usize;
+        for &id in &order {
+            let node = tree.node(id).copied().unwrap_or(Node::Empty);
+            let draft = match node {
+                Node::Axis { n_vars, vars, mids, .. } => {
+                    let m = usize::from(n_vars).min(MAX_AXIS_VARS);
+                    let d = DraftNode::Axis {
+                        vars: vars[..m].to_vec(),
+                        thresholds: mids[..m].to_vec(),
+                        first_child: next_child as u16,
+                    };
+                    next_child += 1 << m;
+                    d
+                }
+                Node::Classifier { n_children, .. } => {
+                    let clf = tree
+                        .classifier(id)
+                        .ok_or(ExportError::LeafWithoutAction(id.0))?;
+                    let nf = usize::from(clf.n_features);
+                    let nc = usize::from(clf.n_classes);
+                    classifiers.push(DraftClassifier {
+                        vars: clf.vars[..nf].to_vec(),
+                        offset: clf.offset[..nf].to_vec(),
+                        scale: clf.scale[..nf].to_vec(),
+                        weights: clf.weights[..nc].iter().map(|w| w[..nf].to_vec()).collect(),
+                        bias: clf.bias[..nc].to_vec(),
+                    });
+                    let d = DraftNode::Classifier {
+                        classifier: (classifiers.len() - 1) as u32,
+                        first_child: next_child as u16,
+                        n_children,
+                    };
+                    next_child += usize::from(n_children);
+                    d
+                }
+                _ => {
+                    let a = greedy_first(abs, id).ok_or(ExportError::LeafWithoutAction(id.0))?;
+                    let b = abs
+                        .action_box(a)
+                        .ok_or(ExportError::LeafWithoutAction(id.0))?;
+                    let k = usize::from(b.n);
+                    DraftNode::Leaf {
+                        label: b.label,
+                        lo: b.lo[..k].to_vec(),
+                        hi: b.hi[..k].to_vec(),
+                        closed: b.closed[..k].to_vec(),
+                    }
+                }
+            };
+            nodes.push(draft);
+        }
+        Ok(PolicyDraft {
+            domain,
+            settings,
+            horizon,
+            sampling,
+            vars: space_vars(state),
+            actions: space_actions(actions),
+            nodes,
+            classifiers,
+        })
+    }
+
+    /// The postcard blob (format: [`pearl_core::policy`]).
+    ///
+    /// # Errors
+    /// [`ExportError::SettingsTooLong`], [`ExportError::TooManyNodes`], or a postcard error.
+    pub fn to_bytes(&self) -> Result<Vec<u8>, ExportError> {
+        if self.settings.len() > MAX_SETTINGS {
+            return Err(ExportError::SettingsTooLong(self.settings.len()));
+        }
+        if self.nodes.len() > usize::from(u16::MAX) {
+            return Err(ExportError::TooManyNodes(self.nodes.len()));
+        }
+        let mut wire = WireV1 {
+            magic: MAGIC,
+            version: VERSION,
+            domain: self.domain,
+            settings: self.settings.clone(),
+            horizon: self.horizon,
+            sampling: match self.sampling {
+                Sampling::Uniform => 0,
+                Sampling::Midpoint => 1,
+            },
+            vars: self
+                .vars
+                .iter()
+                .map(|&(k, low, high)| WireBound {
+                    kind: match k {
+                        VarKind::Continuous => 0,
+                        VarKind::Integer => 1,
+                        VarKind::Flag => 2,
+                    },
+                    low,
+                    high,
+                })
+                .collect(),
+            actions: self
+                .actions
+                .iter()
+                .map(|ps| {
+                    ps.iter()
+                        .map(|&(k, low, high)| WireBound {
+                            kind: match k {
+                                ParamKind::Real => 0,
+                                ParamKind::Integer => 1,
+                            },
+                            low,
+                            high,
+                        })
+                        .collect()
+                })
+                .collect(),
+            nodes: Vec::with_capacity(self.nodes.len()),
+            splits: Vec::new(),
+            boxes: Vec::new(),
+            classifiers: Vec::new(),
+            cvars: Vec::new(),
+            cvalues: Vec::new(),
+        };
+        for node in &self.nodes {
+            let rec = match node {
+                DraftNode::Leaf {
+                    label,
+                    lo,
+                    hi,
+                    closed,
+                } => {
+                    let first = wire.boxes.len() as u32;
+                    let mut bits = 0u8;
+                    for (j, ((&l, &h), &c)) in lo.iter().zip(hi).zip(closed).enumerate() {
+                        wire.boxes.push(l);
+                        wire.boxes.push(h);
+                        bits |= u8::from(c) << j;
+                    }
+                    WireNode {
+                        tag: 0,
+                        n: *label,
+                        a: [bits, 0],
+                        b: first.to_le_bytes(),
+                    }
+                }
+                DraftNode::Axis {
+                    vars,
+                    thresholds,
+                    first_child,
+                } => {
+                    let first = wire.splits.len() as u32;
+                    for (&var, &threshold) in vars.iter().zip(thresholds) {
+                        wire.splits.push(WireSplit { var, threshold });
+                    }
+                    WireNode {
+                        tag: 1,
+                        n: vars.len() as u8,
+                        a: first_child.to_le_bytes(),
+                        b: first.to_le_bytes(),
+                    }
+                }
+                DraftNode::Classifier {
+                    classifier,
+                    first_child,
+                    n_children,
+                } => WireNode {
+                    tag: 2,
+                    n: *n_children,
+                    a: first_child.to_le_bytes(),
+                    b: classifier.to_le_bytes(),
+                },
+            };
+            wire.nodes.push(rec);
+        }
+        for c in &self.classifiers {
+            let vars0 = wire.cvars.len() as u32;
+            let vals0 = wire.cvalues.len() as u32;
+            wire.cvars.extend_from_slice(&c.vars);
+            wire.cvalues.extend_from_slice(&c.offset);
+            wire.cvalues.extend_from_slice(&c.scale);
+            for w in &c.weights {
+                wire.cvalues.extend_from_slice(w);
+            }
+            wire.cvalues.extend_from_slice(&c.bias);
+            wire.classifiers.push(WireClassifier {
+                n_features: c.vars.len() as u8,
+                n_classes: c.bias.len() as u8,
+                vars: vars0.to_le_bytes(),
+                values: vals0.to_le_bytes(),
+            });
+        }
+        postcard::to_stdvec(&wire).map_err(ExportError::Encode)
+    }
+}
+
+/// The deployable policy of a trained agent over `domain` with `opts` (recorded in the blob so
+/// that `pearl rollout` needs nothing else), using the agent's horizon and sampling rule.
+///
+/// # Errors
+/// See [`PolicyDraft::from_abstraction`] and [`PolicyDraft::to_bytes`].
+pub fn export_policy<V: Value>(
+    agent: &Agent<'_, V>,
+    domain: Domain,
+    opts: &DomainOptions,
+    state: &StateSpace,
+    actions: &ActionSpace,
+) -> Result<Vec<u8>, ExportError> {
+    let cfg = agent.config();
+    PolicyDraft::from_abstraction(
+        agent.abstraction(),
+        state,
+        actions,
+        domain_tag(domain),
+        settings_bytes(opts),
+        cfg.horizon,
+        cfg.sampling,
+    )?
+    .to_bytes()
+}
+
+// ------------------------------------------------------------------------------ wire mirror
+
+/// The postcard mirror of format version 1 (field order is the wire order).
+#[derive(Serialize)]
+struct WireV1 {
+    magic: [u8; 4],
+    version: u16,
+    domain: u8,
+    settings: Vec<u8>,
+    horizon: u32,
+    sampling: u8,
+    vars: Vec<WireBound>,
+    actions: Vec<Vec<WireBound>>,
+    nodes: Vec<WireNode>,
+    splits: Vec<WireSplit>,
+    boxes: Vec<f32>,
+    classifiers: Vec<WireClassifier>,
+    cvars: Vec<u8>,
+    cvalues: Vec<f32>,
+}
+
+#[derive(Serialize)]
+struct WireBound {
+    kind: u8,
+    low: f32,
+    high: f32,
+}
+
+#[derive(Serialize)]
+struct WireNode {
+    tag: u8,
+    n: u8,
+    a: [u8; 2],
+    b: [u8; 4],
+}
+
+#[derive(Serialize)]
+struct WireSplit {
+    var: u8,
+    threshold: f32,
+}
+
+#[derive(Serialize)]
+struct WireClassifier {
+    n_features: u8,
+    n_classes: u8,
+    vars: [u8; 4],
+    values: [u8; 4],
+}

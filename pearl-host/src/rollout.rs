@@ -1,0 +1,163 @@
+//! `pearl rollout`: run an exported policy blob against its domain, exactly as the firmware
+//! does, and compare the fixed-point policy with the `f32` one.
+//!
+//! [`rollout`] decodes the blob with [`Policy::from_bytes`], builds the domain the blob names and
+//! calls [`pearl_core::policy::rollout`] — the same function, environment code and random
+//! streams as the firmware, so the printed line ([`RolloutReport`]'s `Display`) is identical.
+
+use envs::any::{AnyEnv, Domain, DomainOptions};
+use pearl_core::env::Env;
+use pearl_core::policy::{self, Arith, DecodeError, Policy};
+use pearl_core::rng::Pcg32;
+use pearl_core::space::VarKind;
+
+use crate::export::decode_domain;
+
+pub use pearl_core::policy::RolloutReport;
+
+/// Why a blob could not be rolled out.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum RolloutError {
+    /// The blob does not decode.
+    Decode(DecodeError),
+    /// The blob's domain tag or settings name no known domain.
+    UnknownDomain(u8),
+    /// The domain could not be built.
+    Env(String),
+    /// The blob's spaces are not the domain's.
+    SpaceMismatch(Domain),
+}
+
+impl std::fmt::Display for RolloutError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RolloutError::Decode(e) => write!(f, "policy blob: {e}"),
+            RolloutError::UnknownDomain(t) => {
+                write!(f, "policy blob: domain tag {t} or its settings are unknown")
+            }
+            RolloutError::Env(e) => write!(f, "domain: {e}"),
+            RolloutError::SpaceMismatch(d) => {
+                write!(f, "policy blob: its state or action space is not {d}'s")
+            }
+        }
+    }
+}
+
+impl std::error::Error for RolloutError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            RolloutError::Decode(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+/// The decoded policy and the environment it names.
+///
+/// # Errors
+/// [`RolloutError`].
+pub fn open(bytes: &[u8]) -> Result<(Policy<'_>, AnyEnv, Domain, DomainOptions), RolloutError> {
+    let policy = Policy::from_bytes(bytes).map_err(RolloutError::Decode)?;
+    let (domain, opts) = decode_domain(policy.domain(), policy.settings())
+        .ok_or(RolloutError::UnknownDomain(policy.domain()))?;
+    let env = AnyEnv::new(domain, &opts).map_err(|e| RolloutError::Env(e.to_string()))?;
+    if !policy.matches(env.observation_space(), env.action_space()) {
+        return Err(RolloutError::SpaceMismatch(domain));
+    }
+    Ok((policy, env, domain, opts))
+}
+
+/// `episodes` greedy episodes of the blob's policy from trial seed `seed`, in `f32` or (with
+/// `fixed`) Q16.16 arithmetic.
+///
+/// # Errors
+/// [`RolloutError`].
+pub fn rollout(
+    bytes: &[u8],
+    episodes: u32,
+    seed: u64,
+    fixed: bool,
+) -> Result<RolloutReport, RolloutError> {
+    let (policy, mut env, _, _) = open(bytes)?;
+    let arith = if fixed { Arith::Fixed } else { Arith::F32 };
+    Ok(policy::rollout(&policy, &mut env, episodes, seed, arith))
+}
+
+/// How the fixed-point policy compares with the `f32` one (see [`compare_fixed`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FixedComparison {
+    /// States compared.
+    pub states: u64,
+    /// States whose leaf (abstract state, hence greedy abstract action) differs.
+    pub leaf_differs: u64,
+    /// States whose action label differs.
+    pub label_differs: u64,
+    /// Largest |parameter difference| of the midpoint actions where the leaves agree.
+    pub max_param_diff: f64,
+}
+
+/// Compares [`Arith::Fixed`] with [`Arith::F32`] on `samples` states drawn uniformly from the
+/// blob's state space (integers and flags uniform over their integers) with `Pcg32` seed
+/// `seed`, plus every state visited by `episodes` f32 rollout episodes (the states the policy
+/// meets).
+///
+/// # Errors
+/// [`RolloutError`].
+pub fn compare_fixed(
+    bytes: &[u8],
+    samples: u64,
+    episodes: u32,
+    seed: u64,
+) -> Result<FixedComparison, RolloutError> {
+    let (policy, mut env, _, _) = open(bytes)?;
+    let space = env.observation_space().clone();
+    let mut out = FixedComparison::default();
+    let compare = |obs: &[f64], out: &mut FixedComparison| {
+        out.states += 1;
+        let lf = policy.leaf_of(obs, Arith::F32);
+        let lx = policy.leaf_of(obs, Arith::Fixed);
+        let af = policy.act_with(obs, Arith::F32, pearl_core::apt::Sampling::Midpoint, None);
+        let ax = policy.act_with(obs, Arith::Fixed, pearl_core::apt::Sampling::Midpoint, None);
+        if lf != lx {
+            out.leaf_differs += 1;
+        }
+        if af.label != ax.label {
+            out.label_differs += 1;
+        } else if lf == lx {
+            for (p, q) in af.params.iter().zip(ax.params.iter()) {
+                out.max_param_diff = out.max_param_diff.max((p - q).abs());
+            }
+        }
+    };
+    let mut rng = Pcg32::new(seed, 11);
+    let mut obs = Vec::with_capacity(space.len());
+    for _ in 0..samples {
+        obs.clear();
+        for v in space.vars() {
+            obs.push(match v.kind {
+                VarKind::Continuous => rng.uniform(v.low, v.high),
+                VarKind::Integer | VarKind::Flag => {
+                    let n = (v.high - v.low) as u32 + 1;
+                    v.low + f64::from(rng.below(n))
+                }
+            });
+        }
+        compare(&obs, &mut out);
+    }
+    let mut env_rng = Pcg32::from_seed_stream(seed, 4);
+    for _ in 0..episodes {
+        let mut o = env.reset(&mut env_rng);
+        for _ in 0..policy.horizon() {
+            compare(&o, &mut out);
+            let a = policy.act(&o);
+            let step = env.step(&a, &mut env_rng);
+            let done = step.done();
+            o = step.obs;
+            if done {
+                break;
+            }
+        }
+    }
+    Ok(out)
+}
