@@ -19,6 +19,7 @@
 //!
 //! Nothing here allocates: every arena is storage that the caller lends, and a full arena is an
 //! ordinary error the caller sees.
+#![doc = include_str!("../README.md")]
 #![no_std]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
@@ -35,6 +36,7 @@ pub mod apt;
 pub mod cluster;
 pub mod env;
 pub mod math;
+pub mod policy;
 pub mod q;
 pub mod refine;
 pub mod rng;
