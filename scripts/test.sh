@@ -22,7 +22,10 @@ cargo test --workspace --release
 step "pearl-core for thumbv7em-none-eabihf and thumbv6m-none-eabi"
 cargo build -p pearl-core --no-default-features --target thumbv7em-none-eabihf
 cargo build -p pearl-core --no-default-features --target thumbv6m-none-eabi
+
+step "feature matrix (serde, defmt) and envs on a Cortex-M0"
 cargo build -p pearl-core --features serde --target thumbv6m-none-eabi
+cargo build -p pearl-core --features defmt --target thumbv7em-none-eabihf
 cargo build -p envs --target thumbv6m-none-eabi
 
 step "docs without warnings"
