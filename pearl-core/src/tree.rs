@@ -538,6 +538,12 @@ impl<'a> SpaCat<'a> {
     pub fn classifiers_used(&self) -> (usize, usize) {
         (usize::from(self.n_classifiers), self.classifiers.len())
     }
+    /// The stored classifiers (index = a classifier node's `classifier` field).
+    pub fn classifiers(&self) -> &[LinearClassifier] {
+        self.classifiers
+            .get(..usize::from(self.n_classifiers))
+            .unwrap_or_default()
+    }
     /// The classifier of a classifier node.
     pub fn classifier(&self, id: NodeId) -> Option<&LinearClassifier> {
         match self.node(id)? {

@@ -20,6 +20,7 @@ pub mod config;
 pub mod error;
 pub mod export;
 pub mod learner;
+pub mod model;
 pub mod output;
 pub mod plot;
 pub mod presets;

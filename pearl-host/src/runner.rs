@@ -255,6 +255,9 @@ where
             &output::episodes_csv(&out.episodes),
         )?;
         output::write_atomic(&dir.join(output::EVAL_FILE), &output::eval_csv(&out.evals))?;
+        for (name, bytes) in &out.artifacts {
+            output::write_atomic(&dir.join(name), bytes)?;
+        }
         let rec = DoneRecord::from_output(k, &out, wall_s);
         // Written last: the trial is complete.
         output::write_atomic(&dir.join(output::DONE_FILE), &output::json_bytes(&rec))?;

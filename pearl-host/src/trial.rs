@@ -13,10 +13,13 @@ use pearl_core::agent::{
     Agent, AgentConfig, BetaMode, Bootstrap, ClusterValue, Event, Streams, Variant,
 };
 use pearl_core::apt::Sampling;
+use pearl_core::env::Env;
 use pearl_core::refine::Dispersion;
 
 use crate::config::Config;
+use crate::export::export_policy;
 use crate::learner::{Capacity, OwnedStorage};
+use crate::model::ModelDump;
 
 /// One training episode (algorithm.md §4, "Per training episode").
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -62,6 +65,9 @@ pub struct TrialOutput {
     pub abstract_actions: u32,
     /// How many refinements were refused because an arena was full.
     pub refine_full: u32,
+    /// Files to write into the trial's directory beside the CSVs (name, bytes): the learned
+    /// model (`model.bin`) and the deployable policy (`policy.bin`).
+    pub artifacts: Vec<(String, Vec<u8>)>,
 }
 
 /// What a trial reports while it runs.
@@ -153,7 +159,16 @@ pub fn make_env(cfg: &Config) -> Result<AnyEnv, TrialError> {
         c::Domain::Transport => Domain::Transport,
         c::Domain::Soccer => Domain::Soccer,
     };
-    let opts = DomainOptions {
+    let opts = domain_options(cfg);
+    AnyEnv::new(domain, &opts).map_err(|e| TrialError {
+        message: format!("{domain}: {e}"),
+    })
+}
+
+/// The domain options a host [`Config`] describes.
+pub fn domain_options(cfg: &Config) -> DomainOptions {
+    use crate::config as c;
+    DomainOptions {
         noise: cfg.env.noise,
         soccer_variant: match cfg.env.soccer_variant {
             c::SoccerVariant::Pearl => envs::soccer::SoccerVariant::Pearl,
@@ -163,10 +178,7 @@ pub fn make_env(cfg: &Config) -> Result<AnyEnv, TrialError> {
             c::KickTo::UpstreamX => envs::soccer::KickTo::UpstreamX,
             c::KickTo::Corrected => envs::soccer::KickTo::Corrected,
         },
-    };
-    AnyEnv::new(domain, &opts).map_err(|e| TrialError {
-        message: format!("{domain}: {e}"),
-    })
+    }
 }
 
 /// The arena sizes a host [`Config`] asks for.
@@ -233,6 +245,7 @@ pub fn run_trial(
             abstract_states: 0,
             abstract_actions: 0,
             refine_full: 0,
+            artifacts: Vec::new(),
         };
         let mut streams = Streams::new(trial);
         // ε used during an episode: the agent decays it at the episode's end.
@@ -273,6 +286,30 @@ pub fn run_trial(
         out.abstract_states = abs.num_states() as u32;
         out.abstract_actions = abs.num_actions() as u32;
         out.refine_full = agent.arena_full_events();
-        out
-    })
+        let (domain, opts) = (env.domain(), domain_options(cfg));
+        let (state, actions) = (env.observation_space().clone(), env.action_space().clone());
+        let model = ModelDump::from_agent(
+            agent,
+            &state,
+            &actions,
+            cfg.domain.as_str(),
+            cfg.variant.as_str(),
+            trial,
+        );
+        let model = model.to_bytes().map_err(|e| TrialError {
+            message: e.to_string(),
+        })?;
+        out.artifacts.push((MODEL_FILE.to_string(), model));
+        let policy =
+            export_policy(agent, domain, &opts, &state, &actions).map_err(|e| TrialError {
+                message: format!("trial {trial}: policy export: {e}"),
+            })?;
+        out.artifacts.push((POLICY_FILE.to_string(), policy));
+        Ok(out)
+    })?
 }
+
+/// The file of a trial's learned model ([`ModelDump`]).
+pub const MODEL_FILE: &str = "model.bin";
+/// The file of a trial's deployable policy ([`crate::export`]).
+pub const POLICY_FILE: &str = "policy.bin";
