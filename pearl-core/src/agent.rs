@@ -20,6 +20,7 @@
 //! evaluation. So an evaluation does not change what training does next.
 
 use crate::apt::{ActionId, Sampling};
+use crate::cluster::{ClusterScratch, MergeStep, ThresholdSchedule, cluster_values};
 use crate::env::Env;
 use crate::math::{self, Value};
 use crate::q::{Abstraction, Storage};
@@ -30,6 +31,7 @@ use crate::stats::{
     BlockRef, ConcreteMemo, LeafStat, LeafStats, MemoSlot, PairStats, Sample, SamplePool, Welford,
     state_key,
 };
+use crate::svm::{LinearClassifier, SvmConfig, SvmError, SvmScratch, train_linear};
 use crate::td::{TraceEntry, Traces};
 use crate::tree::{Children, MAX_AXIS_VARS, Midpoint, NewError, NodeId, RefineError, SplitRule};
 
@@ -207,6 +209,55 @@ pub struct AgentStorage<'a, V> {
     pub state_candidates: &'a mut [StateCandidate],
     /// Selection buffer of candidate actions (at least `k_cap_actions`).
     pub action_candidates: &'a mut [ActionCandidate],
+    /// Working storage of flexible splits (empty slices for the uniform variant).
+    pub flex: FlexStorage<'a>,
+}
+
+/// Working storage of one flexible split (clustering and SVM training), reused for every split.
+/// Each slice needs one entry per sample of a state's reservoir (`samples_per_state`), and
+/// `features` `samples_per_state × MAX_STATE_VARS` entries; shorter slices cap the samples used.
+pub struct FlexStorage<'a> {
+    /// The concrete states of the split's samples.
+    pub rows: &'a mut [[f32; MAX_STATE_VARS]],
+    /// Their J values (paper eq. 4).
+    pub values: &'a mut [f32],
+    /// Their cluster labels.
+    pub labels: &'a mut [u32],
+    /// The clusterer's workspace.
+    pub cluster: &'a mut [ClusterScratch<1>],
+    /// The dendrogram.
+    pub steps: &'a mut [MergeStep],
+    /// The SVM trainer's workspace.
+    pub svm: &'a mut [SvmScratch],
+    /// The SVM's normalised features.
+    pub features: &'a mut [f32],
+}
+
+impl FlexStorage<'_> {
+    /// No storage: flexible splits are skipped (for the uniform variant).
+    pub fn none() -> FlexStorage<'static> {
+        FlexStorage {
+            rows: &mut [],
+            values: &mut [],
+            labels: &mut [],
+            cluster: &mut [],
+            steps: &mut [],
+            svm: &mut [],
+            features: &mut [],
+        }
+    }
+
+    /// How many samples a split can use.
+    fn capacity(&self) -> usize {
+        self.rows
+            .len()
+            .min(self.values.len())
+            .min(self.labels.len())
+            .min(self.cluster.len())
+            .min(self.steps.len() + 1)
+            .min(self.svm.len())
+            .min(self.features.len() / MAX_STATE_VARS)
+    }
 }
 
 /// Why an [`Agent`] could not be built.
@@ -296,6 +347,27 @@ pub struct RefineReport {
     pub beta: f64,
     /// The refinement fraction used.
     pub fraction: f64,
+    /// What flexible splits did in this phase.
+    pub flexible: FlexReport,
+}
+
+/// Outcomes of the flexible splits of one refinement phase (algorithm.md §3.4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct FlexReport {
+    /// Splits made.
+    pub split: u32,
+    /// Skipped: fewer samples of ā* than `max_clusters`.
+    pub too_few_samples: u32,
+    /// Skipped: all J values equal.
+    pub constant_values: u32,
+    /// Skipped: the clustering gave one cluster.
+    pub one_cluster: u32,
+    /// Skipped: the SVM predicts fewer than two classes on its training points.
+    pub one_class_predicted: u32,
+    /// Skipped: clustering or SVM training failed otherwise (storage, non-finite data).
+    pub failed: u32,
+    /// SVM fits that hit the iteration cap (the split is still made).
+    pub svm_capped: u32,
 }
 
 /// The PEARL agent over value type `V` (`f32` or [`crate::math::Fix`]).
@@ -310,6 +382,9 @@ pub struct Agent<'a, V: Value> {
     memo: ConcreteMemo<'a>,
     state_sel: &'a mut [StateCandidate],
     action_sel: &'a mut [ActionCandidate],
+    flex: FlexStorage<'a>,
+    clf: LinearClassifier,
+    flex_report: FlexReport,
     rng: Pcg32,
     stats_rng: Pcg32,
     epsilon: f64,
@@ -356,6 +431,7 @@ impl<'a, V: Value> Agent<'a, V> {
             memo,
             state_candidates,
             action_candidates,
+            flex,
         } = storage;
         if snapshot.len() < abstraction.q.len() {
             return Err(AgentError::StorageTooSmall("snapshot"));
@@ -390,6 +466,9 @@ impl<'a, V: Value> Agent<'a, V> {
             memo: ConcreteMemo::new(memo),
             state_sel: state_candidates,
             action_sel: action_candidates,
+            flex,
+            clf: LinearClassifier::EMPTY,
+            flex_report: FlexReport::default(),
             rng: Pcg32::from_seed_stream(seed, 0),
             stats_rng: Pcg32::from_seed_stream(seed, 2),
             epsilon: cfg.epsilon_start,
@@ -800,6 +879,7 @@ impl<'a, V: Value> Agent<'a, V> {
         if report.arena_full {
             self.full_events += 1;
         }
+        report.flexible = self.flex_report;
         // β schedule, statistics emptied, new snapshot (algorithm.md §3.7–3.8).
         if self.cfg.beta_mode == BetaMode::TdToV {
             let b = self.beta - self.cfg.beta_decay;
@@ -816,10 +896,97 @@ impl<'a, V: Value> Agent<'a, V> {
         report
     }
 
-    /// Flexible refinement of one state (algorithm.md §3.4).
-    fn flexible_split(&mut self, _cand: &StateCandidate) -> Result<Children, RefineError> {
-        // Wired to crate::cluster and crate::svm by the flexible-refinement issue.
-        Err(RefineError::NotRefinable)
+    /// Flexible refinement of one state (algorithm.md §3.4; paper "Learning flexible
+    /// refinements", eq. 4): the reservoir samples of `s̄` taken under ā*, their
+    /// J(s) = β·δ̂(s) + (1−β)·V̂(s) min–max normalised, Ward clustering cut exactly from the
+    /// dendrogram at most `max_clusters` clusters (2 for ≤ 20 points), a linear SVM on the
+    /// normalised non-constant state variables, one child per class the SVM predicts.
+    fn flexible_split(&mut self, cand: &StateCandidate) -> Result<Children, RefineError> {
+        let cap = self.flex.capacity();
+        let max_clusters = usize::from(self.cfg.max_clusters.max(2));
+        let beta = self.beta as f32;
+        let mut n = 0usize;
+        for smp in self.pool.samples(cand.leaf.index()) {
+            if smp.action != cand.action.0 || n >= cap {
+                continue;
+            }
+            let j = match self.cfg.cluster_value {
+                ClusterValue::Paper => beta * smp.delta_hat + (1.0 - beta) * smp.v_hat,
+                ClusterValue::TdOnly => smp.delta_hat,
+            };
+            if let (Some(row), Some(v)) = (self.flex.rows.get_mut(n), self.flex.values.get_mut(n)) {
+                *row = smp.state;
+                *v = j;
+                n += 1;
+            }
+        }
+        if n < max_clusters || n < 2 {
+            self.flex_report.too_few_samples += 1;
+            return Err(RefineError::NotRefinable);
+        }
+        let values = self.flex.values.get_mut(..n).unwrap_or_default();
+        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+        for &v in values.iter() {
+            lo = if v < lo { v } else { lo };
+            hi = if v > hi { v } else { hi };
+        }
+        if !(hi > lo) || !(hi - lo).is_finite() {
+            self.flex_report.constant_values += 1;
+            return Err(RefineError::NotRefinable);
+        }
+        for v in values.iter_mut() {
+            *v = (*v - lo) / (hi - lo);
+        }
+        let cut = cluster_values(
+            values,
+            max_clusters,
+            &ThresholdSchedule::EXACT,
+            self.flex.cluster,
+            self.flex.steps,
+            self.flex.labels,
+        );
+        match cut {
+            Ok(c) if c.n_clusters >= 2 => {}
+            Ok(_) => {
+                self.flex_report.one_cluster += 1;
+                return Err(RefineError::NotRefinable);
+            }
+            Err(_) => {
+                self.flex_report.failed += 1;
+                return Err(RefineError::NotRefinable);
+            }
+        }
+        let rows = self.flex.rows.get(..n).unwrap_or_default();
+        let labels = self.flex.labels.get(..n).unwrap_or_default();
+        let n_vars = self.abs.tree().n_vars();
+        let trained = train_linear(
+            rows,
+            n_vars,
+            labels,
+            &SvmConfig::new(),
+            self.flex.svm,
+            self.flex.features,
+            &mut self.stats_rng,
+            &mut self.clf,
+        );
+        match trained {
+            Ok(rep) => {
+                if rep.outcome == crate::svm::SolveOutcome::IterationCap {
+                    self.flex_report.svm_capped += 1;
+                }
+            }
+            Err(SvmError::OneClassPredicted) => {
+                self.flex_report.one_class_predicted += 1;
+                return Err(RefineError::NotRefinable);
+            }
+            Err(_) => {
+                self.flex_report.failed += 1;
+                return Err(RefineError::NotRefinable);
+            }
+        }
+        let children = self.abs.split_state_classifier(cand.leaf, &self.clf)?;
+        self.flex_report.split += 1;
+        Ok(children)
     }
 
     /// A whole trial of `episodes` training episodes (see the module docs), calling `on_event`
@@ -983,6 +1150,7 @@ mod tests {
                 memo: &mut self.memo,
                 state_candidates: &mut self.sc,
                 action_candidates: &mut self.ac,
+                flex: FlexStorage::none(),
             }
         }
     }

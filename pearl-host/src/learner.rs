@@ -4,13 +4,18 @@
 //! [`Agent`] for the length of a trial.
 
 use envs::any::{AnyEnv, Domain};
-use pearl_core::agent::{Agent, AgentConfig, AgentError, AgentStorage, Event, Streams};
+use pearl_core::agent::{
+    Agent, AgentConfig, AgentError, AgentStorage, Event, FlexStorage, Streams,
+};
 use pearl_core::apt::AptNode;
+use pearl_core::cluster::{ClusterScratch, MergeStep};
 use pearl_core::math::Value;
 use pearl_core::q::Storage;
 use pearl_core::refine::{ActionCandidate, StateCandidate};
+use pearl_core::space::MAX_STATE_VARS;
 use pearl_core::stats::{BlockRef, LeafStat, MemoSlot, Sample, Welford};
 use pearl_core::svm::LinearClassifier;
+use pearl_core::svm::SvmScratch;
 use pearl_core::td::TraceEntry;
 use pearl_core::tree::Node;
 
@@ -67,6 +72,13 @@ pub struct OwnedStorage<V> {
     memo: Vec<MemoSlot>,
     state_candidates: Vec<StateCandidate>,
     action_candidates: Vec<ActionCandidate>,
+    flex_rows: Vec<[f32; MAX_STATE_VARS]>,
+    flex_values: Vec<f32>,
+    flex_labels: Vec<u32>,
+    flex_cluster: Vec<ClusterScratch<1>>,
+    flex_steps: Vec<MergeStep>,
+    flex_svm: Vec<SvmScratch>,
+    flex_features: Vec<f32>,
 }
 
 impl<V: Value> OwnedStorage<V> {
@@ -78,6 +90,7 @@ impl<V: Value> OwnedStorage<V> {
         } else {
             0
         };
+        let flex_n = if flexible { cap.samples_per_state } else { 0 };
         OwnedStorage {
             nodes: vec![Node::EMPTY; nodes],
             classifiers: vec![LinearClassifier::EMPTY; if flexible { cap.classifiers } else { 0 }],
@@ -93,6 +106,13 @@ impl<V: Value> OwnedStorage<V> {
             memo: vec![MemoSlot::EMPTY; cap.memo],
             state_candidates: vec![StateCandidate::EMPTY; cap.candidates],
             action_candidates: vec![ActionCandidate::EMPTY; cap.candidates],
+            flex_rows: vec![[0.0; MAX_STATE_VARS]; flex_n],
+            flex_values: vec![0.0; flex_n],
+            flex_labels: vec![0; flex_n],
+            flex_cluster: vec![ClusterScratch::EMPTY; flex_n],
+            flex_steps: vec![MergeStep::EMPTY; flex_n],
+            flex_svm: vec![SvmScratch::EMPTY; flex_n],
+            flex_features: vec![0.0; flex_n * MAX_STATE_VARS],
         }
     }
 
@@ -115,6 +135,15 @@ impl<V: Value> OwnedStorage<V> {
             memo: &mut self.memo,
             state_candidates: &mut self.state_candidates,
             action_candidates: &mut self.action_candidates,
+            flex: FlexStorage {
+                rows: &mut self.flex_rows,
+                values: &mut self.flex_values,
+                labels: &mut self.flex_labels,
+                cluster: &mut self.flex_cluster,
+                steps: &mut self.flex_steps,
+                svm: &mut self.flex_svm,
+                features: &mut self.flex_features,
+            },
         }
     }
 }

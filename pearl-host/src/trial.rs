@@ -189,7 +189,7 @@ pub fn capacity(cfg: &Config) -> Capacity {
         classifiers: nodes,
         actions: cfg.capacity.apt_nodes as usize,
         samples_per_state: cfg.capacity.samples_per_state as usize,
-        sample_states: nodes.min(4_096),
+        sample_states: nodes.min(2_048),
         ..Capacity::default()
     }
 }
