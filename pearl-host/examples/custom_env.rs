@@ -143,7 +143,10 @@ fn the_drone_learns_to_land() {
     assert_eq!(evals[0], 0.0);
     let tail = &evals[evals.len() - 5..];
     let mean = tail.iter().sum::<f64>() / 5.0;
-    assert!(mean >= 0.75, "greedy success of the last evaluations {tail:?}");
+    assert!(
+        mean >= 0.75,
+        "greedy success of the last evaluations {tail:?}"
+    );
     assert!(
         states > 16 && actions > states,
         "refined: {states} states, {actions} actions"
