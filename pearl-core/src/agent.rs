@@ -930,7 +930,8 @@ impl<'a, V: Value> Agent<'a, V> {
             lo = if v < lo { v } else { lo };
             hi = if v > hi { v } else { hi };
         }
-        if !(hi > lo) || !(hi - lo).is_finite() {
+        let spread = hi - lo;
+        if spread.is_nan() || spread <= 0.0 || !spread.is_finite() {
             self.flex_report.constant_values += 1;
             return Err(RefineError::NotRefinable);
         }
