@@ -1,7 +1,7 @@
 //! `pearl bench`: the cost of whole trials, split into acting and learning (training episodes),
 //! greedy evaluation, and refinement.
 //!
-//! Each repeat runs trial `seed` of the resolved configuration through [`Agent::run`] on one
+//! Each repeat runs trial `seed` of the resolved configuration through [`pearl_core::agent::Agent::run`] on one
 //! thread and attributes the time between consecutive events to the phase the event closes (a
 //! training episode, an evaluation, a refinement). The report gives the median over repeats of
 //! each part; the same seed is used every time, so the work is identical and only the machine's
