@@ -33,6 +33,13 @@ pub enum Command {
     Replay(ReplayArgs),
     /// Time whole trials, split into acting/learning, evaluation and refinement.
     Bench(BenchArgs),
+    /// Write the results report (Markdown, figures, tables beside the paper's) from run
+    /// directories.
+    Report(ReportArgs),
+    /// Draw a trial's learned abstract states and greedy actions over a 2-D domain's map.
+    Map(MapArgs),
+    /// Write a trial's SPA-CAT with its APTs as a Graphviz DOT file.
+    Tree(TreeArgs),
 }
 
 /// `pearl bench`.
@@ -117,6 +124,10 @@ pub struct TrainArgs {
     /// The preset family: the paper's tables or the reference code's YAML files.
     #[arg(long, value_enum, default_value_t = Family::Paper)]
     pub preset: Family,
+    /// The β schedule of the heterogeneity (the paper's ablations): `td-to-v` anneals β from 1
+    /// (the default), `td` fixes β = 1, `v` fixes β = 0. Overrides the preset's `beta_mode`.
+    #[arg(long, value_enum)]
+    pub beta: Option<crate::config::BetaMode>,
     /// A TOML file whose keys override the preset (any subset of the preset's keys).
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
@@ -155,4 +166,68 @@ pub struct SummaryArgs {
     /// Also write the merged summary as JSON to this file.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
+}
+
+/// `pearl report`.
+#[derive(Debug, Args, Clone)]
+pub struct ReportArgs {
+    /// Run directories; grouped by (domain, variant, beta_mode) of their config.toml, the
+    /// directories of one group merged as shards of one experiment.
+    #[arg(required = true, value_name = "RUN_DIR")]
+    pub runs: Vec<PathBuf>,
+    /// The output directory: README.md and the figures (PNG and SVG).
+    #[arg(long, default_value = "docs/results")]
+    pub out: PathBuf,
+}
+
+/// `pearl map`.
+#[derive(Debug, Args, Clone)]
+pub struct MapArgs {
+    /// The run directory.
+    #[arg(value_name = "RUN_DIR")]
+    pub run: PathBuf,
+    /// The trial whose policy.bin is drawn.
+    #[arg(long, default_value_t = 0)]
+    pub trial: u64,
+    /// The image file (PNG).
+    #[arg(long, default_value = "map.png")]
+    pub out: PathBuf,
+    /// The flag values of the slice: Office `coffee,mail` (default 0,0), Transport
+    /// `has_package` (default 0).
+    #[arg(long, value_delimiter = ',')]
+    pub flags: Vec<f64>,
+    /// Transport: the city (0, 1 or 2).
+    #[arg(long, default_value_t = 0)]
+    pub city: u8,
+    /// Pinball: the velocity `vx,vy` of the slice.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        default_value = "0,0"
+    )]
+    pub velocity: Vec<f64>,
+    /// Grid cells per side sampled with the policy's leaf lookup.
+    #[arg(long, default_value_t = 400)]
+    pub grid: usize,
+}
+
+/// `pearl tree`.
+#[derive(Debug, Args, Clone)]
+pub struct TreeArgs {
+    /// The run directory.
+    #[arg(value_name = "RUN_DIR")]
+    pub run: PathBuf,
+    /// The trial whose model.bin is drawn.
+    #[arg(long, default_value_t = 0)]
+    pub trial: u64,
+    /// The DOT file.
+    #[arg(long, default_value = "tree.dot")]
+    pub out: PathBuf,
+    /// Keep only the first N SPA-CAT leaves by node id (and the nodes above them).
+    #[arg(long)]
+    pub max_leaves: Option<usize>,
+    /// Keep only SPA-CAT nodes down to this depth (the root is 0); deeper subtrees are cut.
+    #[arg(long)]
+    pub max_depth: Option<usize>,
 }

@@ -94,7 +94,7 @@ impl fmt::Display for Variant {
 }
 
 /// How the heterogeneity weight β evolves (paper eq. 3 and its ablations; algorithm.md §3.7).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum BetaMode {
     /// β starts at `beta_start` and falls by `beta_decay` per refinement phase to `beta_min`.

@@ -189,6 +189,194 @@ fn thin(n: usize) -> Vec<usize> {
 
 type Panel<'a> = (&'a str, &'a str, fn(&Series) -> &Band);
 
+/// Register the embedded font as plotters' `"sans-serif"` (once per process; later calls do
+/// nothing). Every figure of pearl calls it before drawing text.
+pub fn register_font() {
+    font();
+}
+
+/// Colour `i` of the curve palette (matplotlib's tab10, cycling).
+pub fn colour(i: usize) -> RGBColor {
+    COLOURS[i % COLOURS.len()]
+}
+
+/// One curve of a [`draw_panel`]: a legend label, a band and its colour.
+#[derive(Clone, Copy, Debug)]
+pub struct Curve<'a> {
+    /// The legend label.
+    pub label: &'a str,
+    /// Mean ± std to draw.
+    pub band: &'a Band,
+    /// Line and band colour.
+    pub colour: RGBColor,
+}
+
+/// Draw one panel of learning curves into `area`: each curve's mean as a line and ± one
+/// standard deviation as a band, x from 0 to `x_max` (episodes). `unit_y` fixes the y range
+/// to [−0.02, 1.02] (success rates); otherwise it covers every band with 5 % padding. With
+/// `legend`, the curves' labels are drawn in the lower right corner. A panel without curves
+/// says "no runs".
+///
+/// # Errors
+/// The backend's drawing errors.
+#[allow(clippy::too_many_arguments)]
+pub fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    title: &str,
+    ylabel: &str,
+    curves: &[Curve<'_>],
+    x_max: f64,
+    unit_y: bool,
+    legend: bool,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let mut y_min = f64::INFINITY;
+    let mut y_max = f64::NEG_INFINITY;
+    for c in curves {
+        let b = c.band;
+        for i in 0..b.x.len() {
+            if b.mean[i].is_finite() {
+                y_min = y_min.min(b.mean[i] - b.std[i]);
+                y_max = y_max.max(b.mean[i] + b.std[i]);
+            }
+        }
+    }
+    if unit_y || !y_min.is_finite() || !y_max.is_finite() {
+        (y_min, y_max) = (0.0, 1.0);
+    }
+    if y_max - y_min < 1e-9 {
+        y_min -= 1.0;
+        y_max += 1.0;
+    }
+    let pad = 0.05 * (y_max - y_min);
+    let (y_lo, y_hi) = if unit_y {
+        (-0.02, 1.02)
+    } else {
+        (y_min - pad, y_max + pad)
+    };
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(65)
+        .build_cartesian_2d(0f64..x_max, y_lo..y_hi)?;
+    let y_fmt = |y: &f64| {
+        if y_hi - y_lo >= 20.0 {
+            format!("{y:.0}")
+        } else {
+            format!("{y:.2}")
+        }
+    };
+    chart
+        .configure_mesh()
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .y_label_formatter(&y_fmt)
+        .x_desc("episode")
+        .y_desc(ylabel)
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 16))
+        .light_line_style(WHITE.mix(0.0))
+        .draw()?;
+    if curves.is_empty() {
+        chart.draw_series(std::iter::once(Text::new(
+            "no runs",
+            (0.4 * x_max, 0.5 * (y_lo + y_hi)),
+            ("sans-serif", 20).into_font().color(&BLACK.mix(0.6)),
+        )))?;
+    }
+    for c in curves {
+        let colour = c.colour;
+        let b = c.band;
+        let idx: Vec<usize> = thin(b.x.len())
+            .into_iter()
+            .filter(|&j| b.mean[j].is_finite())
+            .collect();
+        if idx.is_empty() {
+            continue;
+        }
+        let mut outline: Vec<(f64, f64)> = idx
+            .iter()
+            .map(|&j| (b.x[j], b.mean[j] + b.std[j]))
+            .collect();
+        outline.extend(idx.iter().rev().map(|&j| (b.x[j], b.mean[j] - b.std[j])));
+        chart.draw_series(std::iter::once(Polygon::new(
+            outline,
+            colour.mix(0.2).filled(),
+        )))?;
+        let line = chart.draw_series(LineSeries::new(
+            idx.iter().map(|&j| (b.x[j], b.mean[j])),
+            colour.stroke_width(2),
+        ))?;
+        if legend {
+            line.label(c.label.to_string()).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
+            });
+        }
+    }
+    if legend && !curves.is_empty() {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .label_font(("sans-serif", 14))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.5))
+            .draw()?;
+    }
+    Ok(())
+}
+
+/// A figure that can be drawn on any plotters backend (so one drawing code gives the PNG and
+/// the SVG, see [`render`]).
+pub trait Figure {
+    /// Draw the figure on `root` (the whole canvas).
+    ///
+    /// # Errors
+    /// The backend's drawing errors.
+    fn draw_on<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>>;
+}
+
+/// Draw `fig` into `stem.png` and `stem.svg` (any extension of `stem` is replaced), `size`
+/// pixels, with the embedded font.
+///
+/// # Errors
+/// [`HostError::Plot`] when the backend fails (e.g. the directory is not writable).
+pub fn render<F: Figure>(fig: &F, stem: &Path, size: (u32, u32)) -> Result<(), HostError> {
+    font();
+    let png = stem.with_extension("png");
+    let svg = stem.with_extension("svg");
+    let plot_err = |path: &Path, e: String| HostError::Plot {
+        path: path.to_path_buf(),
+        message: e,
+    };
+    {
+        let root = BitMapBackend::new(&png, size).into_drawing_area();
+        fig.draw_on(&root)
+            .and_then(|()| root.present())
+            .map_err(|e| plot_err(&png, e.to_string()))?;
+    }
+    {
+        let root = SVGBackend::new(&svg, size).into_drawing_area();
+        fig.draw_on(&root)
+            .and_then(|()| root.present())
+            .map_err(|e| plot_err(&svg, e.to_string()))?;
+    }
+    Ok(())
+}
+
+/// The three-panel figure of `pearl plot`.
+struct SeriesFigure<'a>(&'a [Series]);
+
+impl Figure for SeriesFigure<'_> {
+    fn draw_on<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+        draw_on(root, self.0)
+    }
+}
+
 fn draw_on<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     series: &[Series],
@@ -217,93 +405,18 @@ fn draw_on<DB: DrawingBackend>(
         0
     };
     for (p, ((title, ylabel, get), area)) in panels.iter().zip(areas.iter()).enumerate() {
-        let mut y_min = f64::INFINITY;
-        let mut y_max = f64::NEG_INFINITY;
-        for s in series {
-            let b = get(s);
-            for i in 0..b.x.len() {
-                if b.mean[i].is_finite() {
-                    y_min = y_min.min(b.mean[i] - b.std[i]);
-                    y_max = y_max.max(b.mean[i] + b.std[i]);
-                }
-            }
-        }
-        if p == 1 || !y_min.is_finite() || !y_max.is_finite() {
-            (y_min, y_max) = (0.0, 1.0);
-        }
-        if y_max - y_min < 1e-9 {
-            y_min -= 1.0;
-            y_max += 1.0;
-        }
-        let pad = 0.05 * (y_max - y_min);
-        let (y_lo, y_hi) = if p == 1 {
-            (-0.02, 1.02)
-        } else {
-            (y_min - pad, y_max + pad)
-        };
-        let mut chart = ChartBuilder::on(area)
-            .caption(*title, ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(45)
-            .y_label_area_size(65)
-            .build_cartesian_2d(0f64..x_max, y_lo..y_hi)?;
-        let y_fmt = |y: &f64| {
-            if y_hi - y_lo >= 20.0 {
-                format!("{y:.0}")
-            } else {
-                format!("{y:.2}")
-            }
-        };
-        chart
-            .configure_mesh()
-            .x_label_formatter(&|x| format!("{x:.0}"))
-            .y_label_formatter(&y_fmt)
-            .x_desc("episode")
-            .y_desc(*ylabel)
-            .label_style(("sans-serif", 14))
-            .axis_desc_style(("sans-serif", 16))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()?;
-        for (i, s) in series.iter().enumerate() {
-            let colour = COLOURS[i % COLOURS.len()];
-            let b = get(s);
-            let idx: Vec<usize> = thin(b.x.len())
-                .into_iter()
-                .filter(|&j| b.mean[j].is_finite())
-                .collect();
-            if idx.is_empty() {
-                continue;
-            }
-            let mut outline: Vec<(f64, f64)> = idx
-                .iter()
-                .map(|&j| (b.x[j], b.mean[j] + b.std[j]))
-                .collect();
-            outline.extend(idx.iter().rev().map(|&j| (b.x[j], b.mean[j] - b.std[j])));
-            chart.draw_series(std::iter::once(Polygon::new(
-                outline,
-                colour.mix(0.2).filled(),
-            )))?;
-            let line = chart.draw_series(LineSeries::new(
-                idx.iter().map(|&j| (b.x[j], b.mean[j])),
-                colour.stroke_width(2),
-            ))?;
-            if p == legend {
-                line.label(s.label.clone()).legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
-                });
-            }
-        }
-        if p == legend {
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::LowerRight)
-                .label_font(("sans-serif", 14))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK.mix(0.5))
-                .draw()?;
-        }
+        let curves: Vec<Curve<'_>> = series
+            .iter()
+            .enumerate()
+            .map(|(i, s)| Curve {
+                label: &s.label,
+                band: get(s),
+                colour: colour(i),
+            })
+            .collect();
+        draw_panel(area, title, ylabel, &curves, x_max, p == 1, p == legend)?;
     }
-    root.present()
+    Ok(())
 }
 
 /// Draw `series` into `stem.png` (1800×560) and `stem.svg` (any extension of `stem` is
@@ -312,26 +425,7 @@ fn draw_on<DB: DrawingBackend>(
 /// # Errors
 /// [`HostError::Plot`] when the backend fails (e.g. the directory is not writable).
 pub fn draw(series: &[Series], stem: &Path) -> Result<(), HostError> {
-    font();
-    let size = (1800, 560);
-    let png = stem.with_extension("png");
-    let svg = stem.with_extension("svg");
-    let plot_err = |path: &Path| {
-        let path = path.to_path_buf();
-        move |e: String| HostError::Plot {
-            path: path.clone(),
-            message: e,
-        }
-    };
-    {
-        let root = BitMapBackend::new(&png, size).into_drawing_area();
-        draw_on(&root, series).map_err(|e| plot_err(&png)(e.to_string()))?;
-    }
-    {
-        let root = SVGBackend::new(&svg, size).into_drawing_area();
-        draw_on(&root, series).map_err(|e| plot_err(&svg)(e.to_string()))?;
-    }
-    Ok(())
+    render(&SeriesFigure(series), stem, (1800, 560))
 }
 
 /// Run `pearl plot`.

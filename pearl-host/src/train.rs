@@ -43,6 +43,18 @@ pub fn resolve_config(args: &TrainArgs) -> Result<Config, HostError> {
             origin: Origin::Flag(format!("--episodes {e}")),
         });
     }
+    if let Some(b) = args.beta {
+        let name = match b {
+            crate::config::BetaMode::TdToV => "td-to-v",
+            crate::config::BetaMode::Td => "td",
+            crate::config::BetaMode::V => "v",
+        };
+        overrides.push(Override {
+            key: "beta_mode".into(),
+            value: toml::Value::String(name.into()),
+            origin: Origin::Flag(format!("--beta {name}")),
+        });
+    }
     for s in &args.set {
         overrides.push(Override::from_set(s)?);
     }
