@@ -3,18 +3,22 @@
 #
 #   scripts/sweep.sh
 #
-# - every domain (office, pinball, transport, soccer) x {flexible, uniform}, paper preset, at
-#   the preset's reference episode budget, 50 trials each -> runs/paper/<domain>_<variant>;
-# - the beta ablations of PEARL-flexible, beta = 1 (td) and beta = 0 (v) ->
-#   runs/paper/<domain>_flexible_<beta>;
-# - then `pearl report runs/paper/* --out docs/results`.
+# 1. The reference preset family (the reference code's YAML values and behaviour, which is what
+#    produced the paper's curves), 50 trials per setting at the reference episode budgets:
+#    every domain (office, pinball, transport, soccer) x {flexible, uniform}
+#    -> runs/reference/<domain>_<variant>, and the beta ablations of PEARL-flexible, beta = 1
+#    (td) and beta = 0 (v) -> runs/reference/<domain>_flexible_<beta>;
+#    report: `pearl report runs/reference/* --out docs/results`.
+# 2. The paper preset family (the paper's tables 1 and 2), PAPER_TRIALS (10) trials per domain
+#    x {flexible, uniform}, no ablations -> runs/paper/...;
+#    report: `pearl report runs/paper/* --out docs/results/paper`.
 #
 # Every run uses --resume: killed or stopped, the script continues where it was on the next
 # call (finished trials, those with a done.json, are kept). Overridable by environment:
 #
-#   TRIALS=2 EPISODES=300 scripts/sweep.sh      # a quick check of the whole pipeline
+#   TRIALS=2 PAPER_TRIALS=2 EPISODES=300 RUNS=/tmp/quick OUT=/tmp/quick-report scripts/sweep.sh
 #   THREADS=8                                   # worker threads per run (default: all CPUs)
-#   RUNS=runs/paper  OUT=docs/results           # where runs and the report go
+#   RUNS=runs  OUT=docs/results                 # where runs and the reports go
 #   DOMAINS="office transport"                  # a subset of the domains
 #   PEARL=target/release/pearl                  # the binary (default: built here with cargo)
 #
@@ -24,8 +28,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 TRIALS="${TRIALS:-50}"
+PAPER_TRIALS="${PAPER_TRIALS:-10}"
 EPISODES="${EPISODES:-}"
-RUNS="${RUNS:-runs/paper}"
+RUNS="${RUNS:-runs}"
 OUT="${OUT:-docs/results}"
 DOMAINS="${DOMAINS:-office pinball transport soccer}"
 THREADS="${THREADS:-}"
@@ -35,7 +40,7 @@ if [[ -z "${PEARL:-}" ]]; then
     PEARL="${CARGO_TARGET_DIR:-target}/release/pearl"
 fi
 
-common=(--trials "$TRIALS" --resume --no-plot --quiet)
+common=(--resume --no-plot --quiet)
 [[ -n "$EPISODES" ]] && common+=(--episodes "$EPISODES")
 [[ -n "$THREADS" ]] && common+=(--threads "$THREADS")
 
@@ -46,15 +51,23 @@ run() { # run <out dir> <pearl train arguments...>
     "$PEARL" train "${common[@]}" --out "$out" "$@"
 }
 
-mkdir -p "$RUNS"
+mkdir -p "$RUNS/reference" "$RUNS/paper"
 for domain in $DOMAINS; do
-    for variant in flexible uniform; do
-        run "$RUNS/${domain}_${variant}" --domain "$domain" --variant "$variant"
+    for variant in uniform flexible; do
+        run "$RUNS/reference/${domain}_${variant}" --preset reference --trials "$TRIALS" \
+            --domain "$domain" --variant "$variant"
     done
     for beta in td v; do
-        run "$RUNS/${domain}_flexible_${beta}" --domain "$domain" --variant flexible \
-            --set "beta_mode=$beta"
+        run "$RUNS/reference/${domain}_flexible_${beta}" --preset reference --trials "$TRIALS" \
+            --domain "$domain" --variant flexible --beta "$beta"
+    done
+done
+for domain in $DOMAINS; do
+    for variant in uniform flexible; do
+        run "$RUNS/paper/${domain}_${variant}" --preset paper --trials "$PAPER_TRIALS" \
+            --domain "$domain" --variant "$variant"
     done
 done
 
-"$PEARL" report "$RUNS"/* --out "$OUT"
+"$PEARL" report "$RUNS"/reference/* --out "$OUT"
+"$PEARL" report "$RUNS"/paper/* --out "$OUT/paper"
