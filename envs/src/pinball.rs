@@ -628,8 +628,8 @@ fn polygon_hit(poly: &Polygon, bbox: &[f64; 4], pos: [f64; 2], v: [f64; 2], r: f
 /// | 3 | `dec_y` | [−1, 0] | (0, p) |
 /// | 4 | `acc_none` | [0, 0] | (0, 0) |
 ///
-/// A label outside `0..5` is a programmer error: [`Env::step`] panics (the reference raises a
-/// `KeyError`).
+/// A label outside `0..5` is a no-op: the ball stays put, the reward is 0, nothing advances
+/// (the reference raises a `KeyError`; pearl never panics on input, as the other domains).
 ///
 /// ## Observation Space
 ///
@@ -865,14 +865,17 @@ impl Env for Pinball {
         self.steps = 0;
         Ok(obs_from(&self.state))
     }
-    /// One action: impulse, 20 sub-steps, drag, bounds, velocity clip (see [`Pinball`]).
-    ///
-    /// # Panics
-    /// On a label outside `0..5` (a programmer error; the reference raises a `KeyError`).
+    /// One action: impulse, 20 sub-steps, drag, bounds, velocity clip (see [`Pinball`]). A
+    /// label outside `0..5` is a no-op (reward 0, no step counted).
     fn step(&mut self, action: &Action, _rng: &mut Pcg32) -> Step {
-        let a = match self.action_space.clip(action) {
-            Ok(a) => a,
-            Err(e) => panic!("Pinball-v0: {e}"),
+        let Ok(a) = self.action_space.clip(action) else {
+            return Step {
+                obs: obs_from(&self.state),
+                reward: 0.0,
+                terminated: false,
+                truncated: false,
+                info: Info::default(),
+            };
         };
         let p = a.params[0];
         // The wrapper writes p into `action_effects[label]`; the other component stays an

@@ -453,10 +453,16 @@ fn spaces_id_and_accessors() {
 }
 
 #[test]
-#[should_panic(expected = "not in the action space")]
-fn unknown_label_panics() {
+fn unknown_label_is_a_no_op() {
     let mut env = reference_env();
-    env.step(&Action::new(5), &mut rng());
+    let before = env.state();
+    let step = env.step(&Action::new(5), &mut rng());
+    assert_eq!(env.state(), before);
+    assert_eq!(env.steps(), 0);
+    assert_eq!(
+        (step.reward, step.terminated, step.truncated),
+        (0.0, false, false)
+    );
 }
 
 #[test]
