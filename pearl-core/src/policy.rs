@@ -12,10 +12,11 @@
 //! # Storage
 //!
 //! The caller's blob *is* the storage: a [`Policy`] borrows it and keeps only the section offsets
-//! and the (small) state and action spaces, about 400 bytes. An Office policy of ~500 abstract
-//! states is ~15 KB of blob; decoded into RAM arenas it would not fit the 8 KiB of RAM of a
-//! Cortex-M0 target, read in place from flash it costs no RAM at all. Every record of the
-//! arenas is therefore fixed-width, so node `i` is at a computed offset.
+//! and the (small) state and action spaces, under 600 bytes. The Office policy of `firmware/`
+//! (251 abstract states, 491 nodes) is a 7.3 KB blob; an Office policy of ~500–750 states decoded
+//! into RAM arenas would not fit the 8 KiB of RAM of a Cortex-M0 target, read in place from
+//! flash it costs no RAM at all. Every record of the arenas is therefore fixed-width, so node
+//! `i` is at a computed offset.
 //!
 //! # Wire format (version [`VERSION`])
 //!
@@ -733,29 +734,40 @@ impl<'a> Policy<'a> {
         }
     }
 
+    // Accessors of validated records. The offsets wrap instead of overflowing so that even a
+    // (never produced) out-of-range index reads NaN / 0 instead of panicking.
+
     fn split(&self, i: u32) -> (u8, f32) {
-        let at = self.splits.start + (i as usize).wrapping_mul(SPLIT_BYTES);
+        let at = self
+            .splits
+            .start
+            .wrapping_add((i as usize).wrapping_mul(SPLIT_BYTES));
         (
             self.bytes.get(at).copied().unwrap_or(0),
-            f32_at(self.bytes, at + 1),
+            f32_at(self.bytes, at.wrapping_add(1)),
         )
     }
 
     fn box_value(&self, i: u32) -> f32 {
-        f32_at(self.bytes, self.boxes.start + (i as usize).wrapping_mul(4))
+        f32_at(
+            self.bytes,
+            self.boxes.start.wrapping_add((i as usize).wrapping_mul(4)),
+        )
     }
 
     fn cvalue(&self, i: u32) -> f32 {
         f32_at(
             self.bytes,
-            self.cvalues.start + (i as usize).wrapping_mul(4),
+            self.cvalues
+                .start
+                .wrapping_add((i as usize).wrapping_mul(4)),
         )
     }
 
     fn cvar(&self, i: u32) -> usize {
         usize::from(
             self.bytes
-                .get(self.cvars.start + i as usize)
+                .get(self.cvars.start.wrapping_add(i as usize))
                 .copied()
                 .unwrap_or(0),
         )
@@ -763,12 +775,15 @@ impl<'a> Policy<'a> {
 
     /// (n_features, n_classes, first var, first value) of classifier `i`.
     fn classifier_rec(&self, i: u32) -> (u8, u8, u32, u32) {
-        let at = self.classifiers.start + (i as usize).wrapping_mul(CLASSIFIER_BYTES);
+        let at = self
+            .classifiers
+            .start
+            .wrapping_add((i as usize).wrapping_mul(CLASSIFIER_BYTES));
         (
             self.bytes.get(at).copied().unwrap_or(0),
-            self.bytes.get(at + 1).copied().unwrap_or(0),
-            u32_at(self.bytes, at + 2),
-            u32_at(self.bytes, at + 6),
+            self.bytes.get(at.wrapping_add(1)).copied().unwrap_or(0),
+            u32_at(self.bytes, at.wrapping_add(2)),
+            u32_at(self.bytes, at.wrapping_add(6)),
         )
     }
 
@@ -871,8 +886,8 @@ impl<'a> Policy<'a> {
             closed: [false; MAX_PARAMS],
         };
         for j in 0..k {
-            out.lo[j] = self.box_value(first_value + 2 * j as u32);
-            out.hi[j] = self.box_value(first_value + 2 * j as u32 + 1);
+            out.lo[j] = self.box_value(first_value.wrapping_add(2 * j as u32));
+            out.hi[j] = self.box_value(first_value.wrapping_add(2 * j as u32 + 1));
             out.closed[j] = closed & (1 << j) != 0;
         }
         Some(out)
@@ -916,7 +931,7 @@ impl<'a> Policy<'a> {
                 }) => {
                     let mut c = 0usize;
                     for i in 0..u32::from(n).min(MAX_AXIS_VARS as u32) {
-                        let (var, t) = self.split(first_split + i);
+                        let (var, t) = self.split(first_split.wrapping_add(i));
                         let xv = x.get(usize::from(var)).copied().unwrap_or(T::ZERO);
                         if xv >= T::of_f32(t) {
                             c |= 1 << i;
@@ -950,19 +965,22 @@ impl<'a> Policy<'a> {
         let nf32 = u32::from(nf);
         let mut x = [T::ZERO; MAX_STATE_VARS];
         for (j, xj) in x.iter_mut().enumerate().take(usize::from(nf)) {
-            let v = s.get(self.cvar(v0 + j as u32)).copied().unwrap_or(T::ZERO);
-            let off = T::of_f32(self.cvalue(c0 + j as u32));
-            let scale = T::of_f32(self.cvalue(c0 + nf32 + j as u32));
+            let v = s
+                .get(self.cvar(v0.wrapping_add(j as u32)))
+                .copied()
+                .unwrap_or(T::ZERO);
+            let off = T::of_f32(self.cvalue(c0.wrapping_add(j as u32)));
+            let scale = T::of_f32(self.cvalue(c0.wrapping_add(nf32).wrapping_add(j as u32)));
             *xj = T::mul(T::sub(v, off), scale);
         }
-        let w0 = c0 + 2 * nf32;
-        let b0 = w0 + u32::from(nc) * nf32;
+        let w0 = c0.wrapping_add(2 * nf32);
+        let b0 = w0.wrapping_add(u32::from(nc) * nf32);
         let mut best = 0usize;
         let mut best_score = T::LOWEST;
         for c in 0..u32::from(nc) {
-            let mut score = T::of_f32(self.cvalue(b0 + c));
+            let mut score = T::of_f32(self.cvalue(b0.wrapping_add(c)));
             for (j, &xj) in x.iter().enumerate().take(usize::from(nf)) {
-                let w = T::of_f32(self.cvalue(w0 + c * nf32 + j as u32));
+                let w = T::of_f32(self.cvalue(w0.wrapping_add(c * nf32).wrapping_add(j as u32)));
                 score = T::add(score, T::mul(w, xj));
             }
             if score > best_score {

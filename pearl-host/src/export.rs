@@ -256,7 +256,9 @@ impl PolicyDraft {
         for &id in &order {
             let node = tree.node(id).copied().unwrap_or(Node::Empty);
             let draft = match node {
-                Node::Axis { n_vars, vars, mids, .. } => {
+                Node::Axis {
+                    n_vars, vars, mids, ..
+                } => {
                     let m = usize::from(n_vars).min(MAX_AXIS_VARS);
                     let d = DraftNode::Axis {
                         vars: vars[..m].to_vec(),

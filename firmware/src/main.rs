@@ -1,0 +1,194 @@
+//! PEARL policy firmware: embeds an exported policy blob (Office by default, Pinball with the
+//! `pinball` feature), validates it with `Policy::from_bytes`, runs it against the domain
+//! simulated on the device for a fixed number of seeded episodes through
+//! `pearl_core::policy::rollout` (the host's `pearl rollout` code path), and prints over
+//! semihosting the report line, the stack high-water mark and the per-decision cost.
+//!
+//! Arithmetic: `f32` on the hard-float Cortex-M4F build, Q16.16 on the Cortex-M0 build (or
+//! with the `fixed` feature). Episodes and seed come from `PEARL_EPISODES` / `PEARL_SEED` at
+//! build time (default 100 and 1).
+#![no_std]
+#![no_main]
+
+use core::ptr::addr_of;
+
+use cortex_m_rt::entry;
+use cortex_m_semihosting::{debug, hprintln};
+use panic_semihosting as _;
+use pearl_core::env::Env;
+use pearl_core::policy::{self, Arith, Policy};
+
+#[cfg(not(feature = "pinball"))]
+static BLOB: &[u8] = include_bytes!("../policies/office.bin");
+#[cfg(feature = "pinball")]
+static BLOB: &[u8] = include_bytes!("../policies/pinball.bin");
+
+/// A decimal `u32` from a build-time variable, or `default`.
+const fn parse_u32(s: Option<&str>, default: u32) -> u32 {
+    let Some(s) = s else { return default };
+    let b = s.as_bytes();
+    let mut i = 0;
+    let mut v = 0u32;
+    while i < b.len() {
+        assert!(
+            b[i].is_ascii_digit(),
+            "PEARL_EPISODES / PEARL_SEED must be decimal"
+        );
+        v = v * 10 + (b[i] - b'0') as u32;
+        i += 1;
+    }
+    v
+}
+
+const EPISODES: u32 = parse_u32(option_env!("PEARL_EPISODES"), 100);
+const SEED: u64 = parse_u32(option_env!("PEARL_SEED"), 1) as u64;
+const ARITH: Arith = if cfg!(any(feature = "fixed", not(target_abi = "eabihf"))) {
+    Arith::Fixed
+} else {
+    Arith::F32
+};
+/// cortex-m-rt's `paint-stack` pattern.
+const PAINT: u32 = 0xCCCC_CCCC;
+
+unsafe extern "C" {
+    static _stack_start: u32;
+    static _stack_end: u32;
+}
+
+/// Bytes of stack ever used: the painted region from `_stack_end` (lowest address) up to the
+/// first overwritten word.
+fn stack_high_water() -> u32 {
+    let top = addr_of!(_stack_start) as usize;
+    let mut p = addr_of!(_stack_end) as usize;
+    while p < top {
+        // SAFETY: [_stack_end, _stack_start) is the stack region of RAM, word aligned.
+        if unsafe { core::ptr::read_volatile(p as *const u32) } != PAINT {
+            break;
+        }
+        p += 4;
+    }
+    (top - p) as u32
+}
+
+/// SysTick ticks of `n` decisions on states drawn uniformly from the policy's state space,
+/// minus the ticks of drawing the states alone. Under `-icount shift=0` one instruction is one
+/// nanosecond of virtual time, and SysTick runs at the core clock (25 MHz on mps2-an386,
+/// 16 MHz on microbit), so instructions = ticks · 10⁹ / f.
+#[cfg(feature = "bench")]
+fn bench(policy: &Policy<'_>, n: u32) -> (u32, u32) {
+    use cortex_m::peripheral::syst::SystClkSource;
+    use pearl_core::apt::Sampling;
+    use pearl_core::rng::Pcg32;
+    let Some(p) = cortex_m::Peripherals::take() else {
+        return (0, 0);
+    };
+    let mut syst = p.SYST;
+    syst.set_clock_source(SystClkSource::Core);
+    syst.set_reload(0x00ff_ffff);
+    syst.clear_current();
+    syst.enable_counter();
+    let time = |with_act: bool| {
+        let mut rng = Pcg32::new(99, 1);
+        let mut sink = 0u32;
+        let start = cortex_m::peripheral::SYST::get_current();
+        for _ in 0..n {
+            let obs = [rng.next_f64(), rng.next_f64(), 0.0, 1.0];
+            if with_act {
+                let a = policy.act_with(&obs, ARITH, Sampling::Midpoint, None);
+                sink = sink.wrapping_add(u32::from(a.label));
+            } else {
+                sink = sink.wrapping_add(obs[0].to_bits() as u32);
+            }
+        }
+        let end = cortex_m::peripheral::SYST::get_current();
+        core::hint::black_box(sink);
+        start.wrapping_sub(end) & 0x00ff_ffff
+    };
+    let base = time(false);
+    let total = time(true);
+    (total.saturating_sub(base), n)
+}
+
+/// Runs the rollout on the environment the blob names.
+fn run(policy: &Policy<'_>) -> Result<(), &'static str> {
+    let noise = match policy.settings() {
+        [n, _, _] => *n == 1,
+        _ => return Err("malformed domain settings"),
+    };
+    let _ = noise;
+    let report = match policy.domain() {
+        #[cfg(not(feature = "pinball"))]
+        0 => {
+            let mut cfg = envs::office::OfficeConfig::default();
+            if !noise {
+                cfg.slip_prob = 0.0;
+            }
+            let mut env = envs::office::Office::new(cfg);
+            if !policy.matches(env.observation_space(), env.action_space()) {
+                return Err("the policy's spaces are not Office's");
+            }
+            policy::rollout(policy, &mut env, EPISODES, SEED, ARITH)
+        }
+        #[cfg(feature = "pinball")]
+        1 => {
+            let mut env = envs::pinball::Pinball::new(envs::pinball::PinballConfig::default())
+                .map_err(|_| "pinball configuration")?;
+            if !policy.matches(env.observation_space(), env.action_space()) {
+                return Err("the policy's spaces are not Pinball's");
+            }
+            policy::rollout(policy, &mut env, EPISODES, SEED, ARITH)
+        }
+        _ => return Err("this firmware does not simulate the policy's domain"),
+    };
+    hprintln!("{}", report);
+    #[cfg(feature = "bench")]
+    {
+        let (ticks, n) = bench(policy, 10_000);
+        hprintln!("bench: {} SysTick ticks for {} decisions", ticks, n);
+    }
+    Ok(())
+}
+
+#[entry]
+fn main() -> ! {
+    hprintln!(
+        "pearl-firmware: {} blob {} bytes, arithmetic {}, seed {}",
+        if cfg!(feature = "pinball") {
+            "pinball"
+        } else {
+            "office"
+        },
+        BLOB.len(),
+        match ARITH {
+            Arith::F32 => "f32",
+            Arith::Fixed => "fixed",
+        },
+        SEED
+    );
+    let code = match Policy::from_bytes(BLOB) {
+        Ok(policy) => {
+            hprintln!(
+                "policy: {} nodes, {} leaves, depth {}",
+                policy.num_nodes(),
+                policy.num_leaves(),
+                policy.depth()
+            );
+            match run(&policy) {
+                Ok(()) => debug::EXIT_SUCCESS,
+                Err(e) => {
+                    hprintln!("error: {}", e);
+                    debug::EXIT_FAILURE
+                }
+            }
+        }
+        Err(e) => {
+            hprintln!("error: policy blob: {}", e);
+            debug::EXIT_FAILURE
+        }
+    };
+    hprintln!("stack high-water mark: {} bytes", stack_high_water());
+    debug::exit(code);
+    loop {
+        cortex_m::asm::wfi();
+    }
+}

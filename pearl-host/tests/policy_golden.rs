@@ -1,0 +1,126 @@
+//! Golden bytes: the host's postcard writer produces exactly the bytes of format version 1 for
+//! a small hand-built policy (pearl-core's `tests/policy_decode.rs` decodes the same bytes).
+//! The format is a contract: a change here is a deliberate version bump.
+
+use pearl_core::apt::Sampling;
+use pearl_core::policy::{Arith, Policy};
+use pearl_core::space::{Action, ParamKind, VarKind};
+use pearl_host::export::{DraftClassifier, DraftNode, PolicyDraft};
+
+/// The hand-built policy: x < 0.5 goes to a 2-class classifier on (flag, x), else label 2.
+pub fn small_policy() -> PolicyDraft {
+    PolicyDraft {
+        domain: 0,
+        settings: vec![1, 0, 0],
+        horizon: 400,
+        sampling: Sampling::Midpoint,
+        vars: vec![(VarKind::Continuous, 0.0, 1.0), (VarKind::Flag, 0.0, 1.0)],
+        actions: vec![
+            vec![(ParamKind::Real, -1.0, 1.0)],
+            vec![(ParamKind::Integer, 0.0, 3.0), (ParamKind::Real, 0.0, 2.0)],
+            vec![],
+        ],
+        nodes: vec![
+            DraftNode::Axis {
+                vars: vec![0],
+                thresholds: vec![0.5],
+                first_child: 1,
+            },
+            DraftNode::Classifier {
+                classifier: 0,
+                first_child: 3,
+                n_children: 2,
+            },
+            DraftNode::Leaf {
+                label: 2,
+                lo: vec![],
+                hi: vec![],
+                closed: vec![],
+            },
+            DraftNode::Leaf {
+                label: 0,
+                lo: vec![-1.0],
+                hi: vec![0.0],
+                closed: vec![false],
+            },
+            DraftNode::Leaf {
+                label: 1,
+                lo: vec![0.0, 1.0],
+                hi: vec![3.0, 2.0],
+                closed: vec![true, true],
+            },
+        ],
+        classifiers: vec![DraftClassifier {
+            vars: vec![1, 0],
+            offset: vec![0.0, 0.0],
+            scale: vec![1.0, 2.0],
+            weights: vec![vec![1.0, 0.0], vec![-1.0, 1.0]],
+            bias: vec![0.0, -0.5],
+        }],
+    }
+}
+
+/// Format version 1 of [`small_policy`].
+#[rustfmt::skip]
+pub const GOLDEN: &[u8] = &[
+    0x50, 0x52, 0x4c, 0x50,             // magic "PRLP"
+    0x01,                               // version 1
+    0x00,                               // domain tag 0
+    0x03, 0x01, 0x00, 0x00,             // settings: 3 bytes
+    0x90, 0x03,                         // horizon 400 (varint)
+    0x01,                               // sampling: midpoint
+    0x02,                               // 2 state variables:
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x80, 0x3f, //   continuous [0, 1]
+    0x02, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x80, 0x3f, //   flag [0, 1]
+    0x03,                               // 3 labels:
+    0x01, 0x00, 0x00, 0x00, 0x80, 0xbf, 0x00, 0x00, 0x80, 0x3f, //   0: real [-1, 1]
+    0x02, 0x01, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x40, 0x40, //   1: integer [0, 3],
+          0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x40, //      real [0, 2]
+    0x00,                               //   2: no parameter
+    0x05,                               // 5 nodes:
+    0x01, 0x01, 0x01, 0x00, 0x00, 0x00, 0x00, 0x00, //   axis, 1 var, first child 1, split 0
+    0x02, 0x02, 0x03, 0x00, 0x00, 0x00, 0x00, 0x00, //   classifier, 2 children from 3, clf 0
+    0x00, 0x02, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, //   leaf, label 2
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, //   leaf, label 0, box 0
+    0x00, 0x01, 0x03, 0x00, 0x02, 0x00, 0x00, 0x00, //   leaf, label 1, both closed, box 2
+    0x01, 0x00, 0x00, 0x00, 0x00, 0x3f, // 1 split: var 0 at 0.5
+    0x06,                               // 6 box values: -1, 0 | 0, 3, 1, 2
+    0x00, 0x00, 0x80, 0xbf, 0x00, 0x00, 0x00, 0x00,
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x40, 0x40,
+    0x00, 0x00, 0x80, 0x3f, 0x00, 0x00, 0x00, 0x40,
+    0x01, 0x02, 0x02, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // 1 classifier: 2 features,
+                                        //   2 classes, vars from 0, values from 0
+    0x02, 0x01, 0x00,                   // 2 classifier vars: 1, 0
+    0x0a,                               // 10 classifier values:
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, //   offsets 0, 0
+    0x00, 0x00, 0x80, 0x3f, 0x00, 0x00, 0x00, 0x40, //   scales 1, 2
+    0x00, 0x00, 0x80, 0x3f, 0x00, 0x00, 0x00, 0x00, //   class 0 weights 1, 0
+    0x00, 0x00, 0x80, 0xbf, 0x00, 0x00, 0x80, 0x3f, //   class 1 weights -1, 1
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xbf, //   biases 0, -0.5
+];
+
+#[test]
+fn writer_matches_golden_bytes() {
+    let bytes = small_policy().to_bytes().unwrap();
+    assert_eq!(bytes, GOLDEN);
+}
+
+#[test]
+fn golden_bytes_decode_and_act() {
+    let p = Policy::from_bytes(GOLDEN).unwrap();
+    assert_eq!(
+        (
+            p.num_nodes(),
+            p.num_leaves(),
+            p.num_classifiers(),
+            p.depth()
+        ),
+        (5, 3, 1, 2)
+    );
+    for arith in [Arith::F32, Arith::Fixed] {
+        let act = |o: &[f64]| p.act_with(o, arith, Sampling::Midpoint, None);
+        assert_eq!(act(&[0.75, 0.0]), Action::new(2));
+        assert_eq!(act(&[0.25, 1.0]), Action::with1(0, -0.5));
+        assert_eq!(act(&[0.4, 0.0]), Action::with2(1, 1.0, 1.5));
+    }
+}

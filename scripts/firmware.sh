@@ -1,0 +1,71 @@
+#!/usr/bin/env bash
+# Builds the policy firmware for the Cortex-M4F (thumbv7em-none-eabihf, QEMU mps2-an386, f32)
+# and the Cortex-M0 (thumbv6m-none-eabi, QEMU microbit, Q16.16 fixed point), runs each under
+# QEMU (always inside `timeout`), runs the host rollout of the same blob, episodes and seed, and
+# fails unless the report lines (success rate and action checksum) are identical.
+#
+#   scripts/firmware.sh            # Office on both targets, Pinball on the M4F
+#   EPISODES=50 SEED=3 scripts/firmware.sh
+#
+# Needs qemu-system-arm (installed with apt-get when missing) and the two rustup targets.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ROOT=$PWD
+EPISODES=${EPISODES:-100}
+PINBALL_EPISODES=${PINBALL_EPISODES:-20}
+SEED=${SEED:-1}
+QEMU_TIMEOUT=${QEMU_TIMEOUT:-300}
+
+if ! command -v qemu-system-arm >/dev/null; then
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq qemu-system-arm
+fi
+for t in thumbv7em-none-eabihf thumbv6m-none-eabi; do
+    rustup target list --installed | grep -qx "$t" || rustup target add "$t"
+done
+
+# The host side: `pearl rollout` once the CLI has it, else the example's rollout mode.
+export CARGO_TARGET_DIR=${HOST_TARGET_DIR:-$ROOT/target-firmware-host}
+cargo build -q --release -p pearl-host --bin pearl --example train_and_export
+if "$CARGO_TARGET_DIR/release/pearl" rollout --help >/dev/null 2>&1; then
+    HOST=("$CARGO_TARGET_DIR/release/pearl" rollout)
+else
+    HOST=("$CARGO_TARGET_DIR/release/examples/train_and_export" rollout)
+fi
+
+M4=(qemu-system-arm -cpu cortex-m4 -machine mps2-an386 -nographic
+    -semihosting-config enable=on,target=native -kernel)
+M0=(qemu-system-arm -cpu cortex-m0 -machine microbit -nographic
+    -semihosting-config enable=on,target=native -kernel)
+SIZE=$(ls ~/.rustup/toolchains/*/lib/rustlib/x86_64-unknown-linux-gnu/bin/llvm-size 2>/dev/null | head -1 || true)
+
+fail=0
+# run NAME TARGET FEATURES EPISODES FIXED QEMU...
+run() {
+    local name=$1 target=$2 features=$3 episodes=$4 fixed=$5
+    shift 5
+    local tdir=$ROOT/target-fw-$name
+    local blob=firmware/policies/${name%%-*}.bin
+    echo "== $name ($target${features:+, features $features})"
+    (cd firmware && CARGO_TARGET_DIR=$tdir PEARL_EPISODES=$episodes PEARL_SEED=$SEED \
+        cargo build -q --release --target "$target" ${features:+--features "$features"})
+    local elf=$tdir/$target/release/pearl-firmware
+    [ -n "$SIZE" ] && "$SIZE" "$elf" | tail -1
+    local out
+    out=$(timeout "$QEMU_TIMEOUT" "$@" "$elf") || { echo "$out"; echo "FAIL: $name: QEMU exited $?"; fail=1; return; }
+    echo "$out"
+    local dev host
+    dev=$(grep '^episodes=' <<<"$out" || true)
+    host=$("${HOST[@]}" "$blob" --episodes "$episodes" --seed "$SEED" $fixed | grep '^episodes=' || true)
+    echo "host: $host"
+    if [ -n "$dev" ] && [ "$dev" = "$host" ]; then
+        echo "OK: $name matches the host rollout"
+    else
+        echo "FAIL: $name: device '$dev' != host '$host'"
+        fail=1
+    fi
+}
+
+run office-m4 thumbv7em-none-eabihf "" "$EPISODES" "" "${M4[@]}"
+run office-m0 thumbv6m-none-eabi "" "$EPISODES" --fixed "${M0[@]}"
+run pinball-m4 thumbv7em-none-eabihf pinball "$PINBALL_EPISODES" "" "${M4[@]}"
+exit $fail
