@@ -37,12 +37,14 @@ fn office_config() -> AgentConfig {
     cfg
 }
 
-/// The Pinball configuration.
+/// Pinball as the reference preset (`presets/reference/pinball_uniform.toml`) has it: ε decay
+/// 0.999 and one variable per uniform split, the setting that reaches the hole (10 of 10
+/// trials of the reference preset do).
 fn pinball_config() -> AgentConfig {
-    let mut cfg = AgentConfig::new(0.1, 0.999, 0.1, 0.9997);
+    let mut cfg = AgentConfig::new(0.1, 0.999, 0.1, 0.999);
     cfg.k_cap = 40;
     cfg.k_cap_actions = 15;
-    cfg.variables_to_split = 2;
+    cfg.variables_to_split = 1;
     cfg.horizon = 600;
     cfg.sampling = Sampling::Midpoint;
     cfg

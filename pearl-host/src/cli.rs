@@ -40,6 +40,51 @@ pub enum Command {
     Map(MapArgs),
     /// Write a trial's SPA-CAT with its APTs as a Graphviz DOT file.
     Tree(TreeArgs),
+    /// Export a trial's deployable policy (or its full learned model) to a file.
+    Export(ExportArgs),
+    /// Run a policy blob greedily for seeded episodes; prints the same line as the firmware.
+    Rollout(RolloutArgs),
+}
+
+/// What `pearl export` writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ExportKind {
+    /// The deployable greedy policy (`policy.bin`: SPA-CAT, spaces, per-leaf action box).
+    Policy,
+    /// The full learned model (`model.bin`: every node, APT node and Q value).
+    Model,
+}
+
+/// `pearl export`.
+#[derive(Debug, Args, Clone)]
+pub struct ExportArgs {
+    /// A run directory written by `pearl train`.
+    pub run_dir: PathBuf,
+    /// The trial to export.
+    #[arg(long)]
+    pub trial: u64,
+    /// The output file.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The policy (default) or the full model.
+    #[arg(long, value_enum, default_value_t = ExportKind::Policy)]
+    pub kind: ExportKind,
+}
+
+/// `pearl rollout`.
+#[derive(Debug, Args, Clone)]
+pub struct RolloutArgs {
+    /// A policy blob (`pearl export`, or a trial's `policy.bin`).
+    pub policy: PathBuf,
+    /// Greedy episodes to run.
+    #[arg(long, default_value_t = 100)]
+    pub episodes: u32,
+    /// The seed of the rollout's streams.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Evaluate the policy in Q16.16 fixed point (as the Cortex-M0 firmware does).
+    #[arg(long)]
+    pub fixed: bool,
 }
 
 /// `pearl bench`.

@@ -520,3 +520,47 @@ struct WireClassifier {
     vars: [u8; 4],
     values: [u8; 4],
 }
+
+/// `pearl export`: validates the trial's `policy.bin` (or `model.bin`) and writes it to `--out`.
+///
+/// # Errors
+/// A [`crate::error::HostError`] naming the file that is missing, unreadable or invalid.
+pub fn run(args: &crate::cli::ExportArgs) -> Result<(), crate::error::HostError> {
+    use crate::error::HostError;
+    let dir = crate::output::trial_dir(&args.run_dir, args.trial);
+    let name = match args.kind {
+        crate::cli::ExportKind::Policy => crate::trial::POLICY_FILE,
+        crate::cli::ExportKind::Model => crate::trial::MODEL_FILE,
+    };
+    let path = dir.join(name);
+    let bytes = std::fs::read(&path).map_err(|e| HostError::io("read", &path, e))?;
+    match args.kind {
+        crate::cli::ExportKind::Policy => {
+            let policy = pearl_core::policy::Policy::from_bytes(&bytes)
+                .map_err(|e| HostError::parse(&path, None, e.to_string()))?;
+            eprintln!(
+                "{}: policy with {} abstract states ({} nodes, depth {}), {} bytes",
+                path.display(),
+                policy.num_leaves(),
+                policy.num_nodes(),
+                policy.depth(),
+                bytes.len()
+            );
+        }
+        crate::cli::ExportKind::Model => {
+            let model = crate::model::ModelDump::from_bytes(&bytes)
+                .map_err(|e| HostError::parse(&path, None, e))?;
+            eprintln!(
+                "{}: model of {} {} trial {} ({} nodes, {} APT nodes), {} bytes",
+                path.display(),
+                model.domain,
+                model.variant,
+                model.trial,
+                model.nodes.len(),
+                model.apt.len(),
+                bytes.len()
+            );
+        }
+    }
+    crate::output::write_atomic(&args.out, &bytes)
+}

@@ -161,3 +161,16 @@ pub fn compare_fixed(
     }
     Ok(out)
 }
+
+/// `pearl rollout`: prints the rollout's report line (the firmware prints the same).
+///
+/// # Errors
+/// A [`crate::error::HostError`] for an unreadable file or an invalid policy.
+pub fn run(args: &crate::cli::RolloutArgs) -> Result<(), crate::error::HostError> {
+    use crate::error::HostError;
+    let bytes = std::fs::read(&args.policy).map_err(|e| HostError::io("read", &args.policy, e))?;
+    let report = rollout(&bytes, args.episodes, args.seed, args.fixed)
+        .map_err(|e| HostError::parse(&args.policy, None, e.to_string()))?;
+    println!("{report}");
+    Ok(())
+}
