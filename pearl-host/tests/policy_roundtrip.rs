@@ -2,7 +2,7 @@
 //! (uniform variant) and for a hand-built abstraction with classifier splits.
 
 use envs::any::{AnyEnv, Domain, DomainOptions};
-use pearl_core::agent::AgentConfig;
+use pearl_core::agent::{AgentConfig, Variant};
 use pearl_core::apt::{AptNode, Sampling};
 use pearl_core::env::Env;
 use pearl_core::math::Value;
@@ -113,13 +113,17 @@ fn config(domain: Domain) -> (AgentConfig, u32) {
 
 #[test]
 fn trained_policies_round_trip_on_all_domains() {
-    for domain in Domain::ALL {
+    for (domain, variant) in Domain::ALL
+        .into_iter()
+        .flat_map(|d| [(d, Variant::Uniform), (d, Variant::Flexible)])
+    {
         let opts = DomainOptions::default();
         let mut env = AnyEnv::new(domain, &opts).unwrap();
         let state = env.observation_space().clone();
         let actions = env.action_space().clone();
         let (mut cfg, episodes) = config(domain);
         cfg.eval_every = 0;
+        cfg.variant = variant;
         let cap = Capacity {
             actions: 1 << 17,
             memo: 1 << 14,
@@ -145,6 +149,21 @@ fn trained_policies_round_trip_on_all_domains() {
                     Some((domain, opts))
                 );
                 assert!(policy.matches(&state, &actions));
+                if variant == Variant::Flexible {
+                    assert!(
+                        policy.num_classifiers() > 0,
+                        "{domain}: no classifier split to test"
+                    );
+                    assert_eq!(
+                        policy.num_classifiers(),
+                        abs.tree().classifiers().len(),
+                        "{domain} flexible"
+                    );
+                    eprintln!(
+                        "{domain} flexible: {} classifier splits",
+                        policy.num_classifiers()
+                    );
+                }
                 assert!(
                     abs.num_states() > 4,
                     "{domain}: training refined the abstraction"
@@ -173,7 +192,7 @@ fn trained_policies_round_trip_on_all_domains() {
             },
         )
         .unwrap();
-        eprintln!("{domain}: {tally:?}");
+        eprintln!("{domain} {variant:?}: {tally:?}");
         // Soccer's leaves share Q values after the initial action bisections (copied values),
         // so most of its states have tied maxima; every domain still has many unique ones.
         assert!(tally.unique >= 50, "{domain}: {tally:?}");
