@@ -495,7 +495,7 @@ impl MapFigure<'_> {
 /// Draw the map of `RUN/trial_<trial>/policy.bin` for `args` into `args.out` (PNG).
 ///
 /// # Errors
-/// The policy cannot be read or decoded; the slice is invalid ([`slice`]); drawing fails.
+/// The policy cannot be read or decoded; the slice is invalid ([`slice()`]); drawing fails.
 pub fn draw_map(args: &MapArgs) -> Result<MapReport, HostError> {
     if args.grid < 2 {
         return Err(HostError::Usage(format!(

@@ -11,7 +11,7 @@
 //!   their Q value; the greedy abstract action — the first maximum of Q in the leaf's action
 //!   order, as the exported policy takes it (`export::greedy_first`) — is filled.
 //!
-//! [`AptNode`](pearl_core::apt::AptNode) keeps its parameter box private (only
+//! [`AptNode`] keeps its parameter box private (only
 //! `AptForest::param_box` reads it, and a forest cannot be rebuilt from a dump), so the boxes
 //! are read through the node's serde form ([`apt_view`]).
 
