@@ -33,7 +33,9 @@ use crate::stats::{
 };
 use crate::svm::{LinearClassifier, SvmConfig, SvmError, SvmScratch, train_linear};
 use crate::td::{TraceEntry, Traces};
-use crate::tree::{Children, MAX_AXIS_VARS, Midpoint, NewError, NodeId, RefineError, SplitRule};
+use crate::tree::{
+    Children, MAX_AXIS_VARS, Midpoint, NewError, NodeId, RefineError, RestoreError, SplitRule,
+};
 
 /// Which refinement paradigm splits abstract states.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -271,6 +273,8 @@ pub enum AgentError {
     Initial(RefineError),
     /// The snapshot, statistics or trace storage is shorter than required (the name).
     StorageTooSmall(&'static str),
+    /// Saved learning state could not be restored ([`Agent::restore`]).
+    Restore(RestoreError),
 }
 
 impl core::fmt::Display for AgentError {
@@ -279,14 +283,17 @@ impl core::fmt::Display for AgentError {
             AgentError::New(e) => write!(f, "initial abstraction: {e}"),
             AgentError::Initial(e) => write!(f, "initial split: {e}"),
             AgentError::StorageTooSmall(what) => write!(f, "storage `{what}` is too small"),
+            AgentError::Restore(e) => write!(f, "restore: {e}"),
         }
     }
 }
 
 impl core::error::Error for AgentError {}
 
-/// The generators of one trial, each its own PCG32 stream of the trial's seed.
+/// The generators of one trial, each its own PCG32 stream of the trial's seed. Part of the saved
+/// learning state: a resumed trial continues them where they were.
 #[derive(Clone, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Streams {
     /// Training: the environment's draws.
     pub env: Pcg32,
@@ -351,8 +358,10 @@ pub struct RefineReport {
     pub flexible: FlexReport,
 }
 
-/// Outcomes of the flexible splits of one refinement phase (algorithm.md §3.4).
+/// Outcomes of the flexible splits of one refinement phase (algorithm.md §3.4). The counts
+/// accumulate over the trial.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct FlexReport {
     /// Splits made.
     pub split: u32,
@@ -368,6 +377,44 @@ pub struct FlexReport {
     pub failed: u32,
     /// SVM fits that hit the iteration cap (the split is still made).
     pub svm_capped: u32,
+}
+
+/// The agent's own scalars and generators: with the abstraction (SPA-CAT, classifiers, APTs,
+/// Q values), the concrete-Q memo and the trial's [`Streams`], everything a trial needs to
+/// resume exactly at a refinement boundary ([`Agent::state`], [`Agent::restore`]).
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct AgentState {
+    /// Current ε (the one the next training episode uses).
+    pub epsilon: f64,
+    /// Current β.
+    pub beta: f64,
+    /// Success rate of the last evaluation (for the next refinement fraction).
+    pub last_success: f64,
+    /// Training episodes run.
+    pub episodes: u32,
+    /// Refinement phases that hit a full arena.
+    pub full_events: u32,
+    /// Flexible-split outcomes so far.
+    pub flex_report: FlexReport,
+    /// The training policy's generator (stream 0).
+    pub rng: Pcg32,
+    /// The statistics' and SVM's generator (stream 2).
+    pub stats_rng: Pcg32,
+    /// No training episode since the agent was built or last refined: the statistics are empty
+    /// and the snapshot equals the Q values, so they need not be saved.
+    pub at_boundary: bool,
+}
+
+/// How much of each abstraction arena saved state fills (see [`Agent::restore`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct UsedCounts {
+    /// SPA-CAT nodes.
+    pub nodes: usize,
+    /// Classifiers.
+    pub classifiers: usize,
+    /// APT nodes (and Q values).
+    pub actions: usize,
 }
 
 /// The PEARL agent over value type `V` (`f32` or [`crate::math::Fix`]).
@@ -392,6 +439,7 @@ pub struct Agent<'a, V: Value> {
     last_success: f64,
     episodes: u32,
     full_events: u32,
+    at_boundary: bool,
 }
 
 /// The concrete state as `f32`, and how many variables it has.
@@ -480,6 +528,133 @@ impl<'a, V: Value> Agent<'a, V> {
             last_success: 0.0,
             episodes: 0,
             full_events: 0,
+            at_boundary: true,
+        };
+        agent.take_snapshot();
+        Ok(agent)
+    }
+
+    /// The agent's saveable scalars and generators (see [`AgentState`]). With
+    /// [`Agent::abstraction`]'s arenas, [`Agent::memo_slots`] and the trial's [`Streams`] this
+    /// is the full learning state; it is complete only at a refinement boundary
+    /// (`at_boundary`), where [`Agent::restore`] accepts it.
+    pub fn state(&self) -> AgentState {
+        AgentState {
+            epsilon: self.epsilon,
+            beta: self.beta,
+            last_success: self.last_success,
+            episodes: self.episodes,
+            full_events: self.full_events,
+            flex_report: self.flex_report,
+            rng: self.rng.clone(),
+            stats_rng: self.stats_rng.clone(),
+            at_boundary: self.at_boundary,
+        }
+    }
+
+    /// The concrete-Q memo's slots (they persist across refinement intervals: save them with
+    /// the state and lend them back, same count, to [`Agent::restore`]).
+    pub fn memo_slots(&self) -> &[MemoSlot] {
+        self.memo.slots()
+    }
+
+    /// An agent around restored arenas: `storage.abstraction` holds the saved SPA-CAT nodes,
+    /// classifiers, APT nodes and Q values in its first `used` slots, and `storage.memo` the
+    /// saved memo slots; `state` is what [`Agent::state`] returned.
+    ///
+    /// Restore is defined only at a refinement boundary (right after [`Agent::new`] or
+    /// [`Agent::refine`], before the next training episode): there the statistics (TD errors,
+    /// per-state spreads, the sample pool) are empty and the Q snapshot equals the Q values, so
+    /// they are rebuilt here (cleared, snapshot taken) instead of saved. The traces are cleared
+    /// at every episode start anyway, and the SVM's output buffer is reset by every fit. With
+    /// the trial's [`Streams`] as they were, [`Agent::run_from`] then continues the trial bit
+    /// for bit as if it had never stopped, given the same `cfg` and arena sizes (the arena
+    /// sizes decide when refinement finds an arena full, and the memo's size where its entries
+    /// live).
+    ///
+    /// # Errors
+    /// [`AgentError::Restore`] when the saved abstraction is inconsistent (see
+    /// [`Abstraction::from_parts`]), a scalar is not finite or out of range, or `state` was
+    /// not taken at a boundary; [`AgentError::StorageTooSmall`] as for [`Agent::new`].
+    pub fn restore<E: Env>(
+        cfg: AgentConfig,
+        env: &E,
+        storage: AgentStorage<'a, V>,
+        used: UsedCounts,
+        state: &AgentState,
+    ) -> Result<Self, AgentError> {
+        let AgentStorage {
+            abstraction,
+            snapshot,
+            traces,
+            pair_stats,
+            leaf_stats,
+            samples,
+            sample_refs,
+            samples_per_state,
+            memo,
+            state_candidates,
+            action_candidates,
+            flex,
+        } = storage;
+        if !state.at_boundary {
+            return Err(AgentError::Restore(RestoreError::NotAtBoundary));
+        }
+        let unit = |x: f64| x.is_finite() && (0.0..=1.0).contains(&x);
+        if !state.epsilon.is_finite() {
+            return Err(AgentError::Restore(RestoreError::Value("epsilon")));
+        }
+        if !state.beta.is_finite() {
+            return Err(AgentError::Restore(RestoreError::Value("beta")));
+        }
+        if !unit(state.last_success) {
+            return Err(AgentError::Restore(RestoreError::Value("last_success")));
+        }
+        if snapshot.len() < abstraction.q.len() {
+            return Err(AgentError::StorageTooSmall("snapshot"));
+        }
+        if pair_stats.len() < abstraction.actions.len().min(abstraction.q.len()) {
+            return Err(AgentError::StorageTooSmall("pair_stats"));
+        }
+        if leaf_stats.len() < abstraction.nodes.len() {
+            return Err(AgentError::StorageTooSmall("leaf_stats"));
+        }
+        let rule = SplitRule::new(cfg.min_width as f32, Midpoint::Exact);
+        let abs = Abstraction::from_parts(
+            env.observation_space(),
+            env.action_space(),
+            abstraction,
+            used.nodes,
+            used.actions,
+            used.classifiers,
+            rule,
+        )
+        .map_err(AgentError::Restore)?;
+        let traces = Traces::new(traces, V::from_f32(crate::td::F32_THRESHOLD))
+            .map_err(|_| AgentError::StorageTooSmall("traces"))?;
+        let per_leaf = samples_per_state.min(samples.len());
+        let mut agent = Agent {
+            cfg,
+            abs,
+            snapshot,
+            traces,
+            pairs: PairStats::new(pair_stats),
+            leaves: LeafStats::new(leaf_stats),
+            pool: SamplePool::new(samples, sample_refs, per_leaf),
+            memo: ConcreteMemo::from_slots(memo),
+            state_sel: state_candidates,
+            action_sel: action_candidates,
+            flex,
+            clf: LinearClassifier::EMPTY,
+            flex_report: state.flex_report,
+            rng: state.rng.clone(),
+            stats_rng: state.stats_rng.clone(),
+            epsilon: state.epsilon,
+            beta: state.beta,
+            last_success: state.last_success,
+            episodes: state.episodes,
+            full_events: state.full_events,
+            at_boundary: true,
         };
         agent.take_snapshot();
         Ok(agent)
@@ -710,6 +885,7 @@ impl<'a, V: Value> Agent<'a, V> {
             leaf = next_leaf;
         }
         if learn {
+            self.at_boundary = false;
             self.episodes += 1;
             let e = self.epsilon * self.cfg.epsilon_decay;
             self.epsilon = if e > self.cfg.epsilon_min {
@@ -893,6 +1069,7 @@ impl<'a, V: Value> Agent<'a, V> {
         self.leaves.clear();
         self.pool.clear();
         self.take_snapshot();
+        self.at_boundary = true;
         report
     }
 
@@ -997,9 +1174,27 @@ impl<'a, V: Value> Agent<'a, V> {
         env: &mut E,
         streams: &mut Streams,
         episodes: u32,
+        on_event: impl FnMut(Event, &Self),
+    ) {
+        self.run_from(env, streams, 1, episodes, episodes, on_event);
+    }
+
+    /// Episodes `first_episode ..= last_episode` of a trial of `total_episodes` (as
+    /// [`Agent::run`] does them: evaluation every `eval_every`, refinement every `n_refine`
+    /// unless the episode is the trial's last). `run_from(…, 1, K, E, …)` then, after saving and
+    /// restoring at the refinement boundary after episode `K` ([`Agent::restore`]),
+    /// `run_from(…, K + 1, E, E, …)` is the same trial as `run(…, E, …)`.
+    pub fn run_from<E: Env>(
+        &mut self,
+        env: &mut E,
+        streams: &mut Streams,
+        first_episode: u32,
+        last_episode: u32,
+        total_episodes: u32,
         mut on_event: impl FnMut(Event, &Self),
     ) {
-        for ep in 1..=episodes {
+        let episodes = total_episodes;
+        for ep in first_episode.max(1)..=last_episode {
             let stats = self.train_episode(env, &mut streams.env);
             on_event(Event::Episode(ep, stats), self);
             if self.cfg.eval_every > 0 && ep % self.cfg.eval_every == 0 {
@@ -1257,6 +1452,87 @@ mod tests {
             Agent::new(config(), &env, arenas.lend(), &[&[0]], 0, 1),
             Err(AgentError::New(_))
         ));
+    }
+
+    /// Stops a corridor trial at the refinement boundary after episode 40, copies the used
+    /// arenas and the memo into fresh ones, restores and runs on: the same events and the same
+    /// final abstraction as the uninterrupted trial.
+    #[test]
+    fn restore_at_a_boundary_resumes_exactly() {
+        fn log_event(log: &mut Vec<u64>, e: Event) {
+            match e {
+                Event::Episode(_, s) => log.extend([s.ret.to_bits(), u64::from(s.steps)]),
+                Event::Eval(_, ev) => log.push(ev.mean_return.to_bits()),
+                Event::Refine(_, r) => {
+                    log.push(u64::from(r.states_split) << 32 | u64::from(r.actions_split))
+                }
+            }
+        }
+        let (seed, total) = (5, 100);
+        let mut env = Corridor::new();
+        let mut full_arenas = Arenas::<f32>::new(256, 4096);
+        let mut full_log = Vec::new();
+        let mut agent =
+            Agent::new(config(), &env, full_arenas.lend(), CORRIDOR_SPLIT, 0, seed).unwrap();
+        let mut streams = Streams::new(seed);
+        agent.run(&mut env, &mut streams, total, |e, _| {
+            log_event(&mut full_log, e)
+        });
+        let full_q = agent.abstraction().q_values().to_vec();
+        let full_state = agent.state();
+
+        let mut a1 = Arenas::<f32>::new(256, 4096);
+        let mut log = Vec::new();
+        let mut agent = Agent::new(config(), &env, a1.lend(), CORRIDOR_SPLIT, 0, seed).unwrap();
+        let mut streams = Streams::new(seed);
+        agent.run_from(&mut env, &mut streams, 1, 40, total, |e, _| {
+            log_event(&mut log, e)
+        });
+        let state = agent.state();
+        assert!(state.at_boundary);
+        let used = UsedCounts {
+            nodes: agent.abstraction().tree().len(),
+            classifiers: 0,
+            actions: agent.abstraction().apts().len(),
+        };
+        let states_then = agent.abstraction().num_states();
+
+        let mut a2 = Arenas::<f32>::new(256, 4096);
+        a2.nodes[..used.nodes].copy_from_slice(&a1.nodes[..used.nodes]);
+        a2.apt[..used.actions].copy_from_slice(&a1.apt[..used.actions]);
+        a2.q[..used.actions].copy_from_slice(&a1.q[..used.actions]);
+        a2.memo.copy_from_slice(&a1.memo);
+        assert!(a2.memo.iter().any(|m| *m != MemoSlot::EMPTY));
+        let mut agent = Agent::restore(config(), &env, a2.lend(), used, &state).unwrap();
+        assert_eq!(agent.abstraction().num_states(), states_then);
+        agent.run_from(&mut env, &mut streams, 41, total, total, |e, _| {
+            log_event(&mut log, e)
+        });
+        assert_eq!(log, full_log);
+        assert_eq!(agent.abstraction().q_values(), &full_q[..]);
+        assert_eq!(agent.state(), full_state);
+
+        // Not at a boundary: refused.
+        let mut a3 = Arenas::<f32>::new(256, 4096);
+        let mut bad = state.clone();
+        bad.at_boundary = false;
+        assert_eq!(
+            Agent::restore(config(), &env, a3.lend(), used, &bad).err(),
+            Some(AgentError::Restore(RestoreError::NotAtBoundary))
+        );
+        // A corrupted node: an error, not a wrong tree.
+        let mut a4 = Arenas::<f32>::new(256, 4096);
+        a4.nodes[..used.nodes].copy_from_slice(&a1.nodes[..used.nodes]);
+        a4.apt[..used.actions].copy_from_slice(&a1.apt[..used.actions]);
+        a4.nodes[1] = Node::Leaf {
+            parent: NodeId(1),
+            data: crate::tree::LeafData::EMPTY,
+        };
+        // (Found at the root, whose first child no longer names it.)
+        assert_eq!(
+            Agent::restore(config(), &env, a4.lend(), used, &state).err(),
+            Some(AgentError::Restore(RestoreError::Node(0)))
+        );
     }
 
     #[test]

@@ -21,7 +21,9 @@
 
 use crate::rng::Pcg32;
 use crate::space::{Action, ActionSpace, MAX_ACTIONS, MAX_PARAMS, ParamKind};
-use crate::tree::{Arena, NewError, NodeId, RefineError, SplitRule, integer_range, split_value};
+use crate::tree::{
+    Arena, NewError, NodeId, RefineError, RestoreError, SplitRule, integer_range, split_value,
+};
 
 /// A handle to an APT node (an abstract action when it is a leaf of a current state's APT).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
@@ -245,6 +247,124 @@ impl<'a> AptForest<'a> {
             labels,
             rule,
         })
+    }
+
+    /// A forest over a pre-filled arena (restoring saved learning state): the first `used`
+    /// slots of `nodes` are the saved APTs. Everything is validated: every used slot is marked
+    /// used, has known flag bits, a known label, split and closed bits only on the label's
+    /// parameters; a root (no parent) is the label's whole box with every upper bound closed;
+    /// any other node has a parent of smaller index, with the same owner and label, whose
+    /// children range holds it, and its box is exactly the one [`AptForest::bisect`] gives that
+    /// child; a split node's children lie after it inside the used part. Owners are checked
+    /// against the SPA-CAT by [`crate::q::Abstraction::from_parts`].
+    ///
+    /// # Errors
+    /// [`RestoreError::NoActions`], [`RestoreError::TooSmall`]`(Actions)` when `used` exceeds
+    /// the arena, [`RestoreError::Apt`] naming the first bad node.
+    pub fn from_parts(
+        actions: &ActionSpace,
+        nodes: &'a mut [AptNode],
+        used: usize,
+        rule: SplitRule,
+    ) -> Result<Self, RestoreError> {
+        let mut forest = match AptForest::new(actions, nodes, rule) {
+            Ok(f) => f,
+            Err(NewError::NoActions) => return Err(RestoreError::NoActions),
+            Err(NewError::TooSmall(a)) => return Err(RestoreError::TooSmall(a)),
+        };
+        if used > forest.capacity() {
+            return Err(RestoreError::TooSmall(Arena::Actions));
+        }
+        forest.len = used as u32;
+        for i in 0..used {
+            forest.check_node(i as u32)?;
+        }
+        Ok(forest)
+    }
+
+    /// Validates used node `i` (see [`AptForest::from_parts`]).
+    fn check_node(&self, i: u32) -> Result<(), RestoreError> {
+        let bad = RestoreError::Apt(i);
+        let node = *self.node(ActionId(i)).ok_or(bad)?;
+        let spec = *self.labels.get(usize::from(node.label)).ok_or(bad)?;
+        let k = usize::from(spec.n);
+        let param_bits = (1u8 << k) - 1;
+        if usize::from(node.label) >= self.n_labels()
+            || !node.is_used()
+            || node.flags & !(USED | SPLIT_MASK | (SPLIT_MASK << CLOSED_SHIFT)) != 0
+            || node.flags & SPLIT_MASK & !param_bits != 0
+            || (node.flags >> CLOSED_SHIFT) & SPLIT_MASK & !param_bits != 0
+        {
+            return Err(bad);
+        }
+        match node.parent() {
+            None => {
+                let whole = AptNode {
+                    lo: spec.lo,
+                    hi: spec.hi,
+                    parent: u32::MAX,
+                    first_child: node.first_child,
+                    owner: node.owner,
+                    label: node.label,
+                    flags: USED | (param_bits << CLOSED_SHIFT) | (node.flags & SPLIT_MASK),
+                };
+                if !same_bits(&node, &whole) {
+                    return Err(bad);
+                }
+            }
+            Some(p) => {
+                let pn = *self.node(p).ok_or(bad)?;
+                let range = pn.children().ok_or(bad)?;
+                if p.0 >= i || !range.contains(ActionId(i)) {
+                    return Err(bad);
+                }
+                // The box `bisect` gives child `c` of `p`.
+                let splits = self.split_values(p).ok_or(bad)?;
+                let c = i - range.first.0;
+                let mut want = AptNode {
+                    parent: p.0,
+                    first_child: node.first_child,
+                    flags: USED | (pn.flags & !SPLIT_MASK) | (node.flags & SPLIT_MASK),
+                    ..pn
+                };
+                let mut t = 0;
+                for (j, sv) in splits.iter().enumerate() {
+                    let Some(mid) = *sv else {
+                        if pn.flags & (1 << j) != 0 {
+                            return Err(bad);
+                        }
+                        continue;
+                    };
+                    if pn.flags & (1 << j) == 0 {
+                        return Err(bad);
+                    }
+                    if c & (1 << t) != 0 {
+                        want.lo[j] = mid;
+                    } else {
+                        want.hi[j] = mid;
+                        want.flags &= !(1 << (CLOSED_SHIFT as usize + j));
+                    }
+                    t += 1;
+                }
+                if !same_bits(&node, &want) {
+                    return Err(bad);
+                }
+            }
+        }
+        if let Some(ch) = node.children() {
+            let end = u64::from(ch.first.0) + u64::from(ch.len);
+            if ch.first.0 <= i || end > u64::from(self.len) {
+                return Err(bad);
+            }
+            for c in ch.iter() {
+                if self.node(c).map(|n| n.parent) != Some(i) {
+                    return Err(bad);
+                }
+            }
+        } else if node.first_child != u32::MAX {
+            return Err(bad);
+        }
+        Ok(())
     }
 
     /// Number of labels.
@@ -606,6 +726,22 @@ impl<'a> AptForest<'a> {
             cur: u32::MAX,
         }
     }
+}
+
+/// Bit-for-bit equality of two APT nodes (so a NaN or a signed zero in a file is caught).
+fn same_bits(a: &AptNode, b: &AptNode) -> bool {
+    let f = |x: &[f32; MAX_PARAMS], y: &[f32; MAX_PARAMS]| {
+        x.iter()
+            .zip(y.iter())
+            .all(|(p, q)| p.to_bits() == q.to_bits())
+    };
+    f(&a.lo, &b.lo)
+        && f(&a.hi, &b.hi)
+        && a.parent == b.parent
+        && a.first_child == b.first_child
+        && a.owner == b.owner
+        && a.label == b.label
+        && a.flags == b.flags
 }
 
 /// An iterator over the leaves of one or more APTs (see [`AptForest::leaves`]).

@@ -47,8 +47,8 @@ use crate::rng::Pcg32;
 use crate::space::{Action, ActionSpace, StateSpace};
 use crate::svm::LinearClassifier;
 use crate::tree::{
-    Arena, Children, LeafData, MAX_AXIS_VARS, NewError, Node, NodeId, RefineError, SpaCat,
-    SplitRule, StateBox,
+    Arena, Children, LeafData, MAX_AXIS_VARS, NewError, Node, NodeId, RefineError, RestoreError,
+    SpaCat, SplitRule, StateBox,
 };
 
 /// The caller-lent arenas of an [`Abstraction`].
@@ -133,6 +133,108 @@ impl<'a, V: Value> Abstraction<'a, V> {
             apts,
             q,
             n_actions: n,
+        })
+    }
+
+    /// An abstraction over pre-filled arenas (restoring saved learning state, e.g. a model
+    /// file): the first `used_nodes` SPA-CAT nodes, `used_classifiers` classifiers and
+    /// `used_actions` APT nodes and Q values of `storage` are the saved abstraction, built under
+    /// `rule`. The counters (abstract states, abstract actions) are recomputed and everything is
+    /// validated — the tree by [`SpaCat::from_parts`], the APTs by [`AptForest::from_parts`],
+    /// and here: every APT node's owner is a used SPA-CAT node; each leaf's record names
+    /// `n_labels` consecutive roots owned by it with labels `0, 1, …` in order, and counts
+    /// exactly the APT nodes and leaves of those trees; no two leaves share APTs; every used Q
+    /// value is finite. Slots past the used parts are left as they are.
+    ///
+    /// # Errors
+    /// A [`RestoreError`] naming the first inconsistency.
+    pub fn from_parts(
+        state_space: &StateSpace,
+        action_space: &ActionSpace,
+        storage: Storage<'a, V>,
+        used_nodes: usize,
+        used_actions: usize,
+        used_classifiers: usize,
+        rule: SplitRule,
+    ) -> Result<Self, RestoreError> {
+        let Storage {
+            nodes,
+            classifiers,
+            actions,
+            q,
+        } = storage;
+        if q.is_empty() {
+            return Err(RestoreError::TooSmall(Arena::Q));
+        }
+        let cap = actions.len().min(q.len());
+        if used_actions > cap {
+            return Err(RestoreError::TooSmall(Arena::Actions));
+        }
+        let actions = actions.get_mut(..cap).unwrap_or_default();
+        let tree = SpaCat::from_parts(
+            state_space,
+            nodes,
+            classifiers,
+            used_nodes,
+            used_classifiers,
+            rule,
+        )?;
+        let apts = AptForest::from_parts(action_space, actions, used_actions, rule)?;
+        for (i, v) in q.iter().take(used_actions).enumerate() {
+            if !v.to_f32().is_finite() {
+                return Err(RestoreError::Q(i as u32));
+            }
+        }
+        for (i, node) in apts.nodes().iter().enumerate() {
+            if node.owner().index() >= tree.len() {
+                return Err(RestoreError::Apt(i as u32));
+            }
+        }
+        let n_labels = apts.n_labels() as u32;
+        let mut n_actions = 0u32;
+        for leaf in tree.leaves() {
+            let bad = RestoreError::LeafData(leaf.0);
+            let data = tree.leaf_data(leaf).ok_or(bad)?;
+            let mut nodes_seen = 0u32;
+            let mut leaves_seen = 0u32;
+            for l in 0..n_labels {
+                let root = ActionId(data.first_action.0.checked_add(l).ok_or(bad)?);
+                let node = apts.node(root).ok_or(bad)?;
+                if node.parent().is_some() || u32::from(node.label()) != l || node.owner() != leaf {
+                    return Err(bad);
+                }
+                // Count the tree: nodes are owned by `leaf` and reached from the root through
+                // children ranges that lie strictly after their parent, so a walk over the
+                // index range from the root on visits each once.
+                let (n, k) = count_tree(&apts, root).ok_or(bad)?;
+                nodes_seen = nodes_seen.checked_add(n).ok_or(bad)?;
+                leaves_seen = leaves_seen.checked_add(k).ok_or(bad)?;
+            }
+            if data.apt_nodes != nodes_seen || data.actions != leaves_seen {
+                return Err(bad);
+            }
+            n_actions = n_actions.checked_add(leaves_seen).ok_or(bad)?;
+        }
+        // Each APT node owned by a leaf is in that leaf's trees: a leaf's trees hold exactly its
+        // owned nodes, so the counts over owners must agree.
+        let mut owned_by_leaves = 0u64;
+        for node in apts.nodes() {
+            if tree.is_leaf(node.owner()) {
+                owned_by_leaves += 1;
+            }
+        }
+        let mut counted = 0u64;
+        for leaf in tree.leaves() {
+            counted += u64::from(tree.leaf_data(leaf).map_or(0, |d| d.apt_nodes));
+        }
+        if owned_by_leaves != counted {
+            return Err(RestoreError::LeafData(0));
+        }
+        Ok(Abstraction {
+            tree,
+            apts,
+            q,
+            n_actions,
         })
     }
 
@@ -515,6 +617,45 @@ impl<'a, V: Value> Abstraction<'a, V> {
             }
         }
         Ok(())
+    }
+}
+
+/// The number of nodes and of leaves of the APT rooted at `root`, by an explicit walk (no
+/// recursion, no scratch): descend to first children, climb through parent links. `None` when
+/// the walk would leave the used part or exceed the arena's size (a validated forest never
+/// does).
+fn count_tree(apts: &AptForest<'_>, root: ActionId) -> Option<(u32, u32)> {
+    let limit = apts.len() as u64 + 1;
+    let mut nodes = 0u64;
+    let mut leaves = 0u32;
+    let mut cur = root;
+    let mut steps = 0u64;
+    loop {
+        steps += 1;
+        if steps > 4 * limit {
+            return None;
+        }
+        let node = apts.node(cur)?;
+        nodes += 1;
+        if let Some(ch) = node.children() {
+            cur = ch.first;
+            continue;
+        }
+        leaves += 1;
+        // Climb until a next sibling exists.
+        let mut c = cur;
+        loop {
+            if c == root {
+                return Some((u32::try_from(nodes).ok()?, leaves));
+            }
+            let p = apts.node(c)?.parent()?;
+            let range = apts.node(p)?.children()?;
+            if u64::from(c.0) + 1 < u64::from(range.first.0) + u64::from(range.len) {
+                cur = ActionId(c.0 + 1);
+                break;
+            }
+            c = p;
+        }
     }
 }
 

@@ -305,6 +305,7 @@ impl<'a> SamplePool<'a> {
 
 /// One entry of the [`ConcreteMemo`].
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct MemoSlot {
     key: u64,
     action: u32,
@@ -353,6 +354,18 @@ impl<'a> ConcreteMemo<'a> {
             *s = MemoSlot::EMPTY;
         }
         ConcreteMemo { slots }
+    }
+
+    /// A memo over slots that already hold entries (restoring saved learning state: the memo
+    /// persists across refinement intervals, so a resumed run needs it as it was, in slots of
+    /// the same count, since an entry's position depends on it). Any content is safe.
+    pub fn from_slots(slots: &'a mut [MemoSlot]) -> Self {
+        ConcreteMemo { slots }
+    }
+
+    /// Every slot, used or not (to save the memo).
+    pub fn slots(&self) -> &[MemoSlot] {
+        self.slots
     }
 
     fn home(&self, key: u64, action: u32) -> usize {

@@ -296,6 +296,56 @@ impl core::fmt::Display for RefineError {
 
 impl core::error::Error for RefineError {}
 
+/// Why saved learning state could not be restored (see [`SpaCat::from_parts`],
+/// [`crate::apt::AptForest::from_parts`], [`crate::q::Abstraction::from_parts`] and
+/// [`crate::agent::Agent::restore`]). A corrupted or foreign file gives one of these, never a
+/// panic or a tree that differs from the one saved.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub enum RestoreError {
+    /// An arena is empty or smaller than the saved part that must fit in it.
+    TooSmall(Arena),
+    /// The action space has no label.
+    NoActions,
+    /// SPA-CAT node `i` is inconsistent (kind, parent, children, split values).
+    Node(u16),
+    /// Classifier `i` is malformed (class count, features, non-finite numbers).
+    Classifier(u16),
+    /// APT node `i` is inconsistent (flags, label, box, parent, children, owner).
+    Apt(u32),
+    /// The APT record of SPA-CAT leaf `i` does not match its APTs.
+    LeafData(u16),
+    /// Q value `i` is not finite.
+    Q(u32),
+    /// A saved scalar of the agent is out of range (the name).
+    Value(&'static str),
+    /// The state was not saved at a refinement boundary (statistics not empty).
+    NotAtBoundary,
+}
+
+impl core::fmt::Display for RestoreError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            RestoreError::TooSmall(a) => {
+                write!(f, "the {a} arena is too small for the saved state")
+            }
+            RestoreError::NoActions => f.write_str("the action space has no label"),
+            RestoreError::Node(i) => write!(f, "SPA-CAT node {i} is inconsistent"),
+            RestoreError::Classifier(i) => write!(f, "classifier {i} is malformed"),
+            RestoreError::Apt(i) => write!(f, "APT node {i} is inconsistent"),
+            RestoreError::LeafData(i) => write!(f, "the APT record of leaf {i} is inconsistent"),
+            RestoreError::Q(i) => write!(f, "Q value {i} is not finite"),
+            RestoreError::Value(what) => write!(f, "saved `{what}` is out of range"),
+            RestoreError::NotAtBoundary => {
+                f.write_str("the state was not saved at a refinement boundary")
+            }
+        }
+    }
+}
+
+impl core::error::Error for RestoreError {}
+
 /// A contiguous run of sibling nodes: the children of one split.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Children {
@@ -496,6 +546,185 @@ impl<'a> SpaCat<'a> {
             hi,
             rule,
         })
+    }
+
+    /// A SPA-CAT over pre-filled arenas (restoring saved learning state): the first
+    /// `used_nodes` slots of `nodes` and the first `used_classifiers` of `classifiers` are the
+    /// saved tree. The leaf count is recomputed and everything is validated: the root is a leaf
+    /// or split with no parent; every other node has a parent of smaller index whose children
+    /// range holds it, and every child of a split names that split as its parent (so the tree is
+    /// acyclic and every node is reached exactly once); axis splits cut 1..=[`MAX_AXIS_VARS`]
+    /// distinct variables at exactly the values [`SpaCat::bisect`] computes for the node's box
+    /// under `rule` (finite, strictly inside it); classifier splits name a stored, well-formed classifier with as many classes as
+    /// children. Leaf records ([`LeafData`]) are checked by
+    /// [`crate::q::Abstraction::from_parts`].
+    ///
+    /// # Errors
+    /// [`RestoreError::TooSmall`] when a count exceeds its arena (or `used_nodes` is 0),
+    /// [`RestoreError::Node`], [`RestoreError::Classifier`].
+    pub fn from_parts(
+        space: &StateSpace,
+        nodes: &'a mut [Node],
+        classifiers: &'a mut [LinearClassifier],
+        used_nodes: usize,
+        used_classifiers: usize,
+        rule: SplitRule,
+    ) -> Result<Self, RestoreError> {
+        let cap = nodes.len().min(MAX_NODES);
+        if used_nodes == 0 || used_nodes > cap {
+            return Err(RestoreError::TooSmall(Arena::Nodes));
+        }
+        let ccap = classifiers.len().min(usize::from(u16::MAX));
+        if used_classifiers > ccap {
+            return Err(RestoreError::TooSmall(Arena::Classifiers));
+        }
+        let nodes = nodes.get_mut(..cap).unwrap_or_default();
+        let classifiers = classifiers.get_mut(..ccap).unwrap_or_default();
+        let mut kinds = [VarKind::Continuous; MAX_STATE_VARS];
+        let mut lo = [0.0f32; MAX_STATE_VARS];
+        let mut hi = [0.0f32; MAX_STATE_VARS];
+        for (i, v) in space.vars().iter().enumerate().take(MAX_STATE_VARS) {
+            kinds[i] = v.kind;
+            lo[i] = v.low as f32;
+            hi[i] = v.high as f32;
+            if !(lo[i].is_finite() && hi[i].is_finite() && lo[i] <= hi[i]) {
+                return Err(RestoreError::Node(0));
+            }
+        }
+        let tree = SpaCat {
+            nodes,
+            classifiers,
+            len: used_nodes as u16,
+            n_classifiers: used_classifiers as u16,
+            n_leaves: 0,
+            n_vars: space.len().min(MAX_STATE_VARS) as u8,
+            kinds,
+            lo,
+            hi,
+            rule,
+        };
+        let n_leaves = tree.validate()?;
+        Ok(SpaCat { n_leaves, ..tree })
+    }
+
+    /// Checks the used part (see [`SpaCat::from_parts`]); returns the number of leaves.
+    fn validate(&self) -> Result<u16, RestoreError> {
+        for (c, clf) in self.classifiers().iter().enumerate() {
+            if !self.classifier_ok(clf) {
+                return Err(RestoreError::Classifier(c as u16));
+            }
+        }
+        let nodes = self.nodes();
+        let mut leaves = 0u16;
+        for (i, node) in nodes.iter().enumerate() {
+            let id = i as u16;
+            let bad = RestoreError::Node(id);
+            // Parent link: the root has none; any other node sits in its parent's children.
+            match (i, node.parent()) {
+                (_, _) if matches!(node, Node::Empty) => return Err(bad),
+                (0, None) => {}
+                (0, Some(_)) | (_, None) => return Err(bad),
+                (_, Some(p)) => {
+                    if p.index() >= i || !self.children(p).is_some_and(|ch| ch.contains(NodeId(id)))
+                    {
+                        return Err(bad);
+                    }
+                }
+            }
+            match node {
+                Node::Empty => return Err(bad),
+                Node::Leaf { .. } => leaves = leaves.checked_add(1).ok_or(bad)?,
+                Node::Axis {
+                    first_child,
+                    n_vars,
+                    vars,
+                    mids,
+                    ..
+                } => {
+                    let m = usize::from(*n_vars);
+                    if m == 0 || m > MAX_AXIS_VARS {
+                        return Err(bad);
+                    }
+                    let b = self.state_box(NodeId(id)).ok_or(bad)?;
+                    for k in 0..m {
+                        let v = usize::from(*vars.get(k).ok_or(bad)?);
+                        let mid = *mids.get(k).ok_or(bad)?;
+                        // Exactly the value `bisect` cuts this box at under the same rule
+                        // (finite and strictly inside the box by construction).
+                        if v >= self.n_vars()
+                            || vars.get(..k).is_some_and(|prev| prev.contains(&(v as u8)))
+                            || b.split_value(v, &self.rule).map(f32::to_bits) != Some(mid.to_bits())
+                        {
+                            return Err(bad);
+                        }
+                    }
+                    self.check_children(id, *first_child, 1u16 << m)?;
+                }
+                Node::Classifier {
+                    first_child,
+                    n_children,
+                    classifier,
+                    ..
+                } => {
+                    let n = usize::from(*n_children);
+                    let clf = self
+                        .classifiers()
+                        .get(usize::from(*classifier))
+                        .ok_or(bad)?;
+                    if !(2..=MAX_CLASSES).contains(&n) || usize::from(clf.n_classes) != n {
+                        return Err(bad);
+                    }
+                    self.check_children(id, *first_child, n as u16)?;
+                }
+            }
+        }
+        if leaves == 0 {
+            return Err(RestoreError::Node(0));
+        }
+        Ok(leaves)
+    }
+
+    /// The children `first .. first + n` of node `id` lie after it, inside the used part, and
+    /// each names `id` as its parent.
+    fn check_children(&self, id: u16, first: NodeId, n: u16) -> Result<(), RestoreError> {
+        let bad = RestoreError::Node(id);
+        let end = u32::from(first.0) + u32::from(n);
+        if first.0 <= id || end > self.len() as u32 {
+            return Err(bad);
+        }
+        for c in (Children { first, len: n }).iter() {
+            if self.node(c).and_then(Node::parent) != Some(NodeId(id)) {
+                return Err(bad);
+            }
+        }
+        Ok(())
+    }
+
+    /// A stored classifier is usable: 2..=[`MAX_CLASSES`] classes, features on existing
+    /// variables, every number finite.
+    fn classifier_ok(&self, clf: &LinearClassifier) -> bool {
+        let nf = usize::from(clf.n_features);
+        let nc = usize::from(clf.n_classes);
+        if nf > self.n_vars() || !(2..=MAX_CLASSES).contains(&nc) {
+            return false;
+        }
+        let vars_ok = clf
+            .vars
+            .iter()
+            .take(nf)
+            .all(|&v| usize::from(v) < self.n_vars());
+        let finite = clf
+            .offset
+            .iter()
+            .chain(clf.scale.iter())
+            .all(|x| x.is_finite())
+            && clf
+                .weights
+                .iter()
+                .flat_map(|w| w.iter())
+                .chain(clf.bias.iter())
+                .all(|x| x.is_finite());
+        vars_ok && finite
     }
 
     /// The split rule.

@@ -19,7 +19,7 @@ use pearl_core::refine::Dispersion;
 use crate::config::Config;
 use crate::export::export_policy;
 use crate::learner::{Capacity, OwnedStorage};
-use crate::model::ModelDump;
+use crate::model::{ModelDump, config_fingerprint};
 
 /// One training episode (algorithm.md §4, "Per training episode").
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -239,74 +239,170 @@ pub fn run_trial(
     progress: &mut dyn FnMut(Progress),
 ) -> Result<TrialOutput, TrialError> {
     with_agent(cfg, trial, |agent, env| {
-        let mut out = TrialOutput {
-            episodes: Vec::with_capacity(cfg.episodes as usize),
-            evals: Vec::new(),
-            abstract_states: 0,
-            abstract_actions: 0,
-            refine_full: 0,
-            artifacts: Vec::new(),
-        };
         let mut streams = Streams::new(trial);
-        // ε used during an episode: the agent decays it at the episode's end.
-        let mut epsilon = agent.epsilon();
-        agent.run(
+        drive(
+            cfg,
+            trial,
+            agent,
             env,
             &mut streams,
+            1,
             cfg.episodes,
-            |event, agent| match event {
-                Event::Episode(episode, s) => {
-                    let abs = agent.abstraction();
-                    let record = EpisodeRecord {
-                        episode,
-                        ret: s.ret,
-                        success: s.success,
-                        steps: s.steps,
-                        abstract_states: abs.num_states() as u32,
-                        abstract_actions: abs.num_actions() as u32,
-                        epsilon,
-                    };
-                    epsilon = agent.epsilon();
-                    out.episodes.push(record);
-                    progress(Progress::Episode(record));
-                }
-                Event::Eval(episode, e) => {
-                    let record = EvalRecord {
-                        episode,
-                        success_rate: e.success_rate,
-                        mean_return: e.mean_return,
-                    };
-                    out.evals.push(record);
-                    progress(Progress::Eval(record));
-                }
-                Event::Refine(..) => {}
-            },
-        );
-        let abs = agent.abstraction();
-        out.abstract_states = abs.num_states() as u32;
-        out.abstract_actions = abs.num_actions() as u32;
-        out.refine_full = agent.arena_full_events();
-        let (domain, opts) = (env.domain(), domain_options(cfg));
-        let (state, actions) = (env.observation_space().clone(), env.action_space().clone());
-        let model = ModelDump::from_agent(
-            agent,
-            &state,
-            &actions,
-            cfg.domain.as_str(),
-            cfg.variant.as_str(),
-            trial,
-        );
-        let model = model.to_bytes().map_err(|e| TrialError {
-            message: e.to_string(),
-        })?;
-        out.artifacts.push((MODEL_FILE.to_string(), model));
-        let policy =
-            export_policy(agent, domain, &opts, &state, &actions).map_err(|e| TrialError {
-                message: format!("trial {trial}: policy export: {e}"),
-            })?;
-        out.artifacts.push((POLICY_FILE.to_string(), policy));
-        Ok(out)
+            progress,
+        )
     })?
+}
+
+/// Runs episodes `1 ..= stop_after` of trial `trial` of `cfg` (a trial of `cfg.episodes`
+/// episodes: the refinement after episode `stop_after` happens when `stop_after <
+/// cfg.episodes`), and returns those episodes' records with the artifacts as [`run_trial`]
+/// makes them. When `stop_after` is a multiple of `n_refine` below `cfg.episodes`, the model
+/// is saved at a refinement boundary, and [`resume_trial`] continues from it exactly.
+///
+/// # Errors
+/// As [`run_trial`].
+pub fn run_trial_until(
+    cfg: &Config,
+    trial: u64,
+    stop_after: u32,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<TrialOutput, TrialError> {
+    with_agent(cfg, trial, |agent, env| {
+        let mut streams = Streams::new(trial);
+        let last = stop_after.min(cfg.episodes);
+        drive(cfg, trial, agent, env, &mut streams, 1, last, progress)
+    })?
+}
+
+/// Resumes trial `trial` of `cfg` from its saved model (`model.bin` bytes, format version 2,
+/// saved after `episodes_done` training episodes at a refinement boundary): restores the agent
+/// and the trial's streams on fresh arenas and runs episodes `episodes_done + 1 ..=
+/// cfg.episodes`. The returned records are those of the resumed episodes; the artifacts are the
+/// end-of-trial model and policy. Together with the records of the first part the result is bit
+/// for bit that of an uninterrupted [`run_trial`].
+///
+/// # Errors
+/// A [`TrialError`] when the bytes are not a version-2 model of this configuration, the saved
+/// state is corrupt or not at a refinement boundary, or `episodes_done` disagrees with it.
+pub fn resume_trial(
+    cfg: &Config,
+    trial: u64,
+    model_bytes: &[u8],
+    episodes_done: u32,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<TrialOutput, TrialError> {
+    let err = |m: String| TrialError {
+        message: format!("trial {trial}: resume: {m}"),
+    };
+    let model = ModelDump::from_bytes(model_bytes).map_err(err)?;
+    if model.trial != trial {
+        return Err(err(format!("the model is of trial {}", model.trial)));
+    }
+    if model.episodes != episodes_done {
+        return Err(err(format!(
+            "the model was saved after {} episodes, not {episodes_done}",
+            model.episodes
+        )));
+    }
+    let mut env = make_env(cfg)?;
+    let cap = capacity(cfg);
+    let mut storage =
+        OwnedStorage::<f32>::new(&cap, cfg.variant == crate::config::Variant::Flexible);
+    let (mut agent, mut streams) = model.restore(cfg, &env, &mut storage).map_err(err)?;
+    drive(
+        cfg,
+        trial,
+        &mut agent,
+        &mut env,
+        &mut streams,
+        episodes_done.saturating_add(1),
+        cfg.episodes,
+        progress,
+    )
+}
+
+/// Runs episodes `first ..= last` of a trial of `cfg.episodes` episodes and collects the
+/// records and the artifacts (model with the streams as they are at the end, and policy).
+#[allow(clippy::too_many_arguments)]
+fn drive(
+    cfg: &Config,
+    trial: u64,
+    agent: &mut Agent<'_, f32>,
+    env: &mut AnyEnv,
+    streams: &mut Streams,
+    first: u32,
+    last: u32,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<TrialOutput, TrialError> {
+    let mut out = TrialOutput {
+        episodes: Vec::with_capacity(last.saturating_sub(first).saturating_add(1) as usize),
+        evals: Vec::new(),
+        abstract_states: 0,
+        abstract_actions: 0,
+        refine_full: 0,
+        artifacts: Vec::new(),
+    };
+    // ε used during an episode: the agent decays it at the episode's end.
+    let mut epsilon = agent.epsilon();
+    agent.run_from(
+        env,
+        streams,
+        first,
+        last,
+        cfg.episodes,
+        |event, agent| match event {
+            Event::Episode(episode, s) => {
+                let abs = agent.abstraction();
+                let record = EpisodeRecord {
+                    episode,
+                    ret: s.ret,
+                    success: s.success,
+                    steps: s.steps,
+                    abstract_states: abs.num_states() as u32,
+                    abstract_actions: abs.num_actions() as u32,
+                    epsilon,
+                };
+                epsilon = agent.epsilon();
+                out.episodes.push(record);
+                progress(Progress::Episode(record));
+            }
+            Event::Eval(episode, e) => {
+                let record = EvalRecord {
+                    episode,
+                    success_rate: e.success_rate,
+                    mean_return: e.mean_return,
+                };
+                out.evals.push(record);
+                progress(Progress::Eval(record));
+            }
+            Event::Refine(..) => {}
+        },
+    );
+    let abs = agent.abstraction();
+    out.abstract_states = abs.num_states() as u32;
+    out.abstract_actions = abs.num_actions() as u32;
+    out.refine_full = agent.arena_full_events();
+    let (domain, opts) = (env.domain(), domain_options(cfg));
+    let (state, actions) = (env.observation_space().clone(), env.action_space().clone());
+    let model = ModelDump::from_agent(
+        agent,
+        streams,
+        &state,
+        &actions,
+        cfg.domain.as_str(),
+        cfg.variant.as_str(),
+        trial,
+        config_fingerprint(cfg),
+    );
+    let model = model.to_bytes().map_err(|e| TrialError {
+        message: e.to_string(),
+    })?;
+    out.artifacts.push((MODEL_FILE.to_string(), model));
+    let policy = export_policy(agent, domain, &opts, &state, &actions).map_err(|e| TrialError {
+        message: format!("trial {trial}: policy export: {e}"),
+    })?;
+    out.artifacts.push((POLICY_FILE.to_string(), policy));
+    Ok(out)
 }
 
 /// The file of a trial's learned model ([`ModelDump`]).

@@ -1,0 +1,215 @@
+//! Resumable learning state (model format version 2): a trial stopped at a refinement boundary,
+//! saved to `model.bin` bytes, restored into fresh arenas and continued is bit for bit the
+//! uninterrupted trial; corrupted model files are errors, never panics.
+
+use pearl_core::tree::Node;
+use pearl_host::config::{Config, Domain, Variant};
+use pearl_host::learner::OwnedStorage;
+use pearl_host::model::{MODEL_VERSION, ModelDump};
+use pearl_host::presets::{self, Family};
+use pearl_host::trial::{
+    MODEL_FILE, POLICY_FILE, Progress, TrialOutput, capacity, make_env, resume_trial, run_trial,
+    run_trial_until,
+};
+use proptest::prelude::*;
+
+/// Office with a tiny budget: 600 episodes, refinement and evaluation every 100.
+fn config(variant: Variant) -> Config {
+    let mut cfg = presets::find(Family::Paper, Domain::Office, variant)
+        .expect("preset")
+        .resolve(&[])
+        .expect("valid preset");
+    cfg.episodes = 600;
+    cfg.n_refine = 100;
+    cfg.eval_every = 100;
+    cfg.eval_episodes = 20;
+    cfg
+}
+
+fn artifact<'a>(out: &'a TrialOutput, name: &str) -> &'a [u8] {
+    &out.artifacts
+        .iter()
+        .find(|(n, _)| n == name)
+        .expect("artifact")
+        .1
+}
+
+fn check_resume_is_exact(variant: Variant, trial: u64) {
+    let cfg = config(variant);
+    let full = run_trial(&cfg, trial, &mut |_: Progress| {}).expect("full run");
+    let first = run_trial_until(&cfg, trial, 300, &mut |_: Progress| {}).expect("first half");
+    assert_eq!(first.episodes.len(), 300);
+    let saved = artifact(&first, MODEL_FILE).to_vec();
+    let mut seen = 0u32;
+    let second = resume_trial(&cfg, trial, &saved, 300, &mut |p| {
+        if let Progress::Episode(_) = p {
+            seen += 1;
+        }
+    })
+    .expect("resumed run");
+    assert_eq!(seen, 300);
+    assert_eq!(second.episodes.first().map(|e| e.episode), Some(301));
+    // Every record, bit for bit (PartialEq on f64 fields; compare bits as well for -0.0/NaN).
+    let episodes: Vec<_> = first
+        .episodes
+        .iter()
+        .chain(&second.episodes)
+        .copied()
+        .collect();
+    assert_eq!(episodes, full.episodes);
+    for (a, b) in episodes.iter().zip(&full.episodes) {
+        assert_eq!(a.ret.to_bits(), b.ret.to_bits());
+        assert_eq!(a.epsilon.to_bits(), b.epsilon.to_bits());
+    }
+    let evals: Vec<_> = first.evals.iter().chain(&second.evals).copied().collect();
+    assert_eq!(evals.len(), 6);
+    assert_eq!(evals, full.evals);
+    assert_eq!(
+        (
+            second.abstract_states,
+            second.abstract_actions,
+            second.refine_full
+        ),
+        (
+            full.abstract_states,
+            full.abstract_actions,
+            full.refine_full
+        )
+    );
+    // The abstraction grew after the boundary, so the comparison is not vacuous.
+    assert!(full.abstract_states > first.abstract_states);
+    eprintln!(
+        "{variant:?}: states {} -> {}, actions {} -> {}, model {} bytes, final success {:?}",
+        first.abstract_states,
+        full.abstract_states,
+        first.abstract_actions,
+        full.abstract_actions,
+        saved.len(),
+        full.evals.last().map(|e| e.success_rate)
+    );
+    // (Not `assert_eq!`: the files are megabytes.)
+    for name in [MODEL_FILE, POLICY_FILE] {
+        let (a, b) = (artifact(&second, name), artifact(&full, name));
+        assert!(a == b, "{name} differs: {} vs {} bytes", a.len(), b.len());
+    }
+    // The end-of-trial model is not at a boundary (no refinement after the last episode), so
+    // it cannot be resumed: a clear error.
+    let end = artifact(&full, MODEL_FILE);
+    let e = resume_trial(&cfg, trial, end, 600, &mut |_| {}).unwrap_err();
+    assert!(e.message.contains("boundary"), "{e}");
+}
+
+#[test]
+fn office_uniform_resumes_exactly() {
+    check_resume_is_exact(Variant::Uniform, 1);
+}
+
+#[test]
+fn office_flexible_resumes_exactly() {
+    check_resume_is_exact(Variant::Flexible, 2);
+}
+
+/// The boundary model of Office uniform trial 3 after 200 episodes (computed once).
+fn boundary_model() -> &'static (Config, Vec<u8>) {
+    static M: std::sync::OnceLock<(Config, Vec<u8>)> = std::sync::OnceLock::new();
+    M.get_or_init(|| {
+        let mut cfg = config(Variant::Uniform);
+        cfg.episodes = 400;
+        let first = run_trial_until(&cfg, 3, 200, &mut |_| {}).expect("first part");
+        (cfg, artifact(&first, MODEL_FILE).to_vec())
+    })
+}
+
+/// Decodes and restores (no learning): `Ok` when the bytes give an agent.
+fn restore(cfg: &Config, bytes: &[u8]) -> Result<u32, String> {
+    let model = ModelDump::from_bytes(bytes)?;
+    let env = make_env(cfg).map_err(|e| e.message)?;
+    let mut storage = OwnedStorage::<f32>::new(&capacity(cfg), cfg.variant == Variant::Flexible);
+    let (agent, _) = model.restore(cfg, &env, &mut storage)?;
+    Ok(agent.episodes())
+}
+
+fn restore_dump(cfg: &Config, m: &ModelDump) -> Result<u32, String> {
+    restore(cfg, &m.to_bytes().expect("bytes"))
+}
+
+#[test]
+fn boundary_model_restores_and_targeted_corruptions_are_errors() {
+    let (cfg, bytes) = boundary_model();
+    assert_eq!(restore(cfg, bytes), Ok(200));
+    let good = ModelDump::from_bytes(bytes).expect("decodes");
+    assert!(good.nodes.len() > 1 && !good.memo.is_empty());
+
+    // Another version: a clear error.
+    let mut m = good.clone();
+    m.version = MODEL_VERSION - 1;
+    let e = restore_dump(cfg, &m).unwrap_err();
+    assert!(e.contains("version 1"), "{e}");
+    // Another configuration.
+    let mut other = cfg.clone();
+    other.alpha *= 0.5;
+    assert!(
+        restore(&other, bytes)
+            .unwrap_err()
+            .contains("configuration")
+    );
+    // A node whose parent link is wrong.
+    let mut m = good.clone();
+    let last = m.nodes.len() - 1;
+    if let Node::Leaf { parent, .. } = &mut m.nodes[last] {
+        parent.0 = last as u16;
+    }
+    assert!(restore_dump(cfg, &m).unwrap_err().contains("SPA-CAT node"));
+    // A leaf whose action count is off.
+    let mut m = good.clone();
+    let leaf = m.nodes.iter().position(Node::is_leaf).expect("a leaf");
+    if let Node::Leaf { data, .. } = &mut m.nodes[leaf] {
+        data.actions += 1;
+    }
+    assert!(restore_dump(cfg, &m).unwrap_err().contains("APT record"));
+    // A truncated APT arena (leaves name roots past it).
+    let mut m = good.clone();
+    m.apt.truncate(m.apt.len() / 2);
+    m.q.truncate(m.q.len() / 2);
+    assert!(restore_dump(cfg, &m).is_err());
+    // A non-finite Q value.
+    let mut m = good.clone();
+    m.q[0] = f32::NAN;
+    assert!(restore_dump(cfg, &m).unwrap_err().contains("Q value 0"));
+    // Not saved at a boundary.
+    let mut m = good.clone();
+    m.agent.at_boundary = false;
+    assert!(restore_dump(cfg, &m).unwrap_err().contains("boundary"));
+    // Memo slots out of range.
+    let mut m = good.clone();
+    m.memo.push((u64::MAX, m.memo[0].1));
+    assert!(restore_dump(cfg, &m).unwrap_err().contains("memo"));
+    // Every truncation is an error.
+    for cut in [0, 3, 4, 10, bytes.len() / 2, bytes.len() - 1] {
+        assert!(restore(cfg, &bytes[..cut]).is_err(), "cut at {cut}");
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    /// Random byte flips and truncations never panic: the bytes either restore into an agent
+    /// or give an error; a truncation always gives an error.
+    #[test]
+    fn corrupted_model_files_never_panic(
+        flips in proptest::collection::vec((any::<prop::sample::Index>(), 1u8..=255), 1..6),
+        cut in proptest::option::of(any::<prop::sample::Index>()),
+    ) {
+        let (cfg, bytes) = boundary_model();
+        let mut b = bytes.clone();
+        for (i, x) in &flips {
+            let k = i.index(b.len());
+            b[k] ^= x;
+        }
+        let _ = restore(cfg, &b);
+        if let Some(c) = cut {
+            let n = c.index(bytes.len());
+            prop_assert!(restore(cfg, &bytes[..n]).is_err());
+        }
+    }
+}
