@@ -44,6 +44,8 @@ pub enum Command {
     Export(ExportArgs),
     /// Run a policy blob greedily for seeded episodes; prints the same line as the firmware.
     Rollout(RolloutArgs),
+    /// Continue a trial from a checkpoint (`pearl export --kind checkpoint`) to its last episode.
+    Resume(ResumeArgs),
 }
 
 /// What `pearl export` writes.
@@ -53,6 +55,9 @@ pub enum ExportKind {
     Policy,
     /// The full learned model (`model.bin`: every node, APT node and Q value).
     Model,
+    /// A resumable learning state at the refinement boundary after `--episode B` (the trial is
+    /// re-run deterministically up to B): `pearl resume` continues it exactly.
+    Checkpoint,
 }
 
 /// `pearl export`.
@@ -66,9 +71,27 @@ pub struct ExportArgs {
     /// The output file.
     #[arg(long)]
     pub out: PathBuf,
-    /// The policy (default) or the full model.
+    /// The policy (default), the full model, or a resumable checkpoint.
     #[arg(long, value_enum, default_value_t = ExportKind::Policy)]
     pub kind: ExportKind,
+    /// With `--kind checkpoint`: the episode after which to checkpoint (a multiple of
+    /// `n_refine` below the trial's episode count).
+    #[arg(long)]
+    pub episode: Option<u32>,
+}
+
+/// `pearl resume`.
+#[derive(Debug, Args, Clone)]
+pub struct ResumeArgs {
+    /// The run directory the checkpoint belongs to (its `config.toml` is the configuration).
+    pub run_dir: PathBuf,
+    /// A checkpoint written by `pearl export --kind checkpoint`.
+    #[arg(long)]
+    pub checkpoint: PathBuf,
+    /// Where to write the resumed trial's files (`episodes.csv` and `eval.csv` of the resumed
+    /// episodes, `model.bin`, `policy.bin`).
+    #[arg(long)]
+    pub out: PathBuf,
 }
 
 /// `pearl rollout`.

@@ -521,16 +521,59 @@ struct WireClassifier {
     values: [u8; 4],
 }
 
-/// `pearl export`: validates the trial's `policy.bin` (or `model.bin`) and writes it to `--out`.
+/// The configuration of a run directory (`config.toml`).
+fn run_config(run_dir: &std::path::Path) -> Result<crate::config::Config, crate::error::HostError> {
+    use crate::error::HostError;
+    let path = run_dir.join("config.toml");
+    let text = std::fs::read_to_string(&path).map_err(|e| HostError::io("read", &path, e))?;
+    let origin = crate::config::Origin::File {
+        path: path.clone(),
+        line: None,
+    };
+    Ok(crate::config::Config::from_toml_str(&text, origin)?)
+}
+
+/// `pearl export`: validates the trial's `policy.bin` (or `model.bin`) and writes it to `--out`;
+/// with `--kind checkpoint`, re-runs the trial deterministically to the refinement boundary after
+/// `--episode` and writes its resumable learning state.
 ///
 /// # Errors
-/// A [`crate::error::HostError`] naming the file that is missing, unreadable or invalid.
+/// A [`crate::error::HostError`] naming the file that is missing, unreadable or invalid, or the
+/// episode that is not a refinement boundary.
 pub fn run(args: &crate::cli::ExportArgs) -> Result<(), crate::error::HostError> {
     use crate::error::HostError;
+    if args.kind == crate::cli::ExportKind::Checkpoint {
+        let cfg = run_config(&args.run_dir)?;
+        let b = args
+            .episode
+            .ok_or_else(|| HostError::Usage("--kind checkpoint needs --episode B".into()))?;
+        if cfg.n_refine == 0 || b % cfg.n_refine != 0 || b == 0 || b >= cfg.episodes {
+            return Err(HostError::Usage(format!(
+                "--episode {b}: a checkpoint is taken at a refinement boundary, a multiple of \
+                 n_refine = {} below the trial's {} episodes",
+                cfg.n_refine, cfg.episodes
+            )));
+        }
+        let out = crate::trial::run_trial_until(&cfg, args.trial, b, &mut |_| {})
+            .map_err(|e| HostError::Usage(e.to_string()))?;
+        let (_, bytes) = out
+            .artifacts
+            .iter()
+            .find(|(name, _)| name == crate::trial::MODEL_FILE)
+            .ok_or_else(|| HostError::Usage("the trial wrote no model".into()))?;
+        eprintln!(
+            "checkpoint of trial {} after episode {b}: {} bytes",
+            args.trial,
+            bytes.len()
+        );
+        return crate::output::write_atomic(&args.out, bytes);
+    }
     let dir = crate::output::trial_dir(&args.run_dir, args.trial);
     let name = match args.kind {
         crate::cli::ExportKind::Policy => crate::trial::POLICY_FILE,
-        crate::cli::ExportKind::Model => crate::trial::MODEL_FILE,
+        crate::cli::ExportKind::Model | crate::cli::ExportKind::Checkpoint => {
+            crate::trial::MODEL_FILE
+        }
     };
     let path = dir.join(name);
     let bytes = std::fs::read(&path).map_err(|e| HostError::io("read", &path, e))?;
@@ -547,7 +590,7 @@ pub fn run(args: &crate::cli::ExportArgs) -> Result<(), crate::error::HostError>
                 bytes.len()
             );
         }
-        crate::cli::ExportKind::Model => {
+        crate::cli::ExportKind::Model | crate::cli::ExportKind::Checkpoint => {
             let model = crate::model::ModelDump::from_bytes(&bytes)
                 .map_err(|e| HostError::parse(&path, None, e))?;
             eprintln!(
@@ -563,4 +606,38 @@ pub fn run(args: &crate::cli::ExportArgs) -> Result<(), crate::error::HostError>
         }
     }
     crate::output::write_atomic(&args.out, &bytes)
+}
+
+/// `pearl resume`: continues a trial from a checkpoint to the run's last episode and writes the
+/// resumed episodes' CSVs and the end-of-trial model and policy into `--out`.
+///
+/// # Errors
+/// A [`crate::error::HostError`] for an unreadable or foreign checkpoint, or a failed write.
+pub fn resume(args: &crate::cli::ResumeArgs) -> Result<(), crate::error::HostError> {
+    use crate::error::HostError;
+    let cfg = run_config(&args.run_dir)?;
+    let bytes =
+        std::fs::read(&args.checkpoint).map_err(|e| HostError::io("read", &args.checkpoint, e))?;
+    let model = crate::model::ModelDump::from_bytes(&bytes)
+        .map_err(|e| HostError::parse(&args.checkpoint, None, e))?;
+    let out = crate::trial::resume_trial(&cfg, model.trial, &bytes, model.episodes, &mut |_| {})
+        .map_err(|e| HostError::Usage(e.to_string()))?;
+    std::fs::create_dir_all(&args.out)
+        .map_err(|e| HostError::io("create directory", &args.out, e))?;
+    crate::output::write_atomic(
+        &args.out.join(crate::output::EPISODES_FILE),
+        &crate::output::episodes_csv(&out.episodes),
+    )?;
+    crate::output::write_atomic(
+        &args.out.join(crate::output::EVAL_FILE),
+        &crate::output::eval_csv(&out.evals),
+    )?;
+    for (name, b) in &out.artifacts {
+        crate::output::write_atomic(&args.out.join(name), b)?;
+    }
+    eprintln!(
+        "resumed trial {} from episode {} to {}: {} abstract states at the end",
+        model.trial, model.episodes, cfg.episodes, out.abstract_states
+    );
+    Ok(())
 }
