@@ -29,7 +29,7 @@ cargo build -p pearl-core --features defmt --target thumbv7em-none-eabihf
 cargo build -p envs --target thumbv6m-none-eabi
 
 step "firmware under QEMU (Cortex-M4F f32, Cortex-M0 Q16.16): checksums equal to the host's"
-bash scripts/firmware.sh
+HOST_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}" bash scripts/firmware.sh
 
 step "docs without warnings"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
