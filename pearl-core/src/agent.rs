@@ -31,7 +31,10 @@ use crate::stats::{
     BlockRef, ConcreteMemo, LeafStat, LeafStats, MemoSlot, PairStats, Sample, SamplePool, Welford,
     state_key,
 };
-use crate::svm::{LinearClassifier, SvmConfig, SvmError, SvmScratch, train_linear};
+use crate::svm::{
+    Gamma, LinearClassifier, MAX_RFF, RffClassifier, RffConfig, SvmConfig, SvmError, SvmScratch,
+    train_linear, train_rff,
+};
 use crate::td::{TraceEntry, Traces};
 use crate::tree::{
     Children, MAX_AXIS_VARS, Midpoint, NewError, NodeId, RefineError, RestoreError, SplitRule,
@@ -70,6 +73,18 @@ pub enum Bootstrap {
     Gamma,
     /// γ^k (semi-MDP).
     GammaK,
+}
+
+/// The classifier of flexible refinement (algorithm.md §6, "SVM kernel on Pinball").
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum Kernel {
+    /// A linear SVM on the normalised state variables (default).
+    Linear,
+    /// Random Fourier features (32, γ = sklearn's "scale") followed by the linear SVM, which
+    /// approximates the RBF kernel the paper uses on Pinball.
+    Rff,
 }
 
 /// What flexible refinement clusters (algorithm.md §3.4).
@@ -144,6 +159,8 @@ pub struct AgentConfig {
     pub refine_actions: bool,
     /// A real interval stays refinable while wider than this (algorithm.md §1: 0.001).
     pub min_width: f64,
+    /// The classifier of flexible splits.
+    pub kernel: Kernel,
 }
 
 impl AgentConfig {
@@ -179,6 +196,7 @@ impl AgentConfig {
             cluster_value: ClusterValue::Paper,
             refine_actions: true,
             min_width: 0.001,
+            kernel: Kernel::Linear,
         }
     }
 }
@@ -231,8 +249,10 @@ pub struct FlexStorage<'a> {
     pub steps: &'a mut [MergeStep],
     /// The SVM trainer's workspace.
     pub svm: &'a mut [SvmScratch],
-    /// The SVM's normalised features.
+    /// The SVM's features: `samples_per_state × max(MAX_STATE_VARS, MAX_RFF)` entries.
     pub features: &'a mut [f32],
+    /// The arena of RFF classifiers the tree keeps (used with [`Kernel::Rff`] only).
+    pub rff: &'a mut [RffClassifier],
 }
 
 impl FlexStorage<'_> {
@@ -246,6 +266,7 @@ impl FlexStorage<'_> {
             steps: &mut [],
             svm: &mut [],
             features: &mut [],
+            rff: &mut [],
         }
     }
 
@@ -258,7 +279,7 @@ impl FlexStorage<'_> {
             .min(self.cluster.len())
             .min(self.steps.len() + 1)
             .min(self.svm.len())
-            .min(self.features.len() / MAX_STATE_VARS)
+            .min(self.features.len() / MAX_STATE_VARS.max(MAX_RFF))
     }
 }
 
@@ -431,6 +452,7 @@ pub struct Agent<'a, V: Value> {
     action_sel: &'a mut [ActionCandidate],
     flex: FlexStorage<'a>,
     clf: LinearClassifier,
+    rff_clf: RffClassifier,
     flex_report: FlexReport,
     rng: Pcg32,
     stats_rng: Pcg32,
@@ -498,6 +520,8 @@ impl<'a, V: Value> Agent<'a, V> {
             rule,
         )
         .map_err(AgentError::New)?;
+        let mut flex = flex;
+        abs.set_rff_storage(core::mem::take(&mut flex.rff));
         abs.initial_split(initial_split, action_bisections)
             .map_err(AgentError::Initial)?;
         let traces = Traces::new(traces, V::from_f32(crate::td::F32_THRESHOLD))
@@ -516,6 +540,7 @@ impl<'a, V: Value> Agent<'a, V> {
             action_sel: action_candidates,
             flex,
             clf: LinearClassifier::EMPTY,
+            rff_clf: RffClassifier::EMPTY,
             flex_report: FlexReport::default(),
             rng: Pcg32::from_seed_stream(seed, 0),
             stats_rng: Pcg32::from_seed_stream(seed, 2),
@@ -620,7 +645,7 @@ impl<'a, V: Value> Agent<'a, V> {
             return Err(AgentError::StorageTooSmall("leaf_stats"));
         }
         let rule = SplitRule::new(cfg.min_width as f32, Midpoint::Exact);
-        let abs = Abstraction::from_parts(
+        let mut abs = Abstraction::from_parts(
             env.observation_space(),
             env.action_space(),
             abstraction,
@@ -630,6 +655,8 @@ impl<'a, V: Value> Agent<'a, V> {
             rule,
         )
         .map_err(AgentError::Restore)?;
+        let mut flex = flex;
+        abs.set_rff_storage(core::mem::take(&mut flex.rff));
         let traces = Traces::new(traces, V::from_f32(crate::td::F32_THRESHOLD))
             .map_err(|_| AgentError::StorageTooSmall("traces"))?;
         let per_leaf = samples_per_state.min(samples.len());
@@ -646,6 +673,7 @@ impl<'a, V: Value> Agent<'a, V> {
             action_sel: action_candidates,
             flex,
             clf: LinearClassifier::EMPTY,
+            rff_clf: RffClassifier::EMPTY,
             flex_report: state.flex_report,
             rng: state.rng.clone(),
             stats_rng: state.stats_rng.clone(),
@@ -1137,16 +1165,32 @@ impl<'a, V: Value> Agent<'a, V> {
         let rows = self.flex.rows.get(..n).unwrap_or_default();
         let labels = self.flex.labels.get(..n).unwrap_or_default();
         let n_vars = self.abs.tree().n_vars();
-        let trained = train_linear(
-            rows,
-            n_vars,
-            labels,
-            &SvmConfig::new(),
-            self.flex.svm,
-            self.flex.features,
-            &mut self.stats_rng,
-            &mut self.clf,
-        );
+        let trained = match self.cfg.kernel {
+            Kernel::Linear => train_linear(
+                rows,
+                n_vars,
+                labels,
+                &SvmConfig::new(),
+                self.flex.svm,
+                self.flex.features,
+                &mut self.stats_rng,
+                &mut self.clf,
+            ),
+            Kernel::Rff => train_rff(
+                rows,
+                n_vars,
+                labels,
+                &SvmConfig::new(),
+                &RffConfig {
+                    components: MAX_RFF as u8,
+                    gamma: Gamma::Scale,
+                },
+                self.flex.svm,
+                self.flex.features,
+                &mut self.stats_rng,
+                &mut self.rff_clf,
+            ),
+        };
         match trained {
             Ok(rep) => {
                 if rep.outcome == crate::svm::SolveOutcome::IterationCap {
@@ -1162,7 +1206,10 @@ impl<'a, V: Value> Agent<'a, V> {
                 return Err(RefineError::NotRefinable);
             }
         }
-        let children = self.abs.split_state_classifier(cand.leaf, &self.clf)?;
+        let children = match self.cfg.kernel {
+            Kernel::Linear => self.abs.split_state_classifier(cand.leaf, &self.clf)?,
+            Kernel::Rff => self.abs.split_state_rff(cand.leaf, &self.rff_clf)?,
+        };
         self.flex_report.split += 1;
         Ok(children)
     }

@@ -45,7 +45,7 @@ use crate::apt::{ActionId, ActionIter, ActionRange, AptForest, AptNode, ParamBox
 use crate::math::Value;
 use crate::rng::Pcg32;
 use crate::space::{Action, ActionSpace, StateSpace};
-use crate::svm::LinearClassifier;
+use crate::svm::{LinearClassifier, RffClassifier};
 use crate::tree::{
     Arena, Children, LeafData, MAX_AXIS_VARS, NewError, Node, NodeId, RefineError, RestoreError,
     SpaCat, SplitRule, StateBox,
@@ -479,6 +479,29 @@ impl<'a, V: Value> Abstraction<'a, V> {
         let data = self.check_copies(leaf, n)?;
         let children = self.tree.split_classifier(leaf, clf)?;
         self.fill_children(leaf, data, children)
+    }
+
+    /// Flexible refinement of abstract state `leaf` by a random-Fourier-feature classifier
+    /// (the RBF-kernel option; see [`SpaCat::split_rff`]); every child gets a full copy of
+    /// `leaf`'s APTs and Q values.
+    ///
+    /// # Errors
+    /// Those of [`SpaCat::split_rff`], and [`RefineError::Full`]`(Actions)`. Capacity is checked
+    /// first; on error nothing changes.
+    pub fn split_state_rff(
+        &mut self,
+        leaf: NodeId,
+        clf: &RffClassifier,
+    ) -> Result<Children, RefineError> {
+        let n = self.tree.plan_rff(leaf, clf)?;
+        let data = self.check_copies(leaf, n)?;
+        let children = self.tree.split_rff(leaf, clf)?;
+        self.fill_children(leaf, data, children)
+    }
+
+    /// Lends the arena of RFF classifiers (see [`SpaCat::set_rff_storage`]).
+    pub fn set_rff_storage(&mut self, rff: &'a mut [RffClassifier]) {
+        self.tree.set_rff_storage(rff);
     }
 
     fn check_copies(&self, leaf: NodeId, n: u16) -> Result<LeafData, RefineError> {

@@ -47,7 +47,7 @@
 
 use crate::apt::ActionId;
 use crate::space::{MAX_STATE_VARS, StateSpace, VarKind};
-use crate::svm::{LinearClassifier, MAX_CLASSES};
+use crate::svm::{LinearClassifier, MAX_CLASSES, RffClassifier};
 
 /// Most variables one axis split can cut at once (`2^4 = 16` children). Larger requests (e.g.
 /// Soccer's initial split of 9 variables) are done by [`crate::q::Abstraction::initial_split`] as
@@ -137,6 +137,18 @@ pub enum Node {
         /// Index into the classifier arena.
         classifier: u16,
     },
+    /// A random-Fourier-feature classifier split (the RBF-kernel approximation of flexible
+    /// refinement): child `predict(s)` of the `n_children` contiguous children.
+    Rff {
+        /// The parent node.
+        parent: NodeId,
+        /// The first of the `n_children` contiguous children.
+        first_child: NodeId,
+        /// Number of children (= the classifier's classes), `2..=MAX_CLASSES`.
+        n_children: u8,
+        /// Index into the RFF classifier arena ([`SpaCat::set_rff_storage`]).
+        classifier: u16,
+    },
 }
 
 impl Node {
@@ -149,7 +161,8 @@ impl Node {
             Node::Empty => return None,
             Node::Leaf { parent, .. }
             | Node::Axis { parent, .. }
-            | Node::Classifier { parent, .. } => *parent,
+            | Node::Classifier { parent, .. }
+            | Node::Rff { parent, .. } => *parent,
         };
         if p == NodeId::NONE { None } else { Some(p) }
     }
@@ -478,6 +491,8 @@ pub(crate) fn split_value(
 pub struct SpaCat<'a> {
     nodes: &'a mut [Node],
     classifiers: &'a mut [LinearClassifier],
+    rff: &'a mut [RffClassifier],
+    n_rff: u16,
     len: u16,
     n_classifiers: u16,
     n_leaves: u16,
@@ -537,6 +552,8 @@ impl<'a> SpaCat<'a> {
         Ok(SpaCat {
             nodes,
             classifiers,
+            rff: &mut [],
+            n_rff: 0,
             len: 1,
             n_classifiers: 0,
             n_leaves: 1,
@@ -594,6 +611,8 @@ impl<'a> SpaCat<'a> {
         let tree = SpaCat {
             nodes,
             classifiers,
+            rff: &mut [],
+            n_rff: 0,
             len: used_nodes as u16,
             n_classifiers: used_classifiers as u16,
             n_leaves: 0,
@@ -676,6 +695,9 @@ impl<'a> SpaCat<'a> {
                     }
                     self.check_children(id, *first_child, n as u16)?;
                 }
+                // RFF classifiers are not part of a saved model: a tree with RFF splits cannot
+                // be restored.
+                Node::Rff { .. } => return Err(bad),
             }
         }
         if leaves == 0 {
@@ -767,6 +789,19 @@ impl<'a> SpaCat<'a> {
     pub fn classifiers_used(&self) -> (usize, usize) {
         (usize::from(self.n_classifiers), self.classifiers.len())
     }
+    /// Lends the arena of random-Fourier-feature classifiers (for [`SpaCat::split_rff`]);
+    /// ignored once an RFF split exists. Without it, RFF splits report
+    /// [`RefineError::Full`]`(Classifiers)`.
+    pub fn set_rff_storage(&mut self, rff: &'a mut [RffClassifier]) {
+        if self.n_rff == 0 {
+            let cap = rff.len().min(usize::from(u16::MAX));
+            self.rff = rff.get_mut(..cap).unwrap_or_default();
+        }
+    }
+    /// The stored RFF classifiers (index = an RFF node's `classifier` field).
+    pub fn rff_classifiers(&self) -> &[RffClassifier] {
+        self.rff.get(..usize::from(self.n_rff)).unwrap_or_default()
+    }
     /// The stored classifiers (index = a classifier node's `classifier` field).
     pub fn classifiers(&self) -> &[LinearClassifier] {
         self.classifiers
@@ -796,6 +831,11 @@ impl<'a> SpaCat<'a> {
                 len: 1u16 << (*n_vars).min(MAX_AXIS_VARS as u8),
             }),
             Node::Classifier {
+                first_child,
+                n_children,
+                ..
+            }
+            | Node::Rff {
                 first_child,
                 n_children,
                 ..
@@ -890,6 +930,18 @@ impl<'a> SpaCat<'a> {
                 }) => {
                     let c = self
                         .classifiers
+                        .get(usize::from(*classifier))
+                        .map_or(0, |clf| clf.predict(&x[..self.n_vars()]));
+                    first_child.index() + c.min(usize::from(*n_children).saturating_sub(1))
+                }
+                Some(Node::Rff {
+                    first_child,
+                    n_children,
+                    classifier,
+                    ..
+                }) => {
+                    let c = self
+                        .rff
                         .get(usize::from(*classifier))
                         .map_or(0, |clf| clf.predict(&x[..self.n_vars()]));
                     first_child.index() + c.min(usize::from(*n_children).saturating_sub(1))
@@ -1075,6 +1127,60 @@ impl<'a> SpaCat<'a> {
         Ok(ch)
     }
 
+    /// An RFF classifier split of `leaf` (the RBF-kernel option of flexible refinement): one
+    /// child per class, child `clf.predict(s)`; the children share the parent's box.
+    ///
+    /// # Errors
+    /// [`RefineError::NotALeaf`], [`RefineError::BadClassifier`] (fewer than 2 or more than
+    /// [`MAX_CLASSES`] classes), [`RefineError::Full`] (RFF arena or nodes). On error nothing
+    /// changes.
+    pub fn split_rff(
+        &mut self,
+        leaf: NodeId,
+        clf: &RffClassifier,
+    ) -> Result<Children, RefineError> {
+        let n = self.plan_rff(leaf, clf)?;
+        let ci = self.n_rff;
+        let slot = self
+            .rff
+            .get_mut(usize::from(ci))
+            .ok_or(RefineError::Full(Arena::Classifiers))?;
+        slot.clone_from(clf);
+        let node = Node::Rff {
+            parent: self
+                .node(leaf)
+                .and_then(Node::parent)
+                .unwrap_or(NodeId::NONE),
+            first_child: NodeId(self.len),
+            n_children: n as u8,
+            classifier: ci,
+        };
+        let ch = self.attach(leaf, node, n)?;
+        self.n_rff = ci.saturating_add(1);
+        Ok(ch)
+    }
+
+    /// Validates an RFF split without changing anything; returns the number of children.
+    ///
+    /// # Errors
+    /// As [`SpaCat::split_rff`].
+    pub fn plan_rff(&self, leaf: NodeId, clf: &RffClassifier) -> Result<u16, RefineError> {
+        if !self.is_leaf(leaf) {
+            return Err(RefineError::NotALeaf);
+        }
+        let n = usize::from(clf.n_classes);
+        if !(2..=MAX_CLASSES).contains(&n) {
+            return Err(RefineError::BadClassifier);
+        }
+        if usize::from(self.n_rff) >= self.rff.len() {
+            return Err(RefineError::Full(Arena::Classifiers));
+        }
+        if self.free() < n {
+            return Err(RefineError::Full(Arena::Nodes));
+        }
+        Ok(n as u16)
+    }
+
     /// Validates a classifier split without changing anything; returns the number of children.
     ///
     /// # Errors
@@ -1136,8 +1242,12 @@ impl<'a> SpaCat<'a> {
             .node(leaf)
             .and_then(Node::parent)
             .unwrap_or(NodeId::NONE);
-        if let Some(Node::Classifier { .. }) = self.node(leaf) {
-            self.n_classifiers = self.n_classifiers.saturating_sub(1);
+        match self.node(leaf) {
+            Some(Node::Classifier { .. }) => {
+                self.n_classifiers = self.n_classifiers.saturating_sub(1);
+            }
+            Some(Node::Rff { .. }) => self.n_rff = self.n_rff.saturating_sub(1),
+            _ => {}
         }
         for c in children.iter() {
             if let Some(slot) = self.nodes.get_mut(c.index()) {
@@ -1315,5 +1425,68 @@ mod tests {
             t.split_classifier(ch.first, &clf),
             Err(RefineError::Full(Arena::Classifiers))
         );
+    }
+
+    #[test]
+    fn rff_split_routes_every_state_to_one_child() {
+        use crate::rng::Pcg32;
+        use crate::svm::{Gamma, RffConfig, SvmConfig, SvmScratch, train_rff};
+        let s = space();
+        let mut nodes = vec![Node::EMPTY; 16];
+        let mut clfs: [LinearClassifier; 0] = [];
+        let mut t = SpaCat::new(&s, &mut nodes, &mut clfs).unwrap();
+        // Without an RFF arena the split is refused and nothing changes.
+        let mut rng = Pcg32::new(1, 1);
+        // Train on a ring: class 1 iff |x − 0.5| < 0.2 (not linearly separable in x).
+        let rows: std::vec::Vec<[f32; 3]> = (0..200)
+            .map(|i| [i as f32 / 199.0, (i % 4) as f32, (i % 2) as f32])
+            .collect();
+        let labels: std::vec::Vec<u32> = rows
+            .iter()
+            .map(|r| u32::from((r[0] - 0.5).abs() < 0.2))
+            .collect();
+        let mut scratch = vec![SvmScratch::EMPTY; 200];
+        let mut features = vec![0.0f32; 200 * crate::svm::MAX_RFF];
+        let mut clf = RffClassifier::EMPTY;
+        let cfg = RffConfig {
+            components: 32,
+            gamma: Gamma::Value(20.0),
+        };
+        train_rff(
+            &rows,
+            3,
+            &labels,
+            &SvmConfig::new(),
+            &cfg,
+            &mut scratch,
+            &mut features,
+            &mut rng,
+            &mut clf,
+        )
+        .unwrap();
+        assert_eq!(
+            t.split_rff(NodeId::ROOT, &clf),
+            Err(RefineError::Full(Arena::Classifiers))
+        );
+        assert_eq!(t.len(), 1);
+        let mut arena = vec![RffClassifier::EMPTY; 2];
+        t.set_rff_storage(&mut arena);
+        let ch = t.split_rff(NodeId::ROOT, &clf).unwrap();
+        assert_eq!(ch.len, 2);
+        assert_eq!(t.num_leaves(), 2);
+        assert_eq!(t.rff_classifiers().len(), 1);
+        // Every state reaches exactly one child, the one the classifier predicts, and both
+        // children receive states.
+        let mut hits = [0usize; 2];
+        for i in 0..=1000 {
+            let x = [i as f32 / 1000.0, 1.0, 0.0];
+            let leaf = t.lookup(&x);
+            assert!(ch.contains(leaf));
+            assert_eq!(leaf.0 - ch.first.0, clf.predict(&x) as u16);
+            hits[usize::from(leaf.0 - ch.first.0)] += 1;
+        }
+        assert!(hits[0] > 0 && hits[1] > 0, "{hits:?}");
+        // A state outside the space still reaches a leaf.
+        assert!(ch.contains(t.lookup(&[f32::NAN, 9.0, -1.0])));
     }
 }

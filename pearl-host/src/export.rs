@@ -168,6 +168,9 @@ pub enum ExportError {
     SettingsTooLong(usize),
     /// postcard failed.
     Encode(postcard::Error),
+    /// A node is an RFF classifier split (the RBF option of flexible refinement), which policy
+    /// format version 1 does not carry; the node's id.
+    RffSplit(u16),
 }
 
 impl std::fmt::Display for ExportError {
@@ -179,6 +182,11 @@ impl std::fmt::Display for ExportError {
                 write!(f, "{n} settings bytes (at most {MAX_SETTINGS})")
             }
             ExportError::Encode(e) => write!(f, "postcard: {e}"),
+            ExportError::RffSplit(id) => write!(
+                f,
+                "node {id} is an RFF classifier split: policy format {VERSION} carries linear \
+                 classifiers only (train with kernel = \"linear\" to deploy)"
+            ),
         }
     }
 }
@@ -268,6 +276,7 @@ impl PolicyDraft {
                     next_child += 1 << m;
                     d
                 }
+                Node::Rff { .. } => return Err(ExportError::RffSplit(id.0)),
                 Node::Classifier { n_children, .. } => {
                     let clf = tree
                         .classifier(id)

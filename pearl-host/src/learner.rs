@@ -15,7 +15,7 @@ use pearl_core::refine::{ActionCandidate, StateCandidate};
 use pearl_core::space::MAX_STATE_VARS;
 use pearl_core::stats::{BlockRef, LeafStat, MemoSlot, Sample, Welford};
 use pearl_core::svm::LinearClassifier;
-use pearl_core::svm::SvmScratch;
+use pearl_core::svm::{MAX_RFF, RffClassifier, SvmScratch};
 use pearl_core::td::TraceEntry;
 use pearl_core::tree::Node;
 
@@ -79,6 +79,7 @@ pub struct OwnedStorage<V> {
     flex_steps: Vec<MergeStep>,
     flex_svm: Vec<SvmScratch>,
     flex_features: Vec<f32>,
+    flex_rff: Vec<RffClassifier>,
 }
 
 impl<V: Value> OwnedStorage<V> {
@@ -112,7 +113,8 @@ impl<V: Value> OwnedStorage<V> {
             flex_cluster: vec![ClusterScratch::EMPTY; flex_n],
             flex_steps: vec![MergeStep::EMPTY; flex_n],
             flex_svm: vec![SvmScratch::EMPTY; flex_n],
-            flex_features: vec![0.0; flex_n * MAX_STATE_VARS],
+            flex_features: vec![0.0; flex_n * MAX_STATE_VARS.max(MAX_RFF)],
+            flex_rff: vec![RffClassifier::EMPTY; if flexible { cap.classifiers } else { 0 }],
         }
     }
 
@@ -143,6 +145,7 @@ impl<V: Value> OwnedStorage<V> {
                 steps: &mut self.flex_steps,
                 svm: &mut self.flex_svm,
                 features: &mut self.flex_features,
+                rff: &mut self.flex_rff,
             },
         }
     }

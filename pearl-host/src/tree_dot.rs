@@ -160,11 +160,18 @@ pub fn state_boxes(model: &ModelDump) -> Vec<Option<BoxBounds>> {
                     }
                 }
             }
-            Some(Node::Classifier {
-                first_child,
-                n_children,
-                ..
-            }) => {
+            Some(
+                Node::Classifier {
+                    first_child,
+                    n_children,
+                    ..
+                }
+                | Node::Rff {
+                    first_child,
+                    n_children,
+                    ..
+                },
+            ) => {
                 for c in 0..usize::from(*n_children) {
                     let child = first_child.index() + c;
                     if child > id && child < model.nodes.len() {
@@ -324,6 +331,11 @@ pub fn to_dot(model: &ModelDump, opts: &DotOptions) -> Dot {
                 first_child,
                 n_children,
                 ..
+            }
+            | Node::Rff {
+                first_child,
+                n_children,
+                ..
             } => Some((first_child.index(), usize::from(n_children))),
             _ => None,
         };
@@ -471,6 +483,12 @@ pub fn to_dot(model: &ModelDump, opts: &DotOptions) -> Dot {
                     t,
                     "  n{id} [shape=box, style=rounded, label=\"node {id}: classifier, {n_children} classes\\non {}\"];",
                     esc(&on)
+                );
+            }
+            Node::Rff { n_children, .. } => {
+                let _ = writeln!(
+                    t,
+                    "  n{id} [shape=box, style=rounded, label=\"node {id}: RFF classifier (RBF approximation), {n_children} classes\"];"
                 );
             }
             Node::Leaf { .. } => {

@@ -10,7 +10,7 @@ use std::fmt;
 
 use envs::any::{AnyEnv, Domain, DomainOptions};
 use pearl_core::agent::{
-    Agent, AgentConfig, BetaMode, Bootstrap, ClusterValue, Event, Streams, Variant,
+    Agent, AgentConfig, BetaMode, Bootstrap, ClusterValue, Event, Kernel, Streams, Variant,
 };
 use pearl_core::apt::Sampling;
 use pearl_core::env::Env;
@@ -144,6 +144,10 @@ pub fn agent_config(cfg: &Config) -> AgentConfig {
         c::ClusterValue::TdOnly => ClusterValue::TdOnly,
     };
     a.min_width = cfg.min_width;
+    a.kernel = match cfg.kernel {
+        c::Kernel::Linear => Kernel::Linear,
+        c::Kernel::Rff => Kernel::Rff,
+    };
     a
 }
 
@@ -398,10 +402,17 @@ fn drive(
         message: e.to_string(),
     })?;
     out.artifacts.push((MODEL_FILE.to_string(), model));
-    let policy = export_policy(agent, domain, &opts, &state, &actions).map_err(|e| TrialError {
-        message: format!("trial {trial}: policy export: {e}"),
-    })?;
-    out.artifacts.push((POLICY_FILE.to_string(), policy));
+    // A tree with RFF splits (kernel = "rff") has no deployable policy in format version 1:
+    // such a trial writes its model only.
+    match export_policy(agent, domain, &opts, &state, &actions) {
+        Ok(policy) => out.artifacts.push((POLICY_FILE.to_string(), policy)),
+        Err(crate::export::ExportError::RffSplit(_)) => {}
+        Err(e) => {
+            return Err(TrialError {
+                message: format!("trial {trial}: policy export: {e}"),
+            });
+        }
+    }
     Ok(out)
 }
 
