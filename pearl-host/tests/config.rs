@@ -77,7 +77,8 @@ fn paper_and_reference_values() {
     assert_eq!(preset(Paper, Pinball, Flexible).epsilon_decay, 0.9997);
     let r = preset(Reference, Pinball, Flexible);
     assert_eq!((r.epsilon_decay, r.epsilon_min), (0.998, 0.0));
-    assert_eq!(r.kernel, Kernel::Rff);
+    // Both families keep the linear SVM (rbf is approximated only on request: kernel = "rff").
+    assert_eq!(r.kernel, Kernel::Linear);
     assert_eq!(preset(Paper, Pinball, Flexible).kernel, Kernel::Linear);
     assert_eq!(preset(Reference, Pinball, Uniform).epsilon_decay, 0.999);
     // Transport uniform γ: paper 0.99, reference 0.9989 (its typo).
