@@ -4,7 +4,8 @@
 # QEMU (always inside `timeout`), runs the host rollout of the same blob, episodes and seed, and
 # fails unless the report lines (success rate and action checksum) are identical.
 #
-#   scripts/firmware.sh            # Office on both targets, Pinball on the M4F
+#   scripts/firmware.sh            # Office on both targets; Pinball and Office RFF (f32 and
+#                                  # Q16.16) on the M4F
 #   EPISODES=50 SEED=3 scripts/firmware.sh
 #
 # Needs qemu-system-arm (installed with apt-get when missing) and the two rustup targets.
@@ -68,4 +69,6 @@ run() {
 run office-m4 thumbv7em-none-eabihf "" "$EPISODES" "" "${M4[@]}"
 run office-m0 thumbv6m-none-eabi "" "$EPISODES" --fixed "${M0[@]}"
 run pinball-m4 thumbv7em-none-eabihf pinball "$PINBALL_EPISODES" "" "${M4[@]}"
+run office_rff-m4 thumbv7em-none-eabihf rff "$EPISODES" "" "${M4[@]}"
+run office_rff-m4-fixed thumbv7em-none-eabihf "rff fixed" "$EPISODES" --fixed "${M4[@]}"
 exit $fail

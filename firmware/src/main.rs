@@ -18,10 +18,15 @@ use panic_semihosting as _;
 use pearl_core::env::Env;
 use pearl_core::policy::{self, Arith, Policy};
 
-#[cfg(not(feature = "pinball"))]
+#[cfg(all(feature = "pinball", feature = "rff"))]
+compile_error!("features `pinball` and `rff` select different blobs: choose one");
+#[cfg(not(any(feature = "pinball", feature = "rff")))]
 static BLOB: &[u8] = include_bytes!("../policies/office.bin");
 #[cfg(feature = "pinball")]
 static BLOB: &[u8] = include_bytes!("../policies/pinball.bin");
+/// Office PEARL-flexible with RFF splits (format version 2).
+#[cfg(all(feature = "rff", not(feature = "pinball")))]
+static BLOB: &[u8] = include_bytes!("../policies/office_rff.bin");
 
 /// A decimal `u32` from a build-time variable, or `default`.
 const fn parse_u32(s: Option<&str>, default: u32) -> u32 {
@@ -155,6 +160,8 @@ fn main() -> ! {
         "pearl-firmware: {} blob {} bytes, arithmetic {}, seed {}",
         if cfg!(feature = "pinball") {
             "pinball"
+        } else if cfg!(feature = "rff") {
+            "office (rff)"
         } else {
             "office"
         },

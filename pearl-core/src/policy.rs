@@ -18,7 +18,7 @@
 //! flash it costs no RAM at all. Every record of the arenas is therefore fixed-width, so node
 //! `i` is at a computed offset.
 //!
-//! # Wire format (version [`VERSION`])
+//! # Wire format (versions [`MIN_VERSION`] ..= [`VERSION`])
 //!
 //! The blob is the [postcard](https://postcard.jamesmunns.com/wire-format) encoding of the
 //! following structure (host side: serde mirror structs; here: a hand-written reader). `u8` and
@@ -28,7 +28,7 @@
 //!
 //! ```text
 //! magic:       [u8; 4]  = b"PRLP"
-//! version:     u16      = 1
+//! version:     u16      = 1 or 2       1: no `rffs` section (every policy without RFF splits)
 //! domain:      u8                       opaque domain tag (interpreted by envs / host / firmware)
 //! settings:    Vec<u8>  (≤ 16)          opaque domain settings
 //! horizon:     u32                      step cap of one episode (the agent's `horizon`)
@@ -41,6 +41,8 @@
 //!     tag 0 leaf:       n = label, a[0] = closed-upper-bound bits, a[1] = 0, b = first box value
 //!     tag 1 axis:       n = split variables (1..=4), a = first child, b = first split record
 //!     tag 2 classifier: n = children (2..=20), a = first child, b = classifier index
+//!     tag 3 RFF split:  n = children (2..=20), a = first child, b = RFF classifier index
+//!                       (version 2 only)
 //! splits:      Vec<{ var: u8, threshold: f32 }>                    axis splits, bit i of the child
 //!                                                                  index is `s[var_i] ≥ threshold_i`
 //! boxes:       Vec<f32>                 per leaf `lo_0, hi_0, lo_1, hi_1, …` of its label's params
@@ -48,7 +50,18 @@
 //! cvars:       Vec<u8>                  the features' state variables
 //! cvalues:     Vec<f32>                 per classifier offset[nf], scale[nf], weights[nc][nf]
 //!                                       (row-major), bias[nc]
+//! rffs:        Vec<{ n_features: u8, n_components: u8, n_classes: u8, vars: [u8; 4],
+//!                    values: [u8; 4] }>  version 2 only: random-Fourier-feature classifiers,
+//!                                       their variables in `cvars`, their values in `cvalues`:
+//!                                       offset[nf], scale[nf], projection[D][nf], phase[D],
+//!                                       amplitude (√(2/D)), weights[nc][D], bias[nc]
 //! ```
+//!
+//! The host writes version 1 whenever the tree has no RFF split, so that readers of version 1
+//! (firmware built before version 2) keep reading every linear policy; this reader takes both.
+//! RFF splits are read only with the `policy-rff` feature (about 1.5 KB of flash on a
+//! Cortex-M0); without it a blob with RFF classifiers is refused with
+//! [`DecodeError::RffNotEnabled`].
 //!
 //! # Validation
 //!
@@ -68,7 +81,9 @@
 //! crate converts `f32` bit patterns with integer operations only; saturating, NaN → 0), and
 //! every comparison, product, sum and midpoint is integer arithmetic, for chips without an FPU.
 //! It can choose a different leaf than the `f32` walk only near a threshold or a classifier
-//! boundary (reported by the host's comparison over sampled states).
+//! boundary (reported by the host's comparison over sampled states). RFF splits evaluate their
+//! cosines with an integer polynomial (range reduction to `[0, π/2]`, Taylor series to `x⁸`,
+//! error below `1e-4` including the Q16.16 rounding of the constants).
 
 use crate::apt::Sampling;
 use crate::env::Env;
@@ -78,12 +93,17 @@ use crate::space::{
     Action, ActionSpace, MAX_ACTIONS, MAX_PARAMS, MAX_STATE_VARS, ParamKind, StateSpace, VarKind,
 };
 use crate::svm::MAX_CLASSES;
+#[cfg(feature = "policy-rff")]
+use crate::svm::MAX_RFF;
 use crate::tree::{MAX_AXIS_VARS, MAX_NODES, integer_range};
 
 /// The blob's first four bytes.
 pub const MAGIC: [u8; 4] = *b"PRLP";
-/// The format version this module reads (bumped deliberately when the layout changes).
-pub const VERSION: u16 = 1;
+/// The newest format version this module reads (bumped deliberately when the layout changes):
+/// version 2 added RFF splits.
+pub const VERSION: u16 = 2;
+/// The oldest format version this module reads (version 1: no RFF section).
+pub const MIN_VERSION: u16 = 1;
 /// Most bytes of opaque domain settings.
 pub const MAX_SETTINGS: usize = 16;
 /// Deepest tree accepted (a leaf's depth, the root being 0).
@@ -94,6 +114,8 @@ pub const NODE_BYTES: usize = 8;
 pub const SPLIT_BYTES: usize = 5;
 /// Size of one classifier record in bytes.
 pub const CLASSIFIER_BYTES: usize = 10;
+/// Size of one RFF classifier record in bytes.
+pub const RFF_BYTES: usize = 11;
 
 /// The sections of a blob, for errors.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -120,6 +142,8 @@ pub enum Section {
     ClassifierVars,
     /// The classifiers' offsets, scales, weights and biases.
     ClassifierValues,
+    /// The random-Fourier-feature classifier records (version 2).
+    Rff,
 }
 
 impl core::fmt::Display for Section {
@@ -135,6 +159,7 @@ impl core::fmt::Display for Section {
             Section::Classifiers => "classifiers",
             Section::ClassifierVars => "classifier variables",
             Section::ClassifierValues => "classifier values",
+            Section::Rff => "RFF classifiers",
         })
     }
 }
@@ -166,6 +191,9 @@ pub enum DecodeError {
     BadTree(u32),
     /// The tree is deeper than [`MAX_DEPTH`].
     TooDeep,
+    /// The blob has RFF splits, which this build reads only with pearl-core's `policy-rff`
+    /// feature.
+    RffNotEnabled,
 }
 
 impl core::fmt::Display for DecodeError {
@@ -175,7 +203,8 @@ impl core::fmt::Display for DecodeError {
             DecodeError::UnsupportedVersion(v) => {
                 write!(
                     f,
-                    "policy format version {v} is not supported (this build reads {VERSION})"
+                    "policy format version {v} is not supported (this build reads \
+                     {MIN_VERSION} to {VERSION})"
                 )
             }
             DecodeError::Truncated(s) => write!(f, "the blob ends inside the {s} section"),
@@ -188,6 +217,10 @@ impl core::fmt::Display for DecodeError {
             }
             DecodeError::BadTree(i) => write!(f, "node {i} breaks the breadth-first tree"),
             DecodeError::TooDeep => write!(f, "the tree is deeper than {MAX_DEPTH}"),
+            DecodeError::RffNotEnabled => f.write_str(
+                "the policy has RFF splits; this build reads them only with pearl-core's \
+                 `policy-rff` feature",
+            ),
         }
     }
 }
@@ -256,6 +289,12 @@ enum NodeView {
         first_child: u16,
         index: u32,
     },
+    #[cfg(feature = "policy-rff")]
+    Rff {
+        n: u8,
+        first_child: u16,
+        index: u32,
+    },
 }
 
 /// A leaf's greedy abstract action: its label and parameter box (see [`Policy::leaf_action`]).
@@ -292,6 +331,7 @@ pub struct Policy<'a> {
     classifiers: Span,
     cvars: Span,
     cvalues: Span,
+    rffs: Span,
     n_leaves: u32,
     depth: u32,
 }
@@ -447,7 +487,7 @@ impl<'a> Policy<'a> {
             return Err(DecodeError::BadMagic);
         }
         let version = r.u16()?;
-        if version != VERSION {
+        if !(MIN_VERSION..=VERSION).contains(&version) {
             return Err(DecodeError::UnsupportedVersion(version));
         }
         let domain = r.u8()?;
@@ -521,6 +561,16 @@ impl<'a> Policy<'a> {
         let cvars = r.records(u32::MAX as usize, 1)?;
         r.section = Section::ClassifierValues;
         let cvalues = r.records(u32::MAX as usize, 4)?;
+        let rffs = if version >= 2 {
+            r.section = Section::Rff;
+            r.records(u32::MAX as usize, RFF_BYTES)?
+        } else {
+            Span::default()
+        };
+        #[cfg(not(feature = "policy-rff"))]
+        if rffs.len > 0 {
+            return Err(DecodeError::RffNotEnabled);
+        }
         if r.pos != bytes.len() {
             return Err(DecodeError::TrailingBytes);
         }
@@ -542,6 +592,7 @@ impl<'a> Policy<'a> {
             classifiers,
             cvars,
             cvalues,
+            rffs,
             n_leaves: 0,
             depth: 0,
         };
@@ -599,6 +650,23 @@ impl<'a> Policy<'a> {
                 || u64::from(c0) + need > self.cvalues.len as u64
             {
                 return Err(DecodeError::BadIndex(Section::Classifiers, ix(i)));
+            }
+        }
+        #[cfg(feature = "policy-rff")]
+        for i in 0..self.rffs.len {
+            let (nf, d, nc, v0, c0) = self.rff_rec(i as u32);
+            if usize::from(nf) > MAX_STATE_VARS
+                || !(1..=MAX_RFF).contains(&usize::from(d))
+                || !(2..=MAX_CLASSES).contains(&usize::from(nc))
+            {
+                return Err(DecodeError::BadValue(Section::Rff, ix(i)));
+            }
+            let (nf, d, nc) = (u64::from(nf), u64::from(d), u64::from(nc));
+            let need = 2 * nf + d * nf + d + 1 + nc * d + nc;
+            if u64::from(v0) + nf > self.cvars.len as u64
+                || u64::from(c0) + need > self.cvalues.len as u64
+            {
+                return Err(DecodeError::BadIndex(Section::Rff, ix(i)));
             }
         }
         Ok(())
@@ -667,6 +735,24 @@ impl<'a> Policy<'a> {
                     }
                     Some((first_child, usize::from(c)))
                 }
+                #[cfg(feature = "policy-rff")]
+                NodeView::Rff {
+                    n: c,
+                    first_child,
+                    index,
+                } => {
+                    if !(2..=MAX_CLASSES).contains(&usize::from(c)) {
+                        return Err(DecodeError::BadValue(Section::Nodes, ix(i)));
+                    }
+                    if index as usize >= self.rffs.len {
+                        return Err(DecodeError::BadIndex(Section::Nodes, ix(i)));
+                    }
+                    let (_, _, nc, _, _) = self.rff_rec(index);
+                    if nc != c {
+                        return Err(DecodeError::BadValue(Section::Nodes, ix(i)));
+                    }
+                    Some((first_child, usize::from(c)))
+                }
             };
             if let Some((first, count)) = children {
                 let first = usize::from(first);
@@ -730,6 +816,12 @@ impl<'a> Policy<'a> {
                 first_child: a,
                 index: b,
             }),
+            #[cfg(feature = "policy-rff")]
+            3 => Some(NodeView::Rff {
+                n,
+                first_child: a,
+                index: b,
+            }),
             _ => None,
         }
     }
@@ -787,6 +879,22 @@ impl<'a> Policy<'a> {
         )
     }
 
+    /// (n_features, n_components, n_classes, first var, first value) of RFF classifier `i`.
+    #[cfg(feature = "policy-rff")]
+    fn rff_rec(&self, i: u32) -> (u8, u8, u8, u32, u32) {
+        let at = self
+            .rffs
+            .start
+            .wrapping_add((i as usize).wrapping_mul(RFF_BYTES));
+        (
+            self.bytes.get(at).copied().unwrap_or(0),
+            self.bytes.get(at.wrapping_add(1)).copied().unwrap_or(0),
+            self.bytes.get(at.wrapping_add(2)).copied().unwrap_or(0),
+            u32_at(self.bytes, at.wrapping_add(3)),
+            u32_at(self.bytes, at.wrapping_add(7)),
+        )
+    }
+
     fn n_params(&self, label: u8) -> usize {
         usize::from(self.n_params.get(usize::from(label)).copied().unwrap_or(0))
     }
@@ -835,9 +943,13 @@ impl<'a> Policy<'a> {
     pub fn num_leaves(&self) -> usize {
         self.n_leaves as usize
     }
-    /// Number of classifier nodes' classifiers.
+    /// Number of classifier nodes' (linear) classifiers.
     pub fn num_classifiers(&self) -> usize {
         self.classifiers.len
+    }
+    /// Number of RFF splits' classifiers (0 in a version 1 blob).
+    pub fn num_rff_classifiers(&self) -> usize {
+        self.rffs.len
     }
     /// Depth of the deepest leaf (the root is 0).
     pub fn depth(&self) -> usize {
@@ -947,6 +1059,15 @@ impl<'a> Policy<'a> {
                     let c = self.predict::<T>(index, &x);
                     usize::from(first_child) + c.min(usize::from(n).saturating_sub(1))
                 }
+                #[cfg(feature = "policy-rff")]
+                Some(NodeView::Rff {
+                    n,
+                    first_child,
+                    index,
+                }) => {
+                    let c = self.predict_rff::<T>(index, &x);
+                    usize::from(first_child) + c.min(usize::from(n).saturating_sub(1))
+                }
                 _ => break,
             };
             if next <= id || next >= self.nodes.len {
@@ -982,6 +1103,62 @@ impl<'a> Policy<'a> {
             for (j, &xj) in x.iter().enumerate().take(usize::from(nf)) {
                 let w = T::of_f32(self.cvalue(w0.wrapping_add(c * nf32).wrapping_add(j as u32)));
                 score = T::add(score, T::mul(w, xj));
+            }
+            if score > best_score {
+                best_score = score;
+                best = c as usize;
+            }
+        }
+        best
+    }
+
+    /// [`crate::svm::RffClassifier::predict`] on the compact record, in `T`: features
+    /// `x_j = (s[var_j] − offset_j)·scale_j`, random features
+    /// `z_k = amplitude · cos(phase_k + Σ_j projection_kj·x_j)` (sums in index order), scores
+    /// `b_c + Σ_k w_ck·z_k`, the first strict maximum.
+    #[cfg(feature = "policy-rff")]
+    fn predict_rff<T: Num>(&self, index: u32, s: &[T; MAX_STATE_VARS]) -> usize {
+        let (nf, d, nc, v0, c0) = self.rff_rec(index);
+        let (nf32, d32) = (u32::from(nf), u32::from(d));
+        let mut x = [T::ZERO; MAX_STATE_VARS];
+        for (j, xj) in x.iter_mut().enumerate().take(usize::from(nf)) {
+            let v = s
+                .get(self.cvar(v0.wrapping_add(j as u32)))
+                .copied()
+                .unwrap_or(T::ZERO);
+            let off = T::of_f32(self.cvalue(c0.wrapping_add(j as u32)));
+            let scale = T::of_f32(self.cvalue(c0.wrapping_add(nf32).wrapping_add(j as u32)));
+            *xj = T::mul(T::sub(v, off), scale);
+        }
+        let proj0 = c0.wrapping_add(2 * nf32);
+        let phase0 = proj0.wrapping_add(d32.wrapping_mul(nf32));
+        let amp_at = phase0.wrapping_add(d32);
+        let amp = T::of_f32(self.cvalue(amp_at));
+        let w0 = amp_at.wrapping_add(1);
+        let b0 = w0.wrapping_add(u32::from(nc).wrapping_mul(d32));
+        let mut z = [T::ZERO; MAX_RFF];
+        for (k, zk) in z.iter_mut().enumerate().take(usize::from(d)) {
+            let k = k as u32;
+            let mut arg = T::of_f32(self.cvalue(phase0.wrapping_add(k)));
+            for (j, &xj) in x.iter().enumerate().take(usize::from(nf)) {
+                let w = T::of_f32(
+                    self.cvalue(
+                        proj0
+                            .wrapping_add(k.wrapping_mul(nf32))
+                            .wrapping_add(j as u32),
+                    ),
+                );
+                arg = T::add(arg, T::mul(w, xj));
+            }
+            *zk = T::mul(amp, T::cos(arg));
+        }
+        let mut best = 0usize;
+        let mut best_score = T::LOWEST;
+        for c in 0..u32::from(nc) {
+            let mut score = T::of_f32(self.cvalue(b0.wrapping_add(c)));
+            for (k, &zk) in z.iter().enumerate().take(usize::from(d)) {
+                let w = T::of_f32(self.cvalue(w0.wrapping_add(c * d32).wrapping_add(k as u32)));
+                score = T::add(score, T::mul(w, zk));
             }
             if score > best_score {
                 best_score = score;
@@ -1065,6 +1242,8 @@ trait Num: Copy + PartialOrd {
     fn add(a: Self, b: Self) -> Self;
     fn sub(a: Self, b: Self) -> Self;
     fn mul(a: Self, b: Self) -> Self;
+    #[cfg(feature = "policy-rff")]
+    fn cos(x: Self) -> Self;
     fn midpoint(lo: Self, hi: Self) -> f64;
     fn uniform(lo: Self, hi: Self, rng: &mut Pcg32) -> f64;
     fn integers(lo: Self, hi: Self, closed: bool) -> (i64, i64);
@@ -1096,6 +1275,11 @@ impl Num for f32 {
     #[inline]
     fn mul(a: Self, b: Self) -> Self {
         a * b
+    }
+    #[cfg(feature = "policy-rff")]
+    #[inline]
+    fn cos(x: Self) -> Self {
+        math::cosf(x)
     }
     #[inline]
     fn midpoint(lo: Self, hi: Self) -> f64 {
@@ -1144,6 +1328,11 @@ impl Num for Fix {
     fn mul(a: Self, b: Self) -> Self {
         a.saturating_mul(b)
     }
+    #[cfg(feature = "policy-rff")]
+    #[inline]
+    fn cos(x: Self) -> Self {
+        fix_cos(x)
+    }
     /// `⌊(lo + hi)/2⌋` in Q16.16 bits (no overflow in `i64`).
     #[inline]
     fn midpoint(lo: Self, hi: Self) -> f64 {
@@ -1172,6 +1361,37 @@ impl Num for Fix {
         };
         (first, last)
     }
+}
+
+/// `cos(x)` in Q16.16 with integer operations only: `x` reduced modulo 2π to `[0, π]` (cos is
+/// even and 2π-periodic), folded to `y ∈ [0, π/2]` (`cos(π − y) = −cos(y)`), then the Taylor
+/// series to `y⁸` in Horner form (truncation error below `2.5e-6` at `π/2`).
+/// (Feature `policy-rff`.)
+#[cfg(feature = "policy-rff")]
+#[inline]
+pub fn fix_cos(x: Fix) -> Fix {
+    const ONE: i64 = 1 << 16;
+    // round(2π·2¹⁶), round(π·2¹⁶), round(π/2·2¹⁶).
+    const TWO_PI: i64 = 411_775;
+    const PI: i64 = 205_887;
+    const HALF_PI: i64 = 102_944;
+    let mut t = i64::from(x.to_bits()).rem_euclid(TWO_PI);
+    if t > PI {
+        t = TWO_PI - t;
+    }
+    let (y, negative) = if t > HALF_PI {
+        (PI - t, true)
+    } else {
+        (t, false)
+    };
+    let y2 = (y * y) >> 16;
+    let mut r = ONE - y2 / 56;
+    r = ONE - ((y2 * r) >> 16) / 30;
+    r = ONE - ((y2 * r) >> 16) / 12;
+    r = ONE - ((y2 * r) >> 16) / 2;
+    let r = if negative { -r } else { r };
+    // |r| ≤ 1 + 2⁻¹⁶: always in range.
+    Fix::from_bits(r.clamp(-ONE, ONE) as i32)
 }
 
 /// A Q16.16 bit pattern (widened to `i64`) as `f64`: exact, integer conversion and one scaling

@@ -1,8 +1,12 @@
-//! `Policy::from_bytes`: the golden blob of format version 1 decodes and acts as specified;
-//! every malformed blob is an error, never a panic (fixed cases and a proptest over random and
-//! mutated blobs).
+//! `Policy::from_bytes`: the golden blobs of format versions 1 and 2 (RFF splits) decode and act
+//! as specified; every malformed blob is an error, never a panic (fixed cases and a proptest over
+//! random and mutated blobs); the fixed-point cosine of RFF splits is accurate.
 
 use pearl_core::apt::Sampling;
+#[cfg(feature = "policy-rff")]
+use pearl_core::math::{Fix, Value};
+#[cfg(feature = "policy-rff")]
+use pearl_core::policy::fix_cos;
 use pearl_core::policy::{Arith, DecodeError, MAX_DEPTH, Policy, Section};
 use pearl_core::rng::Pcg32;
 use pearl_core::space::Action;
@@ -122,9 +126,21 @@ fn header_errors() {
         DecodeError::BadMagic
     );
     assert_eq!(
-        Policy::from_bytes(&with(GOLDEN, 4, 2)).unwrap_err(),
-        DecodeError::UnsupportedVersion(2)
+        Policy::from_bytes(&with(GOLDEN, 4, 3)).unwrap_err(),
+        DecodeError::UnsupportedVersion(3)
     );
+    assert_eq!(
+        Policy::from_bytes(&with(GOLDEN, 4, 0)).unwrap_err(),
+        DecodeError::UnsupportedVersion(0)
+    );
+    // Version 2 expects the RFF section after the classifier values.
+    assert_eq!(
+        Policy::from_bytes(&with(GOLDEN, 4, 2)).unwrap_err(),
+        DecodeError::Truncated(Section::Rff)
+    );
+    let mut v = with(GOLDEN, 4, 2);
+    v.push(0);
+    assert_eq!(Policy::from_bytes(&v).unwrap().num_rff_classifiers(), 0);
     // An over-long varint version (6 continuation bytes).
     let mut v = GOLDEN[..4].to_vec();
     v.extend_from_slice(&[0x81, 0x80, 0x80, 0x80, 0x80, 0x80]);
@@ -360,6 +376,31 @@ proptest! {
     }
 
     #[test]
+    fn mutated_golden_v2_never_panics(edits in prop::collection::vec((any::<usize>(), any::<u8>()), 1..6),
+                                      cut in any::<usize>(),
+                                      obs in obs_strategy()) {
+        let mut v = GOLDEN_V2.to_vec();
+        for (at, b) in &edits {
+            let i = at % v.len();
+            v[i] = *b;
+        }
+        exercise(&v, &obs);
+        v.truncate(cut % (GOLDEN_V2.len() + 1));
+        exercise(&v, &obs);
+    }
+
+    #[cfg(feature = "policy-rff")]
+    #[test]
+    fn fix_cos_is_accurate(x in -200.0f64..200.0) {
+        let fx = <Fix as Value>::from_f64(x);
+        let exact = libm::cos(fx.to_num::<f64>());
+        let got = fix_cos(fx).to_num::<f64>();
+        // Range reduction by a 2π rounded to Q16.16 drifts by |x|/2π · 2.5e-6 at most.
+        let tol = 1e-4 + x.abs() * 1e-6;
+        prop_assert!((got - exact).abs() <= tol, "cos({x}) = {exact}, fixed {got}");
+    }
+
+    #[test]
     fn mutated_chain_never_panics(at in any::<usize>(), b in any::<u8>(), obs in obs_strategy()) {
         let mut v = chain(20);
         let i = at % v.len();
@@ -374,4 +415,141 @@ fn policy_view_is_small() {
     let n = core::mem::size_of::<Policy<'static>>();
     eprintln!("size_of::<Policy>() = {n}");
     assert!(n <= 640, "{n}");
+}
+
+/// The same bytes as pearl-host's `tests/policy_golden.rs` `GOLDEN_V2`: one RFF split on x
+/// (`z = √2·cos(π·x)`, class 0 scores `z`, class 1 `−z`), label 0 below 0.5, label 1 with the
+/// box `[0, 0.5)` above.
+#[rustfmt::skip]
+const GOLDEN_V2: &[u8] = &[
+    0x50, 0x52, 0x4c, 0x50, 0x02, 0x00, 0x03, 0x01, 0x00, 0x00, 0x0a, 0x01,
+    0x01, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x80, 0x3f,
+    0x02, 0x00, 0x01, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x80, 0x3f,
+    0x03,
+    0x03, 0x02, 0x01, 0x00, 0x00, 0x00, 0x00, 0x00,
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,
+    0x00, 0x01, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,
+    0x00,
+    0x02, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x3f,
+    0x00,
+    0x01, 0x00,
+    0x09,
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x80, 0x3f,
+    0xdb, 0x0f, 0x49, 0x40, 0x00, 0x00, 0x00, 0x00, 0xf3, 0x04, 0xb5, 0x3f,
+    0x00, 0x00, 0x80, 0x3f, 0x00, 0x00, 0x80, 0xbf,
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,
+    0x01, 0x01, 0x01, 0x02, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,
+];
+/// Offset of the RFF record (after its count byte).
+#[cfg(feature = "policy-rff")]
+const RFF_AT: usize = GOLDEN_V2.len() - 11;
+
+/// Without the `policy-rff` feature an RFF policy is refused, by name (`cargo test -p
+/// pearl-core` builds without it; the workspace build enables it through pearl-host).
+#[cfg(not(feature = "policy-rff"))]
+#[test]
+fn golden_v2_needs_the_feature() {
+    assert_eq!(
+        Policy::from_bytes(GOLDEN_V2).unwrap_err(),
+        DecodeError::RffNotEnabled
+    );
+}
+
+#[cfg(feature = "policy-rff")]
+#[test]
+fn golden_v2_decodes_and_acts() {
+    let p = Policy::from_bytes(GOLDEN_V2).unwrap();
+    assert_eq!(
+        (
+            p.num_nodes(),
+            p.num_leaves(),
+            p.num_classifiers(),
+            p.num_rff_classifiers(),
+            p.depth()
+        ),
+        (3, 2, 0, 1, 1)
+    );
+    for arith in [Arith::F32, Arith::Fixed] {
+        let act = |o: &[f64]| p.act_with(o, arith, Sampling::Midpoint, None);
+        for x in [0.0, 0.1, 0.25, 0.45] {
+            assert_eq!(act(&[x]), Action::new(0), "{x} {arith:?}");
+        }
+        for x in [0.55, 0.75, 0.9, 1.0, 7.0] {
+            assert_eq!(act(&[x]), Action::with1(1, 0.25), "{x} {arith:?}");
+        }
+    }
+}
+
+#[cfg(feature = "policy-rff")]
+#[test]
+fn golden_v2_errors() {
+    for n in 0..GOLDEN_V2.len() {
+        assert!(Policy::from_bytes(&GOLDEN_V2[..n]).is_err(), "prefix {n}");
+    }
+    // No random feature; too many (33 > MAX_RFF); one class; 255 input features.
+    for (at, b) in [(1, 0), (1, 33), (2, 1), (0, 255)] {
+        assert_eq!(
+            Policy::from_bytes(&with(GOLDEN_V2, RFF_AT + at, b)).unwrap_err(),
+            DecodeError::BadValue(Section::Rff, 0),
+            "byte {at} = {b}"
+        );
+    }
+    // Values beyond the classifier values; variables beyond the classifier variables (from 1,
+    // and 2 features from 0).
+    assert_eq!(
+        Policy::from_bytes(&with(GOLDEN_V2, RFF_AT, 2)).unwrap_err(),
+        DecodeError::BadIndex(Section::Rff, 0)
+    );
+    assert_eq!(
+        Policy::from_bytes(&with(GOLDEN_V2, RFF_AT + 7, 1)).unwrap_err(),
+        DecodeError::BadIndex(Section::Rff, 0)
+    );
+    assert_eq!(
+        Policy::from_bytes(&with(GOLDEN_V2, RFF_AT + 3, 1)).unwrap_err(),
+        DecodeError::BadIndex(Section::Rff, 0)
+    );
+    // Node 0 names RFF classifier 1 (there is one); names 3 children (the record has 2).
+    assert_eq!(
+        Policy::from_bytes(&with(GOLDEN_V2, 35 + 4, 1)).unwrap_err(),
+        DecodeError::BadIndex(Section::Nodes, 0)
+    );
+    assert_eq!(
+        Policy::from_bytes(&with(GOLDEN_V2, 35 + 1, 3)).unwrap_err(),
+        DecodeError::BadValue(Section::Nodes, 0)
+    );
+    // A version 1 blob cannot hold an RFF split: tag 3 in the v1 golden.
+    assert!(Policy::from_bytes(&with(GOLDEN, NODES_AT + 1 + 8, 3)).is_err());
+    // A non-finite projection.
+    let mut v = GOLDEN_V2.to_vec();
+    let proj = 35 + 24 + 1 + 9 + 1 + 2 + 1 + 8;
+    v[proj..proj + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+    assert_eq!(
+        Policy::from_bytes(&v).unwrap_err(),
+        DecodeError::BadValue(Section::ClassifierValues, 2)
+    );
+}
+
+#[cfg(feature = "policy-rff")]
+#[test]
+fn fix_cos_on_landmarks() {
+    let pi = core::f64::consts::PI;
+    for x in [
+        0.0,
+        pi / 6.0,
+        pi / 3.0,
+        pi / 2.0,
+        pi,
+        1.5 * pi,
+        2.0 * pi,
+        -pi / 4.0,
+        100.0,
+        -31.0,
+    ] {
+        let got = fix_cos(<Fix as Value>::from_f64(x)).to_num::<f64>();
+        assert!(
+            (got - libm::cos(x)).abs() < 2e-4,
+            "cos({x}) = {}, fixed {got}",
+            libm::cos(x)
+        );
+    }
 }

@@ -19,8 +19,8 @@ use envs::any::{Domain, DomainOptions};
 use envs::soccer::{KickTo, SoccerVariant};
 use pearl_core::agent::Agent;
 use pearl_core::apt::{ActionId, Sampling};
-use pearl_core::math::Value;
-use pearl_core::policy::{MAGIC, MAX_SETTINGS, VERSION};
+use pearl_core::math::{self as pmath, Value};
+use pearl_core::policy::{MAGIC, MAX_SETTINGS, MIN_VERSION, VERSION};
 use pearl_core::q::Abstraction;
 use pearl_core::space::{ActionSpace, ParamKind, StateSpace, VarKind};
 use pearl_core::tree::{MAX_AXIS_VARS, Node, NodeId};
@@ -115,6 +115,15 @@ pub enum DraftNode {
         /// Number of children (= the classifier's classes).
         n_children: u8,
     },
+    /// A random-Fourier-feature split (format version 2): child `predict(s)` of `n_children`.
+    Rff {
+        /// Index into [`PolicyDraft::rff`].
+        classifier: u32,
+        /// The first of the children.
+        first_child: u16,
+        /// Number of children (= the classifier's classes).
+        n_children: u8,
+    },
 }
 
 /// A compact linear classifier: only the used features and classes (cf.
@@ -131,6 +140,52 @@ pub struct DraftClassifier {
     pub weights: Vec<Vec<f32>>,
     /// Per class: the bias.
     pub bias: Vec<f32>,
+}
+
+/// A compact random-Fourier-feature classifier (cf. [`pearl_core::svm::RffClassifier`], whose
+/// prediction this reproduces exactly): the used features, random features and classes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DraftRff {
+    /// The state variable of each input feature.
+    pub vars: Vec<u8>,
+    /// Per input feature: the offset subtracted.
+    pub offset: Vec<f32>,
+    /// Per input feature: the scale multiplied.
+    pub scale: Vec<f32>,
+    /// Per random feature: its frequency vector (one value per input feature).
+    pub projection: Vec<Vec<f32>>,
+    /// Per random feature: its phase.
+    pub phase: Vec<f32>,
+    /// The amplitude `√(2/D)` every cosine is multiplied by (stored so that the reader needs
+    /// no square root and matches the learner's `f32` value bit for bit).
+    pub amplitude: f32,
+    /// Per class: one weight per random feature.
+    pub weights: Vec<Vec<f32>>,
+    /// Per class: the bias.
+    pub bias: Vec<f32>,
+}
+
+impl DraftRff {
+    /// The compact form of a learner's RFF classifier.
+    pub fn from_classifier(clf: &pearl_core::svm::RffClassifier) -> DraftRff {
+        let nf = usize::from(clf.n_features);
+        let d = usize::from(clf.n_components);
+        let nc = usize::from(clf.n_classes);
+        DraftRff {
+            vars: clf.vars[..nf].to_vec(),
+            offset: clf.offset[..nf].to_vec(),
+            scale: clf.scale[..nf].to_vec(),
+            projection: clf.projection[..d]
+                .iter()
+                .map(|w| w[..nf].to_vec())
+                .collect(),
+            phase: clf.phase[..d].to_vec(),
+            // The learner's expression (`RffClassifier::features`), evaluated the same way.
+            amplitude: pmath::sqrtf(2.0 / d.max(1) as f32),
+            weights: clf.weights[..nc].iter().map(|w| w[..d].to_vec()).collect(),
+            bias: clf.bias[..nc].to_vec(),
+        }
+    }
 }
 
 /// An owned, editable policy: what [`PolicyDraft::to_bytes`] writes. Built from a trained
@@ -154,6 +209,8 @@ pub struct PolicyDraft {
     pub nodes: Vec<DraftNode>,
     /// The classifiers of classifier nodes.
     pub classifiers: Vec<DraftClassifier>,
+    /// The classifiers of RFF nodes (a non-empty list makes the blob format version 2).
+    pub rff: Vec<DraftRff>,
 }
 
 /// Why a policy could not be exported.
@@ -168,9 +225,6 @@ pub enum ExportError {
     SettingsTooLong(usize),
     /// postcard failed.
     Encode(postcard::Error),
-    /// A node is an RFF classifier split (the RBF option of flexible refinement), which policy
-    /// format version 1 does not carry; the node's id.
-    RffSplit(u16),
 }
 
 impl std::fmt::Display for ExportError {
@@ -182,11 +236,6 @@ impl std::fmt::Display for ExportError {
                 write!(f, "{n} settings bytes (at most {MAX_SETTINGS})")
             }
             ExportError::Encode(e) => write!(f, "postcard: {e}"),
-            ExportError::RffSplit(id) => write!(
-                f,
-                "node {id} is an RFF classifier split: policy format {VERSION} carries linear \
-                 classifiers only (train with kernel = \"linear\" to deploy)"
-            ),
         }
     }
 }
@@ -258,6 +307,7 @@ impl PolicyDraft {
         }
         let mut nodes = Vec::with_capacity(order.len());
         let mut classifiers = Vec::new();
+        let mut rff = Vec::new();
         // The children of the k-th internal node (in order) start right after all earlier
         // internal nodes' children.
         let mut next_child = 1usize;
@@ -276,7 +326,24 @@ impl PolicyDraft {
                     next_child += 1 << m;
                     d
                 }
-                Node::Rff { .. } => return Err(ExportError::RffSplit(id.0)),
+                Node::Rff {
+                    n_children,
+                    classifier,
+                    ..
+                } => {
+                    let clf = tree
+                        .rff_classifiers()
+                        .get(usize::from(classifier))
+                        .ok_or(ExportError::LeafWithoutAction(id.0))?;
+                    rff.push(DraftRff::from_classifier(clf));
+                    let d = DraftNode::Rff {
+                        classifier: (rff.len() - 1) as u32,
+                        first_child: next_child as u16,
+                        n_children,
+                    };
+                    next_child += usize::from(n_children);
+                    d
+                }
                 Node::Classifier { n_children, .. } => {
                     let clf = tree
                         .classifier(id)
@@ -323,10 +390,12 @@ impl PolicyDraft {
             actions: space_actions(actions),
             nodes,
             classifiers,
+            rff,
         })
     }
 
-    /// The postcard blob (format: [`pearl_core::policy`]).
+    /// The postcard blob (format: [`pearl_core::policy`]): version 1 when there is no RFF
+    /// classifier (readable by every reader), else version 2.
     ///
     /// # Errors
     /// [`ExportError::SettingsTooLong`], [`ExportError::TooManyNodes`], or a postcard error.
@@ -337,9 +406,13 @@ impl PolicyDraft {
         if self.nodes.len() > usize::from(u16::MAX) {
             return Err(ExportError::TooManyNodes(self.nodes.len()));
         }
-        let mut wire = WireV1 {
+        let mut wire = Wire {
             magic: MAGIC,
-            version: VERSION,
+            version: if self.rff.is_empty() {
+                MIN_VERSION
+            } else {
+                VERSION
+            },
             domain: self.domain,
             settings: self.settings.clone(),
             horizon: self.horizon,
@@ -383,6 +456,7 @@ impl PolicyDraft {
             cvars: Vec::new(),
             cvalues: Vec::new(),
         };
+        let mut rffs = Vec::new();
         for node in &self.nodes {
             let rec = match node {
                 DraftNode::Leaf {
@@ -431,6 +505,16 @@ impl PolicyDraft {
                     a: first_child.to_le_bytes(),
                     b: classifier.to_le_bytes(),
                 },
+                DraftNode::Rff {
+                    classifier,
+                    first_child,
+                    n_children,
+                } => WireNode {
+                    tag: 3,
+                    n: *n_children,
+                    a: first_child.to_le_bytes(),
+                    b: classifier.to_le_bytes(),
+                },
             };
             wire.nodes.push(rec);
         }
@@ -451,7 +535,35 @@ impl PolicyDraft {
                 values: vals0.to_le_bytes(),
             });
         }
-        postcard::to_stdvec(&wire).map_err(ExportError::Encode)
+        for c in &self.rff {
+            let vars0 = wire.cvars.len() as u32;
+            let vals0 = wire.cvalues.len() as u32;
+            wire.cvars.extend_from_slice(&c.vars);
+            wire.cvalues.extend_from_slice(&c.offset);
+            wire.cvalues.extend_from_slice(&c.scale);
+            for w in &c.projection {
+                wire.cvalues.extend_from_slice(w);
+            }
+            wire.cvalues.extend_from_slice(&c.phase);
+            wire.cvalues.push(c.amplitude);
+            for w in &c.weights {
+                wire.cvalues.extend_from_slice(w);
+            }
+            wire.cvalues.extend_from_slice(&c.bias);
+            rffs.push(WireRff {
+                n_features: c.vars.len() as u8,
+                n_components: c.phase.len() as u8,
+                n_classes: c.bias.len() as u8,
+                vars: vars0.to_le_bytes(),
+                values: vals0.to_le_bytes(),
+            });
+        }
+        let mut bytes = postcard::to_stdvec(&wire).map_err(ExportError::Encode)?;
+        if !self.rff.is_empty() {
+            // Version 2 appends the RFF section.
+            bytes.extend(postcard::to_stdvec(&rffs).map_err(ExportError::Encode)?);
+        }
+        Ok(bytes)
     }
 }
 
@@ -482,9 +594,10 @@ pub fn export_policy<V: Value>(
 
 // ------------------------------------------------------------------------------ wire mirror
 
-/// The postcard mirror of format version 1 (field order is the wire order).
+/// The postcard mirror of format version 1, and of version 2 without its final RFF section
+/// (field order is the wire order).
 #[derive(Serialize)]
-struct WireV1 {
+struct Wire {
     magic: [u8; 4],
     version: u16,
     domain: u8,
@@ -520,6 +633,15 @@ struct WireNode {
 struct WireSplit {
     var: u8,
     threshold: f32,
+}
+
+#[derive(Serialize)]
+struct WireRff {
+    n_features: u8,
+    n_components: u8,
+    n_classes: u8,
+    vars: [u8; 4],
+    values: [u8; 4],
 }
 
 #[derive(Serialize)]

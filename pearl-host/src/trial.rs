@@ -402,17 +402,10 @@ fn drive(
         message: e.to_string(),
     })?;
     out.artifacts.push((MODEL_FILE.to_string(), model));
-    // A tree with RFF splits (kernel = "rff") has no deployable policy in format version 1:
-    // such a trial writes its model only.
-    match export_policy(agent, domain, &opts, &state, &actions) {
-        Ok(policy) => out.artifacts.push((POLICY_FILE.to_string(), policy)),
-        Err(crate::export::ExportError::RffSplit(_)) => {}
-        Err(e) => {
-            return Err(TrialError {
-                message: format!("trial {trial}: policy export: {e}"),
-            });
-        }
-    }
+    let policy = export_policy(agent, domain, &opts, &state, &actions).map_err(|e| TrialError {
+        message: format!("trial {trial}: policy export: {e}"),
+    })?;
+    out.artifacts.push((POLICY_FILE.to_string(), policy));
     Ok(out)
 }
 

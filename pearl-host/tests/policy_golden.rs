@@ -1,11 +1,12 @@
 //! Golden bytes: the host's postcard writer produces exactly the bytes of format version 1 for
-//! a small hand-built policy (pearl-core's `tests/policy_decode.rs` decodes the same bytes).
-//! The format is a contract: a change here is a deliberate version bump.
+//! a small hand-built policy, and of version 2 for one with an RFF split (pearl-core's
+//! `tests/policy_decode.rs` decodes the same bytes). The format is a contract: a change here is
+//! a deliberate version bump.
 
 use pearl_core::apt::Sampling;
 use pearl_core::policy::{Arith, Policy};
 use pearl_core::space::{Action, ParamKind, VarKind};
-use pearl_host::export::{DraftClassifier, DraftNode, PolicyDraft};
+use pearl_host::export::{DraftClassifier, DraftNode, DraftRff, PolicyDraft};
 
 /// The hand-built policy: x < 0.5 goes to a 2-class classifier on (flag, x), else label 2.
 pub fn small_policy() -> PolicyDraft {
@@ -57,6 +58,7 @@ pub fn small_policy() -> PolicyDraft {
             weights: vec![vec![1.0, 0.0], vec![-1.0, 1.0]],
             bias: vec![0.0, -0.5],
         }],
+        rff: vec![],
     }
 }
 
@@ -122,5 +124,94 @@ fn golden_bytes_decode_and_act() {
         assert_eq!(act(&[0.75, 0.0]), Action::new(2));
         assert_eq!(act(&[0.25, 1.0]), Action::with1(0, -0.5));
         assert_eq!(act(&[0.4, 0.0]), Action::with2(1, 1.0, 1.5));
+    }
+}
+
+/// A policy with one RFF split on x: `z = √2·cos(π·x)`, class 0 scores `z` (label 0), class 1
+/// `−z` (label 1, box `[0, 0.5)`).
+pub fn small_rff_policy() -> PolicyDraft {
+    PolicyDraft {
+        domain: 0,
+        settings: vec![1, 0, 0],
+        horizon: 10,
+        sampling: Sampling::Midpoint,
+        vars: vec![(VarKind::Continuous, 0.0, 1.0)],
+        actions: vec![vec![], vec![(ParamKind::Real, 0.0, 1.0)]],
+        nodes: vec![
+            DraftNode::Rff {
+                classifier: 0,
+                first_child: 1,
+                n_children: 2,
+            },
+            DraftNode::Leaf {
+                label: 0,
+                lo: vec![],
+                hi: vec![],
+                closed: vec![],
+            },
+            DraftNode::Leaf {
+                label: 1,
+                lo: vec![0.0],
+                hi: vec![0.5],
+                closed: vec![false],
+            },
+        ],
+        classifiers: vec![],
+        rff: vec![DraftRff {
+            vars: vec![0],
+            offset: vec![0.0],
+            scale: vec![1.0],
+            projection: vec![vec![std::f32::consts::PI]],
+            phase: vec![0.0],
+            amplitude: std::f32::consts::SQRT_2,
+            weights: vec![vec![1.0], vec![-1.0]],
+            bias: vec![0.0, 0.0],
+        }],
+    }
+}
+
+/// Format version 2 of [`small_rff_policy`].
+#[rustfmt::skip]
+pub const GOLDEN_V2: &[u8] = &[
+    0x50, 0x52, 0x4c, 0x50,             // magic "PRLP"
+    0x02,                               // version 2 (an RFF split)
+    0x00,                               // domain tag 0
+    0x03, 0x01, 0x00, 0x00,             // settings: 3 bytes
+    0x0a,                               // horizon 10
+    0x01,                               // sampling: midpoint
+    0x01,                               // 1 state variable:
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x80, 0x3f, //   continuous [0, 1]
+    0x02,                               // 2 labels:
+    0x00,                               //   0: no parameter
+    0x01, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x80, 0x3f, //   1: real [0, 1]
+    0x03,                               // 3 nodes:
+    0x03, 0x02, 0x01, 0x00, 0x00, 0x00, 0x00, 0x00, //   RFF split, 2 children from 1, rff 0
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, //   leaf, label 0
+    0x00, 0x01, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, //   leaf, label 1, box 0
+    0x00,                               // no split
+    0x02, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x3f, // 2 box values: 0, 0.5
+    0x00,                               // no linear classifier
+    0x01, 0x00,                         // 1 classifier var: 0
+    0x09,                               // 9 classifier values:
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x80, 0x3f, //   offset 0, scale 1
+    0xdb, 0x0f, 0x49, 0x40,             //   projection π
+    0x00, 0x00, 0x00, 0x00,             //   phase 0
+    0xf3, 0x04, 0xb5, 0x3f,             //   amplitude √2
+    0x00, 0x00, 0x80, 0x3f, 0x00, 0x00, 0x80, 0xbf, //   weights 1 | -1
+    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, //   biases 0, 0
+    0x01,                               // 1 RFF classifier:
+    0x01, 0x01, 0x02, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // 1 feature, 1 random
+                                        //   feature, 2 classes, vars from 0, values from 0
+];
+
+#[test]
+fn writer_matches_golden_v2_bytes() {
+    let bytes = small_rff_policy().to_bytes().unwrap();
+    assert_eq!(bytes, GOLDEN_V2);
+    let p = Policy::from_bytes(&bytes).unwrap();
+    for arith in [Arith::F32, Arith::Fixed] {
+        let act = |o: &[f64]| p.act_with(o, arith, Sampling::Midpoint, None);
+        assert_eq!(act(&[0.2]), Action::new(0));
+        assert_eq!(act(&[0.8]), Action::with1(1, 0.25));
     }
 }

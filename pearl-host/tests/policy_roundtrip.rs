@@ -1,8 +1,9 @@
 //! Export → load → act gives the learner's greedy action: for agents trained on all four domains
-//! (uniform variant) and for a hand-built abstraction with classifier splits.
+//! (uniform and flexible variants, and flexible with RFF splits on Office and Pinball) and for a
+//! hand-built abstraction with classifier splits.
 
 use envs::any::{AnyEnv, Domain, DomainOptions};
-use pearl_core::agent::{AgentConfig, Variant};
+use pearl_core::agent::{AgentConfig, Kernel, Variant};
 use pearl_core::apt::{AptNode, Sampling};
 use pearl_core::env::Env;
 use pearl_core::math::Value;
@@ -113,10 +114,19 @@ fn config(domain: Domain) -> (AgentConfig, u32) {
 
 #[test]
 fn trained_policies_round_trip_on_all_domains() {
-    for (domain, variant) in Domain::ALL
+    let settings = Domain::ALL
         .into_iter()
-        .flat_map(|d| [(d, Variant::Uniform), (d, Variant::Flexible)])
-    {
+        .flat_map(|d| {
+            [
+                (d, Variant::Uniform, Kernel::Linear),
+                (d, Variant::Flexible, Kernel::Linear),
+            ]
+        })
+        .chain([
+            (Domain::Office, Variant::Flexible, Kernel::Rff),
+            (Domain::Pinball, Variant::Flexible, Kernel::Rff),
+        ]);
+    for (domain, variant, kernel) in settings {
         let opts = DomainOptions::default();
         let mut env = AnyEnv::new(domain, &opts).unwrap();
         let state = env.observation_space().clone();
@@ -124,6 +134,7 @@ fn trained_policies_round_trip_on_all_domains() {
         let (mut cfg, episodes) = config(domain);
         cfg.eval_every = 0;
         cfg.variant = variant;
+        cfg.kernel = kernel;
         let cap = Capacity {
             actions: 1 << 17,
             memo: 1 << 14,
@@ -149,7 +160,24 @@ fn trained_policies_round_trip_on_all_domains() {
                     Some((domain, opts))
                 );
                 assert!(policy.matches(&state, &actions));
-                if variant == Variant::Flexible {
+                if kernel == Kernel::Rff {
+                    assert!(
+                        policy.num_rff_classifiers() > 0,
+                        "{domain}: no RFF split to test"
+                    );
+                    assert_eq!(
+                        policy.num_rff_classifiers(),
+                        abs.tree().rff_classifiers().len(),
+                        "{domain} rff"
+                    );
+                    assert_eq!(policy.bytes()[4], 2, "RFF splits need format version 2");
+                    eprintln!(
+                        "{domain} flexible rff: {} RFF splits, {} linear",
+                        policy.num_rff_classifiers(),
+                        policy.num_classifiers()
+                    );
+                } else if variant == Variant::Flexible {
+                    assert_eq!(policy.bytes()[4], 1, "a linear policy is format version 1");
                     assert!(
                         policy.num_classifiers() > 0,
                         "{domain}: no classifier split to test"
@@ -192,7 +220,7 @@ fn trained_policies_round_trip_on_all_domains() {
             },
         )
         .unwrap();
-        eprintln!("{domain} {variant:?}: {tally:?}");
+        eprintln!("{domain} {variant:?} {kernel:?}: {tally:?}");
         // Soccer's leaves share Q values after the initial action bisections (copied values),
         // so most of its states have tied maxima; every domain still has many unique ones.
         assert!(tally.unique >= 50, "{domain}: {tally:?}");
