@@ -1,4 +1,5 @@
-//! Property tests: after any sequence of random refinements the SPA-CAT and the APTs still
+//! Property tests: after any sequence of random refinements (uniform bisections, linear
+//! classifier splits and RFF classifier splits) the SPA-CAT and the APTs still
 //! partition their spaces exactly (algorithm.md §1), values carry over (§3.6), and a refused
 //! refinement (full arena, unrefinable variable) leaves everything unchanged.
 //!
@@ -12,7 +13,7 @@ use pearl_core::rng::Pcg32;
 use pearl_core::space::{
     Action, ActionSpace, ActionSpec, Param, ParamKind, StateSpace, Var, VarKind,
 };
-use pearl_core::svm::LinearClassifier;
+use pearl_core::svm::{LinearClassifier, MAX_RFF, RffClassifier};
 use pearl_core::tree::{Node, NodeId, RefineError, StateBox};
 use proptest::prelude::*;
 
@@ -44,6 +45,7 @@ enum Op {
     State { pick: usize, vars: Vec<usize> },
     Action { pick: usize },
     Classifier { pick: usize, classes: u8, seed: u64 },
+    Rff { pick: usize, classes: u8, seed: u64 },
 }
 
 fn op(classifiers: bool) -> BoxedStrategy<Op> {
@@ -58,7 +60,13 @@ fn op(classifiers: bool) -> BoxedStrategy<Op> {
                 seed,
             }
         });
-        prop_oneof![3 => state, 3 => action, 1 => clf].boxed()
+        let rff =
+            (any::<usize>(), 2u8..=4, any::<u64>()).prop_map(|(pick, classes, seed)| Op::Rff {
+                pick,
+                classes,
+                seed,
+            });
+        prop_oneof![3 => state, 3 => action, 1 => clf, 1 => rff].boxed()
     } else {
         prop_oneof![state, action].boxed()
     }
@@ -67,6 +75,7 @@ fn op(classifiers: bool) -> BoxedStrategy<Op> {
 struct Bufs {
     nodes: Vec<Node>,
     clfs: Vec<LinearClassifier>,
+    rff: Vec<RffClassifier>,
     apt: Vec<AptNode>,
     q: Vec<f32>,
 }
@@ -76,17 +85,21 @@ impl Bufs {
         Bufs {
             nodes: vec![Node::EMPTY; nodes],
             clfs: vec![LinearClassifier::EMPTY; clfs],
+            rff: vec![RffClassifier::EMPTY; clfs],
             apt: vec![AptNode::EMPTY; apt],
             q: vec![0.0; apt],
         }
     }
-    fn storage(&mut self) -> Storage<'_, f32> {
-        Storage {
-            nodes: &mut self.nodes,
-            classifiers: &mut self.clfs,
-            actions: &mut self.apt,
-            q: &mut self.q,
-        }
+    fn storage(&mut self) -> (Storage<'_, f32>, &mut [RffClassifier]) {
+        (
+            Storage {
+                nodes: &mut self.nodes,
+                classifiers: &mut self.clfs,
+                actions: &mut self.apt,
+                q: &mut self.q,
+            },
+            &mut self.rff,
+        )
     }
 }
 
@@ -126,6 +139,36 @@ fn classifier(b: &StateBox, classes: u8, seed: u64) -> LinearClassifier {
     }
     for c in 0..usize::from(classes) {
         clf.bias[c] = rng.uniform(-1.0, 1.0) as f32;
+    }
+    clf
+}
+
+/// A random RFF classifier over 1–2 variables of `b` with 1–8 random features (wide frequencies,
+/// so that a class region can be several disjoint pieces of the box).
+fn rff_classifier(b: &StateBox, classes: u8, seed: u64) -> RffClassifier {
+    let mut rng = Pcg32::new(seed, 10);
+    let mut clf = RffClassifier::EMPTY;
+    clf.n_classes = classes;
+    clf.n_features = 1 + rng.below(2) as u8;
+    clf.n_components = (1 + rng.below(8) as u8).min(MAX_RFF as u8);
+    for j in 0..usize::from(clf.n_features) {
+        let v = rng.below(N_VARS as u32) as usize;
+        clf.vars[j] = v as u8;
+        clf.offset[j] = b.lo[v];
+        let w = b.hi[v] - b.lo[v];
+        clf.scale[j] = if w > 0.0 { 1.0 / w } else { 0.0 };
+    }
+    for k in 0..usize::from(clf.n_components) {
+        for j in 0..usize::from(clf.n_features) {
+            clf.projection[k][j] = rng.uniform(-8.0, 8.0) as f32;
+        }
+        clf.phase[k] = rng.uniform(0.0, 6.283) as f32;
+        for c in 0..usize::from(classes) {
+            clf.weights[c][k] = rng.uniform(-2.0, 2.0) as f32;
+        }
+    }
+    for c in 0..usize::from(classes) {
+        clf.bias[c] = rng.uniform(-0.5, 0.5) as f32;
     }
     clf
 }
@@ -209,6 +252,24 @@ fn apply(abs: &mut Abstraction<'_, f32>, op: &Op, rng: &mut Pcg32) {
                 }
             }
         }
+        Op::Rff {
+            pick,
+            classes,
+            seed,
+        } => {
+            let leaves: Vec<NodeId> = abs.leaves().collect();
+            let leaf = leaves[pick % leaves.len()];
+            let b = abs.state_box(leaf).unwrap();
+            let clf = rff_classifier(&b, *classes, *seed);
+            let before = fingerprint(abs);
+            match abs.split_state_rff(leaf, &clf) {
+                Ok(ch) => assert_eq!(ch.len, u16::from(*classes)),
+                Err(e) => {
+                    assert!(matches!(e, RefineError::Full(_)), "{e:?}");
+                    assert_eq!(fingerprint(abs), before);
+                }
+            }
+        }
     }
 }
 
@@ -253,7 +314,7 @@ fn check_state_partition(abs: &Abstraction<'_, f32>, classifier_free: bool, rng:
         };
         let cboxes: Vec<StateBox> = ch.iter().map(|c| abs.state_box(c).unwrap()).collect();
         match node {
-            Node::Classifier { .. } => {
+            Node::Classifier { .. } | Node::Rff { .. } => {
                 assert!(
                     cboxes.iter().all(|b| *b == pb),
                     "classifier children share the box"
@@ -471,7 +532,9 @@ fn run(ops: &[Op], nodes: usize, apt: usize, classifiers: bool, seed: u64) {
     let s = state_space();
     let a = action_space();
     let mut bufs = Bufs::new(nodes, if classifiers { 8 } else { 0 }, apt);
-    let mut abs = Abstraction::new(&s, &a, bufs.storage()).unwrap();
+    let (storage, rff) = bufs.storage();
+    let mut abs = Abstraction::new(&s, &a, storage).unwrap();
+    abs.set_rff_storage(rff);
     let mut rng = Pcg32::new(seed, 1);
     for op in ops {
         apply(&mut abs, op, &mut rng);
@@ -480,7 +543,7 @@ fn run(ops: &[Op], nodes: usize, apt: usize, classifiers: bool, seed: u64) {
         .tree()
         .nodes()
         .iter()
-        .all(|n| !matches!(n, Node::Classifier { .. }));
+        .all(|n| !matches!(n, Node::Classifier { .. } | Node::Rff { .. }));
     check_state_partition(&abs, classifier_free, &mut rng);
     check_action_partition(&abs, &mut rng);
 }
@@ -524,7 +587,9 @@ fn initial_split_sizes() {
     ])
     .unwrap();
     let mut bufs = Bufs::new(1024, 0, 52 * 1024);
-    let mut abs = Abstraction::new(&s, &a, bufs.storage()).unwrap();
+    let (storage, rff) = bufs.storage();
+    let mut abs = Abstraction::new(&s, &a, storage).unwrap();
+    abs.set_rff_storage(rff);
     let all: Vec<usize> = (0..9).collect();
     abs.initial_split(&[&all], 3).unwrap();
     assert_eq!(abs.num_states(), 512);
@@ -550,7 +615,9 @@ fn initial_split_sizes() {
     ])
     .unwrap();
     let mut bufs = Bufs::new(1024, 0, 4096);
-    let mut abs = Abstraction::new(&s, &a, bufs.storage()).unwrap();
+    let (storage, rff) = bufs.storage();
+    let mut abs = Abstraction::new(&s, &a, storage).unwrap();
+    abs.set_rff_storage(rff);
     abs.initial_split(&[&[0, 1, 2, 3], &[2, 3]], 0).unwrap();
     assert_eq!(abs.num_states(), 4 * 16);
     for leaf in abs.leaves().collect::<Vec<_>>() {
