@@ -30,7 +30,10 @@
 //!
 //! Flexible refinement also needs one [`LinearClassifier`] (1 864 bytes) per classifier split:
 //! Office flexible, 16 → 443 states by 2–3-way splits, needs up to ~430 of them (≈ 780 KiB),
-//! the largest item on a device.
+//! the largest item on a device. With `kernel = rff` each split takes an [`RffClassifier`]
+//! (5 512 bytes: 32 random features over up to 20 variables) from the RFF arena instead.
+//! These are learning-time costs; a deployed policy ([`crate::policy`]) keeps only the used
+//! coefficients, in flash.
 //!
 //! Exhaustion is an ordinary [`RefineError::Full`]: refinement stops, learning goes on.
 //!

@@ -1281,6 +1281,7 @@ mod tests {
     fn sizes() {
         assert_eq!(core::mem::size_of::<Node>(), 28);
         assert_eq!(core::mem::size_of::<LinearClassifier>(), 1864);
+        assert_eq!(core::mem::size_of::<RffClassifier>(), 5512);
     }
 
     #[test]
