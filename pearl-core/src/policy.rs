@@ -12,7 +12,7 @@
 //! # Storage
 //!
 //! The caller's blob *is* the storage: a [`Policy`] borrows it and keeps only the section offsets
-//! and the (small) state and action spaces, under 600 bytes. The Office policy of `firmware/`
+//! and the (small) state and action spaces, 600 bytes on a 64-bit host. The Office policy of `firmware/`
 //! (251 abstract states, 491 nodes) is a 7.3 KB blob; an Office policy of ~500–750 states decoded
 //! into RAM arenas would not fit the 8 KiB of RAM of a Cortex-M0 target, read in place from
 //! flash it costs no RAM at all. Every record of the arenas is therefore fixed-width, so node
