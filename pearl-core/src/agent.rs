@@ -436,6 +436,8 @@ pub struct UsedCounts {
     pub classifiers: usize,
     /// APT nodes (and Q values).
     pub actions: usize,
+    /// RFF classifiers (in [`FlexStorage::rff`]; 0 unless the kernel is [`Kernel::Rff`]).
+    pub rff: usize,
 }
 
 /// The PEARL agent over value type `V` (`f32` or [`crate::math::Fix`]).
@@ -645,18 +647,18 @@ impl<'a, V: Value> Agent<'a, V> {
             return Err(AgentError::StorageTooSmall("leaf_stats"));
         }
         let rule = SplitRule::new(cfg.min_width as f32, Midpoint::Exact);
-        let mut abs = Abstraction::from_parts(
+        let mut flex = flex;
+        let abs = Abstraction::from_parts_with_rff(
             env.observation_space(),
             env.action_space(),
             abstraction,
+            (core::mem::take(&mut flex.rff), used.rff),
             used.nodes,
             used.actions,
             used.classifiers,
             rule,
         )
         .map_err(AgentError::Restore)?;
-        let mut flex = flex;
-        abs.set_rff_storage(core::mem::take(&mut flex.rff));
         let traces = Traces::new(traces, V::from_f32(crate::td::F32_THRESHOLD))
             .map_err(|_| AgentError::StorageTooSmall("traces"))?;
         let per_leaf = samples_per_state.min(samples.len());
@@ -1541,6 +1543,7 @@ mod tests {
             nodes: agent.abstraction().tree().len(),
             classifiers: 0,
             actions: agent.abstraction().apts().len(),
+            rff: 0,
         };
         let states_then = agent.abstraction().num_states();
 

@@ -150,11 +150,41 @@ impl<'a, V: Value> Abstraction<'a, V> {
     /// value is finite. Slots past the used parts are left as they are.
     ///
     /// # Errors
-    /// A [`RestoreError`] naming the first inconsistency.
+    /// A [`RestoreError`] naming the first inconsistency; a tree with RFF splits needs
+    /// [`Abstraction::from_parts_with_rff`].
     pub fn from_parts(
         state_space: &StateSpace,
         action_space: &ActionSpace,
         storage: Storage<'a, V>,
+        used_nodes: usize,
+        used_actions: usize,
+        used_classifiers: usize,
+        rule: SplitRule,
+    ) -> Result<Self, RestoreError> {
+        Self::from_parts_with_rff(
+            state_space,
+            action_space,
+            storage,
+            (&mut [], 0),
+            used_nodes,
+            used_actions,
+            used_classifiers,
+            rule,
+        )
+    }
+
+    /// [`Abstraction::from_parts`] for an abstraction whose tree may hold RFF splits: `rff` is
+    /// the RFF classifier arena and how many of its slots are the saved classifiers (validated
+    /// by [`SpaCat::from_parts_with_rff`]).
+    ///
+    /// # Errors
+    /// As [`Abstraction::from_parts`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn from_parts_with_rff(
+        state_space: &StateSpace,
+        action_space: &ActionSpace,
+        storage: Storage<'a, V>,
+        rff: (&'a mut [RffClassifier], usize),
         used_nodes: usize,
         used_actions: usize,
         used_classifiers: usize,
@@ -174,12 +204,14 @@ impl<'a, V: Value> Abstraction<'a, V> {
             return Err(RestoreError::TooSmall(Arena::Actions));
         }
         let actions = actions.get_mut(..cap).unwrap_or_default();
-        let tree = SpaCat::from_parts(
+        let tree = SpaCat::from_parts_with_rff(
             state_space,
             nodes,
             classifiers,
+            rff.0,
             used_nodes,
             used_classifiers,
+            rff.1,
             rule,
         )?;
         let apts = AptForest::from_parts(action_space, actions, used_actions, rule)?;

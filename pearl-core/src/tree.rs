@@ -325,6 +325,9 @@ pub enum RestoreError {
     Node(u16),
     /// Classifier `i` is malformed (class count, features, non-finite numbers).
     Classifier(u16),
+    /// RFF classifier `i` is malformed (class or feature counts, variables, non-finite
+    /// numbers).
+    RffClassifier(u16),
     /// APT node `i` is inconsistent (flags, label, box, parent, children, owner).
     Apt(u32),
     /// The APT record of SPA-CAT leaf `i` does not match its APTs.
@@ -346,6 +349,7 @@ impl core::fmt::Display for RestoreError {
             RestoreError::NoActions => f.write_str("the action space has no label"),
             RestoreError::Node(i) => write!(f, "SPA-CAT node {i} is inconsistent"),
             RestoreError::Classifier(i) => write!(f, "classifier {i} is malformed"),
+            RestoreError::RffClassifier(i) => write!(f, "RFF classifier {i} is malformed"),
             RestoreError::Apt(i) => write!(f, "APT node {i} is inconsistent"),
             RestoreError::LeafData(i) => write!(f, "the APT record of leaf {i} is inconsistent"),
             RestoreError::Q(i) => write!(f, "Q value {i} is not finite"),
@@ -578,13 +582,45 @@ impl<'a> SpaCat<'a> {
     ///
     /// # Errors
     /// [`RestoreError::TooSmall`] when a count exceeds its arena (or `used_nodes` is 0),
-    /// [`RestoreError::Node`], [`RestoreError::Classifier`].
+    /// [`RestoreError::Node`], [`RestoreError::Classifier`]; a tree with RFF splits is
+    /// [`RestoreError::Node`] here (see [`SpaCat::from_parts_with_rff`]).
     pub fn from_parts(
         space: &StateSpace,
         nodes: &'a mut [Node],
         classifiers: &'a mut [LinearClassifier],
         used_nodes: usize,
         used_classifiers: usize,
+        rule: SplitRule,
+    ) -> Result<Self, RestoreError> {
+        Self::from_parts_with_rff(
+            space,
+            nodes,
+            classifiers,
+            &mut [],
+            used_nodes,
+            used_classifiers,
+            0,
+            rule,
+        )
+    }
+
+    /// [`SpaCat::from_parts`] for a tree that may hold RFF splits: the first `used_rff` slots
+    /// of `rff` are its saved RFF classifiers (the arena of [`SpaCat::set_rff_storage`]). Each
+    /// must be well-formed (1..=[`crate::svm::MAX_RFF`] random features, 2..=[`MAX_CLASSES`]
+    /// classes, features on existing variables, every number finite), and every RFF node must
+    /// name a stored one with as many classes as children.
+    ///
+    /// # Errors
+    /// Those of [`SpaCat::from_parts`], and [`RestoreError::RffClassifier`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn from_parts_with_rff(
+        space: &StateSpace,
+        nodes: &'a mut [Node],
+        classifiers: &'a mut [LinearClassifier],
+        rff: &'a mut [RffClassifier],
+        used_nodes: usize,
+        used_classifiers: usize,
+        used_rff: usize,
         rule: SplitRule,
     ) -> Result<Self, RestoreError> {
         let cap = nodes.len().min(MAX_NODES);
@@ -595,8 +631,13 @@ impl<'a> SpaCat<'a> {
         if used_classifiers > ccap {
             return Err(RestoreError::TooSmall(Arena::Classifiers));
         }
+        let rcap = rff.len().min(usize::from(u16::MAX));
+        if used_rff > rcap {
+            return Err(RestoreError::TooSmall(Arena::Classifiers));
+        }
         let nodes = nodes.get_mut(..cap).unwrap_or_default();
         let classifiers = classifiers.get_mut(..ccap).unwrap_or_default();
+        let rff = rff.get_mut(..rcap).unwrap_or_default();
         let mut kinds = [VarKind::Continuous; MAX_STATE_VARS];
         let mut lo = [0.0f32; MAX_STATE_VARS];
         let mut hi = [0.0f32; MAX_STATE_VARS];
@@ -611,8 +652,8 @@ impl<'a> SpaCat<'a> {
         let tree = SpaCat {
             nodes,
             classifiers,
-            rff: &mut [],
-            n_rff: 0,
+            rff,
+            n_rff: used_rff as u16,
             len: used_nodes as u16,
             n_classifiers: used_classifiers as u16,
             n_leaves: 0,
@@ -631,6 +672,11 @@ impl<'a> SpaCat<'a> {
         for (c, clf) in self.classifiers().iter().enumerate() {
             if !self.classifier_ok(clf) {
                 return Err(RestoreError::Classifier(c as u16));
+            }
+        }
+        for (c, clf) in self.rff_classifiers().iter().enumerate() {
+            if !self.rff_ok(clf) {
+                return Err(RestoreError::RffClassifier(c as u16));
             }
         }
         let nodes = self.nodes();
@@ -695,9 +741,22 @@ impl<'a> SpaCat<'a> {
                     }
                     self.check_children(id, *first_child, n as u16)?;
                 }
-                // RFF classifiers are not part of a saved model: a tree with RFF splits cannot
-                // be restored.
-                Node::Rff { .. } => return Err(bad),
+                Node::Rff {
+                    first_child,
+                    n_children,
+                    classifier,
+                    ..
+                } => {
+                    let n = usize::from(*n_children);
+                    let clf = self
+                        .rff_classifiers()
+                        .get(usize::from(*classifier))
+                        .ok_or(bad)?;
+                    if !(2..=MAX_CLASSES).contains(&n) || usize::from(clf.n_classes) != n {
+                        return Err(bad);
+                    }
+                    self.check_children(id, *first_child, n as u16)?;
+                }
             }
         }
         if leaves == 0 {
@@ -746,6 +805,34 @@ impl<'a> SpaCat<'a> {
                 .flat_map(|w| w.iter())
                 .chain(clf.bias.iter())
                 .all(|x| x.is_finite());
+        vars_ok && finite
+    }
+
+    /// A stored RFF classifier is usable (see [`SpaCat::from_parts_with_rff`]).
+    fn rff_ok(&self, clf: &RffClassifier) -> bool {
+        let nf = usize::from(clf.n_features);
+        let d = usize::from(clf.n_components);
+        let nc = usize::from(clf.n_classes);
+        if nf > self.n_vars() || !(1..=crate::svm::MAX_RFF).contains(&d) {
+            return false;
+        }
+        if !(2..=MAX_CLASSES).contains(&nc) {
+            return false;
+        }
+        let vars_ok = clf
+            .vars
+            .iter()
+            .take(nf)
+            .all(|&v| usize::from(v) < self.n_vars());
+        let finite = clf
+            .offset
+            .iter()
+            .chain(clf.scale.iter())
+            .chain(clf.phase.iter())
+            .chain(clf.bias.iter())
+            .chain(clf.projection.iter().flat_map(|w| w.iter()))
+            .chain(clf.weights.iter().flat_map(|w| w.iter()))
+            .all(|x| x.is_finite());
         vars_ok && finite
     }
 

@@ -162,7 +162,7 @@ fn rff_classifier(b: &StateBox, classes: u8, seed: u64) -> RffClassifier {
         for j in 0..usize::from(clf.n_features) {
             clf.projection[k][j] = rng.uniform(-8.0, 8.0) as f32;
         }
-        clf.phase[k] = rng.uniform(0.0, 6.283) as f32;
+        clf.phase[k] = rng.uniform(0.0, core::f64::consts::TAU) as f32;
         for c in 0..usize::from(classes) {
             clf.weights[c][k] = rng.uniform(-2.0, 2.0) as f32;
         }

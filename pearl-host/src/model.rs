@@ -6,6 +6,10 @@
 //! APT nodes, the APTs of split states and their Q values are all there, indexed as in the
 //! learner's arenas (`NodeId`, `ActionId`).
 //!
+//! Version 3 is version 2 followed by the RFF classifiers of a tree with RFF splits
+//! (`kernel = "rff"`); a model without them is still written as version 2, byte for byte as
+//! before, and both versions are read.
+//!
 //! Version 2 is also the *resumable* export (issue: "a second export kind keeps the full
 //! learning state so that learning can resume"): the agent's scalars and generators
 //! ([`AgentState`]), the trial's [`Streams`], the used slots of the concrete-Q memo, the arena
@@ -18,7 +22,7 @@ use pearl_core::apt::AptNode;
 use pearl_core::env::Env;
 use pearl_core::space::{ActionSpace, StateSpace};
 use pearl_core::stats::MemoSlot;
-use pearl_core::svm::LinearClassifier;
+use pearl_core::svm::{LinearClassifier, RffClassifier};
 use pearl_core::tree::Node;
 use serde::{Deserialize, Serialize};
 
@@ -28,8 +32,10 @@ use crate::learner::OwnedStorage;
 
 /// The first bytes of a model file.
 pub const MODEL_MAGIC: [u8; 4] = *b"PRLM";
-/// The model file's format version.
-pub const MODEL_VERSION: u16 = 2;
+/// The newest model format version (3: a trailing section of RFF classifiers).
+pub const MODEL_VERSION: u16 = 3;
+/// The model format version of a tree without RFF splits (also read).
+pub const MODEL_VERSION_LINEAR: u16 = 2;
 
 /// The arena sizes a model was learned in: a resumed run needs the same (they decide when
 /// refinement finds an arena full, and where memo entries live).
@@ -50,7 +56,7 @@ pub struct ArenaSizes {
 pub struct ModelDump {
     /// [`MODEL_MAGIC`].
     pub magic: [u8; 4],
-    /// [`MODEL_VERSION`].
+    /// [`MODEL_VERSION_LINEAR`] (no RFF classifier) or [`MODEL_VERSION`].
     pub version: u16,
     /// The domain's name (`office`, …).
     pub domain: String,
@@ -82,6 +88,10 @@ pub struct ModelDump {
     pub streams: Streams,
     /// The used concrete-memo slots, with their positions.
     pub memo: Vec<(u64, MemoSlot)>,
+    /// The RFF classifiers of RFF nodes (index = the node's `classifier`). Not part of the
+    /// serde form: [`ModelDump::to_bytes`] appends them after it (version 3 only).
+    #[serde(skip)]
+    pub rff: Vec<RffClassifier>,
 }
 
 /// A fingerprint of everything in `cfg` that decides learning, i.e. all of it except the
@@ -128,9 +138,14 @@ impl ModelDump {
         } else {
             Vec::new()
         };
+        let rff = abs.tree().rff_classifiers().to_vec();
         ModelDump {
             magic: MODEL_MAGIC,
-            version: MODEL_VERSION,
+            version: if rff.is_empty() {
+                MODEL_VERSION_LINEAR
+            } else {
+                MODEL_VERSION
+            },
             domain: domain.to_string(),
             variant: variant.to_string(),
             trial,
@@ -151,6 +166,7 @@ impl ModelDump {
             agent: state,
             streams: streams.clone(),
             memo,
+            rff,
         }
     }
 
@@ -207,11 +223,13 @@ impl ModelDump {
             self.classifiers.len(),
         )?;
         fill("APT nodes", st.abstraction.actions.len(), self.apt.len())?;
+        fill("RFF classifiers", st.flex.rff.len(), self.rff.len())?;
         fill("Q values", st.abstraction.q.len(), self.q.len())?;
         st.abstraction.nodes[..self.nodes.len()].copy_from_slice(&self.nodes);
         st.abstraction.classifiers[..self.classifiers.len()].clone_from_slice(&self.classifiers);
         st.abstraction.actions[..self.apt.len()].copy_from_slice(&self.apt);
         st.abstraction.q[..self.q.len()].copy_from_slice(&self.q);
+        st.flex.rff[..self.rff.len()].clone_from_slice(&self.rff);
         let mut last = None;
         for &(i, slot) in &self.memo {
             let dst = usize::try_from(i)
@@ -227,6 +245,7 @@ impl ModelDump {
             nodes: self.nodes.len(),
             classifiers: self.classifiers.len(),
             actions: self.apt.len(),
+            rff: self.rff.len(),
         };
         let agent =
             Agent::restore(acfg, env, st, used, &self.agent).map_err(|e| format!("model: {e}"))?;
@@ -241,7 +260,12 @@ impl ModelDump {
     /// # Errors
     /// A [`HostError::Usage`] if serialisation fails (it does not for valid models).
     pub fn to_bytes(&self) -> Result<Vec<u8>, HostError> {
-        postcard::to_stdvec(self).map_err(|e| HostError::Usage(format!("model: {e}")))
+        let err = |e: postcard::Error| HostError::Usage(format!("model: {e}"));
+        let mut bytes = postcard::to_stdvec(self).map_err(err)?;
+        if self.version >= MODEL_VERSION {
+            bytes.extend(postcard::to_stdvec(&self.rff).map_err(err)?);
+        }
+        Ok(bytes)
     }
 
     /// Reads a model file's bytes, checking magic and version.
@@ -252,12 +276,27 @@ impl ModelDump {
         if bytes.get(..4) != Some(&MODEL_MAGIC[..]) {
             return Err("not a pearl model file (bad magic)".into());
         }
-        let m: ModelDump =
-            postcard::from_bytes(bytes).map_err(|e| format!("malformed model file: {e}"))?;
-        if m.version != MODEL_VERSION {
+        let malformed = |e: postcard::Error| format!("malformed model file: {e}");
+        let (mut m, rest): (ModelDump, &[u8]) =
+            postcard::take_from_bytes(bytes).map_err(malformed)?;
+        let rest = match m.version {
+            MODEL_VERSION_LINEAR => rest,
+            MODEL_VERSION => {
+                let (rff, rest) = postcard::take_from_bytes(rest).map_err(malformed)?;
+                m.rff = rff;
+                rest
+            }
+            v => {
+                return Err(format!(
+                    "model file version {v} (this pearl reads {MODEL_VERSION_LINEAR} and \
+                     {MODEL_VERSION})"
+                ));
+            }
+        };
+        if !rest.is_empty() {
             return Err(format!(
-                "model file version {} (this pearl reads {MODEL_VERSION})",
-                m.version
+                "malformed model file: {} bytes after its end",
+                rest.len()
             ));
         }
         Ok(m)

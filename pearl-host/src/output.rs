@@ -409,30 +409,19 @@ pub fn trial_dir(out: &Path, trial: u64) -> PathBuf {
     out.join(format!("trial_{trial}"))
 }
 
-/// The commit of the source tree the binary was built from (`git rev-parse HEAD` in the crate's
-/// directory at build time), or "unknown"; and whether tracked files had changes.
+/// The commit of the source tree the binary was built from (`git rev-parse HEAD` at build time,
+/// recorded by `build.rs`), or "unknown" when it was not built in a git checkout; and whether
+/// tracked files of the crates, presets or manifests had changes then.
 pub fn git_commit() -> (String, Option<bool>) {
-    let dir = env!("CARGO_MANIFEST_DIR");
-    let run = |args: &[&str]| {
-        std::process::Command::new("git")
-            .arg("-C")
-            .arg(dir)
-            .args(args)
-            .output()
-            .ok()
-            .filter(|o| o.status.success())
+    let commit = option_env!("PEARL_GIT_COMMIT")
+        .unwrap_or("unknown")
+        .to_string();
+    let dirty = match option_env!("PEARL_GIT_DIRTY") {
+        Some("true") => Some(true),
+        Some("false") => Some(false),
+        _ => None,
     };
-    let commit = run(&["rev-parse", "HEAD"])
-        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-        .filter(|s| !s.is_empty());
-    match commit {
-        Some(c) => {
-            let dirty = run(&["status", "--porcelain", "--untracked-files=no"])
-                .map(|o| !o.stdout.is_empty());
-            (c, dirty)
-        }
-        None => ("unknown".into(), None),
-    }
+    (commit, dirty)
 }
 
 /// The process's command line, arguments quoted where needed.

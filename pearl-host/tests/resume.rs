@@ -1,11 +1,12 @@
-//! Resumable learning state (model format version 2): a trial stopped at a refinement boundary,
+//! Resumable learning state (model format versions 2 and 3, the latter with RFF classifiers): a
+//! trial stopped at a refinement boundary,
 //! saved to `model.bin` bytes, restored into fresh arenas and continued is bit for bit the
 //! uninterrupted trial; corrupted model files are errors, never panics.
 
 use pearl_core::tree::Node;
-use pearl_host::config::{Config, Domain, Variant};
+use pearl_host::config::{Config, Domain, Kernel, Variant};
 use pearl_host::learner::OwnedStorage;
-use pearl_host::model::{MODEL_VERSION, ModelDump};
+use pearl_host::model::{MODEL_VERSION, MODEL_VERSION_LINEAR, ModelDump};
 use pearl_host::presets::{self, Family};
 use pearl_host::trial::{
     MODEL_FILE, POLICY_FILE, Progress, TrialOutput, capacity, make_env, resume_trial, run_trial,
@@ -35,7 +36,11 @@ fn artifact<'a>(out: &'a TrialOutput, name: &str) -> &'a [u8] {
 }
 
 fn check_resume_is_exact(variant: Variant, trial: u64) {
-    let cfg = config(variant);
+    check_resume_is_exact_with(config(variant), trial);
+}
+
+fn check_resume_is_exact_with(cfg: Config, trial: u64) {
+    let variant = cfg.variant;
     let full = run_trial(&cfg, trial, &mut |_: Progress| {}).expect("full run");
     let first = run_trial_until(&cfg, trial, 300, &mut |_: Progress| {}).expect("first half");
     assert_eq!(first.episodes.len(), 300);
@@ -109,6 +114,41 @@ fn office_flexible_resumes_exactly() {
     check_resume_is_exact(Variant::Flexible, 2);
 }
 
+/// With RFF splits: the checkpoint is model version 3 and carries the RFF classifiers.
+#[test]
+fn office_flexible_rff_resumes_exactly() {
+    let mut cfg = config(Variant::Flexible);
+    cfg.kernel = Kernel::Rff;
+    let first = run_trial_until(&cfg, 2, 300, &mut |_| {}).expect("first half");
+    let m = ModelDump::from_bytes(artifact(&first, MODEL_FILE)).expect("decodes");
+    assert_eq!(m.version, MODEL_VERSION);
+    assert!(!m.rff.is_empty(), "the first half made RFF splits");
+    assert!(m.classifiers.is_empty());
+    // A malformed RFF classifier is an error naming it.
+    let mut bad = m.clone();
+    bad.rff[0].phase[0] = f32::NAN;
+    let env = make_env(&cfg).expect("env");
+    let mut storage = OwnedStorage::<f32>::new(&capacity(&cfg), true);
+    let bytes = bad.to_bytes().expect("bytes");
+    let e = ModelDump::from_bytes(&bytes)
+        .expect("decodes")
+        .restore(&cfg, &env, &mut storage)
+        .err()
+        .expect("refused");
+    assert!(e.contains("RFF classifier 0"), "{e}");
+    // A version 2 file cannot carry them: the RFF nodes then name missing classifiers.
+    let mut v2 = m.clone();
+    v2.version = MODEL_VERSION_LINEAR;
+    let mut storage = OwnedStorage::<f32>::new(&capacity(&cfg), true);
+    let e = ModelDump::from_bytes(&v2.to_bytes().expect("bytes"))
+        .expect("decodes")
+        .restore(&cfg, &env, &mut storage)
+        .err()
+        .expect("refused");
+    assert!(e.contains("SPA-CAT node"), "{e}");
+    check_resume_is_exact_with(cfg, 2);
+}
+
 /// The boundary model of Office uniform trial 3 after 200 episodes (computed once).
 fn boundary_model() -> &'static (Config, Vec<u8>) {
     static M: std::sync::OnceLock<(Config, Vec<u8>)> = std::sync::OnceLock::new();
@@ -140,11 +180,19 @@ fn boundary_model_restores_and_targeted_corruptions_are_errors() {
     let good = ModelDump::from_bytes(bytes).expect("decodes");
     assert!(good.nodes.len() > 1 && !good.memo.is_empty());
 
-    // Another version: a clear error.
+    // A linear model is written as version 2; another version is a clear error.
+    assert_eq!(good.version, MODEL_VERSION_LINEAR);
     let mut m = good.clone();
-    m.version = MODEL_VERSION - 1;
+    m.version = 1;
     let e = restore_dump(cfg, &m).unwrap_err();
     assert!(e.contains("version 1"), "{e}");
+    let mut m = good.clone();
+    m.version = MODEL_VERSION + 1;
+    assert!(restore_dump(cfg, &m).unwrap_err().contains("version 4"));
+    // Trailing bytes after a version 2 model.
+    let mut long = bytes.clone();
+    long.push(0);
+    assert!(restore(cfg, &long).unwrap_err().contains("after its end"));
     // Another configuration.
     let mut other = cfg.clone();
     other.alpha *= 0.5;
