@@ -14,11 +14,22 @@
 //! - [`stats`]: the statistics refinement needs, in bounded memory.
 //! - [`refine`]: heterogeneity, selection, uniform refinement.
 //! - [`cluster`], [`svm`]: the small learners of flexible refinement.
+//! - [`agent`]: the PEARL loop (paper Alg. 1): acting, learning, refinement phases, greedy
+//!   evaluation, and the resumable state at a refinement boundary.
+//! - [`policy`]: the deployable greedy policy: a validated, zero-copy reader of exported blobs,
+//!   evaluated in `f32` or Q16.16, and the rollout the host and the firmware share.
 //! - [`rng`]: the seeded PCG32 generator every random draw comes from.
 //! - [`math`]: the only module that calls `libm`; the [`math::Value`] number type (f32 or Q16.16).
 //!
 //! Nothing here allocates: every arena is storage that the caller lends, and a full arena is an
 //! ordinary error the caller sees.
+//!
+//! ## Cargo features (all off by default)
+//!
+//! - `serde`: serde derives on the public data types (trees, spaces, configurations).
+//! - `defmt`: `defmt::Format` derives, for logging on a device.
+//! - `policy-rff`: [`policy::Policy`] reads policies with RFF splits (format version 2); about
+//!   1.4 KB more flash on a Cortex-M0.
 #![doc = include_str!("../README.md")]
 #![no_std]
 #![forbid(unsafe_code)]
