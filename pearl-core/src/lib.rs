@@ -29,7 +29,7 @@
 //! - `serde`: serde derives on the public data types (trees, spaces, configurations).
 //! - `defmt`: `defmt::Format` derives, for logging on a device.
 //! - `policy-rff`: [`policy::Policy`] reads policies with RFF splits (format version 2); about
-//!   1.4 KB more flash on a Cortex-M0.
+//!   1.2 KB more flash on a Cortex-M0.
 #![doc = include_str!("../README.md")]
 #![no_std]
 #![forbid(unsafe_code)]

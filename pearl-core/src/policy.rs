@@ -59,7 +59,7 @@
 //!
 //! The host writes version 1 whenever the tree has no RFF split, so that readers of version 1
 //! (firmware built before version 2) keep reading every linear policy; this reader takes both.
-//! RFF splits are read only with the `policy-rff` feature (about 1.5 KB of flash on a
+//! RFF splits are read only with the `policy-rff` feature (about 1.2 KB of flash on a
 //! Cortex-M0); without it a blob with RFF classifiers is refused with
 //! [`DecodeError::RffNotEnabled`].
 //!
@@ -468,6 +468,27 @@ fn ix(index: usize) -> u32 {
     u32::try_from(index).unwrap_or(u32::MAX)
 }
 
+/// Node `i`, a classifier split (linear or RFF) with `c` children, names record `index` of a
+/// section of `len` records, whose class count (`classes(index)`) is `c`, in 2..=[`MAX_CLASSES`].
+fn check_classifier_node(
+    i: usize,
+    c: u8,
+    index: u32,
+    len: usize,
+    classes: impl Fn(u32) -> u8,
+) -> Result<(), DecodeError> {
+    if !(2..=MAX_CLASSES).contains(&usize::from(c)) {
+        return Err(DecodeError::BadValue(Section::Nodes, ix(i)));
+    }
+    if index as usize >= len {
+        return Err(DecodeError::BadIndex(Section::Nodes, ix(i)));
+    }
+    if classes(index) != c {
+        return Err(DecodeError::BadValue(Section::Nodes, ix(i)));
+    }
+    Ok(())
+}
+
 // ------------------------------------------------------------------------------ decoding
 
 impl<'a> Policy<'a> {
@@ -723,16 +744,9 @@ impl<'a> Policy<'a> {
                     first_child,
                     index,
                 } => {
-                    if !(2..=MAX_CLASSES).contains(&usize::from(c)) {
-                        return Err(DecodeError::BadValue(Section::Nodes, ix(i)));
-                    }
-                    if index as usize >= self.classifiers.len {
-                        return Err(DecodeError::BadIndex(Section::Nodes, ix(i)));
-                    }
-                    let (_, nc, _, _) = self.classifier_rec(index);
-                    if nc != c {
-                        return Err(DecodeError::BadValue(Section::Nodes, ix(i)));
-                    }
+                    check_classifier_node(i, c, index, self.classifiers.len, |k| {
+                        self.classifier_rec(k).1
+                    })?;
                     Some((first_child, usize::from(c)))
                 }
                 #[cfg(feature = "policy-rff")]
@@ -741,16 +755,7 @@ impl<'a> Policy<'a> {
                     first_child,
                     index,
                 } => {
-                    if !(2..=MAX_CLASSES).contains(&usize::from(c)) {
-                        return Err(DecodeError::BadValue(Section::Nodes, ix(i)));
-                    }
-                    if index as usize >= self.rffs.len {
-                        return Err(DecodeError::BadIndex(Section::Nodes, ix(i)));
-                    }
-                    let (_, _, nc, _, _) = self.rff_rec(index);
-                    if nc != c {
-                        return Err(DecodeError::BadValue(Section::Nodes, ix(i)));
-                    }
+                    check_classifier_node(i, c, index, self.rffs.len, |k| self.rff_rec(k).2)?;
                     Some((first_child, usize::from(c)))
                 }
             };
@@ -1083,6 +1088,22 @@ impl<'a> Policy<'a> {
     /// first strict maximum.
     fn predict<T: Num>(&self, index: u32, s: &[T; MAX_STATE_VARS]) -> usize {
         let (nf, nc, v0, c0) = self.classifier_rec(index);
+        let x = self.normalised::<T>(nf, v0, c0, s);
+        let w0 = c0.wrapping_add(2 * u32::from(nf));
+        let b0 = w0.wrapping_add(u32::from(nc) * u32::from(nf));
+        self.best_class(nc, w0, b0, &x[..usize::from(nf).min(MAX_STATE_VARS)])
+    }
+
+    /// The normalised features `(s[var_j] − offset_j)·scale_j`, `j < nf`, of a classifier whose
+    /// variables start at `v0` in `cvars` and whose offsets and scales start at `c0` in
+    /// `cvalues` (the layout shared by linear and RFF records).
+    fn normalised<T: Num>(
+        &self,
+        nf: u8,
+        v0: u32,
+        c0: u32,
+        s: &[T; MAX_STATE_VARS],
+    ) -> [T; MAX_STATE_VARS] {
         let nf32 = u32::from(nf);
         let mut x = [T::ZERO; MAX_STATE_VARS];
         for (j, xj) in x.iter_mut().enumerate().take(usize::from(nf)) {
@@ -1094,15 +1115,26 @@ impl<'a> Policy<'a> {
             let scale = T::of_f32(self.cvalue(c0.wrapping_add(nf32).wrapping_add(j as u32)));
             *xj = T::mul(T::sub(v, off), scale);
         }
-        let w0 = c0.wrapping_add(2 * nf32);
-        let b0 = w0.wrapping_add(u32::from(nc) * nf32);
+        x
+    }
+
+    /// The first strict maximum over classes `c < nc` of `b_c + Σ_j w_cj·f_j` (summed in `j`
+    /// order), with the weights row-major from `w0` (`f.len()` per class) and the biases from
+    /// `b0` in `cvalues`.
+    fn best_class<T: Num>(&self, nc: u8, w0: u32, b0: u32, f: &[T]) -> usize {
+        let width = f.len() as u32;
         let mut best = 0usize;
         let mut best_score = T::LOWEST;
         for c in 0..u32::from(nc) {
             let mut score = T::of_f32(self.cvalue(b0.wrapping_add(c)));
-            for (j, &xj) in x.iter().enumerate().take(usize::from(nf)) {
-                let w = T::of_f32(self.cvalue(w0.wrapping_add(c * nf32).wrapping_add(j as u32)));
-                score = T::add(score, T::mul(w, xj));
+            for (j, &fj) in f.iter().enumerate() {
+                let w = T::of_f32(
+                    self.cvalue(
+                        w0.wrapping_add(c.wrapping_mul(width))
+                            .wrapping_add(j as u32),
+                    ),
+                );
+                score = T::add(score, T::mul(w, fj));
             }
             if score > best_score {
                 best_score = score;
@@ -1120,16 +1152,7 @@ impl<'a> Policy<'a> {
     fn predict_rff<T: Num>(&self, index: u32, s: &[T; MAX_STATE_VARS]) -> usize {
         let (nf, d, nc, v0, c0) = self.rff_rec(index);
         let (nf32, d32) = (u32::from(nf), u32::from(d));
-        let mut x = [T::ZERO; MAX_STATE_VARS];
-        for (j, xj) in x.iter_mut().enumerate().take(usize::from(nf)) {
-            let v = s
-                .get(self.cvar(v0.wrapping_add(j as u32)))
-                .copied()
-                .unwrap_or(T::ZERO);
-            let off = T::of_f32(self.cvalue(c0.wrapping_add(j as u32)));
-            let scale = T::of_f32(self.cvalue(c0.wrapping_add(nf32).wrapping_add(j as u32)));
-            *xj = T::mul(T::sub(v, off), scale);
-        }
+        let x = self.normalised::<T>(nf, v0, c0, s);
         let proj0 = c0.wrapping_add(2 * nf32);
         let phase0 = proj0.wrapping_add(d32.wrapping_mul(nf32));
         let amp_at = phase0.wrapping_add(d32);
@@ -1152,20 +1175,7 @@ impl<'a> Policy<'a> {
             }
             *zk = T::mul(amp, T::cos(arg));
         }
-        let mut best = 0usize;
-        let mut best_score = T::LOWEST;
-        for c in 0..u32::from(nc) {
-            let mut score = T::of_f32(self.cvalue(b0.wrapping_add(c)));
-            for (k, &zk) in z.iter().enumerate().take(usize::from(d)) {
-                let w = T::of_f32(self.cvalue(w0.wrapping_add(c * d32).wrapping_add(k as u32)));
-                score = T::add(score, T::mul(w, zk));
-            }
-            if score > best_score {
-                best_score = score;
-                best = c as usize;
-            }
-        }
-        best
+        self.best_class(nc, w0, b0, &z[..usize::from(d).min(MAX_RFF)])
     }
 
     /// The concrete action for `obs`: the midpoint of its leaf's greedy abstract action (reals

@@ -731,15 +731,11 @@ impl<'a> SpaCat<'a> {
                     classifier,
                     ..
                 } => {
-                    let n = usize::from(*n_children);
-                    let clf = self
+                    let classes = self
                         .classifiers()
                         .get(usize::from(*classifier))
-                        .ok_or(bad)?;
-                    if !(2..=MAX_CLASSES).contains(&n) || usize::from(clf.n_classes) != n {
-                        return Err(bad);
-                    }
-                    self.check_children(id, *first_child, n as u16)?;
+                        .map(|c| c.n_classes);
+                    self.check_classifier_split(id, *first_child, *n_children, classes)?;
                 }
                 Node::Rff {
                     first_child,
@@ -747,15 +743,11 @@ impl<'a> SpaCat<'a> {
                     classifier,
                     ..
                 } => {
-                    let n = usize::from(*n_children);
-                    let clf = self
+                    let classes = self
                         .rff_classifiers()
                         .get(usize::from(*classifier))
-                        .ok_or(bad)?;
-                    if !(2..=MAX_CLASSES).contains(&n) || usize::from(clf.n_classes) != n {
-                        return Err(bad);
-                    }
-                    self.check_children(id, *first_child, n as u16)?;
+                        .map(|c| c.n_classes);
+                    self.check_classifier_split(id, *first_child, *n_children, classes)?;
                 }
             }
         }
@@ -763,6 +755,23 @@ impl<'a> SpaCat<'a> {
             return Err(RestoreError::Node(0));
         }
         Ok(leaves)
+    }
+
+    /// A classifier split (linear or RFF) with `n` children whose stored classifier has
+    /// `classes` classes (`None`: no such classifier): 2..=[`MAX_CLASSES`] children, one per
+    /// class, each a proper child (see [`SpaCat::check_children`]).
+    fn check_classifier_split(
+        &self,
+        id: u16,
+        first: NodeId,
+        n: u8,
+        classes: Option<u8>,
+    ) -> Result<(), RestoreError> {
+        let bad = RestoreError::Node(id);
+        if classes != Some(n) || !(2..=MAX_CLASSES).contains(&usize::from(n)) {
+            return Err(bad);
+        }
+        self.check_children(id, first, u16::from(n))
     }
 
     /// The children `first .. first + n` of node `id` lie after it, inside the used part, and
@@ -784,46 +793,19 @@ impl<'a> SpaCat<'a> {
     /// A stored classifier is usable: 2..=[`MAX_CLASSES`] classes, features on existing
     /// variables, every number finite.
     fn classifier_ok(&self, clf: &LinearClassifier) -> bool {
-        let nf = usize::from(clf.n_features);
-        let nc = usize::from(clf.n_classes);
-        if nf > self.n_vars() || !(2..=MAX_CLASSES).contains(&nc) {
-            return false;
-        }
-        let vars_ok = clf
-            .vars
-            .iter()
-            .take(nf)
-            .all(|&v| usize::from(v) < self.n_vars());
         let finite = clf
             .offset
             .iter()
             .chain(clf.scale.iter())
-            .all(|x| x.is_finite())
-            && clf
-                .weights
-                .iter()
-                .flat_map(|w| w.iter())
-                .chain(clf.bias.iter())
-                .all(|x| x.is_finite());
-        vars_ok && finite
+            .chain(clf.bias.iter())
+            .chain(clf.weights.iter().flat_map(|w| w.iter()))
+            .all(|x| x.is_finite());
+        self.shape_ok(clf.n_features, clf.n_classes, &clf.vars) && finite
     }
 
     /// A stored RFF classifier is usable (see [`SpaCat::from_parts_with_rff`]).
     fn rff_ok(&self, clf: &RffClassifier) -> bool {
-        let nf = usize::from(clf.n_features);
         let d = usize::from(clf.n_components);
-        let nc = usize::from(clf.n_classes);
-        if nf > self.n_vars() || !(1..=crate::svm::MAX_RFF).contains(&d) {
-            return false;
-        }
-        if !(2..=MAX_CLASSES).contains(&nc) {
-            return false;
-        }
-        let vars_ok = clf
-            .vars
-            .iter()
-            .take(nf)
-            .all(|&v| usize::from(v) < self.n_vars());
         let finite = clf
             .offset
             .iter()
@@ -833,7 +815,21 @@ impl<'a> SpaCat<'a> {
             .chain(clf.projection.iter().flat_map(|w| w.iter()))
             .chain(clf.weights.iter().flat_map(|w| w.iter()))
             .all(|x| x.is_finite());
-        vars_ok && finite
+        self.shape_ok(clf.n_features, clf.n_classes, &clf.vars)
+            && (1..=crate::svm::MAX_RFF).contains(&d)
+            && finite
+    }
+
+    /// `nf` features on existing variables (the first `nf` of `vars`) and 2..=[`MAX_CLASSES`]
+    /// classes.
+    fn shape_ok(&self, nf: u8, nc: u8, vars: &[u8]) -> bool {
+        let nf = usize::from(nf);
+        nf <= self.n_vars()
+            && (2..=MAX_CLASSES).contains(&usize::from(nc))
+            && vars
+                .iter()
+                .take(nf)
+                .all(|&v| usize::from(v) < self.n_vars())
     }
 
     /// The split rule.

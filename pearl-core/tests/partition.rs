@@ -14,7 +14,7 @@ use pearl_core::space::{
     Action, ActionSpace, ActionSpec, Param, ParamKind, StateSpace, Var, VarKind,
 };
 use pearl_core::svm::{LinearClassifier, MAX_RFF, RffClassifier};
-use pearl_core::tree::{Node, NodeId, RefineError, StateBox};
+use pearl_core::tree::{Children, Node, NodeId, RefineError, StateBox};
 use proptest::prelude::*;
 
 fn state_space() -> StateSpace {
@@ -121,23 +121,36 @@ fn current_actions(abs: &Abstraction<'_, f32>) -> Vec<ActionId> {
         .collect()
 }
 
-/// A random classifier over 1–2 variables of `b`, normalised by the box like the SVM's features.
+/// 1–2 random input features over variables of `b`, normalised by the box like the SVM's:
+/// fills `vars`, `offset` and `scale` and returns the feature count.
+fn random_features(
+    b: &StateBox,
+    rng: &mut Pcg32,
+    vars: &mut [u8],
+    offset: &mut [f32],
+    scale: &mut [f32],
+) -> u8 {
+    let nf = 1 + rng.below(2) as usize;
+    for j in 0..nf {
+        let v = rng.below(N_VARS as u32) as usize;
+        vars[j] = v as u8;
+        offset[j] = b.lo[v];
+        let w = b.hi[v] - b.lo[v];
+        scale[j] = if w > 0.0 { 1.0 / w } else { 0.0 };
+    }
+    nf as u8
+}
+
+/// A random linear classifier over 1–2 variables of `b`.
 fn classifier(b: &StateBox, classes: u8, seed: u64) -> LinearClassifier {
     let mut rng = Pcg32::new(seed, 9);
     let mut clf = LinearClassifier::EMPTY;
     clf.n_classes = classes;
-    clf.n_features = 1 + rng.below(2) as u8;
-    for j in 0..usize::from(clf.n_features) {
-        let v = rng.below(N_VARS as u32) as usize;
-        clf.vars[j] = v as u8;
-        clf.offset[j] = b.lo[v];
-        let w = b.hi[v] - b.lo[v];
-        clf.scale[j] = if w > 0.0 { 1.0 / w } else { 0.0 };
-        for c in 0..usize::from(classes) {
+    clf.n_features = random_features(b, &mut rng, &mut clf.vars, &mut clf.offset, &mut clf.scale);
+    for c in 0..usize::from(classes) {
+        for j in 0..usize::from(clf.n_features) {
             clf.weights[c][j] = rng.uniform(-2.0, 2.0) as f32;
         }
-    }
-    for c in 0..usize::from(classes) {
         clf.bias[c] = rng.uniform(-1.0, 1.0) as f32;
     }
     clf
@@ -149,15 +162,8 @@ fn rff_classifier(b: &StateBox, classes: u8, seed: u64) -> RffClassifier {
     let mut rng = Pcg32::new(seed, 10);
     let mut clf = RffClassifier::EMPTY;
     clf.n_classes = classes;
-    clf.n_features = 1 + rng.below(2) as u8;
+    clf.n_features = random_features(b, &mut rng, &mut clf.vars, &mut clf.offset, &mut clf.scale);
     clf.n_components = (1 + rng.below(8) as u8).min(MAX_RFF as u8);
-    for j in 0..usize::from(clf.n_features) {
-        let v = rng.below(N_VARS as u32) as usize;
-        clf.vars[j] = v as u8;
-        clf.offset[j] = b.lo[v];
-        let w = b.hi[v] - b.lo[v];
-        clf.scale[j] = if w > 0.0 { 1.0 / w } else { 0.0 };
-    }
     for k in 0..usize::from(clf.n_components) {
         for j in 0..usize::from(clf.n_features) {
             clf.projection[k][j] = rng.uniform(-8.0, 8.0) as f32;
@@ -238,37 +244,36 @@ fn apply(abs: &mut Abstraction<'_, f32>, op: &Op, rng: &mut Pcg32) {
             pick,
             classes,
             seed,
-        } => {
-            let leaves: Vec<NodeId> = abs.leaves().collect();
-            let leaf = leaves[pick % leaves.len()];
-            let b = abs.state_box(leaf).unwrap();
-            let clf = classifier(&b, *classes, *seed);
-            let before = fingerprint(abs);
-            match abs.split_state_classifier(leaf, &clf) {
-                Ok(ch) => assert_eq!(ch.len, u16::from(*classes)),
-                Err(e) => {
-                    assert!(matches!(e, RefineError::Full(_)), "{e:?}");
-                    assert_eq!(fingerprint(abs), before);
-                }
-            }
-        }
+        } => split_checked(abs, *pick, *classes, |abs, leaf, b| {
+            abs.split_state_classifier(leaf, &classifier(b, *classes, *seed))
+        }),
         Op::Rff {
             pick,
             classes,
             seed,
-        } => {
-            let leaves: Vec<NodeId> = abs.leaves().collect();
-            let leaf = leaves[pick % leaves.len()];
-            let b = abs.state_box(leaf).unwrap();
-            let clf = rff_classifier(&b, *classes, *seed);
-            let before = fingerprint(abs);
-            match abs.split_state_rff(leaf, &clf) {
-                Ok(ch) => assert_eq!(ch.len, u16::from(*classes)),
-                Err(e) => {
-                    assert!(matches!(e, RefineError::Full(_)), "{e:?}");
-                    assert_eq!(fingerprint(abs), before);
-                }
-            }
+        } => split_checked(abs, *pick, *classes, |abs, leaf, b| {
+            abs.split_state_rff(leaf, &rff_classifier(b, *classes, *seed))
+        }),
+    }
+}
+
+/// A classifier split of the `pick`-th leaf by `split`: `classes` children, or a full arena and
+/// nothing changed.
+fn split_checked(
+    abs: &mut Abstraction<'_, f32>,
+    pick: usize,
+    classes: u8,
+    split: impl FnOnce(&mut Abstraction<'_, f32>, NodeId, &StateBox) -> Result<Children, RefineError>,
+) {
+    let leaves: Vec<NodeId> = abs.leaves().collect();
+    let leaf = leaves[pick % leaves.len()];
+    let b = abs.state_box(leaf).unwrap();
+    let before = fingerprint(abs);
+    match split(abs, leaf, &b) {
+        Ok(ch) => assert_eq!(ch.len, u16::from(classes)),
+        Err(e) => {
+            assert!(matches!(e, RefineError::Full(_)), "{e:?}");
+            assert_eq!(fingerprint(abs), before);
         }
     }
 }
