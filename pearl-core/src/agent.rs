@@ -476,6 +476,26 @@ fn to_f32(obs: &[f64]) -> ([f32; MAX_STATE_VARS], usize) {
     (s, n)
 }
 
+/// The per-slot buffers are as long as the arenas they shadow: the Q snapshot as the Q values,
+/// the TD statistics as the usable APT slots, the leaf statistics as the SPA-CAT nodes.
+fn check_stat_sizes<V>(
+    abstraction: &Storage<'_, V>,
+    snapshot: usize,
+    pair_stats: usize,
+    leaf_stats: usize,
+) -> Result<(), AgentError> {
+    if snapshot < abstraction.q.len() {
+        return Err(AgentError::StorageTooSmall("snapshot"));
+    }
+    if pair_stats < abstraction.actions.len().min(abstraction.q.len()) {
+        return Err(AgentError::StorageTooSmall("pair_stats"));
+    }
+    if leaf_stats < abstraction.nodes.len() {
+        return Err(AgentError::StorageTooSmall("leaf_stats"));
+    }
+    Ok(())
+}
+
 impl<'a, V: Value> Agent<'a, V> {
     /// An agent with the initial abstraction: the state variables of `initial_split` bisected
     /// once (each inner slice one round, algorithm.md §5) and every abstract action bisected
@@ -505,15 +525,12 @@ impl<'a, V: Value> Agent<'a, V> {
             action_candidates,
             flex,
         } = storage;
-        if snapshot.len() < abstraction.q.len() {
-            return Err(AgentError::StorageTooSmall("snapshot"));
-        }
-        if pair_stats.len() < abstraction.actions.len().min(abstraction.q.len()) {
-            return Err(AgentError::StorageTooSmall("pair_stats"));
-        }
-        if leaf_stats.len() < abstraction.nodes.len() {
-            return Err(AgentError::StorageTooSmall("leaf_stats"));
-        }
+        check_stat_sizes(
+            &abstraction,
+            snapshot.len(),
+            pair_stats.len(),
+            leaf_stats.len(),
+        )?;
         let rule = SplitRule::new(cfg.min_width as f32, Midpoint::Exact);
         let mut abs = Abstraction::with_rule(
             env.observation_space(),
@@ -637,15 +654,12 @@ impl<'a, V: Value> Agent<'a, V> {
         if !unit(state.last_success) {
             return Err(AgentError::Restore(RestoreError::Value("last_success")));
         }
-        if snapshot.len() < abstraction.q.len() {
-            return Err(AgentError::StorageTooSmall("snapshot"));
-        }
-        if pair_stats.len() < abstraction.actions.len().min(abstraction.q.len()) {
-            return Err(AgentError::StorageTooSmall("pair_stats"));
-        }
-        if leaf_stats.len() < abstraction.nodes.len() {
-            return Err(AgentError::StorageTooSmall("leaf_stats"));
-        }
+        check_stat_sizes(
+            &abstraction,
+            snapshot.len(),
+            pair_stats.len(),
+            leaf_stats.len(),
+        )?;
         let rule = SplitRule::new(cfg.min_width as f32, Midpoint::Exact);
         let mut flex = flex;
         let abs = Abstraction::from_parts_with_rff(

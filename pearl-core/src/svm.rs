@@ -1238,6 +1238,31 @@ fn train_linear_inner<S: AsRef<[f32]>>(
     rng: &mut Pcg32,
     out: &mut LinearClassifier,
 ) -> Result<TrainReport, SvmError> {
+    let (sc, classes) = prepare(rows, labels, cfg, scratch)?;
+    let nf = fit_normalisation(rows, n_vars, &mut out.vars, &mut out.offset, &mut out.scale)?;
+    out.n_features = nf;
+    fit_on_features(
+        rows,
+        labels,
+        usize::from(nf),
+        sc,
+        &classes,
+        cfg,
+        features,
+        rng,
+        out,
+        0.0,
+    )
+}
+
+/// The first steps of both trainers: checks the inputs and returns the used scratch entries,
+/// each reset and holding its sample's dense class, with the classes.
+fn prepare<'s, S: AsRef<[f32]>>(
+    rows: &[S],
+    labels: &[u32],
+    cfg: &SvmConfig,
+    scratch: &'s mut [SvmScratch],
+) -> Result<(&'s mut [SvmScratch], Classes), SvmError> {
     let n = check_inputs(rows, labels, cfg, scratch.len())?;
     let sc = scratch.get_mut(..n).ok_or(SvmError::Internal)?;
     let classes = Classes::new(labels)?;
@@ -1245,23 +1270,86 @@ fn train_linear_inner<S: AsRef<[f32]>>(
         *e = SvmScratch::EMPTY;
         e.class = classes.dense(l);
     }
-    let nf = fit_normalisation(rows, n_vars, &mut out.vars, &mut out.offset, &mut out.scale)?;
-    out.n_features = nf;
-    let dim = usize::from(nf);
+    Ok((sc, classes))
+}
+
+/// What the shared end of training needs of a classifier whose input map is already set: its
+/// feature map, its prediction, and its per-class weights (`W` a class) and biases.
+trait Trainable<const W: usize> {
+    fn map(&self, s: &[f32], out: &mut [f32]) -> usize;
+    fn class_of(&self, s: &[f32]) -> usize;
+    fn weights_bias(&mut self) -> (&mut [[f32; W]; MAX_CLASSES], &mut [f32; MAX_CLASSES]);
+    fn set_classes(&mut self, n: u8);
+}
+
+impl Trainable<MAX_STATE_VARS> for LinearClassifier {
+    fn map(&self, s: &[f32], out: &mut [f32]) -> usize {
+        self.features(s, out)
+    }
+    fn class_of(&self, s: &[f32]) -> usize {
+        self.predict(s)
+    }
+    fn weights_bias(
+        &mut self,
+    ) -> (
+        &mut [[f32; MAX_STATE_VARS]; MAX_CLASSES],
+        &mut [f32; MAX_CLASSES],
+    ) {
+        (&mut self.weights, &mut self.bias)
+    }
+    fn set_classes(&mut self, n: u8) {
+        self.n_classes = n;
+    }
+}
+
+impl Trainable<MAX_RFF> for RffClassifier {
+    fn map(&self, s: &[f32], out: &mut [f32]) -> usize {
+        self.features(s, out)
+    }
+    fn class_of(&self, s: &[f32]) -> usize {
+        self.predict(s)
+    }
+    fn weights_bias(&mut self) -> (&mut [[f32; MAX_RFF]; MAX_CLASSES], &mut [f32; MAX_CLASSES]) {
+        (&mut self.weights, &mut self.bias)
+    }
+    fn set_classes(&mut self, n: u8) {
+        self.n_classes = n;
+    }
+}
+
+/// The shared end of both trainers: maps every row to its `dim` features in `features`, runs
+/// the cross-validated one-vs-rest fit into `out`'s weights, drops the classes no training row
+/// is predicted as, and reports (`gamma` as given).
+#[allow(clippy::too_many_arguments)]
+fn fit_on_features<S: AsRef<[f32]>, const W: usize, C: Trainable<W>>(
+    rows: &[S],
+    labels: &[u32],
+    dim: usize,
+    sc: &mut [SvmScratch],
+    classes: &Classes,
+    cfg: &SvmConfig,
+    features: &mut [f32],
+    rng: &mut Pcg32,
+    out: &mut C,
+    gamma: f64,
+) -> Result<TrainReport, SvmError> {
     let got = features.len();
-    let needed = n.checked_mul(dim).ok_or(SvmError::FeaturesTooSmall {
-        needed: usize::MAX,
-        got,
-    })?;
+    let needed = sc
+        .len()
+        .checked_mul(dim)
+        .ok_or(SvmError::FeaturesTooSmall {
+            needed: usize::MAX,
+            got,
+        })?;
     let x = features
         .get_mut(..needed)
         .ok_or(SvmError::FeaturesTooSmall { needed, got })?;
     for (chunk, r) in x.chunks_exact_mut(dim).zip(rows) {
-        out.features(r.as_ref(), chunk);
+        out.map(r.as_ref(), chunk);
     }
     let x = &*x;
-    let (weights, bias) = (&mut out.weights, &mut out.bias);
-    let fit = select_and_fit(x, dim, sc, &classes, cfg, rng, |c, w, b| {
+    let (weights, bias) = out.weights_bias();
+    let fit = select_and_fit(x, dim, sc, classes, cfg, rng, |c, w, b| {
         if let (Some(wc), Some(bc)) = (weights.get_mut(c), bias.get_mut(c)) {
             for (o, &v) in wc.iter_mut().zip(w) {
                 *o = v as f32;
@@ -1269,17 +1357,12 @@ fn train_linear_inner<S: AsRef<[f32]>>(
             *bc = b as f32;
         }
     });
-    out.n_classes = classes.k as u8;
-    let hit = predicted(rows, |s| out.predict(s));
+    out.set_classes(classes.k as u8);
+    let hit = predicted(rows, |s| out.class_of(s));
     let mut class_map = [0u32; MAX_CLASSES];
-    let m = keep_predicted(
-        &hit,
-        &classes,
-        &mut out.weights,
-        &mut out.bias,
-        &mut class_map,
-    );
-    out.n_classes = m as u8;
+    let (weights, bias) = out.weights_bias();
+    let m = keep_predicted(&hit, classes, weights, bias, &mut class_map);
+    out.set_classes(m as u8);
     if m < 2 {
         return Err(SvmError::OneClassPredicted);
     }
@@ -1291,8 +1374,8 @@ fn train_linear_inner<S: AsRef<[f32]>>(
         outcome: fit.outcome,
         n_classes: m as u8,
         class_map,
-        train_accuracy: accuracy(rows, labels, &class_map, |s| out.predict(s)),
-        gamma: 0.0,
+        train_accuracy: accuracy(rows, labels, &class_map, |s| out.class_of(s)),
+        gamma,
     })
 }
 
@@ -1356,13 +1439,7 @@ fn train_rff_inner<S: AsRef<[f32]>>(
     {
         return Err(SvmError::InvalidConfig);
     }
-    let n = check_inputs(rows, labels, cfg, scratch.len())?;
-    let sc = scratch.get_mut(..n).ok_or(SvmError::Internal)?;
-    let classes = Classes::new(labels)?;
-    for (e, &l) in sc.iter_mut().zip(labels) {
-        *e = SvmScratch::EMPTY;
-        e.class = classes.dense(l);
-    }
+    let (sc, classes) = prepare(rows, labels, cfg, scratch)?;
     let nf = fit_normalisation(rows, n_vars, &mut out.vars, &mut out.offset, &mut out.scale)?;
     out.n_features = nf;
     let gamma = match rff.gamma {
@@ -1398,52 +1475,9 @@ fn train_rff_inner<S: AsRef<[f32]>>(
         *b = (2.0 * PI * rng.next_f64()) as f32;
     }
     out.n_components = d as u8;
-    let got = features.len();
-    let needed = n.checked_mul(d).ok_or(SvmError::FeaturesTooSmall {
-        needed: usize::MAX,
-        got,
-    })?;
-    let x = features
-        .get_mut(..needed)
-        .ok_or(SvmError::FeaturesTooSmall { needed, got })?;
-    for (chunk, r) in x.chunks_exact_mut(d).zip(rows) {
-        out.features(r.as_ref(), chunk);
-    }
-    let x = &*x;
-    let (weights, bias) = (&mut out.weights, &mut out.bias);
-    let fit = select_and_fit(x, d, sc, &classes, cfg, rng, |c, w, b| {
-        if let (Some(wc), Some(bc)) = (weights.get_mut(c), bias.get_mut(c)) {
-            for (o, &v) in wc.iter_mut().zip(w) {
-                *o = v as f32;
-            }
-            *bc = b as f32;
-        }
-    });
-    out.n_classes = classes.k as u8;
-    let hit = predicted(rows, |s| out.predict(s));
-    let mut class_map = [0u32; MAX_CLASSES];
-    let m = keep_predicted(
-        &hit,
-        &classes,
-        &mut out.weights,
-        &mut out.bias,
-        &mut class_map,
-    );
-    out.n_classes = m as u8;
-    if m < 2 {
-        return Err(SvmError::OneClassPredicted);
-    }
-    Ok(TrainReport {
-        c: fit.c,
-        folds: fit.folds,
-        cv_accuracy: fit.cv_accuracy,
-        cv_capped: fit.cv_capped,
-        outcome: fit.outcome,
-        n_classes: m as u8,
-        class_map,
-        train_accuracy: accuracy(rows, labels, &class_map, |s| out.predict(s)),
-        gamma,
-    })
+    fit_on_features(
+        rows, labels, d, sc, &classes, cfg, features, rng, out, gamma,
+    )
 }
 
 #[cfg(test)]

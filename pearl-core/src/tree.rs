@@ -1164,10 +1164,7 @@ impl<'a> SpaCat<'a> {
             vs[i] = v as u8;
         }
         let node = Node::Axis {
-            parent: self
-                .node(leaf)
-                .and_then(Node::parent)
-                .unwrap_or(NodeId::NONE),
+            parent: self.parent_of(leaf),
             first_child: NodeId(self.len),
             n_vars: vars.len() as u8,
             vars: vs,
@@ -1197,10 +1194,7 @@ impl<'a> SpaCat<'a> {
             .ok_or(RefineError::Full(Arena::Classifiers))?;
         slot.clone_from(clf);
         let node = Node::Classifier {
-            parent: self
-                .node(leaf)
-                .and_then(Node::parent)
-                .unwrap_or(NodeId::NONE),
+            parent: self.parent_of(leaf),
             first_child: NodeId(self.len),
             n_children: n as u8,
             classifier: ci,
@@ -1230,10 +1224,7 @@ impl<'a> SpaCat<'a> {
             .ok_or(RefineError::Full(Arena::Classifiers))?;
         slot.clone_from(clf);
         let node = Node::Rff {
-            parent: self
-                .node(leaf)
-                .and_then(Node::parent)
-                .unwrap_or(NodeId::NONE),
+            parent: self.parent_of(leaf),
             first_child: NodeId(self.len),
             n_children: n as u8,
             classifier: ci,
@@ -1248,20 +1239,11 @@ impl<'a> SpaCat<'a> {
     /// # Errors
     /// As [`SpaCat::split_rff`].
     pub fn plan_rff(&self, leaf: NodeId, clf: &RffClassifier) -> Result<u16, RefineError> {
-        if !self.is_leaf(leaf) {
-            return Err(RefineError::NotALeaf);
-        }
-        let n = usize::from(clf.n_classes);
-        if !(2..=MAX_CLASSES).contains(&n) {
-            return Err(RefineError::BadClassifier);
-        }
-        if usize::from(self.n_rff) >= self.rff.len() {
-            return Err(RefineError::Full(Arena::Classifiers));
-        }
-        if self.free() < n {
-            return Err(RefineError::Full(Arena::Nodes));
-        }
-        Ok(n as u16)
+        self.plan_class_split(
+            leaf,
+            clf.n_classes,
+            usize::from(self.n_rff) >= self.rff.len(),
+        )
     }
 
     /// Validates a classifier split without changing anything; returns the number of children.
@@ -1273,20 +1255,43 @@ impl<'a> SpaCat<'a> {
         leaf: NodeId,
         clf: &LinearClassifier,
     ) -> Result<u16, RefineError> {
+        self.plan_class_split(
+            leaf,
+            clf.n_classes,
+            usize::from(self.n_classifiers) >= self.classifiers.len(),
+        )
+    }
+
+    /// The checks shared by linear and RFF classifier splits of `leaf` into `n_classes`
+    /// children, in order: a leaf, 2..=[`MAX_CLASSES`] classes, a free slot in the split's
+    /// classifier arena (`arena_full` says there is none), free nodes. Returns the child count.
+    fn plan_class_split(
+        &self,
+        leaf: NodeId,
+        n_classes: u8,
+        arena_full: bool,
+    ) -> Result<u16, RefineError> {
         if !self.is_leaf(leaf) {
             return Err(RefineError::NotALeaf);
         }
-        let n = usize::from(clf.n_classes);
+        let n = usize::from(n_classes);
         if !(2..=MAX_CLASSES).contains(&n) {
             return Err(RefineError::BadClassifier);
         }
-        if usize::from(self.n_classifiers) >= self.classifiers.len() {
+        if arena_full {
             return Err(RefineError::Full(Arena::Classifiers));
         }
         if self.free() < n {
             return Err(RefineError::Full(Arena::Nodes));
         }
         Ok(n as u16)
+    }
+
+    /// The parent of `leaf`, or [`NodeId::NONE`] for the root (what a node replacing it keeps).
+    fn parent_of(&self, leaf: NodeId) -> NodeId {
+        self.node(leaf)
+            .and_then(Node::parent)
+            .unwrap_or(NodeId::NONE)
     }
 
     /// Turns `leaf` into the internal node `node` and appends `n` leaf children.
