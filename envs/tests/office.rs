@@ -1,6 +1,9 @@
 //! Office against the Python reference (fixtures from AAIR-lab/PEARL `7c242fc`, see
 //! `tests/fixtures/README-office-transport.md`) and the rules of domains.md §1, §6–§8.
 
+mod common;
+use common::{num, rows};
+
 use envs::office::{self, Office, OfficeConfig};
 use pearl_core::env::{Env, StartError};
 use pearl_core::rng::Pcg32;
@@ -8,19 +11,6 @@ use pearl_core::space::Action;
 
 const ROUTE: &str = include_str!("fixtures/office_route.csv");
 const COLLISIONS: &str = include_str!("fixtures/office_collisions.csv");
-
-/// The data rows of a fixture: comment lines and the header dropped, fields split.
-fn rows(text: &str) -> Vec<Vec<&str>> {
-    text.lines()
-        .filter(|l| !l.starts_with('#') && !l.is_empty())
-        .skip(1)
-        .map(|l| l.split(',').collect())
-        .collect()
-}
-
-fn num(s: &str) -> f64 {
-    s.parse().unwrap_or_else(|_| panic!("bad number {s:?}"))
-}
 
 fn no_slip() -> Office {
     Office::new(OfficeConfig {

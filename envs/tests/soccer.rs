@@ -5,6 +5,9 @@
 //! of `Pcg32` as its random generator; their headers say exactly how they were made. Every value
 //! is compared to 1e-6 (domains.md §8), and tick counts, done and success flags exactly.
 
+mod common;
+use common::rows;
+
 use std::collections::BTreeMap;
 use std::vec::Vec;
 
@@ -41,13 +44,6 @@ struct Row {
     v: Vec<f64>,
 }
 
-fn data_lines(text: &str) -> impl Iterator<Item = Vec<&str>> {
-    text.lines()
-        .filter(|l| !l.starts_with('#') && !l.is_empty())
-        .skip(1)
-        .map(|l| l.split(',').collect())
-}
-
 fn num(s: &str) -> f64 {
     if s.is_empty() {
         0.0
@@ -57,7 +53,8 @@ fn num(s: &str) -> f64 {
 }
 
 fn cases() -> BTreeMap<String, Case> {
-    data_lines(CASES)
+    rows(CASES)
+        .into_iter()
         .map(|f| {
             let variant = match f[1] {
                 "pearl" => SoccerVariant::Pearl,
@@ -89,7 +86,7 @@ fn cases() -> BTreeMap<String, Case> {
 
 fn trace() -> BTreeMap<String, Vec<Row>> {
     let mut out: BTreeMap<String, Vec<Row>> = BTreeMap::new();
-    for f in data_lines(TRACE) {
+    for f in rows(TRACE) {
         let row = Row {
             kind: f[1].to_string(),
             macro_step: f[2].parse().unwrap(),

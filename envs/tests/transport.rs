@@ -1,6 +1,9 @@
 //! Multi-city Transport against the Python reference (fixtures from AAIR-lab/PEARL `7c242fc`,
 //! see `tests/fixtures/README-office-transport.md`) and the facts of domains.md §3, §6–§8.
 
+mod common;
+use common::{num, rows};
+
 use std::collections::VecDeque;
 
 use envs::geom::{self, Buffer, Rect};
@@ -12,18 +15,6 @@ use pearl_core::space::Action;
 const ROUTE: &str = include_str!("fixtures/transport_route.csv");
 const COLLISIONS: &str = include_str!("fixtures/transport_collisions.csv");
 const BUFFER: &str = include_str!("fixtures/transport_buffer.csv");
-
-fn rows(text: &str) -> Vec<Vec<&str>> {
-    text.lines()
-        .filter(|l| !l.starts_with('#') && !l.is_empty())
-        .skip(1)
-        .map(|l| l.split(',').collect())
-        .collect()
-}
-
-fn num(s: &str) -> f64 {
-    s.parse().unwrap_or_else(|_| panic!("bad number {s:?}"))
-}
 
 fn no_slip() -> Transport {
     Transport::new(TransportConfig {
