@@ -20,7 +20,10 @@
 //! evaluation. So an evaluation does not change what training does next.
 
 use crate::apt::{ActionId, Sampling};
-use crate::cluster::{ClusterScratch, MergeStep, ThresholdSchedule, cluster_values};
+use crate::cluster::{
+    ClusterScratch, MERGE_THRESHOLD, MergeStep, ThresholdSchedule, cluster_values,
+    effective_max_clusters, merge_close_clusters,
+};
 use crate::env::Env;
 use crate::math::{self, Value};
 use crate::q::{Abstraction, Storage};
@@ -29,7 +32,7 @@ use crate::rng::Pcg32;
 use crate::space::MAX_STATE_VARS;
 use crate::stats::{
     BlockRef, ConcreteMemo, LeafStat, LeafStats, MemoSlot, PairStats, Sample, SamplePool, Welford,
-    state_key,
+    reference_concrete_step, state_key,
 };
 use crate::svm::{
     Gamma, LinearClassifier, MAX_RFF, RffClassifier, RffConfig, SvmConfig, SvmError, SvmScratch,
@@ -98,6 +101,24 @@ pub enum ClusterValue {
     TdOnly,
 }
 
+/// How the concrete one-step Q table Q_c(s, ā) behind δ̂ and V̂ (paper eq. 2) is kept.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum ConcreteQ {
+    /// pearl's own (default): entries keyed by the state and the abstract action's slot; an
+    /// entry not held reads as the abstract value Q̄(s̄, ā) of the interval's snapshot; δ̂ is
+    /// taken against the live table, updated by the steps before it.
+    Live,
+    /// The reference's (`AbstractTDlambdaAgent.add_measure_to_concrete_tderror`): entries keyed
+    /// by the state and the abstract action's label and parameter box (so they survive a split
+    /// of the abstract state, whose children copy the parent's boxes); an entry not held reads
+    /// as 0, the reference's initial value; δ̂ and V̂ are taken against a copy of the table
+    /// frozen at the start of the refinement interval (`_frozen_qtable_s_absa`), while the live
+    /// table goes on learning. Needs [`AgentStorage::memo_frozen`] as long as the memo.
+    Frozen,
+}
+
 /// The agent's hyperparameters (paper tables 1–2; algorithm.md §5). Build with
 /// [`AgentConfig::new`] and change fields.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -161,6 +182,14 @@ pub struct AgentConfig {
     pub min_width: f64,
     /// The classifier of flexible splits.
     pub kernel: Kernel,
+    /// Merge clusters whose J centroids are closer than [`crate::cluster::MERGE_THRESHOLD`]
+    /// (and down to `max_clusters`) before the SVM, as the reference does (default `false`).
+    pub merge_close_clusters: bool,
+    /// The distance-threshold schedule of the Ward cut (default [`ThresholdSchedule::EXACT`];
+    /// the reference's is [`ThresholdSchedule::REFERENCE`]).
+    pub threshold_schedule: ThresholdSchedule,
+    /// How the concrete Q table behind δ̂ is kept (default [`ConcreteQ::Live`]).
+    pub concrete_q: ConcreteQ,
 }
 
 impl AgentConfig {
@@ -197,6 +226,9 @@ impl AgentConfig {
             refine_actions: true,
             min_width: 0.001,
             kernel: Kernel::Linear,
+            merge_close_clusters: false,
+            threshold_schedule: ThresholdSchedule::EXACT,
+            concrete_q: ConcreteQ::Live,
         }
     }
 }
@@ -224,6 +256,9 @@ pub struct AgentStorage<'a, V> {
     pub samples_per_state: usize,
     /// The concrete Q memo (may be empty: every lookup then falls back to the abstract value).
     pub memo: &'a mut [MemoSlot],
+    /// The memo's copy frozen at the start of each refinement interval: as long as `memo` with
+    /// [`ConcreteQ::Frozen`], otherwise unused (may be empty).
+    pub memo_frozen: &'a mut [MemoSlot],
     /// Selection buffer of candidate states (at least `k_cap`; larger keeps the exact top-k
     /// when many states are candidates).
     pub state_candidates: &'a mut [StateCandidate],
@@ -390,7 +425,7 @@ pub struct FlexReport {
     pub too_few_samples: u32,
     /// Skipped: all J values equal.
     pub constant_values: u32,
-    /// Skipped: the clustering gave one cluster.
+    /// Skipped: the clustering gave one cluster (also when merging close clusters left one).
     pub one_cluster: u32,
     /// Skipped: the SVM predicts fewer than two classes on its training points.
     pub one_class_predicted: u32,
@@ -450,6 +485,7 @@ pub struct Agent<'a, V: Value> {
     leaves: LeafStats<'a>,
     pool: SamplePool<'a>,
     memo: ConcreteMemo<'a>,
+    memo_frozen: ConcreteMemo<'a>,
     state_sel: &'a mut [StateCandidate],
     action_sel: &'a mut [ActionCandidate],
     flex: FlexStorage<'a>,
@@ -521,10 +557,14 @@ impl<'a, V: Value> Agent<'a, V> {
             sample_refs,
             samples_per_state,
             memo,
+            memo_frozen,
             state_candidates,
             action_candidates,
             flex,
         } = storage;
+        if cfg.concrete_q == ConcreteQ::Frozen && memo_frozen.len() != memo.len() {
+            return Err(AgentError::StorageTooSmall("memo_frozen"));
+        }
         check_stat_sizes(
             &abstraction,
             snapshot.len(),
@@ -555,6 +595,7 @@ impl<'a, V: Value> Agent<'a, V> {
             leaves: LeafStats::new(leaf_stats),
             pool: SamplePool::new(samples, sample_refs, per_leaf),
             memo: ConcreteMemo::new(memo),
+            memo_frozen: ConcreteMemo::new(memo_frozen),
             state_sel: state_candidates,
             action_sel: action_candidates,
             flex,
@@ -637,10 +678,14 @@ impl<'a, V: Value> Agent<'a, V> {
             sample_refs,
             samples_per_state,
             memo,
+            memo_frozen,
             state_candidates,
             action_candidates,
             flex,
         } = storage;
+        if cfg.concrete_q == ConcreteQ::Frozen && memo_frozen.len() != memo.len() {
+            return Err(AgentError::StorageTooSmall("memo_frozen"));
+        }
         if !state.at_boundary {
             return Err(AgentError::Restore(RestoreError::NotAtBoundary));
         }
@@ -685,6 +730,7 @@ impl<'a, V: Value> Agent<'a, V> {
             leaves: LeafStats::new(leaf_stats),
             pool: SamplePool::new(samples, sample_refs, per_leaf),
             memo: ConcreteMemo::from_slots(memo),
+            memo_frozen: ConcreteMemo::new(memo_frozen),
             state_sel: state_candidates,
             action_sel: action_candidates,
             flex,
@@ -738,6 +784,33 @@ impl<'a, V: Value> Agent<'a, V> {
         for (d, &v) in self.snapshot.iter_mut().zip(q.iter()) {
             *d = v;
         }
+        if self.cfg.concrete_q == ConcreteQ::Frozen {
+            self.memo_frozen.copy_from(&self.memo);
+        }
+    }
+
+    /// The reference's memo key of (state, abstract action): the state's key mixed with the
+    /// action's label and parameter box, so that the children of a split state, which copy the
+    /// parent's boxes, find the parent's entries.
+    fn box_key(&self, state: u64, a: ActionId) -> (u64, u32) {
+        let Some(b) = self.abs.apts().param_box(a) else {
+            return (state, u32::MAX);
+        };
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let n = usize::from(b.n);
+        for j in 0..n {
+            let (lo, hi) = (
+                b.lo.get(j).copied().unwrap_or(0.0),
+                b.hi.get(j).copied().unwrap_or(0.0),
+            );
+            for w in [lo.to_bits(), hi.to_bits()] {
+                for byte in w.to_le_bytes() {
+                    h ^= u64::from(byte);
+                    h = h.wrapping_mul(0x0000_0100_0000_01b3);
+                }
+            }
+        }
+        (state ^ crate::rng::splitmix64(h), u32::from(b.label))
     }
 
     fn snap(&self, a: ActionId) -> V {
@@ -769,15 +842,11 @@ impl<'a, V: Value> Agent<'a, V> {
     ) {
         let gamma = self.cfg.gamma;
         let alpha = self.cfg.alpha;
-        let key = state_key(s);
-        let snap_a = f64::from(self.snap(a).to_f32());
-        let qc = self.memo.get(key, a.0).map_or(snap_a, f64::from);
         let boot_snap = if terminal {
             0.0
         } else {
             f64::from(self.snap_max(next_leaf).to_f32())
         };
-        let delta_hat = r + gamma * boot_snap - qc;
         // The memo's own update bootstraps from the live abstract values (reference
         // `estimate_concrete_qvalue`).
         let boot_live = if terminal {
@@ -785,8 +854,30 @@ impl<'a, V: Value> Agent<'a, V> {
         } else {
             f64::from(self.abs.max_q(next_leaf).to_f32())
         };
-        let qc_new = qc + alpha * (r + gamma * boot_live - qc);
-        self.memo.set(key, a.0, qc_new as f32);
+        let (qc, delta_hat) = match self.cfg.concrete_q {
+            ConcreteQ::Live => {
+                let key = state_key(s);
+                let snap_a = f64::from(self.snap(a).to_f32());
+                let qc = self.memo.get(key, a.0).map_or(snap_a, f64::from);
+                let qc_new = qc + alpha * (r + gamma * boot_live - qc);
+                self.memo.set(key, a.0, qc_new as f32);
+                (qc, r + gamma * boot_snap - qc)
+            }
+            ConcreteQ::Frozen => {
+                let (key, act) = self.box_key(state_key(s), a);
+                reference_concrete_step(
+                    &mut self.memo,
+                    &self.memo_frozen,
+                    key,
+                    act,
+                    r,
+                    boot_live,
+                    boot_snap,
+                    alpha,
+                    gamma,
+                )
+            }
+        };
         // V̂(s) = max_ā [Q(s, ā) + α·δ̂(s, ā)]: the taken action's estimate against the other
         // actions' snapshot values (their δ̂ at s is unobserved, i.e. taken as 0).
         let mut v_hat = qc + alpha * delta_hat;
@@ -1162,7 +1253,7 @@ impl<'a, V: Value> Agent<'a, V> {
         let cut = cluster_values(
             values,
             max_clusters,
-            &ThresholdSchedule::EXACT,
+            &self.cfg.threshold_schedule,
             self.flex.cluster,
             self.flex.steps,
             self.flex.labels,
@@ -1176,6 +1267,29 @@ impl<'a, V: Value> Agent<'a, V> {
             Err(_) => {
                 self.flex_report.failed += 1;
                 return Err(RefineError::NotRefinable);
+            }
+        }
+        if self.cfg.merge_close_clusters {
+            // The reference merges after a first SVM fit that it then discards; merging before
+            // the only fit gives the same classifier.
+            let values = self.flex.values.get(..n).unwrap_or_default();
+            let labels = self.flex.labels.get_mut(..n).unwrap_or_default();
+            match merge_close_clusters(
+                values,
+                labels,
+                MERGE_THRESHOLD,
+                effective_max_clusters(n, max_clusters),
+            ) {
+                Ok(k) if k >= 2 => {}
+                Ok(_) => {
+                    // One cluster left: the reference's SVM fit would fail on one class.
+                    self.flex_report.one_cluster += 1;
+                    return Err(RefineError::NotRefinable);
+                }
+                Err(_) => {
+                    self.flex_report.failed += 1;
+                    return Err(RefineError::NotRefinable);
+                }
             }
         }
         let rows = self.flex.rows.get(..n).unwrap_or_default();
@@ -1407,6 +1521,7 @@ mod tests {
                 sample_refs: &mut self.refs,
                 samples_per_state: 0,
                 memo: &mut self.memo,
+                memo_frozen: &mut [],
                 state_candidates: &mut self.sc,
                 action_candidates: &mut self.ac,
                 flex: FlexStorage::none(),
@@ -1597,6 +1712,66 @@ mod tests {
             Agent::restore(config(), &env, a4.lend(), used, &state).err(),
             Some(AgentError::Restore(RestoreError::Node(0)))
         );
+    }
+
+    #[test]
+    fn beta_follows_its_schedule_in_each_mode() {
+        // TD-to-V: 1, 0.98, … down by beta_decay per refinement phase to beta_min, then flat;
+        // TD-only stays at 1 and V-only at 0 whatever the configured start and decay.
+        for (mode, expect) in [
+            (BetaMode::TdToV, None),
+            (BetaMode::Td, Some(1.0)),
+            (BetaMode::V, Some(0.0)),
+        ] {
+            let env = Corridor::new();
+            let mut arenas = Arenas::<f32>::new(256, 4096);
+            let mut cfg = config();
+            cfg.beta_mode = mode;
+            cfg.beta_start = 0.5;
+            cfg.beta_decay = 0.1;
+            cfg.beta_min = 0.15;
+            let mut agent = Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 3).unwrap();
+            let mut seen = std::vec::Vec::new();
+            for _ in 0..6 {
+                seen.push(agent.beta());
+                let report = agent.refine();
+                assert_eq!(
+                    report.beta,
+                    *seen.last().unwrap(),
+                    "the phase uses the current β"
+                );
+            }
+            seen.push(agent.beta());
+            match expect {
+                Some(b) => assert!(seen.iter().all(|&x| x == b), "{mode:?}: {seen:?}"),
+                None => {
+                    let want = [0.5, 0.4, 0.3, 0.2, 0.15, 0.15, 0.15];
+                    for (got, w) in seen.iter().zip(want) {
+                        assert!((got - w).abs() < 1e-12, "{seen:?}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn frozen_concrete_q_needs_its_storage() {
+        let env = Corridor::new();
+        let mut arenas = Arenas::<f32>::new(256, 4096);
+        let mut cfg = config();
+        cfg.concrete_q = ConcreteQ::Frozen;
+        assert_eq!(
+            Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 1).err(),
+            Some(AgentError::StorageTooSmall("memo_frozen"))
+        );
+        let mut frozen = vec![MemoSlot::EMPTY; 4096];
+        let mut storage = arenas.lend();
+        storage.memo_frozen = &mut frozen;
+        let mut agent = Agent::new(cfg, &env, storage, CORRIDOR_SPLIT, 0, 1).unwrap();
+        let mut env = Corridor::new();
+        let mut streams = Streams::new(1);
+        agent.run(&mut env, &mut streams, 60, |_, _| {});
+        assert!(!agent.memo_slots().iter().all(|m| *m == MemoSlot::EMPTY));
     }
 
     #[test]

@@ -608,6 +608,11 @@ pub struct ThresholdSchedule {
     /// The increment; `0` means the limit of a vanishing step: the smallest threshold `≥ start`
     /// that leaves at most `max_clusters` clusters.
     pub step: f64,
+    /// `true`: the thresholds are the running sum `start + step + step + …` in `f64`, as the
+    /// reference's loop (`distance_threshold += 0.01`) computes them, rather than
+    /// `start + i·step`. The two differ by a few ulps, which matters only when a merge height
+    /// falls between them.
+    pub accumulate: bool,
 }
 
 /// The result of a threshold-schedule cut.
@@ -624,18 +629,27 @@ impl ThresholdSchedule {
     pub const PAPER: ThresholdSchedule = ThresholdSchedule {
         start: 0.1,
         step: 0.001,
+        accumulate: false,
     };
-    /// The reference code's schedule: start 0.1, step 0.01.
+    /// The reference code's schedule: start 0.1, then `+= 0.01` until at most `max_clusters`
+    /// clusters remain (`FlexibleRefinement.find_clusters`), the running sum kept in `f64`.
     pub const REFERENCE: ThresholdSchedule = ThresholdSchedule {
         start: 0.1,
         step: 0.01,
+        accumulate: true,
     };
     /// Start 0.1 and the exact limit of an infinitely fine step (the fewest merges that reach
     /// the cap).
     pub const EXACT: ThresholdSchedule = ThresholdSchedule {
         start: 0.1,
         step: 0.0,
+        accumulate: false,
     };
+
+    /// Most thresholds an accumulating schedule tries before it falls back to the exact cut
+    /// (merge heights of min–max normalised values stay far below `start + MAX_ACCUMULATED·step`
+    /// for the reference's step).
+    pub const MAX_ACCUMULATED: u32 = 1 << 20;
 
     /// Threshold number `i` of the schedule (`start + i·step`, not an accumulated sum).
     pub fn threshold(&self, i: f64) -> f64 {
@@ -677,6 +691,18 @@ impl ThresholdSchedule {
         }
         let exact = h_star.next_up();
         if !(self.step > 0.0 && self.step.is_finite()) {
+            return at(exact);
+        }
+        if self.accumulate {
+            // The reference's loop, one addition at a time; a threshold passes once it is
+            // above h* (then at most k clusters remain).
+            let mut t = self.start;
+            for _ in 0..Self::MAX_ACCUMULATED {
+                if t > h_star {
+                    return at(t);
+                }
+                t += self.step;
+            }
             return at(exact);
         }
         let mut i = math::floor((h_star - self.start) / self.step) + 1.0;
@@ -728,6 +754,126 @@ pub fn cluster_values(
         threshold: cut.threshold,
         n_clusters: k,
     })
+}
+
+/// The reference's centroid distance below which two clusters merge (its `merge_clusters` is
+/// called with the clustering's starting threshold, 0.1).
+pub const MERGE_THRESHOLD: f64 = 0.1;
+
+/// Most clusters [`merge_close_clusters`] handles (labels `0..MAX_MERGE_CLUSTERS`); `max_clusters`
+/// is a `u8`, so a clustering never has more.
+pub const MAX_MERGE_CLUSTERS: usize = 256;
+
+/// Merges clusters of 1-D `values` whose centroids are closer than `threshold`, and keeps merging
+/// while more than `max_clusters` remain, as the reference's `FlexibleRefinement.merge_clusters`
+/// does after its first SVM fit (whose result it then discards, so merging before the only fit is
+/// the same).
+///
+/// Each round computes every cluster's centroid (the mean of its values), finds the closest pair
+/// (the first in row-major order of the distance matrix over the clusters in increasing label
+/// order, as `numpy.argmin` does), stops when that distance is at least `threshold` and at most
+/// `max_clusters` clusters remain, and otherwise gives the larger label's points the smaller
+/// label. Finally labels are renumbered `0..k` in increasing order of the surviving labels.
+///
+/// `labels[i]` is the cluster of `values[i]` and must be below [`MAX_MERGE_CLUSTERS`]; the
+/// slices must be equally long. Returns the number of clusters left (0 for no points).
+///
+/// # Errors
+///
+/// [`ClusterError::ScratchTooSmall`] when `labels` and `values` differ in length, and
+/// [`ClusterError::Internal`] for a label `≥ MAX_MERGE_CLUSTERS`; `labels` is then unchanged.
+pub fn merge_close_clusters(
+    values: &[f32],
+    labels: &mut [u32],
+    threshold: f64,
+    max_clusters: usize,
+) -> Result<usize, ClusterError> {
+    if values.len() != labels.len() {
+        return Err(ClusterError::ScratchTooSmall {
+            needed: values.len(),
+            got: labels.len(),
+        });
+    }
+    if labels.iter().any(|&l| l as usize >= MAX_MERGE_CLUSTERS) {
+        return Err(ClusterError::Internal);
+    }
+    let max_clusters = max_clusters.max(1);
+    let mut sum = [0.0f64; MAX_MERGE_CLUSTERS];
+    let mut count = [0u32; MAX_MERGE_CLUSTERS];
+    let mut live = [0u8; MAX_MERGE_CLUSTERS];
+    loop {
+        sum.fill(0.0);
+        count.fill(0);
+        for (&v, &l) in values.iter().zip(labels.iter()) {
+            let l = l as usize;
+            if let (Some(s), Some(c)) = (sum.get_mut(l), count.get_mut(l)) {
+                *s += f64::from(v);
+                *c += 1;
+            }
+        }
+        let mut k = 0usize;
+        for (l, &c) in count.iter().enumerate() {
+            if c > 0 {
+                if let Some(slot) = live.get_mut(k) {
+                    *slot = l as u8;
+                }
+                k += 1;
+            }
+        }
+        let centroid = |l: usize| -> f64 {
+            let c = count.get(l).copied().unwrap_or(1).max(1);
+            sum.get(l).copied().unwrap_or(0.0) / f64::from(c)
+        };
+        let mut best: Option<(f64, usize, usize)> = None;
+        for i in 0..k {
+            for j in 0..k {
+                if i == j {
+                    continue;
+                }
+                let (li, lj) = (
+                    usize::from(live.get(i).copied().unwrap_or(0)),
+                    usize::from(live.get(j).copied().unwrap_or(0)),
+                );
+                let d = math::abs(centroid(li) - centroid(lj));
+                if best.is_none_or(|(b, _, _)| d < b) {
+                    best = Some((d, li, lj));
+                }
+            }
+        }
+        let Some((d, la, lb)) = best else {
+            break;
+        };
+        if d >= threshold && k <= max_clusters {
+            break;
+        }
+        let (keep, gone) = if la < lb { (la, lb) } else { (lb, la) };
+        for l in labels.iter_mut() {
+            if *l as usize == gone {
+                *l = keep as u32;
+            }
+        }
+    }
+    // Renumber 0..k in increasing order of the surviving labels (numpy.unique order).
+    let mut map = [0u8; MAX_MERGE_CLUSTERS];
+    count.fill(0);
+    for &l in labels.iter() {
+        if let Some(c) = count.get_mut(l as usize) {
+            *c += 1;
+        }
+    }
+    let mut k = 0u32;
+    for (l, &c) in count.iter().enumerate() {
+        if c > 0 {
+            if let Some(m) = map.get_mut(l) {
+                *m = k as u8;
+            }
+            k += 1;
+        }
+    }
+    for l in labels.iter_mut() {
+        *l = u32::from(map.get(*l as usize).copied().unwrap_or(0));
+    }
+    Ok(k as usize)
 }
 
 #[cfg(test)]
@@ -819,13 +965,23 @@ mod tests {
         for sched in [ThresholdSchedule::PAPER, ThresholdSchedule::REFERENCE] {
             for k in 1..8 {
                 let cut = sched.cut(&st, k);
-                // The loop the reference runs, with t_i = start + i·step.
+                // The loop the reference runs: t_i = start + i·step, or (accumulating, as the
+                // reference's `+= 0.01`) the running sum.
                 let mut i = 0.0;
-                while clusters_at(&st, sched.threshold(i)) > k {
+                let mut t = sched.start;
+                let at = |i: f64, t: f64| {
+                    if sched.accumulate {
+                        t
+                    } else {
+                        sched.threshold(i)
+                    }
+                };
+                while clusters_at(&st, at(i, t)) > k {
                     i += 1.0;
+                    t += sched.step;
                 }
-                assert_eq!(cut.threshold, sched.threshold(i), "k={k}");
-                assert_eq!(cut.n_clusters, clusters_at(&st, sched.threshold(i)));
+                assert_eq!(cut.threshold, at(i, t), "k={k}");
+                assert_eq!(cut.n_clusters, clusters_at(&st, at(i, t)));
                 assert!(cut.n_clusters <= k);
             }
         }

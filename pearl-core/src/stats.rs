@@ -421,6 +421,14 @@ impl<'a> ConcreteMemo<'a> {
         }
     }
 
+    /// Makes this memo a copy of `other` (slot by slot, as far as both reach; slots beyond
+    /// `other`'s are emptied). With equally many slots every entry is found at the same place.
+    pub fn copy_from(&mut self, other: &ConcreteMemo<'_>) {
+        for (i, d) in self.slots.iter_mut().enumerate() {
+            *d = other.slots.get(i).copied().unwrap_or(MemoSlot::EMPTY);
+        }
+    }
+
     /// Number of used slots.
     pub fn len(&self) -> usize {
         self.slots.iter().filter(|s| s.used).count()
@@ -430,6 +438,35 @@ impl<'a> ConcreteMemo<'a> {
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
+}
+
+/// One primitive step of the reference's concrete Q table (the agent's
+/// [`ConcreteQ::Frozen`](crate::agent::ConcreteQ::Frozen)): `estimate_concrete_qvalue` updates
+/// the live entry, `Q_c ← Q_c + α·(r + γ·boot_live − Q_c)`, and `add_measure_to_concrete_tderror`
+/// returns the TD error against the frozen copy, `δ̂ = r + γ·boot_frozen − Q_c,frozen`. A missing
+/// entry reads as 0 in both (the reference's initial value). `boot_live` and `boot_frozen` are
+/// the largest abstract Q value of the next abstract state in the live and the frozen table (0
+/// on a terminal step). Returns `(Q_c,frozen, δ̂)`.
+#[allow(clippy::too_many_arguments)]
+pub fn reference_concrete_step(
+    live: &mut ConcreteMemo<'_>,
+    frozen: &ConcreteMemo<'_>,
+    key: u64,
+    action: u32,
+    r: f64,
+    boot_live: f64,
+    boot_frozen: f64,
+    alpha: f64,
+    gamma: f64,
+) -> (f64, f64) {
+    let q = live.get(key, action).map_or(0.0, f64::from);
+    live.set(
+        key,
+        action,
+        (q + alpha * (r + gamma * boot_live - q)) as f32,
+    );
+    let qf = frozen.get(key, action).map_or(0.0, f64::from);
+    (qf, r + gamma * boot_frozen - qf)
 }
 
 #[cfg(test)]

@@ -254,12 +254,23 @@ fn schedule_cut_equals_rerunning_sklearn_rule() {
         let kod = theirs(&pts, 1);
         for sched in [ThresholdSchedule::PAPER, ThresholdSchedule::REFERENCE] {
             for k in [2usize, 3, 4, 8] {
+                // t_i = start + i·step, or the running sum for an accumulating schedule
+                // (the reference's `distance_threshold += 0.01`).
                 let mut i = 0.0;
+                let mut sum = sched.start;
+                let at = |i: f64, sum: f64| {
+                    if sched.accumulate {
+                        sum
+                    } else {
+                        sched.threshold(i)
+                    }
+                };
                 let count = |t: f64| kod.iter().filter(|s| s.2 >= t).count() + 1;
-                while count(sched.threshold(i)) > k {
+                while count(at(i, sum)) > k {
                     i += 1.0;
+                    sum += sched.step;
                 }
-                let t = sched.threshold(i);
+                let t = at(i, sum);
                 let cut = sched.cut(&mine, k);
                 assert_eq!(cut.threshold, t, "seed {seed} k {k}");
                 assert_eq!(cut.n_clusters, count(t));

@@ -155,6 +155,46 @@ pub enum ClusterValue {
     TdOnly,
 }
 
+/// The Ward cut's distance-threshold schedule of flexible refinement.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ThresholdSchedule {
+    /// The smallest threshold ≥ 0.1 that leaves at most `max_clusters` clusters, read off the
+    /// dendrogram (the limit of a vanishing step).
+    Exact,
+    /// The reference's loop: 0.1, then `+= 0.01` until at most `max_clusters` clusters remain
+    /// (it can overshoot and leave fewer).
+    Reference,
+    /// The paper's text: 0.1 in steps of 0.001.
+    Paper,
+}
+
+impl ThresholdSchedule {
+    /// The value of configurations that predate the key.
+    pub fn exact() -> Self {
+        ThresholdSchedule::Exact
+    }
+}
+
+/// How the concrete one-step Q table behind δ̂ and V̂ (paper eq. 2) is kept.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ConcreteQ {
+    /// pearl's: keyed by the abstract action's slot, a missing entry reads as the abstract
+    /// value, δ̂ against the live table.
+    Live,
+    /// The reference's: keyed by the action's label and parameter box, a missing entry reads
+    /// as 0, δ̂ against the table frozen at the start of the refinement interval.
+    Frozen,
+}
+
+impl ConcreteQ {
+    /// The value of configurations that predate the key.
+    pub fn live() -> Self {
+        ConcreteQ::Live
+    }
+}
+
 /// Which Soccer rules (domains.md §4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -203,8 +243,17 @@ pub struct Compat {
     pub td_dispersion: Dispersion,
     /// The value that flexible refinement clusters.
     pub cluster_value: ClusterValue,
-    /// Merge clusters whose centroids are closer than 0.1 after the SVM (reference only).
+    /// Merge clusters whose J centroids are closer than 0.1 (and down to `max_clusters`) before
+    /// the SVM, as the reference's `FlexibleRefinement.merge_clusters` does.
     pub merge_close_clusters: bool,
+    /// The Ward cut's distance-threshold schedule (absent in run directories written before
+    /// the key existed, which ran with `exact`).
+    #[serde(default = "ThresholdSchedule::exact")]
+    pub threshold_schedule: ThresholdSchedule,
+    /// How the concrete Q table behind δ̂ is kept (absent in run directories written before the
+    /// key existed, which ran with `live`).
+    #[serde(default = "ConcreteQ::live")]
+    pub concrete_q: ConcreteQ,
     /// The environment's own time limit (Soccer's 100 macro-steps) is terminal: no bootstrap.
     pub timeout_is_terminal: bool,
 }

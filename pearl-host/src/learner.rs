@@ -33,6 +33,8 @@ pub struct Capacity {
     pub traces: usize,
     /// Concrete-memo slots.
     pub memo: usize,
+    /// Also allocate the memo's frozen copy (`compat.concrete_q = "frozen"`).
+    pub memo_frozen: bool,
     /// Reservoir size per abstract state (flexible refinement).
     pub samples_per_state: usize,
     /// Abstract states that can hold a reservoir in one interval.
@@ -49,6 +51,7 @@ impl Default for Capacity {
             actions: 262_144,
             traces: 64,
             memo: 1 << 18,
+            memo_frozen: false,
             samples_per_state: 1_000,
             sample_states: 1_024,
             candidates: 4_096,
@@ -70,6 +73,7 @@ pub struct OwnedStorage<V> {
     sample_refs: Vec<BlockRef>,
     samples_per_state: usize,
     memo: Vec<MemoSlot>,
+    memo_frozen: Vec<MemoSlot>,
     state_candidates: Vec<StateCandidate>,
     action_candidates: Vec<ActionCandidate>,
     flex_rows: Vec<[f32; MAX_STATE_VARS]>,
@@ -105,6 +109,7 @@ impl<V: Value> OwnedStorage<V> {
             sample_refs: vec![BlockRef::EMPTY; nodes],
             samples_per_state: cap.samples_per_state,
             memo: vec![MemoSlot::EMPTY; cap.memo],
+            memo_frozen: vec![MemoSlot::EMPTY; if cap.memo_frozen { cap.memo } else { 0 }],
             state_candidates: vec![StateCandidate::EMPTY; cap.candidates],
             action_candidates: vec![ActionCandidate::EMPTY; cap.candidates],
             flex_rows: vec![[0.0; MAX_STATE_VARS]; flex_n],
@@ -135,6 +140,7 @@ impl<V: Value> OwnedStorage<V> {
             sample_refs: &mut self.sample_refs,
             samples_per_state: self.samples_per_state,
             memo: &mut self.memo,
+            memo_frozen: &mut self.memo_frozen,
             state_candidates: &mut self.state_candidates,
             action_candidates: &mut self.action_candidates,
             flex: FlexStorage {

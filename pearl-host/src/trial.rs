@@ -143,6 +143,16 @@ pub fn agent_config(cfg: &Config) -> AgentConfig {
         c::ClusterValue::Paper => ClusterValue::Paper,
         c::ClusterValue::TdOnly => ClusterValue::TdOnly,
     };
+    a.merge_close_clusters = cfg.compat.merge_close_clusters;
+    a.threshold_schedule = match cfg.compat.threshold_schedule {
+        c::ThresholdSchedule::Exact => pearl_core::cluster::ThresholdSchedule::EXACT,
+        c::ThresholdSchedule::Reference => pearl_core::cluster::ThresholdSchedule::REFERENCE,
+        c::ThresholdSchedule::Paper => pearl_core::cluster::ThresholdSchedule::PAPER,
+    };
+    a.concrete_q = match cfg.compat.concrete_q {
+        c::ConcreteQ::Live => pearl_core::agent::ConcreteQ::Live,
+        c::ConcreteQ::Frozen => pearl_core::agent::ConcreteQ::Frozen,
+    };
     a.min_width = cfg.min_width;
     a.kernel = match cfg.kernel {
         c::Kernel::Linear => Kernel::Linear,
@@ -194,6 +204,7 @@ pub fn capacity(cfg: &Config) -> Capacity {
         actions: cfg.capacity.apt_nodes as usize,
         samples_per_state: cfg.capacity.samples_per_state as usize,
         sample_states: nodes.min(2_048),
+        memo_frozen: cfg.compat.concrete_q == crate::config::ConcreteQ::Frozen,
         ..Capacity::default()
     }
 }

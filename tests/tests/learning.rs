@@ -85,15 +85,86 @@ fn a_trial_does_not_depend_on_its_neighbours_or_threads() {
 #[test]
 fn uniform_pearl_learns_office() {
     // The reference preset (variables_to_split = 1 as the reference code effectively runs, its
-    // dispersion measures) at a reduced budget of 3 000 episodes, 2 trials: the greedy policy
-    // must reach the goal in most evaluation episodes. The full 10×5 000 experiment is in the
-    // README and the closing note of the issue.
-    let mut cfg = config(Family::Reference, Domain::Office, Variant::Uniform);
-    cfg.episodes = 3_000;
+    // dispersion measures, its frozen concrete Q table) at its budget of 5 000 episodes, 2
+    // trials: the greedy policy must reach the goal in most evaluation episodes. (Until the
+    // frozen table joined the preset this ran 3 000 episodes; with it trial 1 is at 0.76 there,
+    // and at 0.99 at 5 000. The reference code itself is at 0.74 on seed 1 at 1 500 episodes.)
+    let cfg = config(Family::Reference, Domain::Office, Variant::Uniform);
+    assert_eq!(cfg.episodes, 5_000);
     for trial in [1u64, 2] {
         let out = run(&cfg, trial);
         let last = out.evals.last().unwrap().success_rate;
         assert!(last >= 0.8, "trial {trial}: final greedy success {last}");
         assert!(out.abstract_states > 16, "refinement happened");
     }
+}
+
+#[test]
+fn each_reference_switch_changes_a_flexible_run() {
+    // The reference family turns on the three flexible-refinement switches of `[compat]`;
+    // turning any one of them off must change what a seeded run does (so each is wired through
+    // to the agent). The threshold schedule matters only when the reference's 0.01 steps
+    // overshoot past a merge height (2 of the 40 reference fixture cases), which is rare: it is
+    // checked on a 1 000-episode Pinball run (trial 4 differs; 1 000 episodes of Transport or
+    // Soccer trial 4 happen not to), the others on 700 episodes of Office.
+    let short = |domain, episodes| {
+        let mut c = config(Family::Reference, domain, Variant::Flexible);
+        c.episodes = episodes;
+        c.eval_episodes = 10;
+        c
+    };
+    let office = short(Domain::Office, 700);
+    let pinball = short(Domain::Pinball, 1_000);
+    for c in [&office, &pinball] {
+        assert!(c.compat.merge_close_clusters);
+        assert_eq!(
+            c.compat.threshold_schedule,
+            pearl_host::config::ThresholdSchedule::Reference
+        );
+        assert_eq!(c.compat.concrete_q, pearl_host::config::ConcreteQ::Frozen);
+    }
+    let mut merge_off = office.clone();
+    merge_off.compat.merge_close_clusters = false;
+    let mut live_q = office.clone();
+    live_q.compat.concrete_q = pearl_host::config::ConcreteQ::Live;
+    let mut exact_cut = pinball.clone();
+    exact_cut.compat.threshold_schedule = pearl_host::config::ThresholdSchedule::Exact;
+    for (name, base, changed) in [
+        ("merge_close_clusters", &office, &merge_off),
+        ("concrete_q", &office, &live_q),
+        ("threshold_schedule", &pinball, &exact_cut),
+    ] {
+        let (a, b) = (fingerprint(&run(base, 4)), fingerprint(&run(changed, 4)));
+        assert!(a != b, "compat.{name} changed nothing");
+    }
+}
+
+#[test]
+fn seeded_flexible_office_run_learns_and_matches_its_snapshot() {
+    // A flexible run that learns something (the short uniform snapshots above score 0 at every
+    // evaluation): Office, reference preset, trial 1, 2 000 episodes. Its evaluations and sizes
+    // are pinned exactly, its episodes by a hash; and it must have learned.
+    let mut cfg = config(Family::Reference, Domain::Office, Variant::Flexible);
+    cfg.episodes = 2_000;
+    cfg.eval_episodes = 20;
+    let out = run(&cfg, 1);
+    let best = out
+        .evals
+        .iter()
+        .map(|e| e.success_rate)
+        .fold(0.0f64, f64::max);
+    assert!(best >= 0.5, "greedy success never reached 0.5: {best}");
+    let full = fingerprint(&out);
+    let (episodes, rest): (Vec<&str>, Vec<&str>) = full
+        .lines()
+        .partition(|l| !l.starts_with("eval") && !l.starts_with("end"));
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in episodes.join("\n").bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    insta::assert_snapshot!(
+        "office_flexible_reference_trial1",
+        format!("episodes fnv1a {h:016x}\n{}\n", rest.join("\n"))
+    );
 }
