@@ -36,6 +36,9 @@ pub enum Command {
     /// Write the results report (Markdown, figures, tables beside the paper's) from run
     /// directories.
     Report(ReportArgs),
+    /// Write a compact copy of run directories (per trial done.json, eval.csv and the episodes
+    /// in blocks of 100) from which `pearl report` makes the same report.
+    Compact(CompactArgs),
     /// Draw a trial's learned abstract states and greedy actions over a 2-D domain's map.
     Map(MapArgs),
     /// Write a trial's SPA-CAT with its APTs as a Graphviz DOT file.
@@ -119,8 +122,9 @@ pub struct BenchArgs {
     /// The refinement variant.
     #[arg(long, value_enum, default_value_t = Variant::Uniform)]
     pub variant: Variant,
-    /// The preset family.
-    #[arg(long, value_enum, default_value_t = Family::Paper)]
+    /// The preset family: `paper-tables` (the paper's tables taken literally; the default here,
+    /// as before the rename) or `reference`.
+    #[arg(long, value_parser = crate::presets::parse_family, default_value = "paper-tables")]
     pub preset: Family,
     /// Training episodes (default: the preset's reference budget).
     #[arg(long)]
@@ -189,8 +193,10 @@ pub struct TrainArgs {
     /// Continue a run in --out: keep trials that have a done.json, rerun the others.
     #[arg(long)]
     pub resume: bool,
-    /// The preset family: the paper's tables or the reference code's YAML files.
-    #[arg(long, value_enum, default_value_t = Family::Paper)]
+    /// The preset family: `reference` (the reference code's YAML values and behaviour, which
+    /// reproduce the paper's results) or `paper-tables` (the paper's hyperparameter tables taken
+    /// literally; formerly `paper`).
+    #[arg(long, value_parser = crate::presets::parse_family, default_value = "reference")]
     pub preset: Family,
     /// The β schedule of the heterogeneity (the paper's ablations): `td-to-v` anneals β from 1
     /// (the default), `td` fixes β = 1, `v` fixes β = 0. Overrides the preset's `beta_mode`.
@@ -239,12 +245,27 @@ pub struct SummaryArgs {
 /// `pearl report`.
 #[derive(Debug, Args, Clone)]
 pub struct ReportArgs {
-    /// Run directories; grouped by (domain, variant, beta_mode) of their config.toml, the
-    /// directories of one group merged as shards of one experiment.
+    /// Run directories, or compact copies of them (`pearl compact`); grouped by their full
+    /// config.toml (directories with equal configurations are shards of one experiment and are
+    /// merged), each group labelled by what its configuration changes.
     #[arg(required = true, value_name = "RUN_DIR")]
     pub runs: Vec<PathBuf>,
-    /// The output directory: README.md and the figures (PNG and SVG).
-    #[arg(long, default_value = "docs/results")]
+    /// The output directory: README.md and the figures (PNG and SVG). Required: the report is
+    /// written nowhere unless told where (e.g. `--out RUN_DIR/report`).
+    #[arg(long, required = true, value_name = "DIR")]
+    pub out: PathBuf,
+}
+
+/// `pearl compact`.
+#[derive(Debug, Args, Clone)]
+pub struct CompactArgs {
+    /// Finished run directories (shards of one experiment are merged into one setting).
+    #[arg(required = true, value_name = "RUN_DIR")]
+    pub runs: Vec<PathBuf>,
+    /// The output directory: one `<setting>/` per experiment, named after its first run
+    /// directory (config.toml, summary.json, and per trial done.json, eval.csv and curve.csv,
+    /// the episodes in blocks of 100). Required.
+    #[arg(long, required = true, value_name = "DIR")]
     pub out: PathBuf,
 }
 

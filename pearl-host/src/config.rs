@@ -189,7 +189,7 @@ pub struct Capacity {
 }
 
 /// Reference-compatibility switches: where the reference code differs from the paper
-/// (algorithm.md §6). The `paper` presets take the paper's side, the `reference` ones the code's.
+/// (algorithm.md §6). The `paper-tables` presets take the paper's side, the `reference` ones the code's.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Compat {
@@ -290,7 +290,7 @@ pub struct Config {
 /// Where a configuration value came from, for error messages.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Origin {
-    /// An embedded preset, e.g. `paper/office_flexible`.
+    /// An embedded preset, e.g. `paper-tables/office_flexible`.
     Preset(String),
     /// A TOML file, with the 1-based line of the key when known.
     File {
@@ -816,10 +816,10 @@ impl Config {
 mod tests {
     use super::*;
 
-    const BASE: &str = include_str!("../../presets/paper/office_flexible.toml");
+    const BASE: &str = include_str!("../../presets/paper-tables/office_flexible.toml");
 
     fn base() -> Origin {
-        Origin::Preset("paper/office_flexible".into())
+        Origin::Preset("paper-tables/office_flexible".into())
     }
 
     #[test]

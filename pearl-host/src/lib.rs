@@ -9,6 +9,8 @@
 //! - [`runner`]: trials in parallel (rayon), progress bar, resume, shards.
 //! - [`output`]: the files of a run directory, the summary, merging shard directories.
 //! - [`plot`]: learning-curve figures (plotters with an embedded font).
+//! - [`compact`]: the compact per-trial copy of run directories that the report is made from;
+//!   [`stats`]: the Wilcoxon signed-rank test of the report's paired comparisons.
 //! - one module per command: [`train`], [`plot`], [`summary`].
 //! - [`error`]: [`error::HostError`], whose messages name the file, line, key or value at fault.
 #![forbid(unsafe_code)]
@@ -16,6 +18,7 @@
 
 pub mod bench;
 pub mod cli;
+pub mod compact;
 pub mod config;
 pub mod error;
 pub mod export;
@@ -29,6 +32,7 @@ pub mod replay;
 pub mod report;
 pub mod rollout;
 pub mod runner;
+pub mod stats;
 pub mod summary;
 pub mod train;
 pub mod tree_dot;

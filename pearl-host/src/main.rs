@@ -19,6 +19,7 @@ fn main() -> ExitCode {
         Command::Rollout(args) => pearl_host::rollout::run(args),
         Command::Resume(args) => pearl_host::export::resume(args),
         Command::Report(args) => pearl_host::report::run(args).map(drop),
+        Command::Compact(args) => pearl_host::compact::run(args).map(drop),
         Command::Map(args) => pearl_host::map::run(args).map(drop),
         Command::Tree(args) => pearl_host::tree_dot::run(args).map(drop),
     };

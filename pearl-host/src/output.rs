@@ -142,7 +142,10 @@ pub fn eval_csv(records: &[EvalRecord]) -> Vec<u8> {
     )
 }
 
-fn read_csv(path: &Path, header: &[&str]) -> Result<Vec<(u64, csv::StringRecord)>, HostError> {
+pub(crate) fn read_csv(
+    path: &Path,
+    header: &[&str],
+) -> Result<Vec<(u64, csv::StringRecord)>, HostError> {
     let mut r = csv::Reader::from_path(path).map_err(|e| match e.into_kind() {
         csv::ErrorKind::Io(io) => HostError::io("read", path, io),
         other => HostError::parse(path, None, format!("{other:?}")),
@@ -174,7 +177,7 @@ fn read_csv(path: &Path, header: &[&str]) -> Result<Vec<(u64, csv::StringRecord)
     Ok(rows)
 }
 
-fn field<T: std::str::FromStr>(
+pub(crate) fn field<T: std::str::FromStr>(
     path: &Path,
     line: u64,
     rec: &csv::StringRecord,

@@ -1,8 +1,11 @@
 //! Figures: learning curves of one or more runs, mean ± standard deviation over trials.
 //!
-//! Three panels (paper "Metrics"): the training return as a 100-episode moving average, the
-//! greedy success rate at every evaluation, and the number of abstract states. Each run is one
-//! colour: its mean as a line, ± one (population) standard deviation over trials as a band.
+//! Three panels (paper "Metrics"): the training return as the mean of each block of 100
+//! episodes, the greedy success rate at every evaluation, and the number of abstract states at
+//! each block's end (the blocks of [`crate::compact`], so a compact copy draws the same curves).
+//! Each run is one colour: its mean as a line, ± one (population) standard deviation over trials
+//! as a band, clipped to the metric's range (success rates to [0, 1], abstract states to ≥ 0);
+//! the legend gives each run's number of trials and the figure's title says what the band is.
 //! Written as PNG and SVG with plotters, with DejaVu Sans embedded in the binary
 //! (`pearl-host/assets/DejaVuSans.ttf`), so no system font is needed.
 
@@ -13,14 +16,31 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::cli::PlotArgs;
+use crate::compact;
 use crate::error::HostError;
 use crate::output::{self, Experiment};
 
 /// The embedded font (DejaVu Sans 2.37, Bitstream Vera license: `assets/DejaVuSans-LICENSE.txt`).
 const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 
-/// The moving-average window of the training-return panel, in episodes.
-pub const RETURN_WINDOW: usize = 100;
+/// Episodes per point of the training-return and abstract-states curves.
+pub const RETURN_WINDOW: usize = crate::compact::BLOCK;
+
+/// The range of a success rate; its bands are clipped to it.
+pub const SUCCESS_RANGE: (f64, f64) = (0.0, 1.0);
+/// The range of a count (abstract states); its bands are clipped to it.
+pub const COUNT_RANGE: (f64, f64) = (0.0, f64::INFINITY);
+/// The range of a return: unbounded.
+pub const RETURN_RANGE: (f64, f64) = (f64::NEG_INFINITY, f64::INFINITY);
+
+/// The title of a figure of curves over `n` trials (`None`: the curves differ in trials, the
+/// legend says how many each has): what the lines and bands are.
+pub fn band_caption(n: Option<usize>) -> String {
+    match n {
+        Some(n) => format!("mean ± 1 standard deviation over {n} trials"),
+        None => "mean ± 1 standard deviation over the trials (n per curve in the legend)".into(),
+    }
+}
 
 /// At most this many points per drawn curve (longer curves are thinned evenly).
 const MAX_POINTS: usize = 1000;
@@ -57,28 +77,33 @@ pub struct Series {
     pub label: String,
     /// Number of trials in the curves.
     pub n_trials: usize,
-    /// Training return, 100-episode moving average.
+    /// Training return, mean per block of 100 episodes (x: the block's last episode).
     pub ret: Band,
     /// Greedy success rate at each evaluation.
     pub success: Band,
-    /// Abstract states per episode.
+    /// Abstract states at the end of each block of 100 episodes.
     pub states: Band,
 }
 
-/// The trailing moving average of `xs` over `window` values (fewer at the start: the mean of
-/// the values so far).
-pub fn moving_average(xs: &[f64], window: usize) -> Vec<f64> {
-    let window = window.max(1);
-    let mut out = Vec::with_capacity(xs.len());
-    let mut sum = 0.0;
-    for (i, &x) in xs.iter().enumerate() {
-        sum += x;
-        if i >= window {
-            sum -= xs[i - window];
-        }
-        out.push(sum / (i + 1).min(window) as f64);
+impl Band {
+    /// The lower and upper edges of the band, mean ∓ std, clipped to `range` (`lo`, `hi`):
+    /// what [`draw_panel`] fills.
+    pub fn edges(&self, range: (f64, f64)) -> (Vec<f64>, Vec<f64>) {
+        let clip = |y: f64| y.max(range.0).min(range.1);
+        let lower = self
+            .mean
+            .iter()
+            .zip(&self.std)
+            .map(|(m, s)| clip(m - s))
+            .collect();
+        let upper = self
+            .mean
+            .iter()
+            .zip(&self.std)
+            .map(|(m, s)| clip(m + s))
+            .collect();
+        (lower, upper)
     }
-    out
 }
 
 /// Mean and standard deviation over `rows` (one per trial) at each index, up to the shortest
@@ -128,13 +153,17 @@ impl Series {
         let mut eval_x: Option<Vec<f64>> = None;
         let mut ep_x: Option<Vec<f64>> = None;
         for (_, tdir) in &exp.trials {
-            let eps = output::read_episodes(&tdir.join(output::EPISODES_FILE))?;
+            let blocks = compact::read_trial_curve(tdir)?;
             let evals = output::read_evals(&tdir.join(output::EVAL_FILE))?;
-            let r: Vec<f64> = eps.iter().map(|e| e.ret).collect();
-            returns.push(moving_average(&r, RETURN_WINDOW));
-            states.push(eps.iter().map(|e| f64::from(e.abstract_states)).collect());
+            returns.push(blocks.iter().map(|b| b.return_mean).collect());
+            states.push(
+                blocks
+                    .iter()
+                    .map(|b| f64::from(b.abstract_states))
+                    .collect(),
+            );
             success.push(evals.iter().map(|e| e.success_rate).collect());
-            let ex: Vec<f64> = eps.iter().map(|e| f64::from(e.episode)).collect();
+            let ex: Vec<f64> = blocks.iter().map(|b| f64::from(b.episode)).collect();
             if ep_x.as_ref().is_none_or(|x| ex.len() > x.len()) {
                 ep_x = Some(ex);
             }
@@ -187,7 +216,7 @@ fn thin(n: usize) -> Vec<usize> {
     idx
 }
 
-type Panel<'a> = (&'a str, &'a str, fn(&Series) -> &Band);
+type Panel<'a> = (&'a str, &'a str, fn(&Series) -> &Band, (f64, f64));
 
 /// Register the embedded font as plotters' `"sans-serif"` (once per process; later calls do
 /// nothing). Every figure of pearl calls it before drawing text.
@@ -200,19 +229,23 @@ pub fn colour(i: usize) -> RGBColor {
     COLOURS[i % COLOURS.len()]
 }
 
-/// One curve of a [`draw_panel`]: a legend label, a band and its colour.
+/// One curve of a [`draw_panel`]: a legend label, a band, the metric's range and its colour.
 #[derive(Clone, Copy, Debug)]
 pub struct Curve<'a> {
     /// The legend label.
     pub label: &'a str,
     /// Mean ± std to draw.
     pub band: &'a Band,
+    /// The metric's range ([`SUCCESS_RANGE`], [`COUNT_RANGE`], [`RETURN_RANGE`]): the band is
+    /// clipped to it.
+    pub range: (f64, f64),
     /// Line and band colour.
     pub colour: RGBColor,
 }
 
 /// Draw one panel of learning curves into `area`: each curve's mean as a line and ± one
-/// standard deviation as a band, x from 0 to `x_max` (episodes). `unit_y` fixes the y range
+/// standard deviation as a band clipped to the curve's range ([`Band::edges`]), x from 0 to
+/// `x_max` (episodes). `unit_y` fixes the y range
 /// to [−0.02, 1.02] (success rates); otherwise it covers every band with 5 % padding. With
 /// `legend`, the curves' labels are drawn in the lower right corner. A panel without curves
 /// says "no runs".
@@ -233,10 +266,11 @@ pub fn draw_panel<DB: DrawingBackend>(
     let mut y_max = f64::NEG_INFINITY;
     for c in curves {
         let b = c.band;
+        let (lower, upper) = b.edges(c.range);
         for i in 0..b.x.len() {
             if b.mean[i].is_finite() {
-                y_min = y_min.min(b.mean[i] - b.std[i]);
-                y_max = y_max.max(b.mean[i] + b.std[i]);
+                y_min = y_min.min(lower[i]);
+                y_max = y_max.max(upper[i]);
             }
         }
     }
@@ -293,11 +327,9 @@ pub fn draw_panel<DB: DrawingBackend>(
         if idx.is_empty() {
             continue;
         }
-        let mut outline: Vec<(f64, f64)> = idx
-            .iter()
-            .map(|&j| (b.x[j], b.mean[j] + b.std[j]))
-            .collect();
-        outline.extend(idx.iter().rev().map(|&j| (b.x[j], b.mean[j] - b.std[j])));
+        let (lower, upper) = b.edges(c.range);
+        let mut outline: Vec<(f64, f64)> = idx.iter().map(|&j| (b.x[j], upper[j])).collect();
+        outline.extend(idx.iter().rev().map(|&j| (b.x[j], lower[j])));
         chart.draw_series(std::iter::once(Polygon::new(
             outline,
             colour.mix(0.2).filled(),
@@ -382,14 +414,28 @@ fn draw_on<DB: DrawingBackend>(
     series: &[Series],
 ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     root.fill(&WHITE)?;
+    let first = series.first().map(|s| s.n_trials);
+    let same = series.iter().all(|s| Some(s.n_trials) == first);
+    let root = root.titled(&band_caption(first.filter(|_| same)), ("sans-serif", 20))?;
     let panels: [Panel; 3] = [
         (
-            "Training return (100-episode moving average)",
+            "Training return (mean per 100-episode block)",
             "return",
             |s| &s.ret,
+            RETURN_RANGE,
         ),
-        ("Greedy success rate", "success rate", |s| &s.success),
-        ("Abstract states", "abstract states", |s| &s.states),
+        (
+            "Greedy success rate",
+            "success rate",
+            |s| &s.success,
+            SUCCESS_RANGE,
+        ),
+        (
+            "Abstract states (at each block's end)",
+            "abstract states",
+            |s| &s.states,
+            COUNT_RANGE,
+        ),
     ];
     let areas = root.split_evenly((1, 3));
     // One x range for the three panels: the longest run.
@@ -404,13 +450,14 @@ fn draw_on<DB: DrawingBackend>(
     } else {
         0
     };
-    for (p, ((title, ylabel, get), area)) in panels.iter().zip(areas.iter()).enumerate() {
+    for (p, ((title, ylabel, get, range), area)) in panels.iter().zip(areas.iter()).enumerate() {
         let curves: Vec<Curve<'_>> = series
             .iter()
             .enumerate()
             .map(|(i, s)| Curve {
                 label: &s.label,
                 band: get(s),
+                range: *range,
                 colour: colour(i),
             })
             .collect();
@@ -464,9 +511,23 @@ mod tests {
     use super::*;
 
     #[test]
-    fn moving_average_is_trailing() {
-        let m = moving_average(&[1.0, 3.0, 5.0, 7.0], 2);
-        assert_eq!(m, vec![1.0, 2.0, 4.0, 6.0]);
+    fn band_edges_are_clipped_to_the_range() {
+        let b = Band {
+            x: vec![100.0, 200.0, 300.0],
+            mean: vec![0.1, 0.5, 0.95],
+            std: vec![0.3, 0.2, 0.1],
+        };
+        let (lo, hi) = b.edges(SUCCESS_RANGE);
+        assert_eq!(lo, vec![0.0, 0.3, 0.85]);
+        assert_eq!(hi[0], 0.1 + 0.3);
+        assert_eq!(hi[1], 0.5 + 0.2);
+        assert_eq!(hi[2], 1.0);
+        let (lo, _) = b.edges(COUNT_RANGE);
+        assert_eq!(lo[0], 0.0);
+        let (lo, hi) = b.edges(RETURN_RANGE);
+        assert_eq!(lo[0], 0.1 - 0.3);
+        assert!(lo[0] < 0.0);
+        assert_eq!(hi[2], 0.95 + 0.1);
     }
 
     #[test]

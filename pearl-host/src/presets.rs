@@ -1,31 +1,71 @@
 //! The embedded presets: `presets/<family>/<domain>_<variant>.toml` at the repository root,
 //! compiled into the binary with `include_str!` so that `pearl` stands alone.
 //!
-//! - family `paper`: the paper's tables 1 (flexible) and 2 (uniform) (algorithm.md §5), the
-//!   paper's side of every difference in algorithm.md §6;
-//! - family `reference`: the values of the reference code's YAML files
-//!   (`yamls/<domain>_<variant>_0.yaml`) and the reference code's side of algorithm.md §6.
+//! - family `reference` (the default of `pearl train`): the values of the reference code's YAML
+//!   files (`yamls/<domain>_<variant>_0.yaml`) and the reference code's side of algorithm.md §6,
+//!   the settings that reproduce the paper's results;
+//! - family `paper-tables`: the paper's tables 1 (flexible) and 2 (uniform) taken literally
+//!   (algorithm.md §5), the paper's side of every difference in algorithm.md §6. It was called
+//!   `paper` before; that name is refused with a message naming the new one ([`parse_family`]).
+//!
+//! A run directory's `config.toml` holds the resolved configuration, not the family's name, so
+//! run directories written under the old name read as before.
 
 use std::fmt;
 
 use crate::config::{Config, ConfigError, Domain, Origin, Override, Variant};
 
 /// A preset family.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Family {
-    /// The paper's hyperparameter tables.
-    Paper,
-    /// The reference code's YAML files and behaviour.
+    /// The paper's hyperparameter tables taken literally (`paper-tables`).
+    PaperTables,
+    /// The reference code's YAML files and behaviour (`reference`), the default.
     Reference,
 }
 
 impl Family {
-    /// The directory name under `presets/`.
+    /// Every family.
+    pub const ALL: [Family; 2] = [Family::Reference, Family::PaperTables];
+
+    /// The directory name under `presets/`, and the name on the command line.
     pub fn as_str(self) -> &'static str {
         match self {
-            Family::Paper => "paper",
+            Family::PaperTables => "paper-tables",
             Family::Reference => "reference",
         }
+    }
+}
+
+/// Parse a family name as given to `--preset`: `reference` or `paper-tables`. The old name
+/// `paper` is refused with a message that names `paper-tables`.
+///
+/// # Errors
+/// An unknown name (the message lists the families).
+pub fn parse_family(name: &str) -> Result<Family, String> {
+    if let Some(f) = Family::ALL.iter().find(|f| f.as_str() == name) {
+        return Ok(*f);
+    }
+    if name == "paper" {
+        return Err(
+            "the preset family `paper` is now called `paper-tables` (the paper's \
+                    tables 1 and 2 taken literally); use `--preset paper-tables`, or leave \
+                    `--preset` out for `reference`, the settings that reproduce the paper's \
+                    results"
+                .into(),
+        );
+    }
+    Err(format!(
+        "unknown preset family `{name}`; the families are `reference` (the default) and \
+         `paper-tables`"
+    ))
+}
+
+impl std::str::FromStr for Family {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        parse_family(s)
     }
 }
 
@@ -66,52 +106,52 @@ impl Preset {
 /// Every embedded preset.
 pub const PRESETS: &[Preset] = &[
     Preset {
-        family: Family::Paper,
+        family: Family::PaperTables,
         domain: Domain::Office,
         variant: Variant::Uniform,
-        text: include_str!("../../presets/paper/office_uniform.toml"),
+        text: include_str!("../../presets/paper-tables/office_uniform.toml"),
     },
     Preset {
-        family: Family::Paper,
+        family: Family::PaperTables,
         domain: Domain::Office,
         variant: Variant::Flexible,
-        text: include_str!("../../presets/paper/office_flexible.toml"),
+        text: include_str!("../../presets/paper-tables/office_flexible.toml"),
     },
     Preset {
-        family: Family::Paper,
+        family: Family::PaperTables,
         domain: Domain::Pinball,
         variant: Variant::Uniform,
-        text: include_str!("../../presets/paper/pinball_uniform.toml"),
+        text: include_str!("../../presets/paper-tables/pinball_uniform.toml"),
     },
     Preset {
-        family: Family::Paper,
+        family: Family::PaperTables,
         domain: Domain::Pinball,
         variant: Variant::Flexible,
-        text: include_str!("../../presets/paper/pinball_flexible.toml"),
+        text: include_str!("../../presets/paper-tables/pinball_flexible.toml"),
     },
     Preset {
-        family: Family::Paper,
+        family: Family::PaperTables,
         domain: Domain::Transport,
         variant: Variant::Uniform,
-        text: include_str!("../../presets/paper/transport_uniform.toml"),
+        text: include_str!("../../presets/paper-tables/transport_uniform.toml"),
     },
     Preset {
-        family: Family::Paper,
+        family: Family::PaperTables,
         domain: Domain::Transport,
         variant: Variant::Flexible,
-        text: include_str!("../../presets/paper/transport_flexible.toml"),
+        text: include_str!("../../presets/paper-tables/transport_flexible.toml"),
     },
     Preset {
-        family: Family::Paper,
+        family: Family::PaperTables,
         domain: Domain::Soccer,
         variant: Variant::Uniform,
-        text: include_str!("../../presets/paper/soccer_uniform.toml"),
+        text: include_str!("../../presets/paper-tables/soccer_uniform.toml"),
     },
     Preset {
-        family: Family::Paper,
+        family: Family::PaperTables,
         domain: Domain::Soccer,
         variant: Variant::Flexible,
-        text: include_str!("../../presets/paper/soccer_flexible.toml"),
+        text: include_str!("../../presets/paper-tables/soccer_flexible.toml"),
     },
     Preset {
         family: Family::Reference,

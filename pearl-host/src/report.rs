@@ -5,11 +5,19 @@
 //! paper's "Runtime comparison" (`tab:runtimes`), and the episodes needed to reach greedy
 //! success 0.5 and 0.9.
 //!
-//! Run directories are grouped by `(domain, variant, beta_mode)` as read from their
-//! `config.toml`; the directories of one group are shards of one experiment and are merged by
-//! trial index with [`Experiment::open`] (which refuses shards whose configurations differ).
+//! Run directories (or their compact copies, [`crate::compact`]) are grouped by their full
+//! `config.toml`: directories with equal configurations are shards of one experiment, merged by
+//! trial index with [`Experiment::open`]. Experiments of different configurations may stand side
+//! by side (two preset families, a `--set` override): each is labelled by what its configuration
+//! changes that the others do not share ([`labels`]). A section of paired tests compares, per
+//! domain, every two experiments that differ in one thing (the variant, β, the preset family or
+//! one key) by the Wilcoxon signed-rank test over trials paired by index ([`crate::stats`]).
 //! Whatever is missing — a domain without runs, an ablation not run — is said in the report,
 //! never filled in.
+//!
+//! Everything in the report comes from the per-trial data (`done.json`, `eval.csv`, the
+//! episodes in blocks of 100, `summary.json`'s git commit): nothing depends on the machine, the
+//! paths or the time of generation, so the report made from a compact copy is byte-identical.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -20,10 +28,12 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::cli::ReportArgs;
-use crate::config::{BetaMode, Domain, Variant};
+use crate::config::{BetaMode, Config, Domain, Variant};
 use crate::error::HostError;
 use crate::output::{self, Experiment};
 use crate::plot::{self, Curve, Figure, Series};
+use crate::presets::{self, Family};
+use crate::stats;
 use crate::trial::EvalRecord;
 
 /// The paper's table "Abstraction sizes across domains and PEARL-flexible variants"
@@ -61,8 +71,9 @@ pub const PAPER_TRIALS: usize = 50;
 /// The greedy success rates whose first crossing the report tabulates.
 pub const SUCCESS_THRESHOLDS: [f64; 2] = [0.5, 0.9];
 
-/// The identity of an experiment in the report.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// The identity of an experiment in the report: domain, variant, β and the label of what else
+/// its configuration changes (empty when nothing distinguishes it from the others).
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct GroupKey {
     /// The domain.
     pub domain: Domain,
@@ -70,6 +81,9 @@ pub struct GroupKey {
     pub variant: Variant,
     /// How β evolves (the ablation).
     pub beta: BetaMode,
+    /// What else the configuration changes, e.g. `preset=paper-tables` or `kernel=rff` (see
+    /// [`labels`]); empty for a report of one configuration per setting.
+    pub label: String,
 }
 
 fn domain_rank(d: Domain) -> usize {
@@ -95,13 +109,48 @@ fn variant_rank(v: Variant) -> usize {
 }
 
 impl GroupKey {
-    /// Sort key: paper order of domains, then β (TD-to-V, TD, V), then flexible before uniform.
-    fn rank(&self) -> (usize, usize, usize) {
+    /// A key without a label.
+    pub fn plain(domain: Domain, variant: Variant, beta: BetaMode) -> GroupKey {
+        GroupKey {
+            domain,
+            variant,
+            beta,
+            label: String::new(),
+        }
+    }
+
+    /// Sort key: paper order of domains, then β (TD-to-V, TD, V), then flexible before
+    /// uniform, then the label.
+    fn rank(&self) -> (usize, usize, usize, &str) {
         (
             domain_rank(self.domain),
             beta_rank(self.beta),
             variant_rank(self.variant),
+            &self.label,
         )
+    }
+
+    /// Whether the key is the setting `(domain, variant, beta)`, whatever its label.
+    fn is(&self, domain: Domain, variant: Variant, beta: BetaMode) -> bool {
+        self.domain == domain && self.variant == variant && self.beta == beta
+    }
+
+    /// `office flexible TD-to-V`, with ` [label]` when there is one.
+    pub fn name(&self) -> String {
+        let mut n = format!("{} {} {}", self.domain, self.variant, beta_name(self.beta));
+        if !self.label.is_empty() {
+            let _ = write!(n, " [{}]", self.label);
+        }
+        n
+    }
+
+    /// The variant column of the tables: `flexible`, or `flexible (label)`.
+    fn variant_cell(&self) -> String {
+        if self.label.is_empty() {
+            self.variant.to_string()
+        } else {
+            format!("{} ({})", self.variant, self.label)
+        }
     }
 }
 
@@ -124,13 +173,6 @@ pub fn beta_name(b: BetaMode) -> &'static str {
         BetaMode::TdToV => "TD-to-V",
         BetaMode::Td => "TD",
         BetaMode::V => "V",
-    }
-}
-
-impl GroupKey {
-    /// `office flexible TD-to-V`.
-    pub fn name(&self) -> String {
-        format!("{} {} {}", self.domain, self.variant, beta_name(self.beta))
     }
 }
 
@@ -170,10 +212,21 @@ pub struct Reach {
     pub trials: usize,
 }
 
+/// What the paired tests need of one trial.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrialData {
+    /// Final greedy success rate (`done.json`).
+    pub final_success: Option<f64>,
+    /// Episodes to the first evaluation with success ≥ 0.9, if any.
+    pub to_0_9: Option<u32>,
+    /// The bytes of `eval.csv` (two trials with equal bytes learned the same greedy curve).
+    pub eval_bytes: Vec<u8>,
+}
+
 /// One experiment of the report: its key, directories, curves and statistics over trials.
 #[derive(Clone, Debug)]
 pub struct Group {
-    /// Domain, variant, β.
+    /// Domain, variant, β, label.
     pub key: GroupKey,
     /// The merged experiment.
     pub exp: Experiment,
@@ -189,6 +242,10 @@ pub struct Group {
     pub final_success: Option<Stat>,
     /// Per [`SUCCESS_THRESHOLDS`], when it is reached.
     pub reach: Vec<Reach>,
+    /// Per trial index, what the paired tests need.
+    pub trials: BTreeMap<u64, TrialData>,
+    /// The git commits of its `summary.json` files (split at ","), and whether any was dirty.
+    pub commits: (Vec<String>, bool),
 }
 
 /// The episode of the first evaluation in `evals` whose success rate is at least `threshold`.
@@ -199,36 +256,49 @@ pub fn episodes_to_reach(evals: &[EvalRecord], threshold: f64) -> Option<u32> {
         .map(|e| e.episode)
 }
 
+fn series_label(key: &GroupKey) -> String {
+    let mut label = match key.variant {
+        Variant::Flexible => format!("PEARL-flexible {}", beta_name(key.beta)),
+        Variant::Uniform if key.beta == BetaMode::TdToV => "PEARL-uniform".to_string(),
+        Variant::Uniform => format!("PEARL-uniform {}", beta_name(key.beta)),
+    };
+    if !key.label.is_empty() {
+        let _ = write!(label, " [{}]", key.label);
+    }
+    label
+}
+
 impl Group {
-    /// Load the experiment in `dirs` (shards of one experiment).
+    /// Load the experiment in `dirs` (shards of one experiment) under `key`.
     ///
     /// # Errors
     /// See [`Experiment::open`]; a trial's CSV file is missing or malformed.
-    pub fn load(dirs: &[PathBuf]) -> Result<Group, HostError> {
+    pub fn load(dirs: &[PathBuf], key: GroupKey) -> Result<Group, HostError> {
         let exp = Experiment::open(dirs)?;
-        let key = GroupKey {
-            domain: exp.config.domain,
-            variant: exp.config.variant,
-            beta: exp.config.beta_mode,
-        };
-        let label = match key.variant {
-            Variant::Flexible => format!("PEARL-flexible {}", beta_name(key.beta)),
-            Variant::Uniform if key.beta == BetaMode::TdToV => "PEARL-uniform".to_string(),
-            Variant::Uniform => format!("PEARL-uniform {}", beta_name(key.beta)),
-        };
-        let series = Series::load(Some(label), dirs)?;
+        let series = Series::load(Some(series_label(&key)), dirs)?;
         let recs: Vec<&output::DoneRecord> = exp.trials.iter().map(|(r, _)| r).collect();
         let f = |g: fn(&output::DoneRecord) -> Option<f64>| {
             Stat::of(&recs.iter().filter_map(|r| g(r)).collect::<Vec<_>>())
         };
         let mut first: Vec<Vec<f64>> = vec![Vec::new(); SUCCESS_THRESHOLDS.len()];
-        for (_, tdir) in &exp.trials {
-            let evals = output::read_evals(&tdir.join(output::EVAL_FILE))?;
+        let mut trials = BTreeMap::new();
+        for (rec, tdir) in &exp.trials {
+            let path = tdir.join(output::EVAL_FILE);
+            let evals = output::read_evals(&path)?;
             for (i, &t) in SUCCESS_THRESHOLDS.iter().enumerate() {
                 if let Some(e) = episodes_to_reach(&evals, t) {
                     first[i].push(f64::from(e));
                 }
             }
+            let eval_bytes = fs::read(&path).map_err(|e| HostError::io("read", &path, e))?;
+            trials.insert(
+                rec.trial,
+                TrialData {
+                    final_success: rec.final_success,
+                    to_0_9: episodes_to_reach(&evals, 0.9),
+                    eval_bytes,
+                },
+            );
         }
         let reach = SUCCESS_THRESHOLDS
             .iter()
@@ -240,6 +310,23 @@ impl Group {
                 trials: exp.trials.len(),
             })
             .collect();
+        let mut commits: Vec<String> = Vec::new();
+        let mut dirty = false;
+        for d in &exp.dirs {
+            let Some(s) = fs::read_to_string(d.join(output::SUMMARY_FILE))
+                .ok()
+                .and_then(|t| serde_json::from_str::<output::Summary>(&t).ok())
+            else {
+                continue;
+            };
+            for c in s.git_commit.split(',') {
+                if !commits.iter().any(|x| x == c) {
+                    commits.push(c.to_string());
+                }
+            }
+            dirty |= s.git_dirty == Some(true);
+        }
+        commits.sort();
         Ok(Group {
             key,
             states: f(|r| Some(f64::from(r.abstract_states))),
@@ -247,64 +334,347 @@ impl Group {
             wall_s: f(|r| Some(r.wall_s)),
             final_success: f(|r| r.final_success),
             reach,
+            trials,
+            commits: (commits, dirty),
             exp,
             series,
         })
     }
 }
 
-/// Group run directories by `(domain, variant, beta_mode)` of their `config.toml` and load
-/// each group (its directories merged as shards of one experiment).
+/// Group run directories by their full `config.toml`: one entry per distinct configuration,
+/// with its directories (the shards of one experiment), in the order first seen.
 ///
 /// # Errors
-/// A directory is not a run directory; the directories of one group are not shards of one
-/// experiment (their configurations differ in another key: the error names them); a file is
-/// malformed.
-pub fn load_groups(dirs: &[PathBuf]) -> Result<Vec<Group>, HostError> {
-    let mut by_key: BTreeMap<GroupKey, Vec<PathBuf>> = BTreeMap::new();
+/// A directory is not a run directory (no `config.toml`) or its configuration is invalid.
+pub fn group_by_config(dirs: &[PathBuf]) -> Result<Vec<(Config, Vec<PathBuf>)>, HostError> {
+    let mut groups: Vec<(Config, Vec<PathBuf>)> = Vec::new();
     for d in dirs {
         let c = output::read_config(d)?;
-        let key = GroupKey {
-            domain: c.domain,
-            variant: c.variant,
-            beta: c.beta_mode,
-        };
-        by_key.entry(key).or_default().push(d.clone());
-    }
-    by_key.values().map(|d| Group::load(d)).collect()
-}
-
-/// The machine the report is written on: CPU model (`/proc/cpuinfo`) and logical cores.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct Machine {
-    /// The `model name` of `/proc/cpuinfo`, or "unknown".
-    pub cpu: String,
-    /// Logical processors in `/proc/cpuinfo` (or `available_parallelism`).
-    pub cores: usize,
-}
-
-/// Read [`Machine`] from `/proc/cpuinfo`.
-pub fn machine() -> Machine {
-    let text = fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
-    let mut cpu = None;
-    let mut cores = 0;
-    for line in text.lines() {
-        let Some((k, v)) = line.split_once(':') else {
-            continue;
-        };
-        match k.trim() {
-            "model name" if cpu.is_none() => cpu = Some(v.trim().to_string()),
-            "processor" => cores += 1,
-            _ => {}
+        match groups.iter_mut().find(|(g, _)| *g == c) {
+            Some((_, ds)) => ds.push(d.clone()),
+            None => groups.push((c, vec![d.clone()])),
         }
     }
-    if cores == 0 {
-        cores = std::thread::available_parallelism().map_or(0, usize::from);
+    Ok(groups)
+}
+
+/// Every key of `c` as `(dotted key, value)`, strings without quotes.
+fn flat(c: &Config) -> Vec<(String, String)> {
+    fn walk(prefix: &str, t: &toml::Table, out: &mut Vec<(String, String)>) {
+        for (k, v) in t {
+            let key = if prefix.is_empty() {
+                k.clone()
+            } else {
+                format!("{prefix}.{k}")
+            };
+            match v {
+                toml::Value::Table(t) => walk(&key, t, out),
+                toml::Value::String(s) => out.push((key, s.clone())),
+                other => out.push((key, other.to_string())),
+            }
+        }
     }
-    Machine {
-        cpu: cpu.unwrap_or_else(|| "unknown".into()),
-        cores,
+    let mut out = Vec::new();
+    if let Ok(toml::Value::Table(t)) = toml::Value::try_from(c) {
+        walk("", &t, &mut out);
     }
+    out
+}
+
+/// A configuration described against the closest embedded preset: `("preset", family)` then
+/// `(key, value)` for every key where it differs from that preset (with its β; `episodes` is
+/// listed when it is not the preset's budget). The closest family is the one with the fewest
+/// differing keys (ties: `reference`).
+pub fn describe(c: &Config) -> Vec<(String, String)> {
+    let values = flat(c);
+    let mut best: Option<(Family, Vec<String>)> = None;
+    for family in Family::ALL {
+        let Some(mut base) =
+            presets::find(family, c.domain, c.variant).and_then(|p| p.resolve(&[]).ok())
+        else {
+            continue;
+        };
+        base.beta_mode = c.beta_mode;
+        let diff = base.diff(c);
+        if best.as_ref().is_none_or(|(_, d)| diff.len() < d.len()) {
+            best = Some((family, diff));
+        }
+    }
+    let Some((family, mut diff)) = best else {
+        return Vec::new();
+    };
+    diff.sort();
+    let mut out = vec![("preset".to_string(), family.as_str().to_string())];
+    for k in diff {
+        let v = values
+            .iter()
+            .find(|(key, _)| *key == k)
+            .map_or_else(String::new, |(_, v)| v.clone());
+        out.push((k, v));
+    }
+    out
+}
+
+/// The label of each configuration in `configs`: the `key=value` pairs of its [`describe`]
+/// that not every configuration shares, joined by ", " (empty when it has none). Two different
+/// configurations of one (domain, variant, β) always get different labels.
+pub fn labels(configs: &[&Config]) -> Vec<String> {
+    let described: Vec<Vec<(String, String)>> = configs.iter().map(|c| describe(c)).collect();
+    described
+        .iter()
+        .map(|d| {
+            d.iter()
+                .filter(|pair| !described.iter().all(|other| other.contains(pair)))
+                .map(|(k, v)| format!("{k}={v}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        })
+        .collect()
+}
+
+/// Group run directories by their full configuration ([`group_by_config`]), label each group
+/// by what differs ([`labels`]), and load each (its directories merged as shards of one
+/// experiment), sorted in paper order.
+///
+/// # Errors
+/// A directory is not a run directory; shards of one configuration hold the same trial; a file
+/// is malformed.
+pub fn load_groups(dirs: &[PathBuf]) -> Result<Vec<Group>, HostError> {
+    let by_config = group_by_config(dirs)?;
+    let configs: Vec<&Config> = by_config.iter().map(|(c, _)| c).collect();
+    let labels = labels(&configs);
+    let mut groups = by_config
+        .iter()
+        .zip(labels)
+        .map(|((c, d), label)| {
+            let key = GroupKey {
+                domain: c.domain,
+                variant: c.variant,
+                beta: c.beta_mode,
+                label,
+            };
+            Group::load(d, key)
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    groups.sort_by(|a, b| a.key.cmp(&b.key));
+    Ok(groups)
+}
+
+// ------------------------------------------------------------------------------ paired tests
+
+/// The significance level of the verdicts.
+pub const ALPHA: f64 = 0.05;
+
+/// Which way a metric is better.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Better {
+    /// Higher is better (success).
+    Higher,
+    /// Lower is better (episodes to a threshold).
+    Lower,
+}
+
+/// One paired test of a [`Comparison`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct PairedTest {
+    /// The metric's name.
+    pub metric: &'static str,
+    /// Trial indices present in both experiments.
+    pub n_common: usize,
+    /// The test on the differences A − B over the pairs where both values exist, or why there
+    /// is none.
+    pub result: Result<PairedResult, String>,
+}
+
+/// The numbers of a paired test.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PairedResult {
+    /// The Wilcoxon test on the differences.
+    pub w: stats::Wilcoxon,
+    /// Mean of the differences A − B.
+    pub mean: f64,
+    /// Median of the differences A − B.
+    pub median: f64,
+    /// Which way the metric is better.
+    pub better: Better,
+}
+
+impl PairedResult {
+    /// "better" / "worse" (A against B) when p < [`ALPHA`], else "no significant difference".
+    pub fn verdict(&self) -> &'static str {
+        let w = &self.w;
+        if w.n_nonzero == 0 || w.p.is_nan() {
+            return "no significant difference (every pair equal)";
+        }
+        if w.p >= ALPHA {
+            return "no significant difference";
+        }
+        let a_higher = w.r_plus > w.r_minus;
+        match (a_higher, self.better) {
+            (true, Better::Higher) | (false, Better::Lower) => "better",
+            _ => "worse",
+        }
+    }
+}
+
+/// Two experiments of one domain that differ in one thing, and their paired tests.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Comparison {
+    /// The domain.
+    pub domain: Domain,
+    /// A's key.
+    pub a: GroupKey,
+    /// B's key.
+    pub b: GroupKey,
+    /// What differs: (`what`, A's value, B's value), e.g. ("variant", "flexible", "uniform").
+    pub differs: (String, String, String),
+    /// Common trial indices whose `eval.csv` are byte-identical.
+    pub identical: usize,
+    /// Final greedy success, then episodes to greedy success 0.9.
+    pub tests: Vec<PairedTest>,
+}
+
+/// A group's full description: variant, β, then [`describe`].
+fn full_description(g: &Group) -> Vec<(String, String)> {
+    let mut d = vec![
+        ("variant".to_string(), g.key.variant.to_string()),
+        ("β".to_string(), beta_name(g.key.beta).to_string()),
+    ];
+    d.extend(describe(&g.exp.config));
+    d
+}
+
+/// The one key in which `a` and `b` differ, with both values, or `None`.
+fn one_difference(a: &Group, b: &Group) -> Option<(String, String, String)> {
+    let (da, db) = (full_description(a), full_description(b));
+    let mut keys: Vec<&String> = da.iter().chain(&db).map(|(k, _)| k).collect();
+    keys.sort();
+    keys.dedup();
+    let value = |d: &[(String, String)], g: &Group, k: &str| {
+        d.iter()
+            .find(|(key, _)| key == k)
+            .map(|(_, v)| v.clone())
+            .or_else(|| {
+                flat(&g.exp.config)
+                    .into_iter()
+                    .find(|(key, _)| key == k)
+                    .map(|(_, v)| v)
+            })
+            .unwrap_or_default()
+    };
+    let differing: Vec<(String, String, String)> = keys
+        .into_iter()
+        .map(|k| (k.clone(), value(&da, a, k), value(&db, b, k)))
+        .filter(|(_, va, vb)| va != vb)
+        .collect();
+    match differing.as_slice() {
+        [one] => Some(one.clone()),
+        _ => None,
+    }
+}
+
+fn paired_test(
+    metric: &'static str,
+    a: &Group,
+    b: &Group,
+    get: fn(&TrialData) -> Option<f64>,
+    better: Better,
+    require_all: bool,
+) -> PairedTest {
+    let common: Vec<(&TrialData, &TrialData)> = a
+        .trials
+        .iter()
+        .filter_map(|(k, ta)| b.trials.get(k).map(|tb| (ta, tb)))
+        .collect();
+    let n_common = common.len();
+    let missing_a = common.iter().filter(|(ta, _)| get(ta).is_none()).count();
+    let missing_b = common.iter().filter(|(_, tb)| get(tb).is_none()).count();
+    if require_all && (missing_a > 0 || missing_b > 0) {
+        return PairedTest {
+            metric,
+            n_common,
+            result: Err(format!(
+                "not tested: defined for {} of {n_common} trials of A and {} of B",
+                n_common - missing_a,
+                n_common - missing_b
+            )),
+        };
+    }
+    let d: Vec<f64> = common
+        .iter()
+        .filter_map(|(ta, tb)| Some(get(ta)? - get(tb)?))
+        .collect();
+    let result = match (stats::wilcoxon(&d), output::mean_std(&d), stats::median(&d)) {
+        (Some(w), Some((mean, _)), Some(median)) => Ok(PairedResult {
+            w,
+            mean,
+            median,
+            better,
+        }),
+        _ => Err("not tested: no pair has both values".into()),
+    };
+    PairedTest {
+        metric,
+        n_common,
+        result,
+    }
+}
+
+/// The metric names of the paired tests.
+pub const PAIRED_METRICS: [&str; 2] = ["final greedy success", "episodes to success 0.9"];
+
+/// Every pair of experiments of one domain that differ in exactly one thing (variant, β, preset
+/// family or one key) and share trial indices, with their paired tests; A is the one first in
+/// paper order (flexible before uniform, TD-to-V before TD before V).
+pub fn comparisons(groups: &[Group]) -> Vec<Comparison> {
+    let mut out = Vec::new();
+    for (i, a) in groups.iter().enumerate() {
+        for b in groups.iter().skip(i + 1) {
+            if a.key.domain != b.key.domain {
+                continue;
+            }
+            let Some(differs) = one_difference(a, b) else {
+                continue;
+            };
+            let identical = a
+                .trials
+                .iter()
+                .filter(|(k, ta)| {
+                    b.trials
+                        .get(k)
+                        .is_some_and(|tb| tb.eval_bytes == ta.eval_bytes)
+                })
+                .count();
+            let tests = vec![
+                paired_test(
+                    PAIRED_METRICS[0],
+                    a,
+                    b,
+                    |t| t.final_success,
+                    Better::Higher,
+                    false,
+                ),
+                paired_test(
+                    PAIRED_METRICS[1],
+                    a,
+                    b,
+                    |t| t.to_0_9.map(f64::from),
+                    Better::Lower,
+                    true,
+                ),
+            ];
+            out.push(Comparison {
+                domain: a.key.domain,
+                a: a.key.clone(),
+                b: b.key.clone(),
+                differs,
+                identical,
+                tests,
+            });
+        }
+    }
+    out
 }
 
 // ------------------------------------------------------------------------------ figures
@@ -317,14 +687,40 @@ pub const ABLATION_FIGURE: &str = "beta_ablation";
 /// A grid of panels: one column per domain, rows training return and greedy success; each
 /// panel's curves are the groups listed for its domain.
 struct CurvesFigure<'a> {
-    title: &'a str,
+    title: String,
     columns: Vec<(Domain, Vec<&'a Group>)>,
+    /// Distinct labels of the report, for the colours.
+    labels: Vec<String>,
 }
 
 const ROWS: [(&str, &str, bool); 2] = [
-    ("training return (100-ep. moving avg.)", "return", false),
+    ("training return (mean per 100 ep.)", "return", false),
     ("greedy success rate", "success rate", true),
 ];
+
+impl CurvesFigure<'_> {
+    /// A fixed colour per (variant, β), shifted per label, so that one setting has one colour
+    /// in every figure.
+    fn colour(&self, k: &GroupKey) -> usize {
+        let base = match (k.variant, k.beta) {
+            (Variant::Flexible, BetaMode::TdToV) => 0,
+            (Variant::Uniform, BetaMode::TdToV) => 1,
+            (Variant::Flexible, BetaMode::Td) => 2,
+            (Variant::Flexible, BetaMode::V) => 3,
+            (Variant::Uniform, BetaMode::Td) => 4,
+            (Variant::Uniform, BetaMode::V) => 5,
+        };
+        let shift = self.labels.iter().position(|l| *l == k.label).unwrap_or(0);
+        base + 6 * shift
+    }
+
+    /// The figure's title with what the bands are over how many trials.
+    fn titled(what: &str, groups: &[&Group]) -> String {
+        let first = groups.first().map(|g| g.series.n_trials);
+        let same = groups.iter().all(|g| Some(g.series.n_trials) == first);
+        format!("{what}: {}", plot::band_caption(first.filter(|_| same)))
+    }
+}
 
 impl Figure for CurvesFigure<'_> {
     fn draw_on<DB: DrawingBackend>(
@@ -332,7 +728,7 @@ impl Figure for CurvesFigure<'_> {
         root: &DrawingArea<DB, Shift>,
     ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
         root.fill(&WHITE)?;
-        let root = root.titled(self.title, ("sans-serif", 24))?;
+        let root = root.titled(&self.title, ("sans-serif", 24))?;
         let n = self.columns.len().max(1);
         let areas = root.split_evenly((ROWS.len(), n));
         let span = |groups: &[&Group]| {
@@ -364,7 +760,12 @@ impl Figure for CurvesFigure<'_> {
                         } else {
                             &g.series.ret
                         },
-                        colour: plot::colour(curve_colour(g.key)),
+                        range: if *unit {
+                            plot::SUCCESS_RANGE
+                        } else {
+                            plot::RETURN_RANGE
+                        },
+                        colour: plot::colour(self.colour(&g.key)),
                     })
                     .collect();
                 let Some(area) = areas.get(r * n + c) else {
@@ -378,18 +779,6 @@ impl Figure for CurvesFigure<'_> {
     }
 }
 
-/// A fixed colour per (variant, β), so that one setting has one colour in every figure.
-fn curve_colour(k: GroupKey) -> usize {
-    match (k.variant, k.beta) {
-        (Variant::Flexible, BetaMode::TdToV) => 0,
-        (Variant::Uniform, BetaMode::TdToV) => 1,
-        (Variant::Flexible, BetaMode::Td) => 2,
-        (Variant::Flexible, BetaMode::V) => 3,
-        (Variant::Uniform, BetaMode::Td) => 4,
-        (Variant::Uniform, BetaMode::V) => 5,
-    }
-}
-
 // ------------------------------------------------------------------------------ Markdown
 
 fn pm(s: Option<Stat>, digits: usize) -> String {
@@ -399,15 +788,11 @@ fn pm(s: Option<Stat>, digits: usize) -> String {
     }
 }
 
-fn find(groups: &[Group], domain: Domain, variant: Variant, beta: BetaMode) -> Option<&Group> {
-    groups.iter().find(|g| {
-        g.key
-            == GroupKey {
-                domain,
-                variant,
-                beta,
-            }
-    })
+fn find_all(groups: &[Group], domain: Domain, variant: Variant, beta: BetaMode) -> Vec<&Group> {
+    groups
+        .iter()
+        .filter(|g| g.key.is(domain, variant, beta))
+        .collect()
 }
 
 /// What `pearl report` wrote.
@@ -435,79 +820,165 @@ pub fn expected_groups() -> Vec<GroupKey> {
             (Variant::Flexible, BetaMode::Td),
             (Variant::Flexible, BetaMode::V),
         ] {
-            out.push(GroupKey {
-                domain,
-                variant,
-                beta,
-            });
+            out.push(GroupKey::plain(domain, variant, beta));
         }
     }
     out
 }
 
+fn missing_settings(groups: &[Group]) -> Vec<GroupKey> {
+    expected_groups()
+        .into_iter()
+        .filter(|k| !groups.iter().any(|g| g.key.is(k.domain, k.variant, k.beta)))
+        .collect()
+}
+
+fn p_cell(p: f64) -> String {
+    if p.is_nan() {
+        "—".into()
+    } else if p >= 0.001 {
+        format!("{p:.4}")
+    } else {
+        format!("{p:.2e}")
+    }
+}
+
+fn paired_section(w: &mut String, groups: &[Group]) {
+    let _ = writeln!(w, "\n## Paired tests\n");
+    let _ = writeln!(
+        w,
+        "Every two experiments of one domain that differ in one thing (the variant, β, the \
+         preset family or one key), trials paired by index (= seed). Wilcoxon signed-rank test \
+         on the differences A − B, two-sided; zero differences dropped (scipy's \
+         `zero_method=\"wilcox\"`); the exact null distribution for n ≤ 50 pairs without ties or \
+         zeros, the exact permutation test over all sign flips for n ≤ 13 otherwise, else the \
+         normal approximation with tie and continuity correction — `scipy.stats.wilcoxon(a, b, \
+         correction=True, method=\"auto\")` of scipy 1.17.1. The verdict says how A compares \
+         with B: \"better\" or \"worse\" at p < {ALPHA}, else \"no significant difference\". \
+         Episodes to success 0.9 are tested only when every paired trial of both reaches it. \
+         \"identical\": paired trials whose `eval.csv` are byte-identical.\n"
+    );
+    let cmps = comparisons(groups);
+    if cmps.is_empty() {
+        let _ = writeln!(
+            w,
+            "No two experiments of one domain differ in exactly one thing."
+        );
+        return;
+    }
+    let _ = writeln!(
+        w,
+        "| domain | A vs B | metric | n pairs | n non-zero | mean A − B | median A − B | W | p | test | verdict (A) | identical |"
+    );
+    let _ = writeln!(
+        w,
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---|---|---:|"
+    );
+    for c in &cmps {
+        let (what, va, vb) = &c.differs;
+        let name = match what.as_str() {
+            "variant" | "β" => format!("{va} vs {vb}"),
+            _ => format!("{what}={va} vs {what}={vb}"),
+        };
+        let context = {
+            // The setting both share, when it is not said by `name`.
+            let mut parts = Vec::new();
+            if what != "variant" {
+                parts.push(c.a.variant.to_string());
+            }
+            if what != "β" {
+                parts.push(beta_name(c.a.beta).to_string());
+            }
+            let shared: Vec<&str> =
+                c.a.label
+                    .split(", ")
+                    .filter(|p| !p.is_empty() && c.b.label.split(", ").any(|q| q == *p))
+                    .collect();
+            parts.extend(shared.iter().map(|s| (*s).to_string()));
+            parts.join(", ")
+        };
+        for t in &c.tests {
+            let digits = if t.metric == PAIRED_METRICS[0] { 3 } else { 1 };
+            let cells = match &t.result {
+                Ok(r) => format!(
+                    "{} | {} | {:+.*} | {:+.*} | {} | {} | {} | {}",
+                    r.w.n,
+                    r.w.n_nonzero,
+                    digits,
+                    r.mean,
+                    digits,
+                    r.median,
+                    r.w.statistic,
+                    p_cell(r.w.p),
+                    r.w.route.as_str(),
+                    r.verdict()
+                ),
+                Err(why) => format!("{} | — | — | — | — | — | — | {why}", t.n_common),
+            };
+            let _ = writeln!(
+                w,
+                "| {} | {name} ({context}) | {} | {cells} | {}/{} |",
+                c.domain, t.metric, c.identical, t.n_common
+            );
+        }
+    }
+}
+
 /// The Markdown text of the report on `groups`. `figures` says which figures exist
 /// (learning curves, ablation).
-pub fn markdown(
-    groups: &[Group],
-    machine: &Machine,
-    figures: (bool, bool),
-    command: &str,
-) -> String {
+pub fn markdown(groups: &[Group], figures: (bool, bool)) -> String {
     let mut md = String::new();
     let w = &mut md;
     let _ = writeln!(w, "# PEARL in Rust: results\n");
     let _ = writeln!(
         w,
-        "Generated by `{command}` from the run directories listed below; the paper's numbers \
+        "Generated by `pearl report` from the per-trial data of the experiments listed below \
+         (each trial's `done.json`, `eval.csv`, and its training episodes in blocks of 100: \
+         computed from `episodes.csv` in a run directory, read from `curve.csv` in a compact \
+         copy written by `pearl compact`; both give this file exactly). The paper's numbers \
          (AAAI 2026, section \"Empirical Results\" and appendix \"Additional Evaluations\") are \
          copied beside ours. Means ± population standard deviations over trials.\n"
     );
     // Runs.
     let _ = writeln!(w, "## Runs\n");
-    let _ = writeln!(
-        w,
-        "| domain | variant | β | trials | episodes | unfinished | git commit | directories |"
-    );
-    let _ = writeln!(w, "|---|---|---|---:|---:|---:|---|---|");
-    for g in groups {
-        let commits: Vec<String> = g
-            .exp
-            .dirs
-            .iter()
-            .filter_map(|d| {
-                let text = fs::read_to_string(d.join(output::SUMMARY_FILE)).ok()?;
-                let s: output::Summary = serde_json::from_str(&text).ok()?;
-                let short: String = s.git_commit.chars().take(10).collect();
-                Some(if s.git_dirty == Some(true) {
-                    format!("{short} (dirty)")
-                } else {
-                    short
-                })
-            })
-            .collect::<std::collections::BTreeSet<_>>()
-            .into_iter()
-            .collect();
-        let dirs: Vec<String> = g
-            .exp
-            .dirs
-            .iter()
-            .map(|d| format!("`{}`", d.display()))
-            .collect();
+    let labelled = groups.iter().any(|g| !g.key.label.is_empty());
+    if labelled {
         let _ = writeln!(
             w,
-            "| {} | {} | {} | {} | {} | {} | {} | {} |",
+            "The experiments differ in more than domain, variant and β; each is labelled (in \
+             the variant column) by what its configuration changes that the others do not \
+             share: the preset family it is closest to, and each key where it differs from \
+             that preset.\n"
+        );
+    }
+    let _ = writeln!(
+        w,
+        "| domain | variant | β | trials | episodes | unfinished | git commit |"
+    );
+    let _ = writeln!(w, "|---|---|---|---:|---:|---:|---|");
+    for g in groups {
+        let (commits, dirty) = &g.commits;
+        let short: Vec<String> = commits
+            .iter()
+            .map(|c| c.chars().take(10).collect())
+            .collect();
+        let commit = if short.is_empty() {
+            "unknown".to_string()
+        } else if *dirty {
+            format!("{} (dirty)", short.join(", "))
+        } else {
+            short.join(", ")
+        };
+        let _ = writeln!(
+            w,
+            "| {} | {} | {} | {} | {} | {} | {} |",
             g.key.domain,
-            g.key.variant,
+            g.key.variant_cell(),
             beta_name(g.key.beta),
             g.exp.trials.len(),
             g.exp.config.episodes,
             g.exp.unfinished.len(),
-            if commits.is_empty() {
-                "unknown".into()
-            } else {
-                commits.join(", ")
-            },
-            dirs.join(", ")
+            commit
         );
     }
     if groups.is_empty() {
@@ -526,10 +997,9 @@ pub fn markdown(
             few.join(", ")
         );
     }
-    let missing: Vec<String> = expected_groups()
-        .into_iter()
-        .filter(|k| !groups.iter().any(|g| g.key == *k))
-        .map(|k| k.name())
+    let missing: Vec<String> = missing_settings(groups)
+        .iter()
+        .map(GroupKey::name)
         .collect();
     if !missing.is_empty() {
         let _ = writeln!(
@@ -544,9 +1014,11 @@ pub fn markdown(
     if figures.0 {
         let _ = writeln!(
             w,
-            "Training return (100-episode moving average) and greedy success rate, PEARL-flexible \
-             vs PEARL-uniform, mean ± std over trials. The paper's figure also shows MP-DQN and \
-             HyAR, which are not part of this port.\n"
+            "Training return (mean of each block of 100 episodes) and greedy success rate, \
+             PEARL-flexible vs PEARL-uniform: lines are the mean over trials, bands ± 1 \
+             (population) standard deviation over trials, clipped to [0, 1] for success; the \
+             legend gives each curve's number of trials. The paper's figure also shows MP-DQN \
+             and HyAR, which are not part of this port.\n"
         );
         let _ = writeln!(
             w,
@@ -556,8 +1028,8 @@ pub fn markdown(
     let no_main: Vec<&str> = Domain::ALL
         .iter()
         .filter(|d| {
-            find(groups, **d, Variant::Flexible, BetaMode::TdToV).is_none()
-                && find(groups, **d, Variant::Uniform, BetaMode::TdToV).is_none()
+            find_all(groups, **d, Variant::Flexible, BetaMode::TdToV).is_empty()
+                && find_all(groups, **d, Variant::Uniform, BetaMode::TdToV).is_empty()
         })
         .map(|d| d.as_str())
         .collect();
@@ -576,7 +1048,8 @@ pub fn markdown(
             w,
             "PEARL-flexible with β annealed from TD to V (TD-to-V; the paper's \"TD+V\": β = 1 \
              falling by 0.02 per refinement), TD only (β = 1) and V only (β = 0), for the \
-             domains that have ablation runs.\n"
+             domains that have ablation runs; mean ± 1 standard deviation over trials as \
+             above.\n"
         );
         let _ = writeln!(
             w,
@@ -603,16 +1076,11 @@ pub fn markdown(
     );
     let _ = writeln!(w, "|---|---|---|---:|---:|---:|---:|");
     // Every experiment given, and every PEARL-flexible setting of the paper's table.
-    let mut keys: Vec<GroupKey> = groups.iter().map(|g| g.key).collect();
+    let mut keys: Vec<GroupKey> = groups.iter().map(|g| g.key.clone()).collect();
     for (domain, _) in PAPER_ABSTRACTION_SIZES {
         for beta in [BetaMode::TdToV, BetaMode::Td, BetaMode::V] {
-            let k = GroupKey {
-                domain,
-                variant: Variant::Flexible,
-                beta,
-            };
-            if !keys.contains(&k) {
-                keys.push(k);
+            if !keys.iter().any(|k| k.is(domain, Variant::Flexible, beta)) {
+                keys.push(GroupKey::plain(domain, Variant::Flexible, beta));
             }
         }
     }
@@ -626,12 +1094,12 @@ pub fn markdown(
                 || "— (not in the paper)".to_string(),
                 |(_, v)| v[beta_rank(k.beta)].to_string(),
             );
-        let g = find(groups, k.domain, k.variant, k.beta);
+        let g = groups.iter().find(|g| g.key == k);
         let _ = writeln!(
             w,
             "| {} | {} | {} | {} | {} | {} | {} |",
             k.domain,
-            k.variant,
+            k.variant_cell(),
             beta_name(k.beta),
             g.map_or(0, |g| g.exp.trials.len()),
             g.map_or_else(|| "no runs".into(), |g| pm(g.states, 1)),
@@ -648,11 +1116,10 @@ pub fn markdown(
     let _ = writeln!(
         w,
         "Ours: `wall_s` of each trial's `done.json` (one trial on one thread; trials of a run \
-         may have run in parallel and shared the machine, which the run directory does not \
-         record). Machine of this report (the runs do not record theirs; assumed the same): \
-         **{}**, {} logical cores. The paper's times are as printed, on a machine it does not \
-         name, without saying whether they are per trial or per 50 trials.\n",
-        machine.cpu, machine.cores
+         may have run in parallel and shared the machine). The run directories do not record \
+         their machine, so the report names none. The paper's times are as printed, on a \
+         machine it does not name, without saying whether they are per trial or per 50 \
+         trials.\n"
     );
     let _ = writeln!(
         w,
@@ -683,7 +1150,7 @@ pub fn markdown(
             w,
             "| {} | {} | {} | {} | {} | {} | {p} | {mp} | {hy} |",
             g.key.domain,
-            g.key.variant,
+            g.key.variant_cell(),
             beta_name(g.key.beta),
             g.exp.trials.len(),
             g.exp.config.episodes,
@@ -714,45 +1181,52 @@ pub fn markdown(
             w,
             "| {} | {} | {} | {} | {} | {} |",
             g.key.domain,
-            g.key.variant,
+            g.key.variant_cell(),
             beta_name(g.key.beta),
             g.exp.trials.len(),
             pm(g.final_success, 3),
             cells.join(" | ")
         );
     }
+
+    paired_section(w, groups);
     md
 }
 
-/// Write the report on the runs in `dirs` into `out` (created): `README.md` and the figures.
+/// Write the report on the runs in `dirs` (run directories or compact copies) into `out`
+/// (created): `README.md` and the figures.
 ///
 /// # Errors
 /// Loading a group fails (see [`load_groups`]); writing a file or drawing fails.
-pub fn write_report(
-    dirs: &[PathBuf],
-    out: &Path,
-    command: &str,
-) -> Result<ReportOutput, HostError> {
+pub fn write_report(dirs: &[PathBuf], out: &Path) -> Result<ReportOutput, HostError> {
     let groups = load_groups(dirs)?;
     fs::create_dir_all(out).map_err(|e| HostError::io("create directory", out, e))?;
     let mut figures = Vec::new();
-    let has = |d: Domain, v: Variant, b: BetaMode| find(&groups, d, v, b);
+    let mut labels: Vec<String> = groups.iter().map(|g| g.key.label.clone()).collect();
+    labels.sort();
+    labels.dedup();
     // Learning curves: all four domains, flexible and uniform.
-    let curves = CurvesFigure {
-        title: "PEARL-flexible vs PEARL-uniform (mean ± std over trials)",
-        columns: Domain::ALL
-            .iter()
-            .map(|&d| {
-                let gs = [Variant::Flexible, Variant::Uniform]
-                    .into_iter()
-                    .filter_map(|v| has(d, v, BetaMode::TdToV))
-                    .collect();
-                (d, gs)
-            })
-            .collect(),
-    };
-    let have_curves = curves.columns.iter().any(|(_, g)| !g.is_empty());
+    let columns: Vec<(Domain, Vec<&Group>)> = Domain::ALL
+        .iter()
+        .map(|&d| {
+            let gs = groups
+                .iter()
+                .filter(|g| g.key.domain == d && g.key.beta == BetaMode::TdToV)
+                .collect();
+            (d, gs)
+        })
+        .collect();
+    let shown: Vec<&Group> = columns
+        .iter()
+        .flat_map(|(_, g)| g.iter().copied())
+        .collect();
+    let have_curves = !shown.is_empty();
     if have_curves {
+        let curves = CurvesFigure {
+            title: CurvesFigure::titled("PEARL-flexible vs PEARL-uniform", &shown),
+            columns,
+            labels: labels.clone(),
+        };
         let stem = out.join(CURVES_FIGURE);
         plot::render(&curves, &stem, (1800, 860))?;
         figures.push(stem.with_extension("png"));
@@ -762,41 +1236,45 @@ pub fn write_report(
     let columns: Vec<(Domain, Vec<&Group>)> = Domain::ALL
         .iter()
         .filter(|&&d| {
-            has(d, Variant::Flexible, BetaMode::Td).is_some()
-                || has(d, Variant::Flexible, BetaMode::V).is_some()
+            !find_all(&groups, d, Variant::Flexible, BetaMode::Td).is_empty()
+                || !find_all(&groups, d, Variant::Flexible, BetaMode::V).is_empty()
         })
         .map(|&d| {
-            let gs = [BetaMode::TdToV, BetaMode::Td, BetaMode::V]
-                .into_iter()
-                .filter_map(|b| has(d, Variant::Flexible, b))
+            let gs = groups
+                .iter()
+                .filter(|g| g.key.domain == d && g.key.variant == Variant::Flexible)
                 .collect();
             (d, gs)
         })
         .collect();
     let have_ablation = !columns.is_empty();
     if have_ablation {
-        let n = columns.len() as u32;
+        let n = u32::try_from(columns.len()).unwrap_or(4);
+        let shown: Vec<&Group> = columns
+            .iter()
+            .flat_map(|(_, g)| g.iter().copied())
+            .collect();
         let ablation = CurvesFigure {
-            title: "PEARL-flexible, β ablation: TD-to-V, TD (β = 1), V (β = 0)",
+            title: CurvesFigure::titled(
+                "PEARL-flexible, β ablation: TD-to-V, TD (β = 1), V (β = 0)",
+                &shown,
+            ),
             columns,
+            labels,
         };
         let stem = out.join(ABLATION_FIGURE);
         plot::render(&ablation, &stem, ((450 * n).max(900), 860))?;
         figures.push(stem.with_extension("png"));
         figures.push(stem.with_extension("svg"));
     }
-    let md = markdown(&groups, &machine(), (have_curves, have_ablation), command);
+    let md = markdown(&groups, (have_curves, have_ablation));
     let path = out.join("README.md");
     output::write_atomic(&path, md.as_bytes())?;
-    let missing = expected_groups()
-        .into_iter()
-        .filter(|k| !groups.iter().any(|g| g.key == *k))
-        .collect();
     Ok(ReportOutput {
         markdown: path,
         figures,
-        groups: groups.iter().map(|g| g.key).collect(),
-        missing,
+        groups: groups.iter().map(|g| g.key.clone()).collect(),
+        missing: missing_settings(&groups),
     })
 }
 
@@ -805,7 +1283,7 @@ pub fn write_report(
 /// # Errors
 /// See [`write_report`].
 pub fn run(args: &ReportArgs) -> Result<ReportOutput, HostError> {
-    let report = write_report(&args.runs, &args.out, &output::command_line())?;
+    let report = write_report(&args.runs, &args.out)?;
     println!("wrote {}", report.markdown.display());
     for f in &report.figures {
         println!("wrote {}", f.display());
@@ -842,5 +1320,76 @@ mod tests {
         assert_eq!(k, expected_groups());
         assert_eq!(k[0].domain, Domain::Office);
         assert_eq!(k[0].variant, Variant::Flexible);
+    }
+
+    fn preset(family: Family, overrides: &[&str]) -> Config {
+        let o: Vec<crate::config::Override> = overrides
+            .iter()
+            .map(|s| crate::config::Override::from_set(s).unwrap())
+            .collect();
+        presets::find(family, Domain::Office, Variant::Flexible)
+            .unwrap()
+            .resolve(&o)
+            .unwrap()
+    }
+
+    #[test]
+    fn labels_say_what_differs() {
+        let r = preset(Family::Reference, &["episodes=300"]);
+        let p = preset(Family::PaperTables, &["episodes=300"]);
+        let rff = preset(Family::Reference, &["episodes=300", "kernel=\"rff\""]);
+        assert_eq!(
+            describe(&p),
+            vec![
+                ("preset".to_string(), "paper-tables".to_string()),
+                ("episodes".to_string(), "300".to_string())
+            ]
+        );
+        assert_eq!(
+            labels(&[&r, &p, &rff]),
+            vec![
+                "preset=reference",
+                "preset=paper-tables",
+                "preset=reference, kernel=rff"
+            ]
+        );
+        // One configuration per setting: no labels.
+        assert_eq!(labels(&[&r]), vec![""]);
+        // β is its own column, not a label.
+        let td = preset(Family::Reference, &["episodes=300", "beta_mode=\"td\""]);
+        assert_eq!(labels(&[&r, &td]), vec!["", ""]);
+    }
+
+    #[test]
+    fn verdicts_follow_direction_and_level() {
+        let w = |r_plus: f64, r_minus: f64, p: f64| stats::Wilcoxon {
+            n: 10,
+            n_nonzero: 10,
+            r_plus,
+            r_minus,
+            statistic: r_plus.min(r_minus),
+            p,
+            route: stats::Route::Exact,
+        };
+        let r = |w, better| PairedResult {
+            w,
+            mean: 0.0,
+            median: 0.0,
+            better,
+        };
+        assert_eq!(r(w(50.0, 5.0, 0.01), Better::Higher).verdict(), "better");
+        assert_eq!(r(w(50.0, 5.0, 0.01), Better::Lower).verdict(), "worse");
+        assert_eq!(r(w(5.0, 50.0, 0.01), Better::Lower).verdict(), "better");
+        assert_eq!(
+            r(w(50.0, 5.0, 0.06), Better::Higher).verdict(),
+            "no significant difference"
+        );
+        let mut zero = w(0.0, 0.0, f64::NAN);
+        zero.n_nonzero = 0;
+        assert!(
+            r(zero, Better::Higher)
+                .verdict()
+                .contains("every pair equal")
+        );
     }
 }

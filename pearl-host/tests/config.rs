@@ -19,7 +19,7 @@ fn set(args: &[&str]) -> Result<Config, pearl_host::config::ConfigError> {
         .iter()
         .map(|a| Override::from_set(a).expect("KEY=VALUE"))
         .collect();
-    presets::find(Family::Paper, Domain::Office, Variant::Flexible)
+    presets::find(Family::PaperTables, Domain::Office, Variant::Flexible)
         .expect("preset")
         .resolve(&overrides)
 }
@@ -27,7 +27,7 @@ fn set(args: &[&str]) -> Result<Config, pearl_host::config::ConfigError> {
 #[test]
 fn every_preset_parses_and_validates() {
     assert_eq!(PRESETS.len(), 16, "2 families x 4 domains x 2 variants");
-    for family in [Family::Paper, Family::Reference] {
+    for family in [Family::PaperTables, Family::Reference] {
         for domain in Domain::ALL {
             for variant in Variant::ALL {
                 let p = presets::find(family, domain, variant)
@@ -123,7 +123,7 @@ fn unknown_key_is_an_error_naming_it() {
     let path = Path::new("override.toml");
     let text = "alpha = 0.1\n\n[capacity]\nstate_nodes = 100\nbogus = 3\n";
     let overrides = Override::from_file_text(path, text).expect("valid TOML");
-    let e = presets::find(Family::Paper, Domain::Office, Variant::Uniform)
+    let e = presets::find(Family::PaperTables, Domain::Office, Variant::Uniform)
         .expect("preset")
         .resolve(&overrides)
         .unwrap_err();
@@ -135,7 +135,7 @@ fn unknown_key_is_an_error_naming_it() {
     );
 
     // A complete file (a run's config.toml) with an extra key: deny_unknown_fields.
-    let p = presets::find(Family::Paper, Domain::Office, Variant::Uniform).expect("preset");
+    let p = presets::find(Family::PaperTables, Domain::Office, Variant::Uniform).expect("preset");
     let text = p.text.replace("[capacity]", "surprise0 = 1\n[capacity]");
     let e = Config::from_toml_str(
         &text,
@@ -202,7 +202,7 @@ fn train_without_flags_is_office_flexible_paper() {
     let cfg = pearl_host::train::resolve_config(&args).expect("default config");
     assert_eq!(
         cfg,
-        preset(Family::Paper, Domain::Office, Variant::Flexible)
+        preset(Family::PaperTables, Domain::Office, Variant::Flexible)
     );
     let out = pearl_host::train::default_out(&cfg);
     let name = out

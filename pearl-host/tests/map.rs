@@ -35,7 +35,7 @@ fn scratch(name: &str) -> PathBuf {
 
 fn tiny_run(name: &str) -> PathBuf {
     let dir = scratch(name);
-    let cfg = presets::find(Family::Paper, Domain::Office, Variant::Uniform)
+    let cfg = presets::find(Family::PaperTables, Domain::Office, Variant::Uniform)
         .expect("preset")
         .resolve(&[Override::from_set("episodes=200").expect("set")])
         .expect("valid");

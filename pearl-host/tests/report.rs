@@ -1,10 +1,12 @@
 //! `pearl report` on tiny runs made here (Office, uniform, 2 trials × 200 episodes, as two
 //! shards of one experiment): the Markdown and its tables, the figures (PNG and SVG), shard
-//! merging, and missing experiments said plainly.
+//! merging, and missing experiments said plainly; the compact copy (`pearl compact`) gives the
+//! same report byte for byte; two preset families side by side, labelled and paired.
 
 use std::fs;
 use std::path::{Path, PathBuf};
 
+use pearl_host::compact;
 use pearl_host::config::{Config, Domain, Override, Variant};
 use pearl_host::output;
 use pearl_host::presets::{self, Family};
@@ -26,7 +28,7 @@ fn office_uniform(extra: &[&str]) -> Config {
         .iter()
         .map(|a| Override::from_set(a).expect("KEY=VALUE"))
         .collect();
-    presets::find(Family::Paper, Domain::Office, Variant::Uniform)
+    presets::find(Family::PaperTables, Domain::Office, Variant::Uniform)
         .expect("preset")
         .resolve(&overrides)
         .expect("valid")
@@ -75,7 +77,7 @@ fn report_merges_shards_and_writes_tables_and_figures() {
     train(&cfg, &a, 0, 1);
     train(&cfg, &b, 1, 1);
     // An ablation run (β = TD) of the same domain, as flexible.
-    let flex = presets::find(Family::Paper, Domain::Office, Variant::Flexible)
+    let flex = presets::find(Family::PaperTables, Domain::Office, Variant::Flexible)
         .expect("preset")
         .resolve(&[
             Override::from_set("episodes=200").expect("set"),
@@ -86,21 +88,21 @@ fn report_merges_shards_and_writes_tables_and_figures() {
     train(&flex, &td, 0, 2);
 
     let out = dir.join("results");
-    let r = report::write_report(
-        &[a.clone(), b.clone(), td.clone()],
-        &out,
-        "pearl report (test)",
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
+    let r = report::write_report(&[a.clone(), b.clone(), td.clone()], &out)
+        .unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(r.groups.len(), 2, "{:?}", r.groups);
     let md = fs::read_to_string(out.join("README.md")).expect("README.md");
 
-    // The shards are one experiment of 2 trials.
-    let row = md
-        .lines()
-        .find(|l| l.starts_with("| office | uniform | TD-to-V | 2 | 200 |"))
-        .unwrap_or_else(|| panic!("no merged runs row in\n{md}"));
-    assert!(row.contains("shard_a") && row.contains("shard_b"), "{row}");
+    // The shards are one experiment of 2 trials; no path is in the report.
+    assert!(
+        md.lines()
+            .any(|l| l.starts_with("| office | uniform | TD-to-V | 2 | 200 | 0 |")),
+        "no merged runs row in\n{md}"
+    );
+    assert!(
+        !md.contains("shard_a") && !md.contains(&*dir.to_string_lossy()),
+        "{md}"
+    );
 
     // Abstraction sizes: recomputed from the done.json files.
     let mut states = Vec::new();
@@ -140,7 +142,7 @@ fn report_merges_shards_and_writes_tables_and_figures() {
         pm(&wall, 2)
     );
     assert!(md.contains(&wall_row), "no `{wall_row}` in\n{md}");
-    assert!(md.contains("logical cores"), "{md}");
+    assert!(!md.contains("logical cores"), "{md}");
     // Greedy success and the thresholds.
     let reached = |t: f64| {
         let mut n = 0;
@@ -176,8 +178,8 @@ fn report_without_ablation_says_so_and_draws_no_ablation_figure() {
     let run = dir.join("run");
     train(&office_uniform(&[]), &run, 0, 2);
     let out = dir.join("results");
-    let r = report::write_report(std::slice::from_ref(&run), &out, "pearl report (test)")
-        .unwrap_or_else(|e| panic!("{e}"));
+    let r =
+        report::write_report(std::slice::from_ref(&run), &out).unwrap_or_else(|e| panic!("{e}"));
     let md = fs::read_to_string(&r.markdown).expect("README.md");
     assert!(md.contains("No ablation runs"), "{md}");
     assert!(
@@ -190,14 +192,176 @@ fn report_without_ablation_says_so_and_draws_no_ablation_figure() {
 }
 
 #[test]
-fn shards_with_different_configurations_are_refused() {
+fn different_configurations_are_labelled_not_merged() {
     let dir = scratch("mismatch");
     let (a, b) = (dir.join("a"), dir.join("b"));
+    train(&office_uniform(&[]), &a, 0, 2);
+    train(&office_uniform(&["alpha=0.2"]), &b, 0, 2);
+    let out = dir.join("out");
+    let r = report::write_report(&[a, b], &out).unwrap_or_else(|e| panic!("{e}"));
+    let labels: Vec<&str> = r.groups.iter().map(|k| k.label.as_str()).collect();
+    assert_eq!(labels, vec!["", "alpha=0.2"], "{:?}", r.groups);
+    let md = fs::read_to_string(&r.markdown).expect("README.md");
+    assert!(
+        md.contains("| office | uniform (alpha=0.2) | TD-to-V | 2 | 200 |"),
+        "{md}"
+    );
+    // They differ in one key and share trials 0 and 1: paired.
+    assert!(
+        md.contains(
+            "| office | alpha=0.05 vs alpha=0.2 (uniform, TD-to-V) | final greedy success | 2 |"
+        ),
+        "{md}"
+    );
+    let _ = fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn shards_holding_one_trial_twice_are_refused() {
+    let dir = scratch("twice");
+    let (a, b) = (dir.join("a"), dir.join("b"));
     train(&office_uniform(&[]), &a, 0, 1);
-    train(&office_uniform(&["alpha=0.2"]), &b, 1, 1);
-    let e = report::write_report(&[a, b], &dir.join("out"), "test")
-        .expect_err("different configurations in one group")
+    train(&office_uniform(&[]), &b, 0, 1);
+    let e = report::write_report(&[a, b], &dir.join("out"))
+        .expect_err("trial 0 twice")
         .to_string();
-    assert!(e.contains("alpha"), "{e}");
+    assert!(e.contains("trial 0 is in two directories"), "{e}");
+    let _ = fs::remove_dir_all(&dir);
+}
+
+fn same_files(x: &Path, y: &Path) {
+    let mut names: Vec<String> = fs::read_dir(x)
+        .expect("report dir")
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert!(names.contains(&"README.md".to_string()), "{names:?}");
+    assert!(names.iter().any(|n| n.ends_with(".svg")), "{names:?}");
+    for n in &names {
+        let (bx, by) = (fs::read(x.join(n)).expect("file"), fs::read(y.join(n)));
+        assert_eq!(Some(&bx), by.as_ref().ok(), "{n} differs");
+    }
+}
+
+#[test]
+fn report_from_the_compact_copy_is_identical() {
+    let dir = scratch("compact");
+    let cfg = presets::find(Family::Reference, Domain::Office, Variant::Uniform)
+        .expect("preset")
+        .resolve(&[Override::from_set("episodes=250").expect("set")])
+        .expect("valid");
+    // Two shards (250 episodes: the last block is partial) and a flexible run with a β ablation.
+    let (a, b) = (dir.join("office_uniform"), dir.join("office_uniform_b"));
+    train(&cfg, &a, 0, 2);
+    train(&cfg, &b, 2, 1);
+    let flex = |beta: &str| {
+        presets::find(Family::Reference, Domain::Office, Variant::Flexible)
+            .expect("preset")
+            .resolve(&[
+                Override::from_set("episodes=250").expect("set"),
+                Override::from_set(&format!("beta_mode=\"{beta}\"")).expect("set"),
+            ])
+            .expect("valid")
+    };
+    let (f, td) = (dir.join("office_flexible"), dir.join("office_flexible_td"));
+    train(&flex("td-to-v"), &f, 0, 3);
+    train(&flex("td"), &td, 0, 3);
+    // An unfinished trial stays unfinished in the copy.
+    fs::create_dir_all(output::trial_dir(&f, 7)).expect("dir");
+    let runs = vec![a.clone(), b.clone(), f.clone(), td.clone()];
+    let data = dir.join("data");
+    let written = compact::compact(&runs, &data).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(written.len(), 3, "{written:?}");
+    // The shards are one setting; curve.csv holds the blocks; episodes.csv is not copied.
+    let t2 = output::trial_dir(&data.join("office_uniform"), 2);
+    assert!(t2.join(compact::CURVE_FILE).is_file() && !t2.join("episodes.csv").exists());
+    let eps = output::read_episodes(&output::trial_dir(&b, 2).join("episodes.csv")).expect("eps");
+    assert_eq!(
+        compact::read_curve_csv(&t2.join(compact::CURVE_FILE)).expect("curve"),
+        compact::blocks(&eps)
+    );
+    assert_eq!(compact::blocks(&eps).len(), 3);
+    assert!(
+        output::trial_dir(&data.join("office_flexible"), 7)
+            .join(compact::UNFINISHED_FILE)
+            .is_file()
+    );
+    let (full, small) = (dir.join("report_full"), dir.join("report_compact"));
+    report::write_report(&runs, &full).unwrap_or_else(|e| panic!("{e}"));
+    let copies: Vec<PathBuf> = written.clone();
+    report::write_report(&copies, &small).unwrap_or_else(|e| panic!("{e}"));
+    same_files(&full, &small);
+    let md = fs::read_to_string(full.join("README.md")).expect("README.md");
+    assert!(
+        md.contains("| office | flexible | TD-to-V | 3 | 250 | 1 |"),
+        "{md}"
+    );
+    // The β ablation's pairs: TD-to-V vs TD over trials 0..3, identical eval.csv counted.
+    let row = md
+        .lines()
+        .find(|l| l.starts_with("| office | TD-to-V vs TD (flexible) | final greedy success | 3 |"))
+        .unwrap_or_else(|| panic!("no paired row in\n{md}"));
+    let identical = (0..3)
+        .filter(|&k| {
+            let e = |d: &Path| fs::read(output::trial_dir(d, k).join("eval.csv")).expect("eval");
+            e(&f) == e(&td)
+        })
+        .count();
+    assert!(row.ends_with(&format!("| {identical}/3 |")), "{row}");
+    // Compacting again replaces the copy; a directory that is not a copy is refused.
+    compact::compact(&runs, &data).unwrap_or_else(|e| panic!("{e}"));
+    let e = compact::compact(std::slice::from_ref(&a), &dir)
+        .expect_err("office_uniform is a run directory")
+        .to_string();
+    assert!(e.contains("is not a compact copy"), "{e}");
+    let _ = fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn two_preset_families_side_by_side() {
+    let dir = scratch("families");
+    let mk = |family| {
+        presets::find(family, Domain::Office, Variant::Flexible)
+            .expect("preset")
+            .resolve(&[Override::from_set("episodes=200").expect("set")])
+            .expect("valid")
+    };
+    let (r, p) = (dir.join("reference"), dir.join("paper_tables"));
+    train(&mk(Family::Reference), &r, 0, 2);
+    train(&mk(Family::PaperTables), &p, 0, 2);
+    let out = dir.join("out");
+    let rep = report::write_report(&[p.clone(), r.clone()], &out).unwrap_or_else(|e| panic!("{e}"));
+    let labels: Vec<&str> = rep.groups.iter().map(|k| k.label.as_str()).collect();
+    assert_eq!(labels, vec!["preset=paper-tables", "preset=reference"]);
+    let md = fs::read_to_string(&rep.markdown).expect("README.md");
+    for l in labels {
+        assert!(
+            md.contains(&format!("| office | flexible ({l}) | TD-to-V | 2 | 200 |")),
+            "{l}: {md}"
+        );
+    }
+    let row = md
+        .lines()
+        .find(|l| {
+            l.starts_with(
+                "| office | preset=paper-tables vs preset=reference (flexible, TD-to-V) | final greedy success | 2 |",
+            )
+        })
+        .unwrap_or_else(|| panic!("no paired row in\n{md}"));
+    // The p-value is the Wilcoxon test's on the final successes, A − B by trial.
+    let fin = |d: &Path, k| {
+        output::read_done(&output::trial_dir(d, k).join("done.json"))
+            .expect("done")
+            .final_success
+            .expect("evaluated")
+    };
+    let d: Vec<f64> = (0..2).map(|k| fin(&p, k) - fin(&r, k)).collect();
+    let w = pearl_host::stats::wilcoxon(&d).expect("test");
+    assert!(row.contains(&format!("| {} |", w.route.as_str())), "{row}");
+    assert!(
+        row.contains(&format!("| {} | {} |", w.n, w.n_nonzero)),
+        "{row}"
+    );
     let _ = fs::remove_dir_all(&dir);
 }

@@ -16,7 +16,7 @@ use proptest::prelude::*;
 
 /// Office with a tiny budget: 600 episodes, refinement and evaluation every 100.
 fn config(variant: Variant) -> Config {
-    let mut cfg = presets::find(Family::Paper, Domain::Office, variant)
+    let mut cfg = presets::find(Family::PaperTables, Domain::Office, variant)
         .expect("preset")
         .resolve(&[])
         .expect("valid preset");

@@ -39,7 +39,7 @@ fn tiny(extra: &[&str]) -> Config {
         .iter()
         .map(|a| Override::from_set(a).expect("KEY=VALUE"))
         .collect();
-    presets::find(Family::Paper, Domain::Office, Variant::Flexible)
+    presets::find(Family::PaperTables, Domain::Office, Variant::Flexible)
         .expect("preset")
         .resolve(&overrides)
         .expect("valid")

@@ -54,7 +54,7 @@ fn seeded_short_runs_match_their_snapshots() {
         (Domain::Transport, 300),
         (Domain::Soccer, 200),
     ] {
-        let mut cfg = config(Family::Paper, domain, Variant::Uniform);
+        let mut cfg = config(Family::PaperTables, domain, Variant::Uniform);
         cfg.episodes = episodes;
         cfg.eval_every = 100;
         cfg.eval_episodes = 10;
