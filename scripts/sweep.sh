@@ -7,11 +7,15 @@
 #    produced the paper's curves), 50 trials per setting at the reference episode budgets:
 #    every domain (office, pinball, transport, soccer) x {flexible, uniform}
 #    -> runs/reference/<domain>_<variant>, and the beta ablations of PEARL-flexible, beta = 1
-#    (td) and beta = 0 (v) -> runs/reference/<domain>_flexible_<beta>;
-#    report: `pearl report runs/reference/* --out docs/results`.
-# 2. The paper preset family (the paper's tables 1 and 2), PAPER_TRIALS (10) trials per domain
-#    x {flexible, uniform}, no ablations -> runs/paper/...;
-#    report: `pearl report runs/paper/* --out docs/results/paper`.
+#    (td) and beta = 0 (v) -> runs/reference/<domain>_flexible_<beta>.
+# 2. The paper-tables preset family (the paper's tables 1 and 2 taken literally), PAPER_TRIALS
+#    (10) trials per domain x {flexible, uniform}, no ablations -> runs/paper-tables/...
+# 3. The compact per-trial data of both (`pearl compact`: done.json, eval.csv and the episodes
+#    in blocks of 100, a few MB) -> $OUT/data/reference/<setting>, $OUT/data/paper-tables/...,
+#    and the reports made FROM that data, so that the committed report is reproducible from the
+#    committed data alone:
+#      pearl report docs/results/data/reference/*    --out docs/results
+#      pearl report docs/results/data/paper-tables/* --out docs/results/paper-tables
 #
 # Every run uses --resume: killed or stopped, the script continues where it was on the next
 # call (finished trials, those with a done.json, are kept). Overridable by environment:
@@ -51,7 +55,7 @@ run() { # run <out dir> <pearl train arguments...>
     "$PEARL" train "${common[@]}" --out "$out" "$@"
 }
 
-mkdir -p "$RUNS/reference" "$RUNS/paper"
+mkdir -p "$RUNS/reference" "$RUNS/paper-tables"
 for domain in $DOMAINS; do
     for variant in uniform flexible; do
         run "$RUNS/reference/${domain}_${variant}" --preset reference --trials "$TRIALS" \
@@ -64,10 +68,13 @@ for domain in $DOMAINS; do
 done
 for domain in $DOMAINS; do
     for variant in uniform flexible; do
-        run "$RUNS/paper/${domain}_${variant}" --preset paper --trials "$PAPER_TRIALS" \
+        run "$RUNS/paper-tables/${domain}_${variant}" --preset paper-tables --trials "$PAPER_TRIALS" \
             --domain "$domain" --variant "$variant"
     done
 done
 
-"$PEARL" report "$RUNS"/reference/* --out "$OUT"
-"$PEARL" report "$RUNS"/paper/* --out "$OUT/paper"
+for family in reference paper-tables; do
+    "$PEARL" compact "$RUNS/$family"/* --out "$OUT/data/$family"
+done
+"$PEARL" report "$OUT"/data/reference/* --out "$OUT"
+"$PEARL" report "$OUT"/data/paper-tables/* --out "$OUT/paper-tables"

@@ -69,23 +69,26 @@ fn paper_and_reference_values() {
     use Family::*;
     use Variant::*;
     // Paper table 1 vs the reference YAML for Office flexible.
-    let p = preset(Paper, Office, Flexible);
+    let p = preset(PaperTables, Office, Flexible);
     assert_eq!((p.k_cap, p.k_cap_actions, p.max_clusters), (2, 3, 3));
     let r = preset(Reference, Office, Flexible);
     assert_eq!((r.k_cap, r.k_cap_actions, r.max_clusters), (8, 8, 4));
     // Pinball: the paper's decay 0.9997; the reference's 0.998 / ε_min 0 (flexible), 0.999.
-    assert_eq!(preset(Paper, Pinball, Flexible).epsilon_decay, 0.9997);
+    assert_eq!(preset(PaperTables, Pinball, Flexible).epsilon_decay, 0.9997);
     let r = preset(Reference, Pinball, Flexible);
     assert_eq!((r.epsilon_decay, r.epsilon_min), (0.998, 0.0));
     // Both families keep the linear SVM (rbf is approximated only on request: kernel = "rff").
     assert_eq!(r.kernel, Kernel::Linear);
-    assert_eq!(preset(Paper, Pinball, Flexible).kernel, Kernel::Linear);
+    assert_eq!(
+        preset(PaperTables, Pinball, Flexible).kernel,
+        Kernel::Linear
+    );
     assert_eq!(preset(Reference, Pinball, Uniform).epsilon_decay, 0.999);
     // Transport uniform γ: paper 0.99, reference 0.9989 (its typo).
-    assert_eq!(preset(Paper, Transport, Uniform).gamma, 0.99);
+    assert_eq!(preset(PaperTables, Transport, Uniform).gamma, 0.99);
     assert_eq!(preset(Reference, Transport, Uniform).gamma, 0.9989);
     // Soccer: λ = 0, horizon 150, 8 intervals per parameter, 9 initial split variables.
-    let s = preset(Paper, Soccer, Uniform);
+    let s = preset(PaperTables, Soccer, Uniform);
     assert_eq!(
         (s.lambda, s.horizon, s.initial_action_bisections),
         (0.0, 150, 3)
@@ -97,12 +100,16 @@ fn paper_and_reference_values() {
     );
     // Uniform variables_to_split (paper table 2), and the reference bug switch.
     for (d, v) in [(Office, 4), (Pinball, 2), (Transport, 4), (Soccer, 2)] {
-        assert_eq!(preset(Paper, d, Uniform).variables_to_split, v, "{d}");
-        assert!(!preset(Paper, d, Uniform).compat.variables_to_split_bug);
+        assert_eq!(preset(PaperTables, d, Uniform).variables_to_split, v, "{d}");
+        assert!(
+            !preset(PaperTables, d, Uniform)
+                .compat
+                .variables_to_split_bug
+        );
         assert!(preset(Reference, d, Uniform).compat.variables_to_split_bug);
     }
     assert_eq!(
-        preset(Paper, Transport, Flexible).initial_split,
+        preset(PaperTables, Transport, Flexible).initial_split,
         vec![vec![0, 1, 2, 3], vec![2, 3]]
     );
 }
@@ -192,7 +199,7 @@ fn out_of_range_values_are_errors_naming_the_key() {
 }
 
 #[test]
-fn train_without_flags_is_office_flexible_paper() {
+fn train_without_flags_is_office_flexible_reference() {
     let cli = Cli::try_parse_from(["pearl", "train"]).expect("parses");
     let Command::Train(args) = cli.command else {
         panic!("not train")
@@ -200,9 +207,10 @@ fn train_without_flags_is_office_flexible_paper() {
     assert_eq!(args.trials, 10);
     assert_eq!(args.first_trial, 0);
     let cfg = pearl_host::train::resolve_config(&args).expect("default config");
+    assert_eq!(args.preset, Family::Reference);
     assert_eq!(
         cfg,
-        preset(Family::PaperTables, Domain::Office, Variant::Flexible)
+        preset(Family::Reference, Domain::Office, Variant::Flexible)
     );
     let out = pearl_host::train::default_out(&cfg);
     let name = out
