@@ -114,6 +114,69 @@ impl AptNode {
     }
 }
 
+/// The links of APT node `i` of `nodes` (see [`check_structure`]): a used slot; a root, or a
+/// parent of smaller index whose children range holds it; a split node's children after it and
+/// inside `nodes`, each naming it as its parent; a leaf without a first child. At most four
+/// children are looked at.
+fn structure_ok(nodes: &[AptNode], i: u32) -> bool {
+    let Some(node) = nodes.get(i as usize) else {
+        return false;
+    };
+    if !node.is_used() {
+        return false;
+    }
+    let parent_ok = match node.parent() {
+        None => true,
+        Some(p) => {
+            p.0 < i
+                && nodes
+                    .get(p.index())
+                    .and_then(AptNode::children)
+                    .is_some_and(|ch| ch.contains(ActionId(i)))
+        }
+    };
+    if !parent_ok {
+        return false;
+    }
+    match node.children() {
+        Some(ch) => {
+            let end = u64::from(ch.first.0) + u64::from(ch.len);
+            ch.first.0 > i
+                && end <= nodes.len() as u64
+                && ch
+                    .iter()
+                    .all(|c| nodes.get(c.index()).map(|n| n.parent) == Some(i))
+        }
+        None => node.first_child == u32::MAX,
+    }
+}
+
+/// Checks that `nodes` (an APT arena's used slots, as saved) form a forest of trees, before
+/// anything walks them. Linear time and no storage.
+///
+/// Conditions: at most [`MAX_APT_NODES`] nodes, every slot used; a node is a root (no parent)
+/// or names a parent of smaller index whose children range holds it; a split node's children
+/// range lies after it, inside `nodes`, each child naming it as its parent; a leaf has no first
+/// child. As for [`crate::tree::check_structure`], the children ranges are then disjoint and the
+/// child relation is the parent relation, which decreases indices: every node is reached once,
+/// from its own root, and every walk down a tree ends. Which SPA-CAT leaf owns which root is
+/// checked by [`crate::q::check_structure`]; the boxes by [`AptForest::from_parts`].
+///
+/// # Errors
+/// [`RestoreError::TooSmall`]`(Actions)` for more than [`MAX_APT_NODES`] nodes,
+/// [`RestoreError::Apt`] naming the first node whose links are wrong.
+pub fn check_structure(nodes: &[AptNode]) -> Result<(), RestoreError> {
+    if nodes.len() > MAX_APT_NODES {
+        return Err(RestoreError::TooSmall(Arena::Actions));
+    }
+    for i in 0..nodes.len() {
+        if !structure_ok(nodes, i as u32) {
+            return Err(RestoreError::Apt(i as u32));
+        }
+    }
+    Ok(())
+}
+
 /// How a concrete parameter is drawn from an abstract action's box (algorithm.md §2).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -351,17 +414,7 @@ impl<'a> AptForest<'a> {
                 }
             }
         }
-        if let Some(ch) = node.children() {
-            let end = u64::from(ch.first.0) + u64::from(ch.len);
-            if ch.first.0 <= i || end > u64::from(self.len) {
-                return Err(bad);
-            }
-            for c in ch.iter() {
-                if self.node(c).map(|n| n.parent) != Some(i) {
-                    return Err(bad);
-                }
-            }
-        } else if node.first_child != u32::MAX {
+        if !structure_ok(self.nodes(), i) {
             return Err(bad);
         }
         Ok(())

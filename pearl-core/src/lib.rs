@@ -18,6 +18,7 @@
 //!   evaluation, and the resumable state at a refinement boundary.
 //! - [`policy`]: the deployable greedy policy: a validated, zero-copy reader of exported blobs,
 //!   evaluated in `f32` or Q16.16, and the rollout the host and the firmware share.
+//! - [`checksum`]: the CRC-32 trailer of every blob pearl writes (policy, model, checkpoint).
 //! - [`rng`]: the seeded PCG32 generator every random draw comes from.
 //! - [`math`]: the only module that calls `libm`; the [`math::Value`] number type (f32 or Q16.16).
 //!
@@ -44,6 +45,7 @@ extern crate std;
 
 pub mod agent;
 pub mod apt;
+pub mod checksum;
 pub mod cluster;
 pub mod env;
 pub mod math;

@@ -21,14 +21,14 @@
 //! # Wire format (versions [`MIN_VERSION`] ..= [`VERSION`])
 //!
 //! The blob is the [postcard](https://postcard.jamesmunns.com/wire-format) encoding of the
-//! following structure (host side: serde mirror structs; here: a hand-written reader). `u8` and
+//! following structure, followed (version 3) by a checksum trailer (host side: serde mirror structs; here: a hand-written reader). `u8` and
 //! `[u8; N]` are raw bytes, `u16`/`u32` are LEB128 varints, `f32` is 4 bytes little-endian,
 //! `Vec<T>` is a varint length then the elements. Multi-byte indices inside records are `[u8; N]`
 //! little-endian so that every record has a fixed width.
 //!
 //! ```text
 //! magic:       [u8; 4]  = b"PRLP"
-//! version:     u16      = 1 or 2       1: no `rffs` section (every policy without RFF splits)
+//! version:     u16      = 1, 2 or 3    1: no `rffs` section; 3: `rffs` always, then `crc`
 //! domain:      u8                       opaque domain tag (interpreted by envs / host / firmware)
 //! settings:    Vec<u8>  (≤ 16)          opaque domain settings
 //! horizon:     u32                      step cap of one episode (the agent's `horizon`)
@@ -55,10 +55,19 @@
 //!                                       their variables in `cvars`, their values in `cvalues`:
 //!                                       offset[nf], scale[nf], projection[D][nf], phase[D],
 //!                                       amplitude (√(2/D)), weights[nc][D], bias[nc]
+//!                                       (versions 2 and 3; empty when the tree has no RFF split)
+//! crc:         [u8; 4]  version 3 only: CRC-32/ISO-HDLC of every byte before it, little-endian
+//!                                       ([`crate::checksum`])
 //! ```
 //!
-//! The host writes version 1 whenever the tree has no RFF split, so that readers of version 1
-//! (firmware built before version 2) keep reading every linear policy; this reader takes both.
+//! The host writes version 3, with or without RFF splits. This reader also takes the versions
+//! written before it, 1 (a policy without RFF splits) and 2 (with them), which have no checksum:
+//! they are validated as before, but a flipped bit that leaves them well-formed is not detected
+//! (re-export such a policy to get the checksum). A version-3 blob is refused with
+//! [`DecodeError::ChecksumMismatch`] before anything else is read from it when its trailer is
+//! not the CRC-32 of its bytes; a flipped bit in the version byte itself turns 3 into 1 or 2
+//! (the blob then has trailing bytes) or into an unsupported version, so every single flipped bit
+//! of a version-3 blob is refused.
 //! RFF splits are read only with the `policy-rff` feature (about 1.2 KB of flash on a
 //! Cortex-M0); without it a blob with RFF classifiers is refused with
 //! [`DecodeError::RffNotEnabled`].
@@ -66,7 +75,7 @@
 //! # Validation
 //!
 //! [`Policy::from_bytes`] rejects, with a [`DecodeError`] and never a panic: a wrong magic or
-//! version; a truncated blob, an over-long or overflowing varint, trailing bytes; counts above
+//! version; a version-3 blob whose checksum does not match; a truncated blob, an over-long or overflowing varint, trailing bytes; counts above
 //! their limits; a kind, label or variable out of range; non-finite or unordered bounds,
 //! thresholds or weights; a box outside its label's bounds; any index out of its section. The
 //! tree must be in canonical breadth-first form: the internal nodes, in index order, own the
@@ -86,6 +95,7 @@
 //! error below `1e-4` including the Q16.16 rounding of the constants).
 
 use crate::apt::Sampling;
+use crate::checksum::{self, CRC_BYTES, TrailerError};
 use crate::env::Env;
 use crate::math::{self, Fix, Value};
 use crate::rng::Pcg32;
@@ -99,11 +109,13 @@ use crate::tree::{MAX_AXIS_VARS, MAX_NODES, integer_range};
 
 /// The blob's first four bytes.
 pub const MAGIC: [u8; 4] = *b"PRLP";
-/// The newest format version this module reads (bumped deliberately when the layout changes):
-/// version 2 added RFF splits.
-pub const VERSION: u16 = 2;
-/// The oldest format version this module reads (version 1: no RFF section).
+/// The newest format version this module reads and the host writes (bumped deliberately when
+/// the layout changes): version 2 added RFF splits, version 3 the CRC-32 trailer.
+pub const VERSION: u16 = 3;
+/// The oldest format version this module reads (version 1: no RFF section, no checksum).
 pub const MIN_VERSION: u16 = 1;
+/// The first format version with the CRC-32 trailer ([`crate::checksum`]).
+pub const CHECKSUM_VERSION: u16 = 3;
 /// Most bytes of opaque domain settings.
 pub const MAX_SETTINGS: usize = 16;
 /// Deepest tree accepted (a leaf's depth, the root being 0).
@@ -144,6 +156,8 @@ pub enum Section {
     ClassifierValues,
     /// The random-Fourier-feature classifier records (version 2).
     Rff,
+    /// The CRC-32 trailer (version 3).
+    Checksum,
 }
 
 impl core::fmt::Display for Section {
@@ -160,6 +174,7 @@ impl core::fmt::Display for Section {
             Section::ClassifierVars => "classifier variables",
             Section::ClassifierValues => "classifier values",
             Section::Rff => "RFF classifiers",
+            Section::Checksum => "checksum",
         })
     }
 }
@@ -194,6 +209,14 @@ pub enum DecodeError {
     /// The blob has RFF splits, which this build reads only with pearl-core's `policy-rff`
     /// feature.
     RffNotEnabled,
+    /// The CRC-32 trailer (version 3) is not the checksum of the blob's bytes: the blob was
+    /// damaged after it was written.
+    ChecksumMismatch {
+        /// The checksum stored in the blob.
+        stored: u32,
+        /// The checksum of the blob's bytes.
+        computed: u32,
+    },
 }
 
 impl core::fmt::Display for DecodeError {
@@ -220,6 +243,11 @@ impl core::fmt::Display for DecodeError {
             DecodeError::RffNotEnabled => f.write_str(
                 "the policy has RFF splits; this build reads them only with pearl-core's \
                  `policy-rff` feature",
+            ),
+            DecodeError::ChecksumMismatch { stored, computed } => write!(
+                f,
+                "checksum mismatch (stored CRC-32 {stored:08x}, the bytes give {computed:08x}): \
+                 the policy is damaged; export it again from its run (`pearl export`)"
             ),
         }
     }
@@ -316,6 +344,7 @@ pub struct LeafAction {
 #[derive(Clone, Debug)]
 pub struct Policy<'a> {
     bytes: &'a [u8],
+    version: u16,
     domain: u8,
     settings: Span,
     horizon: u32,
@@ -511,6 +540,23 @@ impl<'a> Policy<'a> {
         if !(MIN_VERSION..=VERSION).contains(&version) {
             return Err(DecodeError::UnsupportedVersion(version));
         }
+        // Version 3: the trailer first, then the rest is read from the bytes before it.
+        let bytes = if version >= CHECKSUM_VERSION {
+            r.section = Section::Checksum;
+            if bytes.len() < r.pos + CRC_BYTES {
+                return Err(DecodeError::Truncated(Section::Checksum));
+            }
+            checksum::verify(bytes).map_err(|e| match e {
+                TrailerError::Missing => DecodeError::Truncated(Section::Checksum),
+                TrailerError::Mismatch { stored, computed } => {
+                    DecodeError::ChecksumMismatch { stored, computed }
+                }
+            })?
+        } else {
+            bytes
+        };
+        r.buf = bytes;
+        r.section = Section::Header;
         let domain = r.u8()?;
         r.section = Section::Settings;
         let settings = r.records(MAX_SETTINGS, 1)?;
@@ -598,6 +644,7 @@ impl<'a> Policy<'a> {
 
         let mut p = Policy {
             bytes,
+            version,
             domain,
             settings,
             horizon,
@@ -960,9 +1007,14 @@ impl<'a> Policy<'a> {
     pub fn depth(&self) -> usize {
         self.depth as usize
     }
-    /// The blob this policy reads.
+    /// The blob this policy reads, without its checksum trailer (version 3).
     pub fn bytes(&self) -> &'a [u8] {
         self.bytes
+    }
+    /// The blob's format version ([`MIN_VERSION`]..=[`VERSION`]; only version
+    /// [`CHECKSUM_VERSION`] and later carry a checksum).
+    pub fn version(&self) -> u16 {
+        self.version
     }
 
     /// Whether the blob's state and action spaces are those of `state` and `actions` (same

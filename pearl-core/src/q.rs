@@ -678,6 +678,56 @@ impl<'a, V: Value> Abstraction<'a, V> {
     }
 }
 
+/// Checks the links of a saved abstraction before anything walks it, in linear time and
+/// without storage: `nodes` is a tree ([`crate::tree::check_structure`]), `apts` a forest
+/// ([`crate::apt::check_structure`]) whose owners are nodes of the tree, and every SPA-CAT leaf
+/// has its `n_labels` APT roots at `first_action + l`, each a root of label `l` owned by that
+/// leaf (so no two leaves share an APT, and walking every leaf's APTs visits each APT node at
+/// most once). Returns the number of SPA-CAT leaves.
+///
+/// This is the part of [`Abstraction::from_parts`]'s validation that needs neither the split
+/// rule nor the spaces' bounds; readers of saved models that only draw or inspect them (the
+/// host's `pearl tree`) run it on load.
+///
+/// # Errors
+/// [`RestoreError::NoActions`] for `n_labels = 0`, those of the two structure checks, and
+/// [`RestoreError::Apt`] (an owner out of range) or [`RestoreError::LeafData`] (a leaf whose
+/// APT roots are missing or not its own).
+pub fn check_structure(
+    nodes: &[Node],
+    apts: &[AptNode],
+    n_labels: usize,
+) -> Result<u16, RestoreError> {
+    if n_labels == 0 {
+        return Err(RestoreError::NoActions);
+    }
+    let leaves = crate::tree::check_structure(nodes)?;
+    crate::apt::check_structure(apts)?;
+    for (i, a) in apts.iter().enumerate() {
+        if a.owner().index() >= nodes.len() {
+            return Err(RestoreError::Apt(i as u32));
+        }
+    }
+    for (i, node) in nodes.iter().enumerate() {
+        let Node::Leaf { data, .. } = node else {
+            continue;
+        };
+        let leaf = NodeId(i as u16);
+        let bad = RestoreError::LeafData(leaf.0);
+        for l in 0..n_labels {
+            let root = u64::from(data.first_action.0) + l as u64;
+            let a = usize::try_from(root)
+                .ok()
+                .and_then(|r| apts.get(r))
+                .ok_or(bad)?;
+            if a.parent().is_some() || usize::from(a.label()) != l || a.owner() != leaf {
+                return Err(bad);
+            }
+        }
+    }
+    Ok(leaves)
+}
+
 /// The number of nodes and of leaves of the APT rooted at `root`, by an explicit walk (no
 /// recursion, no scratch): descend to first children, climb through parent links. `None` when
 /// the walk would leave the used part or exceed the arena's size (a validated forest never

@@ -363,6 +363,122 @@ impl core::fmt::Display for RestoreError {
 
 impl core::error::Error for RestoreError {}
 
+/// The children range of a split node (`None` for a leaf or an empty slot): `2^n_vars`
+/// children for an axis split (`n_vars` capped at [`MAX_AXIS_VARS`]), `n_children` for a
+/// classifier or RFF split.
+fn children_of(node: &Node) -> Option<Children> {
+    match node {
+        Node::Axis {
+            first_child,
+            n_vars,
+            ..
+        } => Some(Children {
+            first: *first_child,
+            len: 1u16 << (*n_vars).min(MAX_AXIS_VARS as u8),
+        }),
+        Node::Classifier {
+            first_child,
+            n_children,
+            ..
+        }
+        | Node::Rff {
+            first_child,
+            n_children,
+            ..
+        } => Some(Children {
+            first: *first_child,
+            len: u16::from(*n_children),
+        }),
+        Node::Leaf { .. } | Node::Empty => None,
+    }
+}
+
+/// The links of node `i` of `nodes` (see [`check_structure`]): a used slot; the root (`i = 0`)
+/// without a parent, any other node with a parent of smaller index whose children range holds
+/// it; a split with 1..=[`MAX_AXIS_VARS`] variables or 2..=[`MAX_CLASSES`] children, its
+/// children range after it and inside `nodes`, each child naming it as its parent. Constant
+/// work per link: at most [`MAX_CLASSES`] children are looked at.
+fn structure_ok(nodes: &[Node], i: usize) -> bool {
+    let Some(node) = nodes.get(i) else {
+        return false;
+    };
+    let parent_ok = match (i, node) {
+        (_, Node::Empty) => false,
+        (0, n) => n.parent().is_none(),
+        (_, n) => n.parent().is_some_and(|p| {
+            p.index() < i
+                && nodes
+                    .get(p.index())
+                    .and_then(children_of)
+                    .is_some_and(|ch| i < MAX_NODES && ch.contains(NodeId(i as u16)))
+        }),
+    };
+    if !parent_ok {
+        return false;
+    }
+    let count_ok = match node {
+        Node::Axis { n_vars, .. } => (1..=MAX_AXIS_VARS).contains(&usize::from(*n_vars)),
+        Node::Classifier { n_children, .. } | Node::Rff { n_children, .. } => {
+            (2..=MAX_CLASSES).contains(&usize::from(*n_children))
+        }
+        Node::Leaf { .. } | Node::Empty => true,
+    };
+    if !count_ok {
+        return false;
+    }
+    match children_of(node) {
+        None => true,
+        Some(ch) => {
+            let end = ch.first.index() + usize::from(ch.len);
+            ch.first.index() > i
+                && end <= nodes.len()
+                && ch
+                    .iter()
+                    .all(|c| nodes.get(c.index()).and_then(Node::parent) == Some(NodeId(i as u16)))
+        }
+    }
+}
+
+/// Checks that `nodes` (a SPA-CAT's used node slots, as saved) form one tree rooted at node 0,
+/// before anything walks it, and returns its number of leaves. Linear time and no storage.
+///
+/// Conditions: 1..=[`MAX_NODES`] nodes, none [`Node::Empty`]; node 0 has no parent; every other
+/// node `i` names a parent `p < i` whose children range holds `i`; every split has
+/// 1..=[`MAX_AXIS_VARS`] variables or 2..=[`MAX_CLASSES`] children, and its children range lies
+/// after it, inside `nodes`, each child naming the split as its parent.
+///
+/// Why that is a tree: a node has one parent field, and a range member must name its owner, so
+/// the children ranges are disjoint and the child relation is exactly the parent relation; that
+/// relation strictly decreases indices, so it has no cycle and, node 0 being the only node
+/// without a parent, every node is reached from the root exactly once (through its parent),
+/// and every walk down the tree ends after at most `nodes.len()` steps. A "tree" whose splits
+/// share children (a DAG, whose walks can take exponential time) is refused. It does not check
+/// the split values or classifier indices: [`SpaCat::from_parts`] does, on top of this.
+///
+/// # Errors
+/// [`RestoreError::TooSmall`]`(Nodes)` for 0 or more than [`MAX_NODES`] nodes,
+/// [`RestoreError::Node`] naming the first node whose links are wrong, [`RestoreError::Node`]`(0)`
+/// for a tree without a leaf.
+pub fn check_structure(nodes: &[Node]) -> Result<u16, RestoreError> {
+    if nodes.is_empty() || nodes.len() > MAX_NODES {
+        return Err(RestoreError::TooSmall(Arena::Nodes));
+    }
+    let mut leaves = 0u16;
+    for (i, node) in nodes.iter().enumerate() {
+        let bad = RestoreError::Node(i as u16);
+        if !structure_ok(nodes, i) {
+            return Err(bad);
+        }
+        if node.is_leaf() {
+            leaves = leaves.checked_add(1).ok_or(bad)?;
+        }
+    }
+    if leaves == 0 {
+        return Err(RestoreError::Node(0));
+    }
+    Ok(leaves)
+}
+
 /// A contiguous run of sibling nodes: the children of one split.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Children {
@@ -684,32 +800,18 @@ impl<'a> SpaCat<'a> {
         for (i, node) in nodes.iter().enumerate() {
             let id = i as u16;
             let bad = RestoreError::Node(id);
-            // Parent link: the root has none; any other node sits in its parent's children.
-            match (i, node.parent()) {
-                (_, _) if matches!(node, Node::Empty) => return Err(bad),
-                (0, None) => {}
-                (0, Some(_)) | (_, None) => return Err(bad),
-                (_, Some(p)) => {
-                    if p.index() >= i || !self.children(p).is_some_and(|ch| ch.contains(NodeId(id)))
-                    {
-                        return Err(bad);
-                    }
-                }
+            // The links first (see `check_structure`): node `i`'s parent holds it, its children
+            // name it.
+            if !structure_ok(nodes, i) {
+                return Err(bad);
             }
             match node {
                 Node::Empty => return Err(bad),
                 Node::Leaf { .. } => leaves = leaves.checked_add(1).ok_or(bad)?,
                 Node::Axis {
-                    first_child,
-                    n_vars,
-                    vars,
-                    mids,
-                    ..
+                    n_vars, vars, mids, ..
                 } => {
                     let m = usize::from(*n_vars);
-                    if m == 0 || m > MAX_AXIS_VARS {
-                        return Err(bad);
-                    }
                     let b = self.state_box(NodeId(id)).ok_or(bad)?;
                     for k in 0..m {
                         let v = usize::from(*vars.get(k).ok_or(bad)?);
@@ -723,22 +825,22 @@ impl<'a> SpaCat<'a> {
                             return Err(bad);
                         }
                     }
-                    self.check_children(id, *first_child, 1u16 << m)?;
                 }
                 Node::Classifier {
-                    first_child,
                     n_children,
                     classifier,
                     ..
                 } => {
+                    // As many children as the stored classifier has classes.
                     let classes = self
                         .classifiers()
                         .get(usize::from(*classifier))
                         .map(|c| c.n_classes);
-                    self.check_classifier_split(id, *first_child, *n_children, classes)?;
+                    if classes != Some(*n_children) {
+                        return Err(bad);
+                    }
                 }
                 Node::Rff {
-                    first_child,
                     n_children,
                     classifier,
                     ..
@@ -747,7 +849,9 @@ impl<'a> SpaCat<'a> {
                         .rff_classifiers()
                         .get(usize::from(*classifier))
                         .map(|c| c.n_classes);
-                    self.check_classifier_split(id, *first_child, *n_children, classes)?;
+                    if classes != Some(*n_children) {
+                        return Err(bad);
+                    }
                 }
             }
         }
@@ -755,39 +859,6 @@ impl<'a> SpaCat<'a> {
             return Err(RestoreError::Node(0));
         }
         Ok(leaves)
-    }
-
-    /// A classifier split (linear or RFF) with `n` children whose stored classifier has
-    /// `classes` classes (`None`: no such classifier): 2..=[`MAX_CLASSES`] children, one per
-    /// class, each a proper child (see [`SpaCat::check_children`]).
-    fn check_classifier_split(
-        &self,
-        id: u16,
-        first: NodeId,
-        n: u8,
-        classes: Option<u8>,
-    ) -> Result<(), RestoreError> {
-        let bad = RestoreError::Node(id);
-        if classes != Some(n) || !(2..=MAX_CLASSES).contains(&usize::from(n)) {
-            return Err(bad);
-        }
-        self.check_children(id, first, u16::from(n))
-    }
-
-    /// The children `first .. first + n` of node `id` lie after it, inside the used part, and
-    /// each names `id` as its parent.
-    fn check_children(&self, id: u16, first: NodeId, n: u16) -> Result<(), RestoreError> {
-        let bad = RestoreError::Node(id);
-        let end = u32::from(first.0) + u32::from(n);
-        if first.0 <= id || end > self.len() as u32 {
-            return Err(bad);
-        }
-        for c in (Children { first, len: n }).iter() {
-            if self.node(c).and_then(Node::parent) != Some(NodeId(id)) {
-                return Err(bad);
-            }
-        }
-        Ok(())
     }
 
     /// A stored classifier is usable: 2..=[`MAX_CLASSES`] classes, features on existing
@@ -904,30 +975,7 @@ impl<'a> SpaCat<'a> {
     }
     /// The children of an internal node.
     pub fn children(&self, id: NodeId) -> Option<Children> {
-        match self.node(id)? {
-            Node::Axis {
-                first_child,
-                n_vars,
-                ..
-            } => Some(Children {
-                first: *first_child,
-                len: 1u16 << (*n_vars).min(MAX_AXIS_VARS as u8),
-            }),
-            Node::Classifier {
-                first_child,
-                n_children,
-                ..
-            }
-            | Node::Rff {
-                first_child,
-                n_children,
-                ..
-            } => Some(Children {
-                first: *first_child,
-                len: u16::from(*n_children),
-            }),
-            _ => None,
-        }
+        children_of(self.node(id)?)
     }
     /// The leaves, in id order.
     pub fn leaves(&self) -> impl Iterator<Item = NodeId> + '_ {
@@ -1363,6 +1411,116 @@ mod tests {
             Var::flag(),
         ])
         .unwrap()
+    }
+
+    /// A 50-node "tree" whose splits share children: nodes `2k+1` and `2k+2` both split into
+    /// `2k+3, 2k+4` (24 levels, 2^24 root-to-leaf paths), each child naming the first of its
+    /// two parents. A walk that trusts the child ranges takes exponential time.
+    fn dag_nodes() -> vec::Vec<Node> {
+        let axis = |parent: u16, first: u16| Node::Axis {
+            parent: NodeId(parent),
+            first_child: NodeId(first),
+            n_vars: 1,
+            vars: [0; MAX_AXIS_VARS],
+            mids: [0.5; MAX_AXIS_VARS],
+        };
+        let mut nodes = vec![axis(u16::MAX, 1)];
+        for k in 0..24u16 {
+            // Both children of level k (ids 2k+1, 2k+2) have parent 2k-1 (or the root).
+            let parent = if k == 0 { 0 } else { 2 * k - 1 };
+            if k < 23 {
+                nodes.push(axis(parent, 2 * k + 3));
+                nodes.push(axis(parent, 2 * k + 3));
+            } else {
+                for _ in 0..2 {
+                    nodes.push(Node::Leaf {
+                        parent: NodeId(parent),
+                        data: LeafData::EMPTY,
+                    });
+                }
+            }
+        }
+        nodes.push(Node::Leaf {
+            parent: NodeId(0),
+            data: LeafData::EMPTY,
+        });
+        nodes
+    }
+
+    #[test]
+    fn a_dag_is_refused_before_any_walk() {
+        let mut nodes = dag_nodes();
+        assert_eq!(nodes.len(), 50);
+        // Node 2 (the second parent of nodes 3 and 4) is the first whose links are wrong: its
+        // children name node 1, and node 2's own parent 0 holds it.
+        assert_eq!(check_structure(&nodes), Err(RestoreError::Node(2)));
+        let s = StateSpace::new(&[Var::continuous(0.0, 1.0)]).unwrap();
+        let used = nodes.len();
+        // The restore path refuses it too (here already at node 1, whose split value is not
+        // the one `bisect` computes; a walk up the parents, linear).
+        assert!(matches!(
+            SpaCat::from_parts(&s, &mut nodes, &mut [], used, 0, SplitRule::DEFAULT).err(),
+            Some(RestoreError::Node(_))
+        ));
+    }
+
+    #[test]
+    fn structure_check_accepts_real_trees_and_names_each_defect() {
+        let s = space();
+        let mut nodes = vec![Node::EMPTY; 32];
+        let mut t = SpaCat::new(&s, &mut nodes, &mut []).unwrap();
+        let ch = t.bisect(NodeId::ROOT, &[0, 1]).unwrap();
+        t.bisect(ch.first, &[0]).unwrap();
+        t.bisect(NodeId(ch.first.0 + 2), &[1, 2]).unwrap();
+        let saved: vec::Vec<Node> = t.nodes().to_vec();
+        assert_eq!(check_structure(&saved), Ok(t.num_leaves() as u16));
+        assert_eq!(
+            check_structure(&[]),
+            Err(RestoreError::TooSmall(Arena::Nodes))
+        );
+
+        let with = |i: usize, f: &dyn Fn(&mut Node)| {
+            let mut v = saved.clone();
+            f(&mut v[i]);
+            check_structure(&v)
+        };
+        let set_parent = |p: u16| {
+            move |n: &mut Node| {
+                if let Node::Leaf { parent, .. } | Node::Axis { parent, .. } = n {
+                    *parent = NodeId(p);
+                }
+            }
+        };
+        // A root with a parent; a child pointing at itself (a cycle) or at a later node: found
+        // at its parent (the root), whose child no longer names it, the first bad link.
+        assert_eq!(with(0, &set_parent(3)), Err(RestoreError::Node(0)));
+        assert_eq!(with(3, &set_parent(3)), Err(RestoreError::Node(0)));
+        assert_eq!(with(3, &set_parent(7)), Err(RestoreError::Node(0)));
+        // A child of node 1 (nodes 5, 6) naming the root, which does not hold it.
+        assert_eq!(with(5, &set_parent(0)), Err(RestoreError::Node(1)));
+        // Two splits owning the same children: node 1's range moved onto the root's.
+        let first = |c: u16| {
+            move |n: &mut Node| {
+                if let Node::Axis { first_child, .. } = n {
+                    *first_child = NodeId(c);
+                }
+            }
+        };
+        assert_eq!(with(1, &first(1)), Err(RestoreError::Node(1)));
+        assert_eq!(with(1, &first(2)), Err(RestoreError::Node(1)));
+        // A range past the end; an empty slot; an axis split with 0 or 5 variables.
+        assert_eq!(with(1, &first(u16::MAX - 1)), Err(RestoreError::Node(1)));
+        assert_eq!(with(2, &|n| *n = Node::Empty), Err(RestoreError::Node(0)));
+        for bad in [0u8, 5] {
+            let nv = move |n: &mut Node| {
+                if let Node::Axis { n_vars, .. } = n {
+                    *n_vars = bad;
+                }
+            };
+            assert!(with(0, &nv).is_err());
+        }
+        // Unreachable nodes: a second root.
+        assert_eq!(with(3, &set_parent(u16::MAX)), Err(RestoreError::Node(0)));
     }
 
     #[test]

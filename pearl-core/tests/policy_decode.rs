@@ -1,8 +1,11 @@
 //! `Policy::from_bytes`: the golden blobs of format versions 1 and 2 (RFF splits) decode and act
 //! as specified; every malformed blob is an error, never a panic (fixed cases and a proptest over
-//! random and mutated blobs); the fixed-point cosine of RFF splits is accurate.
+//! random and mutated blobs); the fixed-point cosine of RFF splits is accurate. Version 3 (the
+//! CRC-32 trailer): every flipped bit and every truncation is refused, and mutations with a
+//! recomputed checksum are refused or act like any valid blob.
 
 use pearl_core::apt::Sampling;
+use pearl_core::checksum::crc32;
 #[cfg(feature = "policy-rff")]
 use pearl_core::math::{Fix, Value};
 #[cfg(feature = "policy-rff")]
@@ -126,8 +129,17 @@ fn header_errors() {
         DecodeError::BadMagic
     );
     assert_eq!(
+        Policy::from_bytes(&with(GOLDEN, 4, 4)).unwrap_err(),
+        DecodeError::UnsupportedVersion(4)
+    );
+    // Version 3 without a (valid) trailer.
+    assert!(matches!(
         Policy::from_bytes(&with(GOLDEN, 4, 3)).unwrap_err(),
-        DecodeError::UnsupportedVersion(3)
+        DecodeError::ChecksumMismatch { .. }
+    ));
+    assert_eq!(
+        Policy::from_bytes(&[0x50, 0x52, 0x4c, 0x50, 0x03, 0, 0]).unwrap_err(),
+        DecodeError::Truncated(Section::Checksum)
     );
     assert_eq!(
         Policy::from_bytes(&with(GOLDEN, 4, 0)).unwrap_err(),
@@ -348,6 +360,76 @@ fn obs_strategy() -> impl Strategy<Value = Vec<f64>> {
     )
 }
 
+// ------------------------------------------------------------------------------ version 3
+
+/// `body` with its CRC-32 trailer.
+fn seal(body: &[u8]) -> Vec<u8> {
+    let mut v = body.to_vec();
+    v.extend_from_slice(&crc32(body).to_le_bytes());
+    v
+}
+
+/// A version 1 or 2 blob as version 3: version byte 3, the (empty) RFF section of a version 1
+/// blob, the trailer (what pearl-host's writer produces for the same policy).
+fn as_v3(old: &[u8]) -> Vec<u8> {
+    let mut v = with(old, 4, 3);
+    if old[4] == 1 {
+        v.push(0);
+    }
+    seal(&v)
+}
+
+#[test]
+fn golden_v3_decodes_and_acts_as_v1() {
+    let v3 = as_v3(GOLDEN);
+    // The trailer of this blob (pins the polynomial: CRC-32/ISO-HDLC; the same value as
+    // Python's `zlib.crc32` of the bytes before it).
+    assert_eq!(v3[v3.len() - 4..], [0xdf, 0x12, 0xe6, 0xc7]);
+    let p = Policy::from_bytes(&v3).unwrap();
+    let q = Policy::from_bytes(GOLDEN).unwrap();
+    assert_eq!((p.version(), q.version()), (3, 1));
+    assert_eq!(p.bytes().len(), v3.len() - 4);
+    assert_eq!(
+        (p.num_nodes(), p.num_leaves(), p.depth()),
+        (q.num_nodes(), q.num_leaves(), q.depth())
+    );
+    let mut rng = Pcg32::new(3, 4);
+    for _ in 0..200 {
+        let obs = [rng.uniform(0.0, 1.0), f64::from(rng.below(2))];
+        for arith in [Arith::F32, Arith::Fixed] {
+            assert_eq!(
+                p.act_with(&obs, arith, Sampling::Midpoint, None),
+                q.act_with(&obs, arith, Sampling::Midpoint, None)
+            );
+        }
+    }
+}
+
+#[test]
+fn every_flipped_bit_and_truncation_of_v3_is_refused() {
+    for old in [GOLDEN, GOLDEN_V2] {
+        let v3 = as_v3(old);
+        #[cfg(feature = "policy-rff")]
+        Policy::from_bytes(&v3).unwrap();
+        for bit in 0..v3.len() * 8 {
+            let mut v = v3.clone();
+            v[bit / 8] ^= 1 << (bit % 8);
+            let e = Policy::from_bytes(&v);
+            assert!(e.is_err(), "bit {bit} of {} bytes", v3.len());
+            // Outside the magic and the version byte, the checksum is what refuses it.
+            if bit >= 40 {
+                assert!(
+                    matches!(e, Err(DecodeError::ChecksumMismatch { .. })),
+                    "bit {bit}: {e:?}"
+                );
+            }
+        }
+        for n in 0..v3.len() {
+            assert!(Policy::from_bytes(&v3[..n]).is_err(), "{n}");
+        }
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(2_000))]
 
@@ -398,6 +480,32 @@ proptest! {
         // Range reduction by a 2π rounded to Q16.16 drifts by |x|/2π · 2.5e-6 at most.
         let tol = 1e-4 + x.abs() * 1e-6;
         prop_assert!((got - exact).abs() <= tol, "cos({x}) = {exact}, fixed {got}");
+    }
+
+    #[test]
+    fn mutated_v3_is_refused_or_resealed_acts(edits in prop::collection::vec((any::<usize>(), any::<u8>()), 1..6),
+                                              cut in any::<usize>(),
+                                              obs in obs_strategy()) {
+        for old in [GOLDEN, GOLDEN_V2] {
+            let v3 = as_v3(old);
+            let mut v = v3.clone();
+            for (at, b) in &edits {
+                let i = at % v.len();
+                v[i] = *b;
+            }
+            // Damage is refused (a CRC-32 misses random damage with probability 2^-32)...
+            if v != v3 {
+                prop_assert!(Policy::from_bytes(&v).is_err());
+            }
+            // ...and a crafted blob with a recomputed checksum is validated as ever.
+            let mut body = v3[..v3.len() - 4].to_vec();
+            for (at, b) in &edits {
+                let i = at % body.len();
+                body[i] = *b;
+            }
+            body.truncate(cut % (body.len() + 1));
+            exercise(&seal(&body), &obs);
+        }
     }
 
     #[test]
