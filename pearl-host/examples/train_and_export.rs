@@ -17,6 +17,15 @@
 //! cargo run --release -p pearl-host --example train_and_export -- \
 //!     compare-fixed firmware/policies/office.bin
 //! ```
+//!
+//! and rewrites blobs of policy format versions 1 and 2 (no checksum) in place as version 3
+//! with the same content (`pearl_host::export::upgrade_policy`; how the committed blobs got
+//! their CRC-32 trailer):
+//!
+//! ```text
+//! cargo run --release -p pearl-host --example train_and_export -- \
+//!     upgrade firmware/policies/office.bin firmware/policies/pinball.bin
+//! ```
 
 use std::path::PathBuf;
 
@@ -104,6 +113,20 @@ fn run_blob(args: &[String]) -> Result<(), Box<dyn std::error::Error>> {
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.first().map(String::as_str) == Some("upgrade") {
+        for file in &args[1..] {
+            let old = std::fs::read(file)?;
+            let new =
+                pearl_host::export::upgrade_policy(&old).map_err(|e| format!("{file}: {e}"))?;
+            std::fs::write(file, &new)?;
+            println!(
+                "{file}: {} -> {} bytes, format version 3",
+                old.len(),
+                new.len()
+            );
+        }
+        return Ok(());
+    }
     if matches!(
         args.first().map(String::as_str),
         Some("rollout" | "compare-fixed" | "bench-act")

@@ -20,7 +20,7 @@ use envs::soccer::{KickTo, SoccerVariant};
 use pearl_core::agent::Agent;
 use pearl_core::apt::{ActionId, Sampling};
 use pearl_core::math::{self as pmath, Value};
-use pearl_core::policy::{MAGIC, MAX_SETTINGS, MIN_VERSION, VERSION};
+use pearl_core::policy::{MAGIC, MAX_SETTINGS, VERSION};
 use pearl_core::q::Abstraction;
 use pearl_core::space::{ActionSpace, ParamKind, StateSpace, VarKind};
 use pearl_core::tree::{MAX_AXIS_VARS, Node, NodeId};
@@ -394,8 +394,8 @@ impl PolicyDraft {
         })
     }
 
-    /// The postcard blob (format: [`pearl_core::policy`]): version 1 when there is no RFF
-    /// classifier (readable by every reader), else version 2.
+    /// The postcard blob (format: [`pearl_core::policy`]): version 3, the RFF section (empty
+    /// without RFF classifiers) and the CRC-32 trailer ([`pearl_core::checksum`]).
     ///
     /// # Errors
     /// [`ExportError::SettingsTooLong`], [`ExportError::TooManyNodes`], or a postcard error.
@@ -408,11 +408,7 @@ impl PolicyDraft {
         }
         let mut wire = Wire {
             magic: MAGIC,
-            version: if self.rff.is_empty() {
-                MIN_VERSION
-            } else {
-                VERSION
-            },
+            version: VERSION,
             domain: self.domain,
             settings: self.settings.clone(),
             horizon: self.horizon,
@@ -559,12 +555,36 @@ impl PolicyDraft {
             });
         }
         let mut bytes = postcard::to_stdvec(&wire).map_err(ExportError::Encode)?;
-        if !self.rff.is_empty() {
-            // Version 2 appends the RFF section.
-            bytes.extend(postcard::to_stdvec(&rffs).map_err(ExportError::Encode)?);
-        }
+        bytes.extend(postcard::to_stdvec(&rffs).map_err(ExportError::Encode)?);
+        let crc = pearl_core::checksum::trailer(&bytes);
+        bytes.extend_from_slice(&crc);
         Ok(bytes)
     }
+}
+
+/// A policy blob of an older format version (1 or 2, no checksum) rewritten as version 3 with
+/// the same content: the version byte, the (empty) RFF section a version 1 blob lacks, and the
+/// CRC-32 trailer. Version 3 blobs are returned unchanged. Only the framing changes, so the
+/// policy acts exactly as before (the committed firmware blobs were upgraded this way).
+///
+/// # Errors
+/// The [`pearl_core::policy::DecodeError`] of a blob that does not decode.
+pub fn upgrade_policy(bytes: &[u8]) -> Result<Vec<u8>, pearl_core::policy::DecodeError> {
+    let policy = pearl_core::policy::Policy::from_bytes(bytes)?;
+    if policy.version() >= pearl_core::policy::CHECKSUM_VERSION {
+        return Ok(bytes.to_vec());
+    }
+    // Versions 1..=3 are the one-byte varints 0x01..=0x03 right after the magic.
+    let mut out = bytes.to_vec();
+    if let Some(v) = out.get_mut(MAGIC.len()) {
+        *v = VERSION as u8;
+    }
+    if policy.version() == 1 {
+        out.push(0);
+    }
+    let crc = pearl_core::checksum::trailer(&out);
+    out.extend_from_slice(&crc);
+    Ok(out)
 }
 
 /// The deployable policy of a trained agent over `domain` with `opts` (recorded in the blob so
@@ -594,8 +614,8 @@ pub fn export_policy<V: Value>(
 
 // ------------------------------------------------------------------------------ wire mirror
 
-/// The postcard mirror of format version 1, and of version 2 without its final RFF section
-/// (field order is the wire order).
+/// The postcard mirror of format version 3 up to its RFF section and trailer, which
+/// [`PolicyDraft::to_bytes`] appends (field order is the wire order).
 #[derive(Serialize)]
 struct Wire {
     magic: [u8; 4],

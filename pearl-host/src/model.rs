@@ -6,9 +6,27 @@
 //! APT nodes, the APTs of split states and their Q values are all there, indexed as in the
 //! learner's arenas (`NodeId`, `ActionId`).
 //!
-//! Version 3 is version 2 followed by the RFF classifiers of a tree with RFF splits
-//! (`kernel = "rff"`); a model without them is still written as version 2, byte for byte as
-//! before, and both versions are read.
+//! # Format versions
+//!
+//! - Version 4 (written): version 3's layout, the RFF section always present (empty without RFF
+//!   splits), then a CRC-32/ISO-HDLC trailer of every byte before it, little-endian
+//!   ([`pearl_core::checksum`]). A damaged file (a flipped bit anywhere) is refused with a
+//!   "checksum mismatch" message before anything is decoded.
+//! - Version 3 (read): the postcard form of [`ModelDump`] followed by the postcard form of
+//!   `Vec<RffClassifier>` (written before version 4 for a tree with RFF splits).
+//! - Version 2 (read): the postcard form of [`ModelDump`] alone (written before version 4 for a
+//!   tree without RFF splits).
+//!
+//! Versions 2 and 3 have no checksum: they are read as before, and damage that leaves them
+//! well-formed is not detected (a checkpoint is still validated completely when it is restored;
+//! write it again to get the checksum). In every version the file starts with [`MODEL_MAGIC`]
+//! and the version as a postcard varint.
+//!
+//! [`ModelDump::from_bytes`] also checks, before anything walks the model, that the SPA-CAT is
+//! a tree and the APTs a forest owned by its nodes ([`pearl_core::q::check_structure`]: one
+//! parent per node, no cycle, every node reached once, ranges in bounds, in linear time), and
+//! that there is one Q value per APT node: `pearl tree`, export and resume read only models that
+//! pass.
 //!
 //! Version 2 is also the *resumable* export (issue: "a second export kind keeps the full
 //! learning state so that learning can resume"): the agent's scalars and generators
@@ -19,6 +37,7 @@
 
 use pearl_core::agent::{Agent, AgentState, Streams, UsedCounts};
 use pearl_core::apt::AptNode;
+use pearl_core::checksum::TrailerError;
 use pearl_core::env::Env;
 use pearl_core::space::{ActionSpace, StateSpace};
 use pearl_core::stats::MemoSlot;
@@ -32,9 +51,12 @@ use crate::learner::OwnedStorage;
 
 /// The first bytes of a model file.
 pub const MODEL_MAGIC: [u8; 4] = *b"PRLM";
-/// The newest model format version (3: a trailing section of RFF classifiers).
-pub const MODEL_VERSION: u16 = 3;
-/// The model format version of a tree without RFF splits (also read).
+/// The model format version written (4: the RFF section always, then the CRC-32 trailer).
+pub const MODEL_VERSION: u16 = 4;
+/// The older model format version with a trailing section of RFF classifiers and no checksum
+/// (still read).
+pub const MODEL_VERSION_RFF: u16 = 3;
+/// The older model format version without RFF section or checksum (still read).
 pub const MODEL_VERSION_LINEAR: u16 = 2;
 
 /// The arena sizes a model was learned in: a resumed run needs the same (they decide when
@@ -56,7 +78,8 @@ pub struct ArenaSizes {
 pub struct ModelDump {
     /// [`MODEL_MAGIC`].
     pub magic: [u8; 4],
-    /// [`MODEL_VERSION_LINEAR`] (no RFF classifier) or [`MODEL_VERSION`].
+    /// The format version: [`MODEL_VERSION`] for every model pearl writes now
+    /// ([`MODEL_VERSION_LINEAR`] or [`MODEL_VERSION_RFF`] for one read from an older file).
     pub version: u16,
     /// The domain's name (`office`, …).
     pub domain: String,
@@ -89,7 +112,7 @@ pub struct ModelDump {
     /// The used concrete-memo slots, with their positions.
     pub memo: Vec<(u64, MemoSlot)>,
     /// The RFF classifiers of RFF nodes (index = the node's `classifier`). Not part of the
-    /// serde form: [`ModelDump::to_bytes`] appends them after it (version 3 only).
+    /// serde form: [`ModelDump::to_bytes`] appends them after it (versions 3 and 4).
     #[serde(skip)]
     pub rff: Vec<RffClassifier>,
 }
@@ -141,11 +164,7 @@ impl ModelDump {
         let rff = abs.tree().rff_classifiers().to_vec();
         ModelDump {
             magic: MODEL_MAGIC,
-            version: if rff.is_empty() {
-                MODEL_VERSION_LINEAR
-            } else {
-                MODEL_VERSION
-            },
+            version: MODEL_VERSION,
             domain: domain.to_string(),
             variant: variant.to_string(),
             trial,
@@ -255,43 +274,68 @@ impl ModelDump {
         Ok((agent, self.streams.clone()))
     }
 
-    /// The postcard bytes.
+    /// The file's bytes in the layout of [`ModelDump::version`] (module documentation):
+    /// version 4, with the RFF section and the CRC-32 trailer, for every model
+    /// [`ModelDump::from_agent`] makes; the older layouts only for a dump whose version was set
+    /// to one (tests of the reader of older files).
     ///
     /// # Errors
     /// A [`HostError::Usage`] if serialisation fails (it does not for valid models).
     pub fn to_bytes(&self) -> Result<Vec<u8>, HostError> {
         let err = |e: postcard::Error| HostError::Usage(format!("model: {e}"));
         let mut bytes = postcard::to_stdvec(self).map_err(err)?;
-        if self.version >= MODEL_VERSION {
+        if self.version >= MODEL_VERSION_RFF {
             bytes.extend(postcard::to_stdvec(&self.rff).map_err(err)?);
+        }
+        if self.version >= MODEL_VERSION {
+            let crc = pearl_core::checksum::trailer(&bytes);
+            bytes.extend_from_slice(&crc);
         }
         Ok(bytes)
     }
 
-    /// Reads a model file's bytes, checking magic and version.
+    /// Reads a model file's bytes: magic, version, the checksum (version 4), the postcard
+    /// sections, and the structure ([`ModelDump::check_structure`]).
     ///
     /// # Errors
-    /// A message naming what is wrong (not a model file, another version, truncated).
+    /// A message naming what is wrong (not a model file, another version, a checksum mismatch,
+    /// truncated, malformed, not a tree) and what to do about it.
     pub fn from_bytes(bytes: &[u8]) -> Result<Self, String> {
         if bytes.get(..4) != Some(&MODEL_MAGIC[..]) {
             return Err("not a pearl model file (bad magic)".into());
         }
+        let version = header_version(bytes)
+            .ok_or_else(|| "malformed model file: its version is not a u16 varint".to_string())?;
+        if !(MODEL_VERSION_LINEAR..=MODEL_VERSION).contains(&version) {
+            return Err(format!(
+                "model file version {version} (this pearl reads {MODEL_VERSION_LINEAR} to \
+                 {MODEL_VERSION})"
+            ));
+        }
+        let body = if version >= MODEL_VERSION {
+            pearl_core::checksum::verify(bytes).map_err(|e| match e {
+                TrailerError::Missing => "malformed model file: it ends before its checksum".into(),
+                TrailerError::Mismatch { stored, computed } => format!(
+                    "checksum mismatch (stored CRC-32 {stored:08x}, the bytes give \
+                     {computed:08x}): the file is damaged; write it again (re-run the trial, or \
+                     `pearl export --kind checkpoint` for a checkpoint)"
+                ),
+            })?
+        } else {
+            bytes
+        };
         let malformed = |e: postcard::Error| format!("malformed model file: {e}");
         let (mut m, rest): (ModelDump, &[u8]) =
-            postcard::take_from_bytes(bytes).map_err(malformed)?;
-        let rest = match m.version {
-            MODEL_VERSION_LINEAR => rest,
-            MODEL_VERSION => {
-                let (rff, rest) = postcard::take_from_bytes(rest).map_err(malformed)?;
-                m.rff = rff;
-                rest
-            }
-            v => {
-                return Err(format!(
-                    "model file version {v} (this pearl reads {MODEL_VERSION_LINEAR} and \
-                     {MODEL_VERSION})"
-                ));
-            }
+            postcard::take_from_bytes(body).map_err(malformed)?;
+        if m.version != version {
+            return Err("malformed model file: its version is not a u16 varint".into());
+        }
+        let rest = if version >= MODEL_VERSION_RFF {
+            let (rff, rest) = postcard::take_from_bytes(rest).map_err(malformed)?;
+            m.rff = rff;
+            rest
+        } else {
+            rest
         };
         if !rest.is_empty() {
             return Err(format!(
@@ -299,6 +343,44 @@ impl ModelDump {
                 rest.len()
             ));
         }
+        m.check_structure()?;
         Ok(m)
     }
+
+    /// Checks, in linear time, what every walk over the model relies on: the SPA-CAT is a tree,
+    /// the APTs a forest owned by its nodes, each leaf's APT roots its own
+    /// ([`pearl_core::q::check_structure`]), and one Q value per APT node. A crafted model
+    /// whose splits share children (a DAG, whose walks take exponential time) is refused here.
+    ///
+    /// # Errors
+    /// A message naming the first inconsistent node.
+    pub fn check_structure(&self) -> Result<(), String> {
+        if self.q.len() != self.apt.len() {
+            return Err(format!(
+                "malformed model file: {} Q values for {} APT nodes",
+                self.q.len(),
+                self.apt.len()
+            ));
+        }
+        pearl_core::q::check_structure(&self.nodes, &self.apt, self.action_space.len())
+            .map(|_| ())
+            .map_err(|e| {
+                format!(
+                    "malformed model file: its SPA-CAT or APTs are not trees ({e}); the file \
+                     was damaged or not written by pearl"
+                )
+            })
+    }
+}
+
+/// The version varint after the magic (postcard: LEB128, at most 3 bytes for a `u16`).
+fn header_version(bytes: &[u8]) -> Option<u16> {
+    let mut value = 0u32;
+    for (i, &b) in bytes.get(4..)?.iter().take(3).enumerate() {
+        value |= u32::from(b & 0x7f) << (7 * i);
+        if b & 0x80 == 0 {
+            return u16::try_from(value).ok();
+        }
+    }
+    None
 }

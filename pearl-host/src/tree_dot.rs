@@ -206,7 +206,7 @@ pub fn leaf_actions(model: &ModelDump, leaf: usize) -> Vec<usize> {
     }
     let mut out = Vec::new();
     for l in 0..model.action_space.len() {
-        let root = data.first_action.index() + l;
+        let root = data.first_action.index().saturating_add(l);
         apt_leaves_under(model, root, &mut out);
     }
     out
@@ -221,7 +221,8 @@ fn apt_leaves_under(model: &ModelDump, root: usize, out: &mut Vec<usize>) {
         match node.children() {
             Some(ch) => {
                 // Push in reverse so that children come out in order.
-                for c in (ch.first.index()..ch.first.index() + ch.len as usize).rev() {
+                let first = ch.first.index();
+                for c in (first..first.saturating_add(ch.len as usize)).rev() {
                     if c > a {
                         stack.push(c);
                     }
@@ -276,6 +277,10 @@ fn fmt_num(x: f32) -> String {
     if s == "-0" { "0".into() } else { s.into() }
 }
 
+/// `[lo, hi)` (or `[lo, hi]`) as text; for an integer parameter or variable its integers
+/// `{first..last}`. The bounds come from a model file, so any `f32` is possible: the float to
+/// integer casts saturate (NaN gives 0) and `last` is computed with saturating arithmetic (a
+/// bound at or below `i64::MIN` once overflowed here).
 fn interval(lo: f32, hi: f32, closed: bool, integer: bool) -> String {
     if integer {
         // The integers of [lo, hi) or [lo, hi].
@@ -284,7 +289,7 @@ fn interval(lo: f32, hi: f32, closed: bool, integer: bool) -> String {
         let last = if closed || floor_hi != f64::from(hi) {
             floor_hi as i64
         } else {
-            floor_hi as i64 - 1
+            (floor_hi as i64).saturating_sub(1)
         };
         if first == last {
             format!("{{{first}}}")
@@ -553,7 +558,7 @@ fn write_apts(t: &mut String, model: &ModelDump, leaf: usize) -> usize {
     let greedy = greedy_action(model, leaf);
     let mut count = 0;
     for l in 0..model.action_space.len() {
-        let root = data.first_action.index() + l;
+        let root = data.first_action.index().saturating_add(l);
         let spec = model.action_space.actions().get(l);
         let mut stack = vec![root];
         let mut first = true;
@@ -602,7 +607,8 @@ fn write_apts(t: &mut String, model: &ModelDump, leaf: usize) -> usize {
             }
             first = false;
             if let Some(ch) = node.children() {
-                for c in (ch.first.index()..ch.first.index() + ch.len as usize).rev() {
+                let first = ch.first.index();
+                for c in (first..first.saturating_add(ch.len as usize)).rev() {
                     if c > a {
                         stack.push(c);
                     }
@@ -613,7 +619,8 @@ fn write_apts(t: &mut String, model: &ModelDump, leaf: usize) -> usize {
     count
 }
 
-/// Read `RUN/trial_<k>/model.bin`.
+/// Read `RUN/trial_<k>/model.bin` ([`ModelDump::from_bytes`]: checksum, then the structure,
+/// so that the walks here run on a tree and end in time linear in the model's size).
 ///
 /// # Errors
 /// The file cannot be read or is not a model file.
@@ -646,4 +653,27 @@ pub fn run(args: &TreeArgs) -> Result<Dot, HostError> {
         if dot.cut { " (cut)" } else { "" }
     );
     Ok(dot)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::interval;
+
+    #[test]
+    fn integer_intervals_of_any_bounds() {
+        assert_eq!(interval(0.0, 3.0, false, true), "{0..2}");
+        assert_eq!(interval(0.0, 3.0, true, true), "{0..3}");
+        assert_eq!(interval(2.0, 2.5, false, true), "{2}");
+        // Bounds at or past i64's range (a crafted model): saturated, no overflow.
+        assert_eq!(
+            interval(f32::NEG_INFINITY, -1e30, false, true),
+            format!("{{{}}}", i64::MIN)
+        );
+        assert_eq!(
+            interval(-1e30, f32::INFINITY, false, true),
+            format!("{{{}..{}}}", i64::MIN, i64::MAX - 1)
+        );
+        assert_eq!(interval(f32::NAN, f32::NAN, false, true), "{0}");
+        assert_eq!(interval(0.0, 0.5, false, false), "[0, 0.5)");
+    }
 }

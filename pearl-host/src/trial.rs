@@ -286,7 +286,7 @@ pub fn run_trial_until(
 /// for bit that of an uninterrupted [`run_trial`].
 ///
 /// # Errors
-/// A [`TrialError`] when the bytes are not a version-2 model of this configuration, the saved
+/// A [`TrialError`] when the bytes are not a model of this configuration, the saved
 /// state is corrupt or not at a refinement boundary, or `episodes_done` disagrees with it.
 pub fn resume_trial(
     cfg: &Config,

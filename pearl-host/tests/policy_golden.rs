@@ -1,12 +1,19 @@
-//! Golden bytes: the host's postcard writer produces exactly the bytes of format version 1 for
-//! a small hand-built policy, and of version 2 for one with an RFF split (pearl-core's
+//! Golden bytes: the host's postcard writer produces exactly the bytes of format version 3 for
+//! a small hand-built policy and for one with an RFF split (pearl-core's
 //! `tests/policy_decode.rs` decodes the same bytes). The format is a contract: a change here is
 //! a deliberate version bump.
+//!
+//! Version 3 is version 2 (the writer's format for RFF policies before) with the RFF section
+//! always present and a CRC-32/ISO-HDLC trailer; the bytes below are the earlier goldens (version
+//! 1, written for policies without RFF splits, and version 2) with the version byte set to 3, an
+//! empty RFF section for the former, and the trailer, whose value was checked against Python's
+//! `zlib.crc32` of the bytes before it. The earlier goldens are kept as [`golden_v1`] and
+//! [`golden_v2`]: the reader still takes them, and [`upgrade_policy`] turns them into these.
 
 use pearl_core::apt::Sampling;
 use pearl_core::policy::{Arith, Policy};
 use pearl_core::space::{Action, ParamKind, VarKind};
-use pearl_host::export::{DraftClassifier, DraftNode, DraftRff, PolicyDraft};
+use pearl_host::export::{DraftClassifier, DraftNode, DraftRff, PolicyDraft, upgrade_policy};
 
 /// The hand-built policy: x < 0.5 goes to a 2-class classifier on (flag, x), else label 2.
 pub fn small_policy() -> PolicyDraft {
@@ -62,11 +69,11 @@ pub fn small_policy() -> PolicyDraft {
     }
 }
 
-/// Format version 1 of [`small_policy`].
+/// Format version 3 of [`small_policy`].
 #[rustfmt::skip]
 pub const GOLDEN: &[u8] = &[
     0x50, 0x52, 0x4c, 0x50,             // magic "PRLP"
-    0x01,                               // version 1
+    0x03,                               // version 3
     0x00,                               // domain tag 0
     0x03, 0x01, 0x00, 0x00,             // settings: 3 bytes
     0x90, 0x03,                         // horizon 400 (varint)
@@ -99,7 +106,17 @@ pub const GOLDEN: &[u8] = &[
     0x00, 0x00, 0x80, 0x3f, 0x00, 0x00, 0x00, 0x00, //   class 0 weights 1, 0
     0x00, 0x00, 0x80, 0xbf, 0x00, 0x00, 0x80, 0x3f, //   class 1 weights -1, 1
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xbf, //   biases 0, -0.5
+    0x00,                               // no RFF classifier
+    0xdf, 0x12, 0xe6, 0xc7,             // CRC-32 of the bytes above, little-endian
 ];
+
+/// [`GOLDEN`] as format version 1 (what the writer produced for it before version 3): version
+/// byte 1, no RFF section, no trailer.
+pub fn golden_v1() -> Vec<u8> {
+    let mut v = GOLDEN[..GOLDEN.len() - 5].to_vec();
+    v[4] = 1;
+    v
+}
 
 #[test]
 fn writer_matches_golden_bytes() {
@@ -170,11 +187,11 @@ pub fn small_rff_policy() -> PolicyDraft {
     }
 }
 
-/// Format version 2 of [`small_rff_policy`].
+/// Format version 3 of [`small_rff_policy`].
 #[rustfmt::skip]
-pub const GOLDEN_V2: &[u8] = &[
+pub const GOLDEN_RFF: &[u8] = &[
     0x50, 0x52, 0x4c, 0x50,             // magic "PRLP"
-    0x02,                               // version 2 (an RFF split)
+    0x03,                               // version 3
     0x00,                               // domain tag 0
     0x03, 0x01, 0x00, 0x00,             // settings: 3 bytes
     0x0a,                               // horizon 10
@@ -202,12 +219,39 @@ pub const GOLDEN_V2: &[u8] = &[
     0x01,                               // 1 RFF classifier:
     0x01, 0x01, 0x02, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // 1 feature, 1 random
                                         //   feature, 2 classes, vars from 0, values from 0
+    0x2d, 0xd5, 0xc4, 0x27,             // CRC-32 of the bytes above, little-endian
 ];
 
+/// [`GOLDEN_RFF`] as format version 2 (what the writer produced for it before version 3).
+pub fn golden_v2() -> Vec<u8> {
+    let mut v = GOLDEN_RFF[..GOLDEN_RFF.len() - 4].to_vec();
+    v[4] = 2;
+    v
+}
+
 #[test]
-fn writer_matches_golden_v2_bytes() {
+fn old_versions_decode_alike_and_upgrade_to_the_goldens() {
+    for (old, new) in [(golden_v1(), GOLDEN), (golden_v2(), GOLDEN_RFF)] {
+        let p = Policy::from_bytes(&old).unwrap();
+        let q = Policy::from_bytes(new).unwrap();
+        assert_eq!((p.version(), q.version()), (old[4].into(), 3));
+        assert_eq!(p.num_nodes(), q.num_nodes());
+        for x in [0.1, 0.3, 0.49, 0.5, 0.8] {
+            for flag in [0.0, 1.0] {
+                let obs = [x, flag];
+                assert_eq!(p.act(&obs), q.act(&obs));
+            }
+        }
+        assert_eq!(upgrade_policy(&old).unwrap(), new);
+        assert_eq!(upgrade_policy(new).unwrap(), new);
+    }
+    assert!(upgrade_policy(&golden_v1()[..20]).is_err());
+}
+
+#[test]
+fn writer_matches_golden_rff_bytes() {
     let bytes = small_rff_policy().to_bytes().unwrap();
-    assert_eq!(bytes, GOLDEN_V2);
+    assert_eq!(bytes, GOLDEN_RFF);
     let p = Policy::from_bytes(&bytes).unwrap();
     for arith in [Arith::F32, Arith::Fixed] {
         let act = |o: &[f64]| p.act_with(o, arith, Sampling::Midpoint, None);

@@ -170,14 +170,22 @@ fn trained_policies_round_trip_on_all_domains() {
                         abs.tree().rff_classifiers().len(),
                         "{domain} rff"
                     );
-                    assert_eq!(policy.bytes()[4], 2, "RFF splits need format version 2");
+                    assert_eq!(
+                        policy.version(),
+                        3,
+                        "policies are written as format version 3"
+                    );
                     eprintln!(
                         "{domain} flexible rff: {} RFF splits, {} linear",
                         policy.num_rff_classifiers(),
                         policy.num_classifiers()
                     );
                 } else if variant == Variant::Flexible {
-                    assert_eq!(policy.bytes()[4], 1, "a linear policy is format version 1");
+                    assert_eq!(
+                        policy.version(),
+                        3,
+                        "policies are written as format version 3"
+                    );
                     assert!(
                         policy.num_classifiers() > 0,
                         "{domain}: no classifier split to test"

@@ -1,12 +1,12 @@
-//! Resumable learning state (model format versions 2 and 3, the latter with RFF classifiers): a
-//! trial stopped at a refinement boundary,
+//! Resumable learning state (model format version 4; versions 2 and 3 of older files): a trial
+//! stopped at a refinement boundary,
 //! saved to `model.bin` bytes, restored into fresh arenas and continued is bit for bit the
 //! uninterrupted trial; corrupted model files are errors, never panics.
 
 use pearl_core::tree::Node;
 use pearl_host::config::{Config, Domain, Kernel, Variant};
 use pearl_host::learner::OwnedStorage;
-use pearl_host::model::{MODEL_VERSION, MODEL_VERSION_LINEAR, ModelDump};
+use pearl_host::model::{MODEL_VERSION, MODEL_VERSION_LINEAR, MODEL_VERSION_RFF, ModelDump};
 use pearl_host::presets::{self, Family};
 use pearl_host::trial::{
     MODEL_FILE, POLICY_FILE, Progress, TrialOutput, capacity, make_env, resume_trial, run_trial,
@@ -114,7 +114,7 @@ fn office_flexible_resumes_exactly() {
     check_resume_is_exact(Variant::Flexible, 2);
 }
 
-/// With RFF splits: the checkpoint is model version 3 and carries the RFF classifiers.
+/// With RFF splits: the checkpoint carries the RFF classifiers (in version 4, as in version 3).
 #[test]
 fn office_flexible_rff_resumes_exactly() {
     let mut cfg = config(Variant::Flexible);
@@ -136,6 +136,13 @@ fn office_flexible_rff_resumes_exactly() {
         .err()
         .expect("refused");
     assert!(e.contains("RFF classifier 0"), "{e}");
+    // The same model as an older version 3 file (no checksum) still restores.
+    let mut v3 = m.clone();
+    v3.version = MODEL_VERSION_RFF;
+    let mut storage = OwnedStorage::<f32>::new(&capacity(&cfg), true);
+    let back = ModelDump::from_bytes(&v3.to_bytes().expect("bytes")).expect("decodes");
+    assert_eq!(back.rff, m.rff);
+    assert!(back.restore(&cfg, &env, &mut storage).is_ok());
     // A version 2 file cannot carry them: the RFF nodes then name missing classifiers.
     let mut v2 = m.clone();
     v2.version = MODEL_VERSION_LINEAR;
@@ -180,19 +187,32 @@ fn boundary_model_restores_and_targeted_corruptions_are_errors() {
     let good = ModelDump::from_bytes(bytes).expect("decodes");
     assert!(good.nodes.len() > 1 && !good.memo.is_empty());
 
-    // A linear model is written as version 2; another version is a clear error.
-    assert_eq!(good.version, MODEL_VERSION_LINEAR);
+    // A model is written as version 4; another version is a clear error.
+    assert_eq!(good.version, MODEL_VERSION);
     let mut m = good.clone();
     m.version = 1;
     let e = restore_dump(cfg, &m).unwrap_err();
     assert!(e.contains("version 1"), "{e}");
     let mut m = good.clone();
     m.version = MODEL_VERSION + 1;
-    assert!(restore_dump(cfg, &m).unwrap_err().contains("version 4"));
-    // Trailing bytes after a version 2 model.
+    assert!(restore_dump(cfg, &m).unwrap_err().contains("version 5"));
+    // A byte appended to a version 4 model: the trailer no longer matches.
     let mut long = bytes.clone();
     long.push(0);
-    assert!(restore(cfg, &long).unwrap_err().contains("after its end"));
+    assert!(
+        restore(cfg, &long)
+            .unwrap_err()
+            .contains("checksum mismatch")
+    );
+    // The older version 2 layout (no checksum) is still read, and trailing bytes after it are
+    // an error.
+    let mut m = good.clone();
+    m.version = MODEL_VERSION_LINEAR;
+    let mut v2 = m.to_bytes().expect("bytes");
+    assert_eq!(v2.len(), bytes.len() - 5, "no RFF section, no trailer");
+    assert_eq!(restore(cfg, &v2), Ok(200));
+    v2.push(0);
+    assert!(restore(cfg, &v2).unwrap_err().contains("after its end"));
     // Another configuration.
     let mut other = cfg.clone();
     other.alpha *= 0.5;
