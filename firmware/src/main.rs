@@ -24,7 +24,7 @@ compile_error!("features `pinball` and `rff` select different blobs: choose one"
 static BLOB: &[u8] = include_bytes!("../policies/office.bin");
 #[cfg(feature = "pinball")]
 static BLOB: &[u8] = include_bytes!("../policies/pinball.bin");
-/// Office PEARL-flexible with RFF splits (format version 2).
+/// Office PEARL-flexible with RFF splits (format version 3, as every committed blob).
 #[cfg(all(feature = "rff", not(feature = "pinball")))]
 static BLOB: &[u8] = include_bytes!("../policies/office_rff.bin");
 

@@ -8,9 +8,10 @@
 //! once, when it is read). It is stored as the blob's last [`CRC_BYTES`] bytes, little-endian.
 //!
 //! A CRC-32 detects every error burst of up to 32 bits (so every single flipped bit and every
-//! damaged byte); other damage passes with probability about 2⁻³². It protects against corruption (flash wear, a truncated copy, a
-//! bad transfer), not against a crafted file: a hostile writer recomputes it, which is why every
-//! reader still validates every byte after the checksum matched.
+//! damaged byte); other damage passes with probability about 2⁻³². It protects against
+//! corruption (flash wear, a truncated copy, a bad transfer), not against a crafted file: a
+//! hostile writer recomputes it, which is why every reader still validates every byte after the
+//! checksum matched.
 
 /// Bytes of the trailer.
 pub const CRC_BYTES: usize = 4;

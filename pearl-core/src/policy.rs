@@ -21,10 +21,11 @@
 //! # Wire format (versions [`MIN_VERSION`] ..= [`VERSION`])
 //!
 //! The blob is the [postcard](https://postcard.jamesmunns.com/wire-format) encoding of the
-//! following structure, followed (version 3) by a checksum trailer (host side: serde mirror structs; here: a hand-written reader). `u8` and
-//! `[u8; N]` are raw bytes, `u16`/`u32` are LEB128 varints, `f32` is 4 bytes little-endian,
-//! `Vec<T>` is a varint length then the elements. Multi-byte indices inside records are `[u8; N]`
-//! little-endian so that every record has a fixed width.
+//! following structure, followed (version 3) by a checksum trailer (host side: serde mirror
+//! structs; here: a hand-written reader). `u8` and `[u8; N]` are raw bytes, `u16`/`u32` are
+//! LEB128 varints, `f32` is 4 bytes little-endian, `Vec<T>` is a varint length then the
+//! elements. Multi-byte indices inside records are `[u8; N]` little-endian so that every record
+//! has a fixed width.
 //!
 //! ```text
 //! magic:       [u8; 4]  = b"PRLP"
@@ -75,9 +76,10 @@
 //! # Validation
 //!
 //! [`Policy::from_bytes`] rejects, with a [`DecodeError`] and never a panic: a wrong magic or
-//! version; a version-3 blob whose checksum does not match; a truncated blob, an over-long or overflowing varint, trailing bytes; counts above
-//! their limits; a kind, label or variable out of range; non-finite or unordered bounds,
-//! thresholds or weights; a box outside its label's bounds; any index out of its section. The
+//! version; a version-3 blob whose checksum does not match; a truncated blob, an over-long or
+//! overflowing varint, trailing bytes; counts above their limits; a kind, label or variable out
+//! of range; non-finite or unordered bounds, thresholds or weights; a box outside its label's
+//! bounds; any index out of its section. The
 //! tree must be in canonical breadth-first form: the internal nodes, in index order, own the
 //! consecutive child ranges `1..`, so every node but the root has exactly one parent with a
 //! smaller index (acyclic, every node reachable, the walk strictly increasing), and the depth is

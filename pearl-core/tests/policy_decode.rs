@@ -15,8 +15,9 @@ use pearl_core::rng::Pcg32;
 use pearl_core::space::Action;
 use proptest::prelude::*;
 
-/// The same bytes as pearl-host's `tests/policy_golden.rs` `GOLDEN` (written there by the
-/// postcard encoder): x < 0.5 goes to a 2-class classifier on (flag, x), else label 2.
+/// Format version 1, the same bytes as pearl-host's `tests/policy_golden.rs` `golden_v1()` (the
+/// postcard encoder's output before version 3; [`as_v3`] of it is that file's `GOLDEN`): x < 0.5
+/// goes to a 2-class classifier on (flag, x), else label 2.
 #[rustfmt::skip]
 const GOLDEN: &[u8] = &[
     0x50, 0x52, 0x4c, 0x50, 0x01, 0x00, 0x03, 0x01, 0x00, 0x00, 0x90, 0x03, 0x01,
@@ -525,7 +526,8 @@ fn policy_view_is_small() {
     assert!(n <= 640, "{n}");
 }
 
-/// The same bytes as pearl-host's `tests/policy_golden.rs` `GOLDEN_V2`: one RFF split on x
+/// Format version 2, the same bytes as pearl-host's `tests/policy_golden.rs` `golden_v2()`
+/// ([`as_v3`] of it is that file's `GOLDEN_RFF`): one RFF split on x
 /// (`z = √2·cos(π·x)`, class 0 scores `z`, class 1 `−z`), label 0 below 0.5, label 1 with the
 /// box `[0, 0.5)` above.
 #[rustfmt::skip]
