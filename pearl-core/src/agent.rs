@@ -98,6 +98,106 @@ pub enum ClusterValue {
     TdOnly,
 }
 
+/// What the agent does with a NaN or infinite reward or observation value from the environment.
+///
+/// Whatever the choice, a *finite* reward or observation value beyond ±[`f32::MAX`] (the `f32`
+/// range, about 3.4e38) is saturated to it and counted in [`InputCounts::saturated`], and the
+/// TD arithmetic saturates at the value type's range ([`Value`]), counted in
+/// [`InputCounts::saturated_updates`]; so the learner never holds an infinite or NaN Q value.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum NonFinite {
+    /// The episode stops and the call returns an [`EnvFault`] naming the episode, the step and
+    /// the value (default).
+    Error,
+    /// The value is clamped (±∞ to ±[`f32::MAX`], NaN to 0) and counted in
+    /// [`InputCounts::nonfinite`].
+    Clamp,
+}
+
+/// Which value of a step was not finite.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum FaultSource {
+    /// The step's reward.
+    Reward,
+    /// The observation's variable of this index.
+    Obs(usize),
+}
+
+/// In which kind of episode a fault happened.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum FaultPhase {
+    /// Training episode `episode` (1-based, counted over the trial).
+    Training {
+        /// The training episode's number.
+        episode: u32,
+    },
+    /// Greedy episode `episode` (1-based; 0 for a lone [`Agent::greedy_episode`]) of the
+    /// evaluation after `after` training episodes.
+    Evaluation {
+        /// Training episodes before the evaluation.
+        after: u32,
+        /// The greedy episode's number within the evaluation.
+        episode: u32,
+    },
+}
+
+/// A NaN or infinite reward or observation value from the environment, under
+/// [`NonFinite::Error`]: where it came from and what it was. The episode stopped there.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct EnvFault {
+    /// The episode.
+    pub phase: FaultPhase,
+    /// The primitive step of the episode (1-based); 0 is the observation of the reset.
+    pub step: u32,
+    /// Which value.
+    pub source: FaultSource,
+    /// The value (NaN, +∞ or −∞).
+    pub value: f64,
+}
+
+impl core::fmt::Display for EnvFault {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str("the environment returned ")?;
+        match self.source {
+            FaultSource::Reward => write!(f, "reward = {}", self.value)?,
+            FaultSource::Obs(i) => write!(f, "observation variable {i} = {}", self.value)?,
+        }
+        if self.step == 0 {
+            f.write_str(" at the reset of ")?;
+        } else {
+            write!(f, " at step {} of ", self.step)?;
+        }
+        match self.phase {
+            FaultPhase::Training { episode } => write!(f, "training episode {episode}"),
+            FaultPhase::Evaluation { after, episode } => write!(
+                f,
+                "greedy episode {episode} of the evaluation after {after} training episodes"
+            ),
+        }
+    }
+}
+
+impl core::error::Error for EnvFault {}
+
+/// Reward and observation values the agent had to bound, and TD updates that saturated, since
+/// the agent was built or restored (they are not part of [`AgentState`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct InputCounts {
+    /// NaN or infinite rewards and observation values clamped ([`NonFinite::Clamp`]).
+    pub nonfinite: u64,
+    /// Finite rewards and observation values beyond ±[`f32::MAX`], saturated to it.
+    pub saturated: u64,
+    /// TD updates in which the reward R̄, the TD error or the updated Q value reached the value
+    /// type's limit ([`Value::is_saturated`]).
+    pub saturated_updates: u64,
+}
+
 /// The agent's hyperparameters (paper tables 1–2; algorithm.md §5). Build with
 /// [`AgentConfig::new`] and change fields.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -161,6 +261,9 @@ pub struct AgentConfig {
     pub min_width: f64,
     /// The classifier of flexible splits.
     pub kernel: Kernel,
+    /// What a NaN or infinite reward or observation from the environment does (default
+    /// [`NonFinite::Error`]).
+    pub nonfinite: NonFinite,
 }
 
 impl AgentConfig {
@@ -197,6 +300,7 @@ impl AgentConfig {
             refine_actions: true,
             min_width: 0.001,
             kernel: Kernel::Linear,
+            nonfinite: NonFinite::Error,
         }
     }
 }
@@ -464,7 +568,11 @@ pub struct Agent<'a, V: Value> {
     episodes: u32,
     full_events: u32,
     at_boundary: bool,
+    inputs: InputCounts,
 }
+
+/// The largest reward or observation magnitude that enters the learner (the `f32` range).
+const INPUT_LIMIT: f64 = f32::MAX as f64;
 
 /// The concrete state as `f32`, and how many variables it has.
 fn to_f32(obs: &[f64]) -> ([f32; MAX_STATE_VARS], usize) {
@@ -573,6 +681,7 @@ impl<'a, V: Value> Agent<'a, V> {
             episodes: 0,
             full_events: 0,
             at_boundary: true,
+            inputs: InputCounts::default(),
         };
         agent.take_snapshot();
         Ok(agent)
@@ -699,6 +808,7 @@ impl<'a, V: Value> Agent<'a, V> {
             episodes: state.episodes,
             full_events: state.full_events,
             at_boundary: true,
+            inputs: InputCounts::default(),
         };
         agent.take_snapshot();
         Ok(agent)
@@ -727,6 +837,11 @@ impl<'a, V: Value> Agent<'a, V> {
     /// How many refinement phases hit a full arena.
     pub fn arena_full_events(&self) -> u32 {
         self.full_events
+    }
+    /// Rewards and observation values bounded, and TD updates saturated, so far (see
+    /// [`NonFinite`]).
+    pub fn input_counts(&self) -> InputCounts {
+        self.inputs
     }
     /// Samples the statistics' pool refused for lack of blocks in the current interval.
     pub fn samples_dropped(&self) -> u32 {
@@ -815,21 +930,92 @@ impl<'a, V: Value> Agent<'a, V> {
         }
     }
 
+    /// A reward or observation value from the environment as the learner takes it: a NaN or
+    /// an infinity is an [`EnvFault`] or clamped ([`NonFinite`]), a finite value beyond
+    /// ±[`INPUT_LIMIT`] saturated; both counted. A value in range is returned unchanged.
+    fn bound_input(
+        &mut self,
+        x: f64,
+        learn: bool,
+        step: u32,
+        source: FaultSource,
+    ) -> Result<f64, EnvFault> {
+        if x.is_nan() || x.is_infinite() {
+            if self.cfg.nonfinite == NonFinite::Error {
+                let phase = if learn {
+                    FaultPhase::Training {
+                        episode: self.episodes.saturating_add(1),
+                    }
+                } else {
+                    FaultPhase::Evaluation {
+                        after: self.episodes,
+                        episode: 0,
+                    }
+                };
+                return Err(EnvFault {
+                    phase,
+                    step,
+                    source,
+                    value: x,
+                });
+            }
+            self.inputs.nonfinite = self.inputs.nonfinite.saturating_add(1);
+            return Ok(if x.is_nan() {
+                0.0
+            } else if x > 0.0 {
+                INPUT_LIMIT
+            } else {
+                -INPUT_LIMIT
+            });
+        }
+        if x > INPUT_LIMIT || x < -INPUT_LIMIT {
+            self.inputs.saturated = self.inputs.saturated.saturating_add(1);
+            return Ok(if x > 0.0 { INPUT_LIMIT } else { -INPUT_LIMIT });
+        }
+        Ok(x)
+    }
+
+    /// An observation as the learner takes it ([`Agent::bound_input`] on every value), as `f32`
+    /// with its length.
+    fn observe(
+        &mut self,
+        obs: &[f64],
+        learn: bool,
+        step: u32,
+    ) -> Result<([f32; MAX_STATE_VARS], usize), EnvFault> {
+        if obs
+            .iter()
+            .all(|x| x.is_finite() && *x <= INPUT_LIMIT && *x >= -INPUT_LIMIT)
+        {
+            return Ok(to_f32(obs));
+        }
+        let mut bounded = [0.0f64; MAX_STATE_VARS];
+        let n = obs.len().min(MAX_STATE_VARS);
+        for (i, (d, &x)) in bounded.iter_mut().zip(obs.iter()).enumerate() {
+            *d = self.bound_input(x, learn, step, FaultSource::Obs(i))?;
+        }
+        Ok(to_f32(bounded.get(..n).unwrap_or_default()))
+    }
+
     /// One episode. With `learn`, ε-greedy on the agent's own stream with TD(λ) and statistics;
     /// without, greedy on `policy_rng` (ties, parameter draws) and nothing changes.
+    ///
+    /// A NaN or infinite reward or observation value stops the episode with an [`EnvFault`]
+    /// under [`NonFinite::Error`] (the values learned before it stay learned).
     fn episode<E: Env>(
         &mut self,
         env: &mut E,
         env_rng: &mut Pcg32,
         mut policy_rng: Option<&mut Pcg32>,
-    ) -> EpisodeStats {
+    ) -> Result<EpisodeStats, EnvFault> {
         let learn = policy_rng.is_none();
         let mut out = EpisodeStats::default();
         if learn {
             self.traces.clear();
+            self.at_boundary = false;
         }
         let obs = env.reset(env_rng);
-        let (mut s, n) = to_f32(&obs);
+        let (mut s, n) = self.observe(&obs, learn, 0)?;
         let mut leaf = self.abs.state_of(s.get(..n).unwrap_or_default());
         let gamma = V::from_f64(self.cfg.gamma);
         let alpha = V::from_f64(self.cfg.alpha);
@@ -867,9 +1053,14 @@ impl<'a, V: Value> Agent<'a, V> {
                     break;
                 };
                 let step = env.step(&action, env_rng);
-                let (s2, n2) = to_f32(&step.obs);
+                let r = self.bound_input(
+                    step.reward,
+                    learn,
+                    out.steps.saturating_add(1),
+                    FaultSource::Reward,
+                )?;
+                let (s2, n2) = self.observe(&step.obs, learn, out.steps.saturating_add(1))?;
                 next_leaf = self.abs.state_of(s2.get(..n2).unwrap_or_default());
-                let r = step.reward;
                 r_total += r;
                 r_disc += disc * r;
                 disc *= self.cfg.gamma;
@@ -913,6 +1104,9 @@ impl<'a, V: Value> Agent<'a, V> {
                 );
                 self.traces
                     .step(self.abs.q_values_mut(), a, delta, alpha, gl);
+                if rb.is_saturated() || delta.is_saturated() || self.abs.q(a).is_saturated() {
+                    self.inputs.saturated_updates = self.inputs.saturated_updates.saturating_add(1);
+                }
                 // Statistics: δ against the interval's snapshot (paper eq. 1).
                 let g = match self.cfg.bootstrap {
                     Bootstrap::Gamma => self.cfg.gamma,
@@ -929,7 +1123,6 @@ impl<'a, V: Value> Agent<'a, V> {
             leaf = next_leaf;
         }
         if learn {
-            self.at_boundary = false;
             self.episodes += 1;
             let e = self.epsilon * self.cfg.epsilon_decay;
             self.epsilon = if e > self.cfg.epsilon_min {
@@ -938,37 +1131,58 @@ impl<'a, V: Value> Agent<'a, V> {
                 self.cfg.epsilon_min
             };
         }
-        out
+        Ok(out)
     }
 
     /// One training episode: ε-greedy, TD(λ), statistics; ε decays at the end.
-    pub fn train_episode<E: Env>(&mut self, env: &mut E, env_rng: &mut Pcg32) -> EpisodeStats {
+    ///
+    /// # Errors
+    /// [`EnvFault`] when the environment returns a NaN or infinite reward or observation value
+    /// under [`NonFinite::Error`]; the episode stops there.
+    pub fn train_episode<E: Env>(
+        &mut self,
+        env: &mut E,
+        env_rng: &mut Pcg32,
+    ) -> Result<EpisodeStats, EnvFault> {
         self.episode(env, env_rng, None)
     }
 
     /// One greedy episode without learning; ties and parameter draws from `policy_rng`.
+    ///
+    /// # Errors
+    /// As [`Agent::train_episode`].
     pub fn greedy_episode<E: Env>(
         &mut self,
         env: &mut E,
         env_rng: &mut Pcg32,
         policy_rng: &mut Pcg32,
-    ) -> EpisodeStats {
+    ) -> Result<EpisodeStats, EnvFault> {
         self.episode(env, env_rng, Some(policy_rng))
     }
 
     /// `episodes` greedy episodes (algorithm.md §4); remembers the success rate for the next
     /// refinement fraction.
+    ///
+    /// # Errors
+    /// As [`Agent::train_episode`], naming the greedy episode; the evaluation stops there.
     pub fn evaluate<E: Env>(
         &mut self,
         env: &mut E,
         env_rng: &mut Pcg32,
         policy_rng: &mut Pcg32,
         episodes: u32,
-    ) -> EvalStats {
+    ) -> Result<EvalStats, EnvFault> {
         let mut succ = 0u32;
         let mut total = 0.0f64;
-        for _ in 0..episodes {
-            let ep = self.greedy_episode(env, env_rng, policy_rng);
+        for i in 0..episodes {
+            let ep = self
+                .greedy_episode(env, env_rng, policy_rng)
+                .map_err(|mut f| {
+                    if let FaultPhase::Evaluation { episode, .. } = &mut f.phase {
+                        *episode = i.saturating_add(1);
+                    }
+                    f
+                })?;
             succ += u32::from(ep.success);
             total += ep.ret;
         }
@@ -978,7 +1192,7 @@ impl<'a, V: Value> Agent<'a, V> {
             mean_return: total / n,
         };
         self.last_success = out.success_rate;
-        out
+        Ok(out)
     }
 
     /// One refinement phase (algorithm.md §3): select, split states, bisect actions, carry values
@@ -1232,14 +1446,17 @@ impl<'a, V: Value> Agent<'a, V> {
 
     /// A whole trial of `episodes` training episodes (see the module docs), calling `on_event`
     /// after each training episode, evaluation and refinement.
+    ///
+    /// # Errors
+    /// [`EnvFault`] as [`Agent::train_episode`]; the trial stops there.
     pub fn run<E: Env>(
         &mut self,
         env: &mut E,
         streams: &mut Streams,
         episodes: u32,
         on_event: impl FnMut(Event, &Self),
-    ) {
-        self.run_from(env, streams, 1, episodes, episodes, on_event);
+    ) -> Result<(), EnvFault> {
+        self.run_from(env, streams, 1, episodes, episodes, on_event)
     }
 
     /// Episodes `first_episode ..= last_episode` of a trial of `total_episodes` (as
@@ -1247,6 +1464,9 @@ impl<'a, V: Value> Agent<'a, V> {
     /// unless the episode is the trial's last). `run_from(…, 1, K, E, …)` then, after saving and
     /// restoring at the refinement boundary after episode `K` ([`Agent::restore`]),
     /// `run_from(…, K + 1, E, E, …)` is the same trial as `run(…, E, …)`.
+    ///
+    /// # Errors
+    /// [`EnvFault`] as [`Agent::train_episode`]; the trial stops there.
     pub fn run_from<E: Env>(
         &mut self,
         env: &mut E,
@@ -1255,10 +1475,10 @@ impl<'a, V: Value> Agent<'a, V> {
         last_episode: u32,
         total_episodes: u32,
         mut on_event: impl FnMut(Event, &Self),
-    ) {
+    ) -> Result<(), EnvFault> {
         let episodes = total_episodes;
         for ep in first_episode.max(1)..=last_episode {
-            let stats = self.train_episode(env, &mut streams.env);
+            let stats = self.train_episode(env, &mut streams.env)?;
             on_event(Event::Episode(ep, stats), self);
             if self.cfg.eval_every > 0 && ep % self.cfg.eval_every == 0 {
                 let ev = self.evaluate(
@@ -1266,7 +1486,7 @@ impl<'a, V: Value> Agent<'a, V> {
                     &mut streams.eval_env,
                     &mut streams.eval,
                     self.cfg.eval_episodes,
-                );
+                )?;
                 on_event(Event::Eval(ep, ev), self);
             }
             if self.cfg.n_refine > 0 && ep % self.cfg.n_refine == 0 && ep < episodes {
@@ -1274,6 +1494,7 @@ impl<'a, V: Value> Agent<'a, V> {
                 on_event(Event::Refine(ep, rep), self);
             }
         }
+        Ok(())
     }
 }
 
@@ -1434,19 +1655,21 @@ mod tests {
         let mut streams = Streams::new(seed);
         let mut log = Vec::new();
         let mut last_eval = 0.0;
-        agent.run(&mut env, &mut streams, episodes, |e, _| match e {
-            Event::Episode(_, s) => {
-                log.push(s.ret.to_bits());
-                log.push(u64::from(s.steps));
-            }
-            Event::Eval(_, ev) => {
-                log.push(ev.success_rate.to_bits());
-                last_eval = ev.success_rate;
-            }
-            Event::Refine(_, r) => {
-                log.push(u64::from(r.states_split) << 32 | u64::from(r.actions_split))
-            }
-        });
+        agent
+            .run(&mut env, &mut streams, episodes, |e, _| match e {
+                Event::Episode(_, s) => {
+                    log.push(s.ret.to_bits());
+                    log.push(u64::from(s.steps));
+                }
+                Event::Eval(_, ev) => {
+                    log.push(ev.success_rate.to_bits());
+                    last_eval = ev.success_rate;
+                }
+                Event::Refine(_, r) => {
+                    log.push(u64::from(r.states_split) << 32 | u64::from(r.actions_split))
+                }
+            })
+            .unwrap();
         let abs = agent.abstraction();
         (log, abs.num_states(), abs.num_actions(), last_eval)
     }
@@ -1482,16 +1705,20 @@ mod tests {
         let mut agent = Agent::new(config(), &env, arenas.lend(), CORRIDOR_SPLIT, 0, 1).unwrap();
         let mut streams = Streams::new(1);
         let mut full = false;
-        agent.run(&mut env, &mut streams, 200, |e, _| {
-            if let Event::Refine(_, r) = e {
-                full |= r.arena_full;
-            }
-        });
+        agent
+            .run(&mut env, &mut streams, 200, |e, _| {
+                if let Event::Refine(_, r) = e {
+                    full |= r.arena_full;
+                }
+            })
+            .unwrap();
         assert!(full);
         assert!(agent.arena_full_events() > 0);
         assert!(agent.abstraction().num_states() <= 20);
         // Still acts: a greedy episode runs to an end.
-        let ep = agent.greedy_episode(&mut env, &mut streams.eval_env, &mut streams.eval);
+        let ep = agent
+            .greedy_episode(&mut env, &mut streams.eval_env, &mut streams.eval)
+            .unwrap();
         assert!(ep.steps > 0);
     }
 
@@ -1538,9 +1765,11 @@ mod tests {
         let mut agent =
             Agent::new(config(), &env, full_arenas.lend(), CORRIDOR_SPLIT, 0, seed).unwrap();
         let mut streams = Streams::new(seed);
-        agent.run(&mut env, &mut streams, total, |e, _| {
-            log_event(&mut full_log, e)
-        });
+        agent
+            .run(&mut env, &mut streams, total, |e, _| {
+                log_event(&mut full_log, e)
+            })
+            .unwrap();
         let full_q = agent.abstraction().q_values().to_vec();
         let full_state = agent.state();
 
@@ -1548,9 +1777,11 @@ mod tests {
         let mut log = Vec::new();
         let mut agent = Agent::new(config(), &env, a1.lend(), CORRIDOR_SPLIT, 0, seed).unwrap();
         let mut streams = Streams::new(seed);
-        agent.run_from(&mut env, &mut streams, 1, 40, total, |e, _| {
-            log_event(&mut log, e)
-        });
+        agent
+            .run_from(&mut env, &mut streams, 1, 40, total, |e, _| {
+                log_event(&mut log, e)
+            })
+            .unwrap();
         let state = agent.state();
         assert!(state.at_boundary);
         let used = UsedCounts {
@@ -1569,9 +1800,11 @@ mod tests {
         assert!(a2.memo.iter().any(|m| *m != MemoSlot::EMPTY));
         let mut agent = Agent::restore(config(), &env, a2.lend(), used, &state).unwrap();
         assert_eq!(agent.abstraction().num_states(), states_then);
-        agent.run_from(&mut env, &mut streams, 41, total, total, |e, _| {
-            log_event(&mut log, e)
-        });
+        agent
+            .run_from(&mut env, &mut streams, 41, total, total, |e, _| {
+                log_event(&mut log, e)
+            })
+            .unwrap();
         assert_eq!(log, full_log);
         assert_eq!(agent.abstraction().q_values(), &full_q[..]);
         assert_eq!(agent.state(), full_state);
@@ -1606,11 +1839,13 @@ mod tests {
         let mut agent = Agent::new(config(), &env, arenas.lend(), &[&[0]], 0, 2).unwrap();
         let mut streams = Streams::new(2);
         for _ in 0..30 {
-            agent.train_episode(&mut env, &mut streams.env);
+            agent.train_episode(&mut env, &mut streams.env).unwrap();
         }
         let before: Vec<f32> = agent.abstraction().q_values().to_vec();
         let eps = agent.epsilon();
-        agent.evaluate(&mut env, &mut streams.eval_env, &mut streams.eval, 10);
+        agent
+            .evaluate(&mut env, &mut streams.eval_env, &mut streams.eval, 10)
+            .unwrap();
         assert_eq!(agent.abstraction().q_values(), &before[..]);
         assert_eq!(agent.epsilon(), eps);
         assert_eq!(agent.episodes(), 30);

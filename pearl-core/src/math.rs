@@ -6,8 +6,9 @@
 //! silently resolve to the platform's maths library, which can differ from `libm` by an ulp.
 //!
 //! The [`Value`] trait is the number type of Q-values and TD(λ) arithmetic; it is implemented for
-//! `f32` and for the Q16.16 fixed-point type [`Fix`] (`fixed::types::I16F16`) with saturating
-//! arithmetic, so no reward, α, γ or λ in range can overflow or panic.
+//! `f32` and for the Q16.16 fixed-point type [`Fix`] (`fixed::types::I16F16`), both with
+//! saturating arithmetic, so no reward, α, γ or λ can overflow, panic or turn a Q value into an
+//! infinity or a NaN.
 
 pub use fixed::types::I16F16 as Fix;
 
@@ -121,14 +122,21 @@ pub fn clampf(x: f32, lo: f32, hi: f32) -> f32 {
 
 /// The number type of Q-values, TD errors and traces.
 ///
-/// Implemented for `f32` and for [`Fix`] (Q16.16). All arithmetic is total: the fixed-point
-/// implementation saturates at its range (±32 768) instead of overflowing, and conversion of a
-/// NaN gives zero, so the TD(λ) update never panics whatever its inputs.
+/// Implemented for `f32` and for [`Fix`] (Q16.16). All arithmetic is total: every result
+/// saturates at the type's range instead of overflowing (`f32`: ±[`f32::MAX`], never an
+/// infinity; Q16.16: ±32 768), and conversion of a NaN gives zero, so the TD(λ) update never
+/// panics and never produces an infinite or NaN Q value, whatever its inputs. A result inside
+/// the range is exactly the plain operation's, so saturation changes nothing in a run whose
+/// values stay in range; [`Value::is_saturated`] tells a value that hit the limit (the agent
+/// counts those).
 pub trait Value: Copy + PartialOrd + PartialEq + Default + core::fmt::Debug {
     /// The additive identity.
     const ZERO: Self;
     /// The multiplicative identity.
     const ONE: Self;
+    /// The largest value (the saturation limit; the smallest is its negation, or
+    /// [`Fix::MIN`] for Q16.16).
+    const MAX: Self;
     /// Converts from `f32`, saturating at the type's range (NaN gives zero).
     fn from_f32(x: f32) -> Self;
     /// Converts from `f64`, saturating at the type's range (NaN gives zero).
@@ -146,18 +154,38 @@ pub trait Value: Copy + PartialOrd + PartialEq + Default + core::fmt::Debug {
     fn max(self, rhs: Self) -> Self {
         if rhs > self { rhs } else { self }
     }
+    /// `true` when the value sits at the type's limit (a saturated result).
+    fn is_saturated(self) -> bool;
+}
+
+/// `x` saturated to ±[`f32::MAX`] (an infinity becomes the limit; NaN passes unchanged, and
+/// arises only from NaN or infinite operands, which [`Value`] never produces).
+#[inline]
+fn saturate_f32(x: f32) -> f32 {
+    if x > f32::MAX {
+        f32::MAX
+    } else if x < -f32::MAX {
+        -f32::MAX
+    } else {
+        x
+    }
 }
 
 impl Value for f32 {
     const ZERO: Self = 0.0;
     const ONE: Self = 1.0;
+    const MAX: Self = f32::MAX;
     #[inline]
     fn from_f32(x: f32) -> Self {
-        if x.is_nan() { 0.0 } else { x }
+        if x.is_nan() { 0.0 } else { saturate_f32(x) }
     }
     #[inline]
     fn from_f64(x: f64) -> Self {
-        if x.is_nan() { 0.0 } else { x as f32 }
+        if x.is_nan() {
+            0.0
+        } else {
+            saturate_f32(x as f32)
+        }
     }
     #[inline]
     fn to_f32(self) -> f32 {
@@ -165,21 +193,26 @@ impl Value for f32 {
     }
     #[inline]
     fn add(self, rhs: Self) -> Self {
-        self + rhs
+        saturate_f32(self + rhs)
     }
     #[inline]
     fn sub(self, rhs: Self) -> Self {
-        self - rhs
+        saturate_f32(self - rhs)
     }
     #[inline]
     fn mul(self, rhs: Self) -> Self {
-        self * rhs
+        saturate_f32(self * rhs)
+    }
+    #[inline]
+    fn is_saturated(self) -> bool {
+        !(self < f32::MAX && self > -f32::MAX)
     }
 }
 
 impl Value for Fix {
     const ZERO: Self = Fix::ZERO;
     const ONE: Self = Fix::ONE;
+    const MAX: Self = Fix::MAX;
     #[inline]
     fn from_f32(x: f32) -> Self {
         if x.is_nan() {
@@ -212,6 +245,10 @@ impl Value for Fix {
     fn mul(self, rhs: Self) -> Self {
         self.saturating_mul(rhs)
     }
+    #[inline]
+    fn is_saturated(self) -> bool {
+        self == Fix::MAX || self == Fix::MIN
+    }
 }
 
 #[cfg(test)]
@@ -227,6 +264,26 @@ mod tests {
         assert_eq!(Fix::from_f64(1e12), Fix::MAX);
         assert_eq!(Fix::from_f64(f64::NAN), Fix::ZERO);
         assert_eq!(<f32 as Value>::from_f64(f64::NAN), 0.0);
+        assert!(Fix::MAX.is_saturated() && Fix::MIN.is_saturated());
+        assert!(!Fix::from_f32(30_000.0).is_saturated());
+    }
+
+    #[test]
+    fn f32_saturates_at_its_range_and_never_gives_an_infinity() {
+        let v = <f32 as Value>::from_f64(1e300);
+        assert_eq!(v, f32::MAX);
+        assert_eq!(<f32 as Value>::from_f64(f64::NEG_INFINITY), -f32::MAX);
+        assert_eq!(<f32 as Value>::from_f32(f32::INFINITY), f32::MAX);
+        assert_eq!(v.add(v), f32::MAX);
+        assert_eq!(v.mul(v), f32::MAX);
+        assert_eq!((-v).sub(v), -f32::MAX);
+        assert!(v.is_saturated() && (-v).is_saturated());
+        // Inside the range the result is the plain operation's, bit for bit.
+        let (a, b) = (0.1f32, 0.7f32);
+        assert_eq!(a.add(b).to_bits(), (a + b).to_bits());
+        assert_eq!(a.sub(b).to_bits(), (a - b).to_bits());
+        assert_eq!(a.mul(b).to_bits(), (a * b).to_bits());
+        assert!(!(1e38f32).is_saturated());
     }
 
     #[test]

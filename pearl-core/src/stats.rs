@@ -23,7 +23,7 @@
 //!
 //! Standard deviations are population SDs (numpy's `np.std`, ddof = 0).
 
-use crate::math;
+use crate::math::{self, Value};
 use crate::rng::Pcg32;
 use crate::space::MAX_STATE_VARS;
 
@@ -169,6 +169,13 @@ impl<'a> LeafStats<'a> {
     }
 }
 
+/// `x` saturated to ±`f32::MAX` (an infinity becomes the limit, NaN zero; a finite value is
+/// unchanged): [`Value::from_f32`].
+#[inline]
+fn saturate(x: f32) -> f32 {
+    <f32 as Value>::from_f32(x)
+}
+
 /// One concrete sample kept for flexible refinement.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Sample {
@@ -266,6 +273,9 @@ impl<'a> SamplePool<'a> {
             let idx = r.block as usize * per_leaf + j;
             if let Some(dst) = self.samples.get_mut(idx) {
                 *dst = *sample;
+                // δ̂ and V̂ of huge rewards can exceed the f32 range: keep them finite.
+                dst.delta_hat = saturate(dst.delta_hat);
+                dst.v_hat = saturate(dst.v_hat);
             }
         }
     }
@@ -395,6 +405,8 @@ impl<'a> ConcreteMemo<'a> {
     /// Sets Q_c of (state key, abstract action). When the probe window holds other keys only,
     /// the slot at the home position is overwritten.
     pub fn set(&mut self, key: u64, action: u32, q: f32) {
+        // An estimate beyond the f32 range (huge rewards) is kept at the range's limit.
+        let q = saturate(q);
         let n = self.slots.len();
         if n == 0 {
             return;

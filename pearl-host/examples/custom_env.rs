@@ -118,11 +118,13 @@ fn train(seed: u64, episodes: u32) -> (Vec<f64>, usize, usize) {
         Agent::new(cfg, &env, storage.lend(), initial, 0, seed).expect("arenas large enough");
     let mut streams = Streams::new(seed);
     let mut evals = Vec::new();
-    agent.run(&mut env, &mut streams, episodes, |event, _| {
-        if let Event::Eval(_, e) = event {
-            evals.push(e.success_rate);
-        }
-    });
+    agent
+        .run(&mut env, &mut streams, episodes, |event, _| {
+            if let Event::Eval(_, e) = event {
+                evals.push(e.success_rate);
+            }
+        })
+        .expect("the environment returns finite rewards and observations");
     let abs = agent.abstraction();
     (evals, abs.num_states(), abs.num_actions())
 }

@@ -16,7 +16,7 @@ use crate::cli::BenchArgs;
 use crate::error::HostError;
 use crate::output::write_atomic;
 use crate::presets;
-use crate::trial::with_agent;
+use crate::trial::{self, with_agent};
 
 /// One repeat's times, in seconds.
 #[derive(Clone, Copy, Debug, Serialize, PartialEq)]
@@ -102,7 +102,7 @@ pub fn run(args: &BenchArgs) -> Result<BenchReport, HostError> {
             let mut steps = 0u64;
             let start = Instant::now();
             let mut last = start;
-            agent.run(env, &mut streams, cfg.episodes, |event, _| {
+            let result = agent.run(env, &mut streams, cfg.episodes, |event, _| {
                 let now = Instant::now();
                 let dt = now.duration_since(last).as_secs_f64();
                 last = now;
@@ -117,9 +117,12 @@ pub fn run(args: &BenchArgs) -> Result<BenchReport, HostError> {
             });
             t.total_s = start.elapsed().as_secs_f64();
             let abs = agent.abstraction();
-            (t, steps, (abs.num_states(), abs.num_actions()))
+            result
+                .map(|()| (t, steps, (abs.num_states(), abs.num_actions())))
+                .map_err(|fault| trial::fault_message(args.seed, &fault))
         })
-        .map_err(|e| HostError::Usage(e.to_string()))?;
+        .map_err(|e| HostError::Usage(e.to_string()))?
+        .map_err(HostError::Usage)?;
         if !args.quiet {
             eprintln!(
                 "repeat {}: total {:.3} s (act+learn {:.3}, eval {:.3}, refine {:.3})",

@@ -209,6 +209,24 @@ pub struct Compat {
     pub timeout_is_terminal: bool,
 }
 
+/// What a NaN or infinite reward or observation value from the environment does (`[env]
+/// nonfinite`; pearl-core's `NonFinite`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum NonFiniteMode {
+    /// The trial fails with an error naming the episode, the step and the value (default).
+    #[default]
+    Error,
+    /// The value is clamped (±∞ to ±3.4e38, NaN to 0) and counted in the trial's `done.json`.
+    Clamp,
+}
+
+impl NonFiniteMode {
+    fn is_default(&self) -> bool {
+        *self == NonFiniteMode::Error
+    }
+}
+
 /// Environment options.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -219,6 +237,11 @@ pub struct EnvOptions {
     pub soccer_variant: SoccerVariant,
     /// Soccer only: the kick-to target.
     pub kick_to: KickTo,
+    /// A NaN or infinite reward or observation: an error (default) or clamped and counted.
+    /// Written to `config.toml` only when not the default, so that configurations written
+    /// before the key existed read (and fingerprint) the same.
+    #[serde(default, skip_serializing_if = "NonFiniteMode::is_default")]
+    pub nonfinite: NonFiniteMode,
 }
 
 /// Everything one trial needs besides its seed. Written to `DIR/config.toml` by `pearl train`.
@@ -703,6 +726,16 @@ impl Config {
                 Err(ConfigError::key(key, format!("must be in (0, 1], got {x}")))
             }
         }
+        fn at_most(key: &str, x: u32, max: u32, what: &str) -> Result<(), ConfigError> {
+            if x <= max {
+                Ok(())
+            } else {
+                Err(ConfigError::key(
+                    key,
+                    format!("must be at most {max} ({what}), got {x}"),
+                ))
+            }
+        }
         fn at_least(key: &str, x: u32, min: u32) -> Result<(), ConfigError> {
             if x >= min {
                 Ok(())
@@ -714,7 +747,19 @@ impl Config {
             }
         }
         at_least("episodes", self.episodes, 1)?;
+        at_most(
+            "episodes",
+            self.episodes,
+            MAX_EPISODES,
+            "training episodes per trial",
+        )?;
         at_least("horizon", self.horizon, 1)?;
+        at_most(
+            "horizon",
+            self.horizon,
+            MAX_HORIZON,
+            "primitive steps per episode",
+        )?;
         open_unit("alpha", self.alpha)?;
         unit("gamma", self.gamma)?;
         unit("lambda", self.lambda)?;
@@ -732,6 +777,12 @@ impl Config {
         }
         at_least("eval_every", self.eval_every, 1)?;
         at_least("eval_episodes", self.eval_episodes, 1)?;
+        at_most(
+            "eval_episodes",
+            self.eval_episodes,
+            MAX_EVAL_EPISODES,
+            "greedy episodes per evaluation",
+        )?;
         at_least("n_refine", self.n_refine, 1)?;
         unit("beta_start", self.beta_start)?;
         unit("beta_decay", self.beta_decay)?;
@@ -746,6 +797,24 @@ impl Config {
             ));
         }
         at_least("max_clusters", self.max_clusters, 2)?;
+        at_most(
+            "max_clusters",
+            self.max_clusters,
+            u32::from(u8::MAX),
+            "the clusterer counts clusters in a byte",
+        )?;
+        at_most(
+            "k_cap",
+            self.k_cap,
+            MAX_NODES,
+            "there are at most 65535 abstract states",
+        )?;
+        at_most(
+            "k_cap_actions",
+            self.k_cap_actions,
+            MAX_APT_NODES,
+            "the bound of capacity.apt_nodes",
+        )?;
         let dims = self.domain.state_dims();
         if self.variables_to_split < 1 || self.variables_to_split as usize > dims {
             return Err(ConfigError::key(
@@ -807,8 +876,59 @@ impl Config {
             ));
         }
         at_least("capacity.apt_nodes", c.apt_nodes, 1)?;
+        if c.apt_nodes > MAX_APT_NODES {
+            let per = crate::learner::BYTES_PER_APT_NODE as u64;
+            return Err(ConfigError::key(
+                "capacity.apt_nodes",
+                format!(
+                    "must be at most {MAX_APT_NODES} ({} of arenas at {per} bytes per APT node), got {} ({} would be allocated)",
+                    bytes(u64::from(MAX_APT_NODES) * per),
+                    c.apt_nodes,
+                    bytes(u64::from(c.apt_nodes) * per),
+                ),
+            ));
+        }
         at_least("capacity.samples_per_state", c.samples_per_state, 2)?;
+        if c.samples_per_state > MAX_SAMPLES_PER_STATE {
+            let states = crate::learner::sample_states(c.state_nodes as usize) as u64;
+            let per = crate::learner::BYTES_PER_SAMPLE as u64;
+            let at = |n: u64| bytes(n * states * per);
+            return Err(ConfigError::key(
+                "capacity.samples_per_state",
+                format!(
+                    "must be at most {MAX_SAMPLES_PER_STATE} ({} of sample storage for {states} abstract states at {per} bytes per sample), got {} ({} would be allocated)",
+                    at(u64::from(MAX_SAMPLES_PER_STATE)),
+                    c.samples_per_state,
+                    at(u64::from(c.samples_per_state)),
+                ),
+            ));
+        }
         Ok(())
+    }
+}
+
+/// Most SPA-CAT nodes (`capacity.state_nodes`; node handles are `u16`).
+pub const MAX_NODES: u32 = 65_535;
+/// Most APT nodes (`capacity.apt_nodes`): 16 times the largest preset's.
+pub const MAX_APT_NODES: u32 = 1 << 22;
+/// Most samples kept per abstract state (`capacity.samples_per_state`): 16 times the presets'.
+pub const MAX_SAMPLES_PER_STATE: u32 = 4_096;
+/// Most training episodes per trial (`episodes`): 2000 times the presets'.
+pub const MAX_EPISODES: u32 = 10_000_000;
+/// Most primitive steps per episode (`horizon`).
+pub const MAX_HORIZON: u32 = 1_000_000;
+/// Most greedy episodes per evaluation (`eval_episodes`): 1000 times the presets'.
+pub const MAX_EVAL_EPISODES: u32 = 100_000;
+
+/// `n` bytes for a message: `12.3 MB`, `1.5 GB`.
+fn bytes(n: u64) -> String {
+    let n = n as f64;
+    if n >= 1e9 {
+        format!("{:.1} GB", n / 1e9)
+    } else if n >= 1e6 {
+        format!("{:.1} MB", n / 1e6)
+    } else {
+        format!("{:.1} kB", n / 1e3)
     }
 }
 

@@ -5,7 +5,7 @@
 
 use envs::any::{AnyEnv, Domain};
 use pearl_core::agent::{
-    Agent, AgentConfig, AgentError, AgentStorage, Event, FlexStorage, Streams,
+    Agent, AgentConfig, AgentError, AgentStorage, EnvFault, Event, FlexStorage, Streams,
 };
 use pearl_core::apt::AptNode;
 use pearl_core::cluster::{ClusterScratch, MergeStep};
@@ -54,6 +54,22 @@ impl Default for Capacity {
             candidates: 4_096,
         }
     }
+}
+
+/// Bytes one APT slot takes: the node, its Q value and snapshot, its TD statistics.
+pub const BYTES_PER_APT_NODE: usize = core::mem::size_of::<AptNode>()
+    + 2 * core::mem::size_of::<f32>()
+    + core::mem::size_of::<Welford>();
+
+/// Bytes one slot of a state's reservoir takes (flexible refinement): the pooled sample in
+/// every reservoir; the split's working rows, values, labels, clusterer, dendrogram, SVM
+/// scratch and features are per reservoir slot but allocated once and not counted here.
+pub const BYTES_PER_SAMPLE: usize = core::mem::size_of::<Sample>();
+
+/// Abstract states that can hold a reservoir in one interval for `nodes` SPA-CAT nodes (as
+/// [`crate::trial::capacity`] sizes it).
+pub fn sample_states(nodes: usize) -> usize {
+    nodes.min(2_048)
 }
 
 /// Every arena of an [`Agent`], owned.
@@ -166,7 +182,9 @@ pub fn initial_abstraction(domain: Domain) -> (&'static [&'static [usize]], u8) 
 /// does, then `on_end` with the trained agent; returns what `on_end` returns.
 ///
 /// # Errors
-/// [`AgentError`] when the arenas are too small for the initial abstraction.
+/// [`RunError::Agent`] when the arenas are too small for the initial abstraction;
+/// [`RunError::Env`] when the environment returned a NaN or infinite reward or observation
+/// (under `NonFinite::Error`).
 pub fn run_agent<V: Value, R>(
     env: &mut AnyEnv,
     cfg: AgentConfig,
@@ -175,13 +193,36 @@ pub fn run_agent<V: Value, R>(
     episodes: u32,
     mut on_event: impl FnMut(Event, &Agent<'_, V>),
     on_end: impl FnOnce(&Agent<'_, V>) -> R,
-) -> Result<R, AgentError> {
+) -> Result<R, RunError> {
     let domain = env.domain();
     let flexible = cfg.variant == pearl_core::agent::Variant::Flexible;
     let mut storage = OwnedStorage::<V>::new(cap, flexible);
     let (split, bisections) = initial_abstraction(domain);
-    let mut agent = Agent::new(cfg, env, storage.lend(), split, bisections, seed)?;
+    let mut agent =
+        Agent::new(cfg, env, storage.lend(), split, bisections, seed).map_err(RunError::Agent)?;
     let mut streams = Streams::new(seed);
-    agent.run(env, &mut streams, episodes, |e, a| on_event(e, a));
+    agent
+        .run(env, &mut streams, episodes, |e, a| on_event(e, a))
+        .map_err(RunError::Env)?;
     Ok(on_end(&agent))
 }
+
+/// Why [`run_agent`] stopped.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RunError {
+    /// The agent could not be built.
+    Agent(AgentError),
+    /// The environment returned a non-finite value.
+    Env(EnvFault),
+}
+
+impl std::fmt::Display for RunError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RunError::Agent(e) => write!(f, "{e}"),
+            RunError::Env(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for RunError {}

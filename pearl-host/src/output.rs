@@ -85,19 +85,58 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), HostError> {
 ///
 /// # Errors
 /// The directory cannot be listed.
-pub fn remove_temp_files(dir: &Path) -> Result<(), HostError> {
+pub fn remove_temp_files(dir: &Path) -> Result<Vec<PathBuf>, HostError> {
+    remove_stale_temp_files(dir, std::time::Duration::ZERO)
+}
+
+/// How old a temporary file of a run directory must be before a run removes it: a live
+/// [`write_atomic`] (of another shard writing into the same directory) renames its file within
+/// milliseconds, so one older than this was left by a killed run.
+pub const STALE_TEMP_AGE: std::time::Duration = std::time::Duration::from_secs(60);
+
+/// Remove the temporary files of [`write_atomic`] in `dir` that were last modified at least
+/// `age` ago; returns the files removed.
+///
+/// # Errors
+/// The directory cannot be listed, or a stale temporary file cannot be removed.
+pub fn remove_stale_temp_files(
+    dir: &Path,
+    age: std::time::Duration,
+) -> Result<Vec<PathBuf>, HostError> {
     let entries = match fs::read_dir(dir) {
         Ok(e) => e,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
         Err(e) => return Err(HostError::io("list", dir, e)),
     };
+    let mut removed = Vec::new();
     for entry in entries.flatten() {
         let name = entry.file_name().to_string_lossy().into_owned();
-        if name.starts_with('.') && name.contains(".tmp-") {
-            let _ = fs::remove_file(entry.path());
+        if !(name.starts_with('.') && name.contains(".tmp-")) {
+            continue;
+        }
+        let old_enough = age.is_zero()
+            || entry
+                .metadata()
+                .and_then(|m| m.modified())
+                .ok()
+                .and_then(|t| t.elapsed().ok())
+                .is_some_and(|elapsed| elapsed >= age);
+        if old_enough {
+            let path = entry.path();
+            match fs::remove_file(&path) {
+                Ok(()) => removed.push(path),
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => {
+                    return Err(HostError::io(
+                        "remove the leftover temporary file",
+                        &path,
+                        e,
+                    ));
+                }
+            }
         }
     }
-    Ok(())
+    Ok(removed)
 }
 
 fn csv_bytes(header: &[&str], rows: impl Iterator<Item = Vec<String>>) -> Vec<u8> {
@@ -262,6 +301,23 @@ pub struct DoneRecord {
     pub refine_full: u32,
     /// Wall time of the trial in seconds (the only field that differs between identical runs).
     pub wall_s: f64,
+    /// NaN or infinite rewards and observation values clamped (`env.nonfinite = "clamp"`);
+    /// written only when not zero.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub nonfinite_clamped: u64,
+    /// Finite rewards and observation values beyond ±3.4e38 (the f32 range), saturated;
+    /// written only when not zero.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub inputs_saturated: u64,
+    /// TD updates whose reward, TD error or new Q value reached the f32 range's limit; written
+    /// only when not zero.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub updates_saturated: u64,
+}
+
+#[allow(clippy::trivially_copy_pass_by_ref)]
+fn is_zero(x: &u64) -> bool {
+    *x == 0
 }
 
 impl DoneRecord {
@@ -278,6 +334,9 @@ impl DoneRecord {
             abstract_actions: out.abstract_actions,
             refine_full: out.refine_full,
             wall_s,
+            nonfinite_clamped: out.inputs.nonfinite,
+            inputs_saturated: out.inputs.saturated,
+            updates_saturated: out.inputs.saturated_updates,
         }
     }
 }
@@ -400,6 +459,20 @@ impl Summary {
                 Some(true) => " (uncommitted changes)",
                 _ => "",
             }
+        ) + &self.bounded_text()
+    }
+
+    /// A line on the rewards and observations the learner had to bound (empty when none).
+    fn bounded_text(&self) -> String {
+        let sum = |f: fn(&DoneRecord) -> u64| self.trials.iter().map(f).sum::<u64>();
+        let clamped = sum(|t| t.nonfinite_clamped);
+        let saturated = sum(|t| t.inputs_saturated);
+        let updates = sum(|t| t.updates_saturated);
+        if clamped == 0 && saturated == 0 && updates == 0 {
+            return String::new();
+        }
+        format!(
+            "\n  bounded values (see done.json): {clamped} non-finite reward/observation value(s) clamped, {saturated} beyond the f32 range saturated, {updates} saturated TD update(s)"
         )
     }
 }
@@ -660,10 +733,25 @@ mod tests {
             abstract_actions: 9,
             refine_full: 1,
             wall_s: 0.9199999999999999,
+            nonfinite_clamped: 0,
+            inputs_saturated: 0,
+            updates_saturated: 0,
         };
         let p = dir.join(DONE_FILE);
         write_atomic(&p, &json_bytes(&rec)).unwrap();
         assert_eq!(read_done(&p).unwrap(), rec);
+        // Zero counts are not written (a done.json of a finite run is as before); others are.
+        let text = fs::read_to_string(&p).unwrap();
+        assert!(!text.contains("nonfinite_clamped"), "{text}");
+        let counted = DoneRecord {
+            nonfinite_clamped: 4,
+            updates_saturated: 2,
+            ..rec.clone()
+        };
+        write_atomic(&p, &json_bytes(&counted)).unwrap();
+        let text = fs::read_to_string(&p).unwrap();
+        assert!(text.contains("\"nonfinite_clamped\": 4"), "{text}");
+        assert_eq!(read_done(&p).unwrap(), counted);
         let eps = vec![EpisodeRecord {
             episode: 1,
             ret: -0.1 - 0.2,

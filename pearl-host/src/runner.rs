@@ -78,7 +78,9 @@ where
         .ok_or_else(|| HostError::Usage("--first-trial + --trials overflows".into()))?;
     let out = &plan.out;
     fs::create_dir_all(out).map_err(|e| HostError::io("create directory", out, e))?;
-    // Temporary files in DIR itself are left alone: another shard may be writing there now.
+    // Temporary files a killed run left in DIR (e.g. `.config.toml.tmp-*`) go; younger ones
+    // are left alone: another shard may be writing there now.
+    output::remove_stale_temp_files(out, output::STALE_TEMP_AGE)?;
 
     // FIXED: one configuration per directory.
     let config_path = out.join(output::CONFIG_FILE);
@@ -119,6 +121,8 @@ where
                     format!("records trial {} but lies in trial_{k}", rec.trial),
                 ));
             }
+            // A kept trial's directory belongs to this run: no temporary file stays there.
+            output::remove_temp_files(&output::trial_dir(out, k))?;
             skipped.push(k);
         } else {
             to_run.push(k);

@@ -10,7 +10,8 @@ use std::fmt;
 
 use envs::any::{AnyEnv, Domain, DomainOptions};
 use pearl_core::agent::{
-    Agent, AgentConfig, BetaMode, Bootstrap, ClusterValue, Event, Kernel, Streams, Variant,
+    Agent, AgentConfig, BetaMode, Bootstrap, ClusterValue, EnvFault, Event, InputCounts, Kernel,
+    NonFinite, Streams, Variant,
 };
 use pearl_core::apt::Sampling;
 use pearl_core::env::Env;
@@ -65,6 +66,9 @@ pub struct TrialOutput {
     pub abstract_actions: u32,
     /// How many refinements were refused because an arena was full.
     pub refine_full: u32,
+    /// Rewards and observation values the learner clamped or saturated, and TD updates that
+    /// saturated (all zero in a run of finite, in-range values).
+    pub inputs: InputCounts,
     /// Files to write into the trial's directory beside the CSVs (name, bytes): the learned
     /// model (`model.bin`) and the deployable policy (`policy.bin`).
     pub artifacts: Vec<(String, Vec<u8>)>,
@@ -93,6 +97,16 @@ impl fmt::Display for TrialError {
 }
 
 impl std::error::Error for TrialError {}
+
+/// The message of trial `trial` stopped by a non-finite reward or observation: the trial, the
+/// episode, the step and the value, and what to do.
+pub fn fault_message(trial: u64, fault: &EnvFault) -> String {
+    format!(
+        "trial {trial}: {fault}; the environment must return finite rewards and observations \
+         (fix the domain, or set env.nonfinite = \"clamp\" to clamp such values to the f32 range \
+         and count them in done.json)"
+    )
+}
 
 /// The agent configuration a host [`Config`] describes.
 pub fn agent_config(cfg: &Config) -> AgentConfig {
@@ -148,6 +162,10 @@ pub fn agent_config(cfg: &Config) -> AgentConfig {
         c::Kernel::Linear => Kernel::Linear,
         c::Kernel::Rff => Kernel::Rff,
     };
+    a.nonfinite = match cfg.env.nonfinite {
+        c::NonFiniteMode::Error => NonFinite::Error,
+        c::NonFiniteMode::Clamp => NonFinite::Clamp,
+    };
     a
 }
 
@@ -193,7 +211,7 @@ pub fn capacity(cfg: &Config) -> Capacity {
         classifiers: nodes,
         actions: cfg.capacity.apt_nodes as usize,
         samples_per_state: cfg.capacity.samples_per_state as usize,
-        sample_states: nodes.min(2_048),
+        sample_states: crate::learner::sample_states(nodes),
         ..Capacity::default()
     }
 }
@@ -344,11 +362,12 @@ fn drive(
         abstract_states: 0,
         abstract_actions: 0,
         refine_full: 0,
+        inputs: InputCounts::default(),
         artifacts: Vec::new(),
     };
     // ε used during an episode: the agent decays it at the episode's end.
     let mut epsilon = agent.epsilon();
-    agent.run_from(
+    let result = agent.run_from(
         env,
         streams,
         first,
@@ -382,10 +401,14 @@ fn drive(
             Event::Refine(..) => {}
         },
     );
+    result.map_err(|fault| TrialError {
+        message: fault_message(trial, &fault),
+    })?;
     let abs = agent.abstraction();
     out.abstract_states = abs.num_states() as u32;
     out.abstract_actions = abs.num_actions() as u32;
     out.refine_full = agent.arena_full_events();
+    out.inputs = agent.input_counts();
     let (domain, opts) = (env.domain(), domain_options(cfg));
     let (state, actions) = (env.observation_space().clone(), env.action_space().clone());
     let model = ModelDump::from_agent(

@@ -252,3 +252,103 @@ fn flags_override_the_preset_and_domain_cannot_be_overridden() {
     let e = pearl_host::train::resolve_config(&args).unwrap_err();
     assert!(e.to_string().contains("`domain`"), "{e}");
 }
+
+#[test]
+fn every_size_and_count_has_an_upper_bound_naming_key_bound_and_memory() {
+    use pearl_host::config::{
+        MAX_APT_NODES, MAX_EPISODES, MAX_EVAL_EPISODES, MAX_HORIZON, MAX_SAMPLES_PER_STATE,
+    };
+    // (override, key, text the message must hold)
+    let cases: Vec<(String, &str, Vec<String>)> = vec![
+        (
+            "capacity.apt_nodes=4294967295".into(),
+            "capacity.apt_nodes",
+            vec![
+                format!("must be at most {MAX_APT_NODES}"),
+                "MB of arenas at".into(),
+                "GB would be allocated".into(),
+            ],
+        ),
+        (
+            format!("capacity.apt_nodes={}", MAX_APT_NODES + 1),
+            "capacity.apt_nodes",
+            vec![format!("got {}", MAX_APT_NODES + 1)],
+        ),
+        (
+            "capacity.samples_per_state=100000".into(),
+            "capacity.samples_per_state",
+            vec![
+                format!("must be at most {MAX_SAMPLES_PER_STATE}"),
+                "of sample storage for 2048 abstract states".into(),
+                "GB would be allocated".into(),
+            ],
+        ),
+        (
+            "eval_episodes=4294967295".into(),
+            "eval_episodes",
+            vec![format!("must be at most {MAX_EVAL_EPISODES}")],
+        ),
+        (
+            "episodes=4294967295".into(),
+            "episodes",
+            vec![format!("must be at most {MAX_EPISODES}")],
+        ),
+        (
+            "horizon=4294967295".into(),
+            "horizon",
+            vec![format!("must be at most {MAX_HORIZON}")],
+        ),
+        (
+            "max_clusters=1000".into(),
+            "max_clusters",
+            vec!["must be at most 255".into(), "got 1000".into()],
+        ),
+        (
+            "k_cap=100000".into(),
+            "k_cap",
+            vec!["must be at most 65535".into()],
+        ),
+        (
+            "k_cap_actions=4294967295".into(),
+            "k_cap_actions",
+            vec![format!("must be at most {MAX_APT_NODES}")],
+        ),
+    ];
+    for (arg, key, texts) in &cases {
+        let e = set(&[arg]).expect_err(arg);
+        assert_eq!(e.key.as_deref(), Some(*key), "{arg}: {e}");
+        let m = e.to_string();
+        assert!(m.contains(&format!("--set {arg}")), "{arg}: {m}");
+        for t in texts {
+            assert!(m.contains(t.as_str()), "{arg}: `{t}` missing in: {m}");
+        }
+    }
+    // The bounds themselves are accepted.
+    for arg in [
+        format!("capacity.apt_nodes={MAX_APT_NODES}"),
+        format!("capacity.samples_per_state={MAX_SAMPLES_PER_STATE}"),
+        format!("eval_episodes={MAX_EVAL_EPISODES}"),
+        "max_clusters=255".to_string(),
+    ] {
+        set(&[&arg]).unwrap_or_else(|e| panic!("{arg}: {e}"));
+    }
+}
+
+#[test]
+fn nonfinite_is_an_env_key_written_only_when_not_the_default() {
+    use pearl_host::config::NonFiniteMode;
+    let cfg = set(&[]).expect("valid");
+    assert_eq!(cfg.env.nonfinite, NonFiniteMode::Error);
+    assert!(
+        !cfg.to_toml().contains("nonfinite"),
+        "old config.toml files stay as they were"
+    );
+    let clamp = set(&["env.nonfinite=clamp"]).expect("valid");
+    assert_eq!(clamp.env.nonfinite, NonFiniteMode::Clamp);
+    let text = clamp.to_toml();
+    assert!(text.contains("nonfinite = \"clamp\""), "{text}");
+    let back = Config::from_toml_str(&text, Origin::Preset("x".into())).expect("reads back");
+    assert_eq!(back, clamp);
+    let e = set(&["env.nonfinite=ignore"]).expect_err("unknown mode");
+    assert_eq!(e.key.as_deref(), Some("env.nonfinite"), "{e}");
+}

@@ -337,3 +337,44 @@ fn failing_trials_keep_the_others_files() {
     run(&cfg, &plan(&clean, 0, 4, 1, false));
     assert_same_tree(&clean, &out);
 }
+
+#[test]
+fn resume_removes_the_temporary_files_a_kill_left() {
+    let root = scratch("temp-cleanup");
+    let cfg = tiny(&[]);
+    let (a, b) = (root.join("whole"), root.join("killed"));
+    run(&cfg, &plan(&a, 0, 2, 1, false));
+    run(&cfg, &plan(&b, 0, 2, 1, false));
+
+    // A kill while config.toml was written leaves its temporary file in DIR (two minutes ago);
+    // one of a finished trial's files likewise; a temporary file written just now may belong
+    // to another shard writing into DIR at this moment, and stays.
+    let two_minutes_ago = std::time::SystemTime::now() - std::time::Duration::from_secs(120);
+    let stale = [
+        b.join(".config.toml.tmp-4242-0"),
+        b.join(".summary.json.tmp-4242-1"),
+        b.join("trial_1").join(".policy.bin.tmp-4242-2"),
+    ];
+    for p in &stale {
+        fs::write(p, b"partial").expect("temp");
+        fs::File::options()
+            .write(true)
+            .open(p)
+            .and_then(|f| f.set_modified(two_minutes_ago))
+            .expect("mtime");
+    }
+    let young = b.join(".summary.json.tmp-777-0");
+    fs::write(&young, b"being written").expect("temp");
+
+    let r = runner::run(&cfg, &plan(&b, 0, 2, 1, true), real).expect("resume");
+    assert_eq!(r.skipped, vec![0, 1]);
+    for p in &stale {
+        assert!(!p.exists(), "{} was kept", p.display());
+    }
+    assert!(
+        young.exists(),
+        "a young temporary file of another writer was removed"
+    );
+    fs::remove_file(&young).expect("rm");
+    assert_same_tree(&a, &b);
+}
