@@ -58,6 +58,16 @@ impl Domain {
             Domain::Soccer => crate::soccer::action_name(label),
         }
     }
+
+    /// The name of action `label` as a map shows it: for the moves of Office and Transport (labels
+    /// 0–3, same axes) the direction on the map ([`crate::office::map_direction`]), whose s0
+    /// axis points right and s1 down; otherwise [`Domain::action_name`].
+    pub fn map_action_name(self, label: u8) -> &'static str {
+        match (self, label) {
+            (Domain::Office | Domain::Transport, 0..=3) => crate::office::map_direction(label),
+            _ => self.action_name(label),
+        }
+    }
 }
 
 impl core::fmt::Display for Domain {

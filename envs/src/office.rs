@@ -18,15 +18,16 @@
 //!
 //! ## Action Space
 //!
-//! Four labels, one real parameter `d` each ([`action_name`] gives the reference's labels,
-//! which do not match the screen):
+//! Four labels, one real parameter `d` each. [`action_name`] gives the reference's names, which
+//! do not match the map; [`map_direction`] gives the direction of the move on the map (s0 to
+//! the right, s1 downwards), which `pearl map` uses:
 //!
-//! | label | name  | `d`           | effect    |
-//! |-------|-------|---------------|-----------|
-//! | 0     | up    | [−0.05, 0]    | s0 += d   |
-//! | 1     | down  | [0, 0.05]     | s0 += d   |
-//! | 2     | left  | [−0.05, 0]    | s1 += d   |
-//! | 3     | right | [0, 0.05]     | s1 += d   |
+//! | label | reference name | on the map | `d`           | effect    |
+//! |-------|----------------|------------|---------------|-----------|
+//! | 0     | up             | left       | [−0.05, 0]    | s0 += d   |
+//! | 1     | down           | right      | [0, 0.05]     | s0 += d   |
+//! | 2     | left           | up         | [−0.05, 0]    | s1 += d   |
+//! | 3     | right          | down       | [0, 0.05]     | s1 += d   |
 //!
 //! Parameters are clipped to these bounds with [`ActionSpace::clip`] before use (the reference
 //! uses them unclipped; its learner only draws in-range values).
@@ -153,6 +154,20 @@ pub fn action_name(label: u8) -> &'static str {
         1 => "down",
         2 => "left",
         3 => "right",
+        _ => "unknown",
+    }
+}
+
+/// The direction move `label` takes the robot on the map, whose s0 axis points right and s1
+/// axis down (the map file's and `pearl map`'s orientation): `"left"` (0: s0 decreases),
+/// `"right"` (1), `"up"` (2: s1 decreases), `"down"` (3), or `"unknown"`. The reference's names
+/// ([`action_name`]) call these up, down, left and right.
+pub fn map_direction(label: u8) -> &'static str {
+    match label {
+        0 => "left",
+        1 => "right",
+        2 => "up",
+        3 => "down",
         _ => "unknown",
     }
 }

@@ -141,11 +141,12 @@ pub struct BenchArgs {
 
 /// `pearl replay`.
 #[derive(Debug, Args, Clone)]
+#[command(after_long_help = REPLAY_FORMAT, after_help = REPLAY_FORMAT)]
 pub struct ReplayArgs {
     /// The domain.
     #[arg(long, value_enum)]
     pub domain: Domain,
-    /// A CSV file with the header `label,p0,p1` (p1 empty for one-parameter actions).
+    /// A CSV file with the header `label,p0,p1`, one action per line (see the format below).
     #[arg(long)]
     pub actions: PathBuf,
     /// The initial state: the comma-separated state vector (Office, Transport, Pinball) or the
@@ -158,7 +159,32 @@ pub struct ReplayArgs {
     /// Seed of the environment's random stream.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Let parameters outside an action's bounds through (the domain clips them; the count is
+    /// reported) instead of refusing the file.
+    #[arg(long)]
+    pub clip: bool,
 }
+
+/// The action file's format, shown by `pearl replay --help`.
+const REPLAY_FORMAT: &str = "\
+Action file (--actions): a CSV file whose first line is the header `label,p0,p1`, then one action
+per line: the action's label (0, 1, ...) and its parameters, p1 left empty for an action with one
+parameter, both empty for none. Every parameter must lie within its action's bounds (or pass
+--clip).
+
+  office     0..3 moves, one parameter d: 0 left on the map (s0 += d, d in [-0.05, 0]),
+             1 right (s0 += d, [0, 0.05]), 2 up (s1 += d, [-0.05, 0]), 3 down (s1 += d, [0, 0.05])
+  transport  0..3 moves as office; 4 fly, p0 the city (integer, 0..2)
+  pinball    0 acc_x, 1 acc_y (p0 in [0, 1]), 2 dec_x, 3 dec_y (p0 in [-1, 0]), 4 acc_none (p0 0)
+  soccer     0 kick-to (p0 = x, p1 = y), 1 shoot-goal-left (p0), 2 shoot-goal-right (p0)
+
+Example (office):
+  label,p0,p1
+  1,0.05,
+  3,0.04,
+
+The output is the trajectory as CSV: `t,o0,o1,...,reward,terminated,success`, row 0 the
+observation after the reset.";
 
 /// `pearl train`.
 #[derive(Debug, Args, Clone)]

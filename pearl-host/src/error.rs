@@ -83,7 +83,10 @@ impl fmt::Display for HostError {
                 action,
                 path,
                 source,
-            } => write!(f, "cannot {action} {}: {source}", path.display()),
+            } => {
+                write!(f, "cannot {action} {}: {source}", path.display())?;
+                f.write_str(io_hint(action, source.kind()))
+            }
             HostError::Parse {
                 path,
                 line: Some(line),
@@ -112,6 +115,25 @@ impl fmt::Display for HostError {
                 write!(f, "cannot draw {}: {message}", path.display())
             }
         }
+    }
+}
+
+/// What to do about an I/O error, from what was being done and the error's kind ("" when
+/// there is nothing useful to say).
+fn io_hint(action: &str, kind: io::ErrorKind) -> &'static str {
+    let reading = action.starts_with("read") || action.starts_with("list");
+    match kind {
+        io::ErrorKind::NotFound if reading => "; check the path",
+        io::ErrorKind::NotFound => {
+            "; its directory does not exist: create it first or choose another path"
+        }
+        io::ErrorKind::PermissionDenied if reading => "; check the file's permissions",
+        io::ErrorKind::PermissionDenied => {
+            "; choose a path you can write to, or change its permissions"
+        }
+        io::ErrorKind::IsADirectory => "; give a file name, not a directory",
+        io::ErrorKind::StorageFull => "; free some space or choose another path",
+        _ => "",
     }
 }
 

@@ -664,6 +664,45 @@ fn run_config(run_dir: &std::path::Path) -> Result<crate::config::Config, crate:
     Ok(crate::config::Config::from_toml_str(&text, origin)?)
 }
 
+/// Refuses `--trial K` unless `run_dir` is a run directory that holds trial K finished: a
+/// checkpoint of a trial that was never part of the run would silently re-run a new one.
+fn check_trial(run_dir: &std::path::Path, trial: u64) -> Result<(), crate::error::HostError> {
+    if !run_dir.join(crate::output::CONFIG_FILE).is_file() {
+        return Err(crate::error::HostError::Usage(format!(
+            "{} is not a pearl run directory: it has no {}; pass a directory `pearl train` wrote",
+            run_dir.display(),
+            crate::output::CONFIG_FILE
+        )));
+    }
+    let trials = crate::output::list_trials(run_dir)?;
+    if trials.done.iter().any(|&(k, _)| k == trial) {
+        return Ok(());
+    }
+    let list = |ks: Vec<u64>| {
+        if ks.is_empty() {
+            "none".to_string()
+        } else {
+            ks.iter().map(u64::to_string).collect::<Vec<_>>().join(", ")
+        }
+    };
+    let done = list(trials.done.iter().map(|&(k, _)| k).collect());
+    let state = if trials.unfinished.contains(&trial) {
+        "is not finished"
+    } else {
+        "is not part of the run"
+    };
+    Err(crate::error::HostError::Usage(format!(
+        "--trial {trial}: trial {trial} {state} in {} (finished trials: {done}{}); pass one of \
+         the finished trials",
+        run_dir.display(),
+        if trials.unfinished.is_empty() {
+            String::new()
+        } else {
+            format!("; unfinished: {}", list(trials.unfinished.clone()))
+        }
+    )))
+}
+
 /// `pearl export`: validates the trial's `policy.bin` (or `model.bin`) and writes it to `--out`;
 /// with `--kind checkpoint`, re-runs the trial deterministically to the refinement boundary after
 /// `--episode` and writes its resumable learning state.
@@ -673,6 +712,8 @@ fn run_config(run_dir: &std::path::Path) -> Result<crate::config::Config, crate:
 /// episode that is not a refinement boundary.
 pub fn run(args: &crate::cli::ExportArgs) -> Result<(), crate::error::HostError> {
     use crate::error::HostError;
+    crate::output::check_out_file(&args.out, "--out")?;
+    check_trial(&args.run_dir, args.trial)?;
     if args.kind == crate::cli::ExportKind::Checkpoint {
         let cfg = run_config(&args.run_dir)?;
         let b = args

@@ -200,6 +200,30 @@ struct MapFigure<'a> {
     city: u8,
 }
 
+/// The map axis (in map coordinates: s0 right, s1 down) that move `label` changes, for the
+/// moves of Office and Transport (labels 0–3); `None` for other actions. The arrow drawn from a
+/// region points along it with the sign of the move's parameter interval, so a label and its
+/// arrow agree with [`envs::any::Domain::map_action_name`].
+pub fn move_axis(domain: Domain, label: u8) -> Option<(f64, f64)> {
+    match (domain, label) {
+        (Domain::Office | Domain::Transport, 0 | 1) => Some((1.0, 0.0)),
+        (Domain::Office | Domain::Transport, 2 | 3) => Some((0.0, 1.0)),
+        _ => None,
+    }
+}
+
+/// The legend's text for `label`: the direction on the map and, where it differs, the
+/// reference's name (`0: left ("up" in the reference)`).
+pub fn legend_label(domain: Domain, label: u8) -> String {
+    let map = domain.map_action_name(label);
+    let reference = domain.action_name(label);
+    if map == reference {
+        format!("{label}: {map}")
+    } else {
+        format!("{label}: {map} (ref. \"{reference}\")")
+    }
+}
+
 /// The colour of a label: for Office and Transport moves the paper's Fig. 3 colours (up red,
 /// down green, left blue, right yellow), fly purple; otherwise the curve palette.
 fn label_colour(domain: Domain, label: u8) -> RGBColor {
@@ -301,11 +325,7 @@ impl MapFigure<'_> {
                 continue;
             }
             let c = self.px(r.cx, r.cy);
-            let dir = match (self.domain, a.label) {
-                (Domain::Office | Domain::Transport, 0 | 1) => Some((1.0, 0.0)),
-                (Domain::Office | Domain::Transport, 2 | 3) => Some((0.0, 1.0)),
-                _ => None,
-            };
+            let dir = move_axis(self.domain, a.label);
             let colour = RGBColor(20, 20, 20);
             match dir {
                 Some((ux, uy)) if a.n >= 1 => {
@@ -450,7 +470,7 @@ impl MapFigure<'_> {
                 BLACK.stroke_width(1),
             ))?;
             legend.draw(&Text::new(
-                format!("{l}: {}", self.domain.action_name(l)),
+                legend_label(self.domain, l),
                 (50, y + 2),
                 lfont.clone(),
             ))?;
@@ -473,9 +493,10 @@ impl MapFigure<'_> {
                 "solid = lower bound |a| of the",
                 "move interval, dotted = width",
                 "b − a, at map scale (Fig. 1).",
-                "s0 is horizontal, s1 vertical",
-                "(down); labels follow the",
-                "reference's names.",
+                "s0 points right, s1 down;",
+                "labels name the direction on",
+                "the map, the reference's",
+                "names in parentheses.",
             ],
             _ => &["Marker: greedy action and", "its parameter interval."],
         };

@@ -68,17 +68,44 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), HostError> {
         .map_or_else(|| "file".into(), |n| n.to_string_lossy().into_owned());
     let n = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
     let tmp = dir.join(format!(".{name}.tmp-{}-{n}", std::process::id()));
+    // Errors name `path`, the file the user asked for, not the hidden temporary file.
     let result = (|| {
-        let mut f = fs::File::create(&tmp).map_err(|e| HostError::io("create", &tmp, e))?;
+        let mut f = fs::File::create(&tmp).map_err(|e| HostError::io("write", path, e))?;
         f.write_all(bytes)
-            .map_err(|e| HostError::io("write", &tmp, e))?;
-        f.sync_all().map_err(|e| HostError::io("sync", &tmp, e))?;
-        fs::rename(&tmp, path).map_err(|e| HostError::io("rename into place", path, e))
+            .map_err(|e| HostError::io("write", path, e))?;
+        f.sync_all().map_err(|e| HostError::io("write", path, e))?;
+        fs::rename(&tmp, path).map_err(|e| HostError::io("write", path, e))
     })();
     if result.is_err() {
         let _ = fs::remove_file(&tmp);
     }
     result
+}
+
+/// Checks, before any work is done, that the file `path` (given with the command-line flag
+/// `flag`) can be written: its directory exists and `path` is not a directory.
+///
+/// # Errors
+/// [`HostError::Usage`] naming the flag, the path and what to do.
+pub fn check_out_file(path: &Path, flag: &str) -> Result<(), HostError> {
+    if path.is_dir() {
+        return Err(HostError::Usage(format!(
+            "{flag} {}: is a directory; give a file name",
+            path.display()
+        )));
+    }
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        return Err(HostError::Usage(format!(
+            "{flag} {}: the directory {} does not exist; create it first or choose another path",
+            path.display(),
+            dir.display()
+        )));
+    }
+    Ok(())
 }
 
 /// Remove temporary files that a killed [`write_atomic`] left in `dir`.

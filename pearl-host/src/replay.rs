@@ -84,6 +84,17 @@ fn trim_zeros(s: &str) -> String {
 /// # Errors
 /// [`ReplayError::BadHeader`] or [`ReplayError::BadLine`] naming the line.
 pub fn parse_actions(text: &str) -> Result<Vec<Action>, ReplayError> {
+    Ok(parse_rows(text)?.into_iter().map(|r| r.action).collect())
+}
+
+/// One line of the action file: its 1-based number, the action, which parameters it gives.
+struct Row {
+    line: usize,
+    action: Action,
+    given: [bool; MAX_PARAMS],
+}
+
+fn parse_rows(text: &str) -> Result<Vec<Row>, ReplayError> {
     let mut lines = text.lines().enumerate();
     let header = lines.next().map(|(_, h)| h.trim()).unwrap_or("");
     let cols: Vec<&str> = header.split(',').map(str::trim).collect();
@@ -112,9 +123,13 @@ pub fn parse_actions(text: &str) -> Result<Vec<Action>, ReplayError> {
             reason: format!("label `{}` is not a small non-negative integer", fields[0]),
         })?;
         let mut action = Action::new(label);
+        let mut given = [false; MAX_PARAMS];
         for (j, f) in fields[1..].iter().enumerate() {
             if f.is_empty() {
                 continue;
+            }
+            if let Some(g) = given.get_mut(j) {
+                *g = true;
             }
             let v: f64 = f.parse().map_err(|_| ReplayError::BadLine {
                 line: n,
@@ -128,9 +143,13 @@ pub fn parse_actions(text: &str) -> Result<Vec<Action>, ReplayError> {
             }
             action.params[j] = v;
         }
-        out.push((n, action));
+        out.push(Row {
+            line: n,
+            action,
+            given,
+        });
     }
-    Ok(out.into_iter().map(|(_, a)| a).collect())
+    Ok(out)
 }
 
 /// Parses `--start` values (comma-separated numbers).
@@ -165,26 +184,83 @@ pub fn replay(
     no_noise: bool,
     seed: u64,
 ) -> Result<String, ReplayError> {
-    let actions = parse_actions(actions_text)?;
+    replay_with(domain, actions_text, start, no_noise, seed, false).map(|(csv, _)| csv)
+}
+
+/// [`replay`], where `clip` lets parameters outside an action's bounds through (the domain
+/// clips them, [`pearl_core::space::ActionSpace::clip`]) instead of refusing the file; returns
+/// the CSV text and how many parameters were outside their bounds.
+///
+/// # Errors
+/// As [`replay`]; without `clip` also a parameter outside its bounds (naming the line, the
+/// value and the bounds).
+pub fn replay_with(
+    domain: Domain,
+    actions_text: &str,
+    start: Option<&str>,
+    no_noise: bool,
+    seed: u64,
+    clip: bool,
+) -> Result<(String, usize), ReplayError> {
+    let mut outside = 0usize;
+    let rows = parse_rows(actions_text)?;
     let opts = DomainOptions {
         noise: !no_noise,
         ..DomainOptions::default()
     };
     let mut env = AnyEnv::new(domain, &opts).map_err(|e| ReplayError::Domain(e.to_string()))?;
     let n_labels = env.action_space().len();
-    for (i, a) in actions.iter().enumerate() {
-        if usize::from(a.label) >= n_labels {
-            return Err(ReplayError::BadLine {
-                line: i + 2,
-                reason: format!(
-                    "label {} is not an action of {} (0..{})",
-                    a.label,
-                    env.id(),
-                    n_labels
-                ),
-            });
+    for r in &rows {
+        let a = &r.action;
+        let bad = |reason: String| ReplayError::BadLine {
+            line: r.line,
+            reason,
+        };
+        let Some(spec) = env.action_space().get(a.label) else {
+            return Err(bad(format!(
+                "label {} is not an action of {} (0..{})",
+                a.label,
+                env.id(),
+                n_labels
+            )));
+        };
+        let n = spec.params.len();
+        for (j, &given) in r.given.iter().enumerate() {
+            match spec.params.get(j) {
+                Some(_) if !given => {
+                    return Err(bad(format!(
+                        "action {} of {} takes {n} parameter(s); p{j} is missing",
+                        a.label,
+                        env.id()
+                    )));
+                }
+                Some(p) if !(p.low..=p.high).contains(&a.params[j]) => {
+                    if clip {
+                        outside += 1;
+                        continue;
+                    }
+                    return Err(bad(format!(
+                        "p{j} = {} is outside [{}, {}], the range of parameter {j} of action {} of {}; \
+                         fix the value, or pass --clip to let the domain clip it",
+                        a.params[j],
+                        p.low,
+                        p.high,
+                        a.label,
+                        env.id()
+                    )));
+                }
+                None if given => {
+                    return Err(bad(format!(
+                        "action {} of {} takes {n} parameter(s), but p{j} is given; leave it empty",
+                        a.label,
+                        env.id()
+                    )));
+                }
+                _ => {}
+            }
         }
     }
+    let actions: Vec<Action> = rows.into_iter().map(|r| r.action).collect();
     let mut rng = Pcg32::new(seed, 0);
     let obs = match start {
         Some(s) => {
@@ -221,7 +297,7 @@ pub fn replay(
             break;
         }
     }
-    Ok(out)
+    Ok((out, outside))
 }
 
 /// `pearl replay`: reads the action file, replays it, prints the CSV to stdout.
@@ -233,12 +309,13 @@ pub fn run(args: &crate::cli::ReplayArgs) -> Result<(), HostError> {
         .map_err(|e| HostError::io("read", &args.actions, e))?;
     let domain = Domain::from_name(args.domain.as_str())
         .ok_or_else(|| HostError::Usage(format!("unknown domain {}", args.domain.as_str())))?;
-    let csv = replay(
+    let (csv, outside) = replay_with(
         domain,
         &text,
         args.start.as_deref(),
         args.no_noise,
         args.seed,
+        args.clip,
     )
     .map_err(|e| match &e {
         ReplayError::BadLine { line, reason } => {
@@ -248,6 +325,12 @@ pub fn run(args: &crate::cli::ReplayArgs) -> Result<(), HostError> {
         _ => HostError::Usage(e.to_string()),
     })?;
     print!("{csv}");
+    if outside > 0 {
+        eprintln!(
+            "pearl replay: {outside} parameter(s) of {} were outside their action's bounds and clipped by the domain (--clip)",
+            args.actions.display()
+        );
+    }
     Ok(())
 }
 

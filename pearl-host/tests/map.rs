@@ -304,3 +304,67 @@ fn variable_kinds_of_office_are_what_the_map_assumes() {
     assert!(!matches!(k[2], VarKind::Continuous) && !matches!(k[3], VarKind::Continuous));
     let _ = fs::remove_dir_all(run.parent().expect("dir"));
 }
+
+#[test]
+fn office_and_transport_labels_arrows_and_moves_agree() {
+    use envs::any::{AnyEnv, Domain as EnvDomain, DomainOptions};
+    use pearl_core::env::Env;
+    use pearl_core::rng::Pcg32;
+    use pearl_core::space::Action;
+    let opts = DomainOptions {
+        noise: false,
+        ..DomainOptions::default()
+    };
+    for domain in [EnvDomain::Office, EnvDomain::Transport] {
+        for label in 0..4u8 {
+            let mut env = AnyEnv::new(domain, &opts).expect("domain");
+            let mut rng = Pcg32::new(1, 0);
+            let spec = env.action_space().get(label).expect("move").params[0];
+            // The interval's far end from zero: the direction the arrow points.
+            let d = if spec.high <= 0.0 {
+                spec.low
+            } else {
+                spec.high
+            };
+            let mut a = Action::new(label);
+            a.params[0] = d;
+            // The first start on a grid from which the move is not blocked by a wall.
+            let moved = (1..10)
+                .flat_map(|i| (1..10).map(move |j| [0.1 * f64::from(i), 0.1 * f64::from(j)]))
+                .find_map(|[x, y]| {
+                    let before = env.reset_from(&[x, y, 0.0, 0.0], &mut rng).ok()?;
+                    let after = env.step(&a, &mut rng).obs;
+                    let moved = (after[0] - before[0], after[1] - before[1]);
+                    (moved != (0.0, 0.0)).then_some(moved)
+                })
+                .expect("some start lets the move through");
+            // What the arrow shows: the label's axis with the interval's sign, in map
+            // coordinates (s0 right, s1 down).
+            let (ux, uy) = map::move_axis(domain, label).expect("a move has an axis");
+            let arrow = (ux * d.signum(), uy * d.signum());
+            assert!(
+                moved.0 * arrow.0 > 0.0 || moved.1 * arrow.1 > 0.0,
+                "{domain} label {label}: moved {moved:?}, arrow {arrow:?}"
+            );
+            let name = match arrow {
+                (x, _) if x < 0.0 => "left",
+                (x, _) if x > 0.0 => "right",
+                (_, y) if y < 0.0 => "up",
+                _ => "down",
+            };
+            assert_eq!(
+                domain.map_action_name(label),
+                name,
+                "{domain} label {label}"
+            );
+            let legend = map::legend_label(domain, label);
+            assert!(
+                legend.starts_with(&format!("{label}: {name} (ref. \"")),
+                "{domain} label {label}: {legend}"
+            );
+        }
+    }
+    // Actions without a direction keep their own name and draw no arrow.
+    assert_eq!(map::legend_label(EnvDomain::Transport, 4), "4: fly");
+    assert!(map::move_axis(EnvDomain::Transport, 4).is_none());
+}

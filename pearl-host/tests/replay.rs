@@ -221,7 +221,8 @@ fn soccer_noise_free_cases_through_the_cli() {
             ));
         }
         let start = format!("--start={y0}");
-        let out = replay("soccer", &actions, &["--no-noise", &start]);
+        // The reference's agents give kick targets beyond the pitch; the domain clips them.
+        let out = replay("soccer", &actions, &["--no-noise", "--clip", &start]);
         assert_eq!(out.rows.len(), mine.len(), "{name}: rows");
         let v0 = col(&h, "v0");
         for (k, (r, got)) in mine.iter().zip(&out.rows).enumerate() {
@@ -255,7 +256,7 @@ fn bad_action_file_names_the_line() {
     let dir = std::env::temp_dir().join(format!("pearl-replay-bad-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("bad.csv");
-    std::fs::write(&file, "label,p0,p1\n0,0.1,\n7,0.1,\n").unwrap();
+    std::fs::write(&file, "label,p0,p1\n0,-0.01,\n7,0.1,\n").unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_pearl"))
         .args(["replay", "--domain", "office", "--actions"])
         .arg(&file)
@@ -264,7 +265,7 @@ fn bad_action_file_names_the_line() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("line 3") && err.contains("label 7"), "{err}");
-    std::fs::write(&file, "label,p0,p1\n0,0.1,\n").unwrap();
+    std::fs::write(&file, "label,p0,p1\n0,-0.01,\n").unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_pearl"))
         .args([
             "replay",
@@ -280,4 +281,78 @@ fn bad_action_file_names_the_line() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("--start"), "{err}");
+}
+
+#[test]
+fn out_of_range_missing_and_extra_parameters_are_refused_before_any_step() {
+    let dir = std::env::temp_dir().join(format!("pearl-replay-range-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = |name: &str, text: &str, extra: &[&str]| {
+        let file = dir.join(name);
+        std::fs::write(&file, text).unwrap();
+        Command::new(env!("CARGO_BIN_EXE_pearl"))
+            .args(["replay", "--domain", "office", "--actions"])
+            .arg(&file)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    // Office's label 0 takes d in [-0.05, 0]: 0.1 is out of range.
+    let out = run("range.csv", "label,p0,p1\n1,0.05,\n0,0.1,\n", &[]);
+    assert!(!out.status.success());
+    assert!(out.stdout.is_empty(), "no trajectory is printed");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("range.csv: line 3: p0 = 0.1 is outside [-0.05, 0]") && err.contains("--clip"),
+        "{err}"
+    );
+    // With --clip it runs, and says how many were clipped.
+    let out = run("range.csv", "label,p0,p1\n1,0.05,\n0,0.1,\n", &["--clip"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        String::from_utf8_lossy(&out.stdout).lines().count(),
+        1 + 1 + 2
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("1 parameter(s)") && err.contains("clipped"),
+        "{err}"
+    );
+    // A missing parameter and one too many.
+    let out = run("missing.csv", "label,p0,p1\n1,,\n", &[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("line 2") && err.contains("p0 is missing"),
+        "{err}"
+    );
+    let out = run("extra.csv", "label,p0,p1\n1,0.01,0.02\n", &[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("takes 1 parameter(s), but p1 is given"),
+        "{err}"
+    );
+}
+
+#[test]
+fn replay_help_shows_the_action_file_format() {
+    let out = Command::new(env!("CARGO_BIN_EXE_pearl"))
+        .args(["replay", "--help"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let help = String::from_utf8_lossy(&out.stdout);
+    for text in [
+        "label,p0,p1",
+        "p1 left empty",
+        "office",
+        "soccer",
+        "kick-to",
+        "--clip",
+    ] {
+        assert!(help.contains(text), "`{text}` missing from:\n{help}");
+    }
 }
