@@ -73,6 +73,15 @@ fn median(mut xs: Vec<f64>) -> f64 {
 /// # Errors
 /// A [`HostError`] for a bad configuration or an unwritable output file.
 pub fn run(args: &BenchArgs) -> Result<BenchReport, HostError> {
+    // Arguments first: nothing is timed for an output that cannot be written.
+    if args.repeats == 0 {
+        return Err(HostError::Usage(
+            "--repeats 0: the benchmark needs at least 1 repeat".into(),
+        ));
+    }
+    if let Some(out) = &args.out {
+        crate::output::check_out_file(out, "--out")?;
+    }
     let variant = args.variant;
     let preset = presets::find(args.preset, args.domain, variant).ok_or_else(|| {
         HostError::Usage(format!(
@@ -90,7 +99,7 @@ pub fn run(args: &BenchArgs) -> Result<BenchReport, HostError> {
     let mut repeats = Vec::new();
     let mut train_steps = 0u64;
     let mut sizes = (0, 0);
-    for r in 0..args.repeats.max(1) {
+    for r in 0..args.repeats {
         let times = with_agent(&cfg, args.seed, |agent, env| {
             let mut streams = Streams::new(args.seed);
             let mut t = BenchTimes {

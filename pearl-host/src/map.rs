@@ -518,6 +518,7 @@ impl MapFigure<'_> {
 /// # Errors
 /// The policy cannot be read or decoded; the slice is invalid ([`slice()`]); drawing fails.
 pub fn draw_map(args: &MapArgs) -> Result<MapReport, HostError> {
+    plot::check_figure_dir(&args.out.with_extension("png"))?;
     if args.grid < 2 {
         return Err(HostError::Usage(format!(
             "--grid must be ≥ 2, got {}",
@@ -593,7 +594,7 @@ pub fn draw_map(args: &MapArgs) -> Result<MapReport, HostError> {
             .and_then(|()| root.present())
             .map_err(|e| HostError::Plot {
                 path: out.clone(),
-                message: e.to_string(),
+                message: plot::backend_message(&e),
             })?;
     }
     Ok(MapReport {

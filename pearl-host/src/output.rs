@@ -747,6 +747,20 @@ mod tests {
     }
 
     #[test]
+    fn a_failed_atomic_write_names_the_file_asked_for_and_what_to_do() {
+        let dir = scratch("nodir");
+        let target = dir.join("nodir").join("p.bin");
+        let e = write_atomic(&target, b"x").unwrap_err().to_string();
+        assert!(
+            e.starts_with(&format!("cannot write {}: ", target.display())),
+            "{e}"
+        );
+        assert!(!e.contains(".tmp-") && !e.contains("Os {"), "{e}");
+        assert!(e.contains("create it first or choose another path"), "{e}");
+        let _ = fs::remove_dir_all(&dir);
+    }
+
+    #[test]
     fn records_round_trip_exactly() {
         let dir = scratch("roundtrip");
         // 0.1 + 0.2 and 1/3 need 17 digits: serde_json's `float_roundtrip` must be on.

@@ -350,19 +350,91 @@ pub fn render<F: Figure>(fig: &F, stem: &Path, size: (u32, u32)) -> Result<(), H
         path: path.to_path_buf(),
         message: e,
     };
+    check_figure_dir(&png)?;
     {
         let root = BitMapBackend::new(&png, size).into_drawing_area();
         fig.draw_on(&root)
             .and_then(|()| root.present())
-            .map_err(|e| plot_err(&png, e.to_string()))?;
+            .map_err(|e| plot_err(&png, backend_message(&e)))?;
     }
     {
         let root = SVGBackend::new(&svg, size).into_drawing_area();
         fig.draw_on(&root)
             .and_then(|()| root.present())
-            .map_err(|e| plot_err(&svg, e.to_string()))?;
+            .map_err(|e| plot_err(&svg, backend_message(&e)))?;
     }
     Ok(())
+}
+
+/// Checks, before drawing, that the directory of the figure file `path` exists.
+///
+/// # Errors
+/// [`HostError::Plot`] naming the path and what to do.
+pub fn check_figure_dir(path: &Path) -> Result<(), HostError> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if dir.is_dir() {
+        Ok(())
+    } else {
+        Err(HostError::Plot {
+            path: path.to_path_buf(),
+            message: format!(
+                "the directory {} does not exist; create it first or choose another path",
+                dir.display()
+            ),
+        })
+    }
+}
+
+/// A plotting backend's error as a sentence: the operating system's message for an I/O
+/// error (with what to do), never the backend's debug structures.
+pub fn backend_message<E>(e: &DrawingAreaErrorKind<E>) -> String
+where
+    E: std::error::Error + Send + Sync + 'static,
+{
+    use plotters_backend::DrawingErrorKind;
+    fn io_text(e: &std::io::Error) -> String {
+        let hint = match e.kind() {
+            std::io::ErrorKind::NotFound => {
+                "; its directory does not exist: create it first or choose another path"
+            }
+            std::io::ErrorKind::PermissionDenied => {
+                "; choose a path you can write to, or change its permissions"
+            }
+            std::io::ErrorKind::IsADirectory => "; give a file name, not a directory",
+            _ => "",
+        };
+        format!("{e}{hint}")
+    }
+    match e {
+        DrawingAreaErrorKind::BackendError(DrawingErrorKind::DrawingError(inner)) => {
+            let any = inner as &dyn std::any::Any;
+            if let Some(io) = any.downcast_ref::<std::io::Error>() {
+                return io_text(io);
+            }
+            match any.downcast_ref::<plotters_bitmap::BitMapBackendError>() {
+                Some(plotters_bitmap::BitMapBackendError::IOError(io)) => io_text(io),
+                Some(plotters_bitmap::BitMapBackendError::ImageError(img)) => {
+                    match std::error::Error::source(img)
+                        .and_then(|s| s.downcast_ref::<std::io::Error>())
+                    {
+                        Some(io) => io_text(io),
+                        None => format!("cannot encode the image: {img}"),
+                    }
+                }
+                Some(plotters_bitmap::BitMapBackendError::InvalidBuffer) => {
+                    "the image buffer has the wrong size".to_string()
+                }
+                _ => inner.to_string(),
+            }
+        }
+        DrawingAreaErrorKind::BackendError(DrawingErrorKind::FontError(f)) => {
+            format!("font: {f}")
+        }
+        other => other.to_string(),
+    }
 }
 
 /// The three-panel figure of `pearl plot`.

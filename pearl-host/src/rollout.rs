@@ -168,6 +168,13 @@ pub fn compare_fixed(
 /// A [`crate::error::HostError`] for an unreadable file or an invalid policy.
 pub fn run(args: &crate::cli::RolloutArgs) -> Result<(), crate::error::HostError> {
     use crate::error::HostError;
+    if args.episodes == 0 {
+        return Err(HostError::Usage(
+            "--episodes 0: a rollout needs at least 1 episode (a success rate of no episodes is \
+             undefined)"
+                .into(),
+        ));
+    }
     let bytes = std::fs::read(&args.policy).map_err(|e| HostError::io("read", &args.policy, e))?;
     let report = rollout(&bytes, args.episodes, args.seed, args.fixed)
         .map_err(|e| HostError::parse(&args.policy, None, e.to_string()))?;

@@ -179,7 +179,7 @@ where
             })
             .collect()
     });
-    bar.finish();
+    finish_bar(&bar, &mut std::io::stderr());
 
     let mut ran = Vec::new();
     let mut failed = Vec::new();
@@ -197,6 +197,17 @@ where
         failed,
         summary,
     })
+}
+
+/// Ends a progress bar: finished (its last state stays on screen) and its line closed with a
+/// newline written to `term` (the bar's terminal), so that what is printed next starts on a
+/// line of its own. A hidden bar (no terminal) writes nothing.
+pub fn finish_bar(bar: &ProgressBar, term: &mut dyn std::io::Write) {
+    bar.finish();
+    if !bar.is_hidden() {
+        let _ = writeln!(term);
+        let _ = term.flush();
+    }
 }
 
 /// Rebuild `DIR/summary.json` from every `done.json` in `DIR` and write it.

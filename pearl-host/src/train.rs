@@ -44,11 +44,7 @@ pub fn resolve_config(args: &TrainArgs) -> Result<Config, HostError> {
         });
     }
     if let Some(b) = args.beta {
-        let name = match b {
-            crate::config::BetaMode::TdToV => "td-to-v",
-            crate::config::BetaMode::Td => "td",
-            crate::config::BetaMode::V => "v",
-        };
+        let name = beta_name(b);
         overrides.push(Override {
             key: "beta_mode".into(),
             value: toml::Value::String(name.into()),
@@ -72,6 +68,43 @@ pub fn resolve_config(args: &TrainArgs) -> Result<Config, HostError> {
         }
     }
     Ok(cfg)
+}
+
+/// Where the configuration of `args` comes from, in the order it is applied: the preset, then
+/// `--config FILE`, `--episodes`, `--beta` and every `--set` (e.g. `preset paper/office_flexible
+/// + --config run/config.toml + --set alpha=0.1`).
+pub fn config_sources(args: &TrainArgs) -> String {
+    let variant = args.variant.unwrap_or_else(|| {
+        if presets::find(args.preset, args.domain, Variant::Flexible).is_some() {
+            Variant::Flexible
+        } else {
+            Variant::Uniform
+        }
+    });
+    let mut parts = vec![match presets::find(args.preset, args.domain, variant) {
+        Some(p) => format!("preset {}", p.name()),
+        None => format!("{} preset", args.preset),
+    }];
+    if let Some(path) = &args.config {
+        parts.push(format!("--config {}", path.display()));
+    }
+    if let Some(e) = args.episodes {
+        parts.push(format!("--episodes {e}"));
+    }
+    if let Some(b) = args.beta {
+        parts.push(format!("--beta {}", beta_name(b)));
+    }
+    parts.extend(args.set.iter().map(|s| format!("--set {s}")));
+    parts.join(" + ")
+}
+
+/// The name `--beta` takes for `b`.
+fn beta_name(b: crate::config::BetaMode) -> &'static str {
+    match b {
+        crate::config::BetaMode::TdToV => "td-to-v",
+        crate::config::BetaMode::Td => "td",
+        crate::config::BetaMode::V => "v",
+    }
 }
 
 /// The default run directory, `runs/<domain>__<variant>__<unix_time>`.
@@ -114,10 +147,10 @@ pub fn run(args: &TrainArgs) -> Result<RunReport, HostError> {
         progress: !args.quiet,
     };
     eprintln!(
-        "pearl train: {} {} ({} preset), trials {}..{}, {} episodes each, {threads} thread(s), into {}",
+        "pearl train: {} {} ({}), trials {}..{}, {} episodes each, {threads} thread(s), into {}",
         cfg.domain,
         cfg.variant,
-        args.preset,
+        config_sources(args),
         args.first_trial,
         args.first_trial.saturating_add(args.trials),
         cfg.episodes,

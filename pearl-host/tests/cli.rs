@@ -235,3 +235,138 @@ fn bad_input_fails_with_the_key_and_writes_nothing() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("nowhere"));
 }
+
+fn fails(o: &Output) -> String {
+    assert!(
+        !o.status.success(),
+        "pearl succeeded; stdout:\n{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// No message shows a Rust debug structure or a hidden temporary file.
+fn clean(err: &str) {
+    for bad in ["Os {", "IoError(", "ImageError(", "kind:", ".tmp-"] {
+        assert!(!err.contains(bad), "`{bad}` in: {err}");
+    }
+}
+
+#[test]
+fn arguments_are_checked_before_any_work() {
+    let dir = scratch("args");
+    let mut args = vec!["train", "--trials", "2", "--out", "run", "-q", "--no-plot"];
+    args.extend_from_slice(&TINY);
+    ok(&pearl(&args, &dir));
+    let start = std::time::Instant::now();
+
+    // rollout --episodes 0 is refused (it printed success_rate=0.000).
+    let err = fails(&pearl(
+        &["rollout", "run/trial_0/policy.bin", "--episodes", "0"],
+        &dir,
+    ));
+    assert!(
+        err.contains("--episodes 0") && err.contains("at least 1"),
+        "{err}"
+    );
+
+    // bench --repeats 0 is refused (it ran once), and bench --out into a missing directory
+    // fails before timing anything.
+    let err = fails(&pearl(
+        &["bench", "--repeats", "0", "--episodes", "5"],
+        &dir,
+    ));
+    assert!(err.contains("--repeats 0"), "{err}");
+    let err = fails(&pearl(&["bench", "--out", "bad/path.json"], &dir));
+    assert!(
+        err.contains("--out bad/path.json") && err.contains("the directory bad does not exist"),
+        "{err}"
+    );
+    assert!(!err.contains("repeat 1"), "the benchmark ran: {err}");
+    clean(&err);
+
+    // export --kind checkpoint --trial 9 of a 2-trial run is refused: it re-ran a trial that
+    // was never part of the run.
+    let err = fails(&pearl(
+        &[
+            "export",
+            "run",
+            "--trial",
+            "9",
+            "--kind",
+            "checkpoint",
+            "--episode",
+            "10",
+            "--out",
+            "c.bin",
+        ],
+        &dir,
+    ));
+    assert!(
+        err.contains("trial 9 is not part of the run") && err.contains("finished trials: 0, 1"),
+        "{err}"
+    );
+    assert!(!dir.join("c.bin").exists());
+    // export --out into a missing directory names the path given, not a temporary file.
+    let err = fails(&pearl(
+        &["export", "run", "--trial", "0", "--out", "nodir/p.bin"],
+        &dir,
+    ));
+    assert!(
+        err.contains("nodir/p.bin") && err.contains("create it first"),
+        "{err}"
+    );
+    clean(&err);
+    // Every refusal above was immediate (a 30-episode trial or a benchmark would take longer).
+    assert!(start.elapsed().as_secs_f64() < 20.0);
+
+    // A plot into a missing directory: the path and what to do, no debug structures.
+    let err = fails(&pearl(&["plot", "run", "--out", "nodir/fig"], &dir));
+    assert!(
+        err.contains("nodir/fig.png") && err.contains("does not exist"),
+        "{err}"
+    );
+    clean(&err);
+    let err = fails(&pearl(
+        &["map", "run", "--trial", "0", "--out", "nodir/map.png"],
+        &dir,
+    ));
+    assert!(
+        err.contains("nodir/map.png") && err.contains("does not exist"),
+        "{err}"
+    );
+    clean(&err);
+}
+
+#[test]
+fn train_says_where_its_configuration_comes_from() {
+    let dir = scratch("origin");
+    let mut args = vec!["train", "--trials", "1", "--out", "a", "-q", "--no-plot"];
+    args.extend_from_slice(&TINY);
+    let o = pearl(&args, &dir);
+    ok(&o);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("(preset paper/office_flexible + --episodes 30 + --set eval_every=10 + --set eval_episodes=5 + --set n_refine=10)"),
+        "{err}"
+    );
+    // A reference run's config.toml: the message names that file, not "(paper preset)".
+    let o = pearl(
+        &[
+            "train",
+            "--config",
+            "a/config.toml",
+            "--trials",
+            "1",
+            "--out",
+            "b",
+            "-q",
+            "--no-plot",
+        ],
+        &dir,
+    );
+    ok(&o);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--config a/config.toml"), "{err}");
+    assert!(!err.contains("(paper preset)"), "{err}");
+}

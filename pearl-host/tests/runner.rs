@@ -378,3 +378,64 @@ fn resume_removes_the_temporary_files_a_kill_left() {
     fs::remove_file(&young).expect("rm");
     assert_same_tree(&a, &b);
 }
+
+#[test]
+fn a_drawn_progress_bar_ends_with_a_newline_and_a_hidden_one_writes_nothing() {
+    use indicatif::{ProgressBar, ProgressDrawTarget, TermLike};
+    use std::sync::{Arc, Mutex};
+
+    /// A terminal that records what is drawn on it.
+    #[derive(Debug, Clone, Default)]
+    struct Screen(Arc<Mutex<String>>);
+    impl TermLike for Screen {
+        fn width(&self) -> u16 {
+            80
+        }
+        fn move_cursor_up(&self, _: usize) -> std::io::Result<()> {
+            Ok(())
+        }
+        fn move_cursor_down(&self, _: usize) -> std::io::Result<()> {
+            Ok(())
+        }
+        fn move_cursor_right(&self, _: usize) -> std::io::Result<()> {
+            Ok(())
+        }
+        fn move_cursor_left(&self, _: usize) -> std::io::Result<()> {
+            Ok(())
+        }
+        fn write_line(&self, s: &str) -> std::io::Result<()> {
+            self.0.lock().unwrap().push_str(&format!("{s}\n"));
+            Ok(())
+        }
+        fn write_str(&self, s: &str) -> std::io::Result<()> {
+            self.0.lock().unwrap().push_str(s);
+            Ok(())
+        }
+        fn clear_line(&self) -> std::io::Result<()> {
+            Ok(())
+        }
+        fn flush(&self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    let screen = Screen::default();
+    let bar = ProgressBar::with_draw_target(
+        Some(10),
+        ProgressDrawTarget::term_like(Box::new(screen.clone())),
+    );
+    bar.inc(10);
+    let mut after = Vec::new();
+    runner::finish_bar(&bar, &mut after);
+    assert!(bar.is_finished());
+    let drawn = screen.0.lock().unwrap().clone();
+    // The bar was drawn, and its last line is left open: the summary would follow on it.
+    assert!(!drawn.is_empty() && !drawn.ends_with('\n'), "{drawn:?}");
+    // The bar's own last line has no newline; finish_bar closes it.
+    assert_eq!(after, b"\n");
+
+    let hidden = ProgressBar::hidden();
+    let mut after = Vec::new();
+    runner::finish_bar(&hidden, &mut after);
+    assert!(after.is_empty());
+}
