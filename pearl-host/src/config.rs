@@ -68,9 +68,9 @@ impl fmt::Display for Domain {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum Variant {
-    /// Axis bisection of the most spread variables (algorithm.md §3.3).
+    /// PEARL-uniform: axis bisection of the most spread variables.
     Uniform,
-    /// Clustering of J values and a linear classifier (algorithm.md §3.4).
+    /// PEARL-flexible: clustering of J values (paper eq. 4) and a linear classifier.
     Flexible,
 }
 
