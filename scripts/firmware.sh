@@ -8,7 +8,15 @@
 #                                  # Q16.16) on the M4F
 #   EPISODES=50 SEED=3 scripts/firmware.sh
 #
-# Needs qemu-system-arm (installed with apt-get when missing) and the two rustup targets.
+# Needs qemu-system-arm and the two rustup targets. A missing qemu-system-arm is installed with
+# apt-get, the least that runs these tests: no recommended packages (no GUI), and never removing
+# an installed package (--no-remove: apt-get stops instead); through sudo when not root, or, when
+# sudo cannot run without a password, the exact command is printed and the script stops.
+# Builds go under target/: the firmware's into target/firmware/<name>, the host's into
+# $HOST_TARGET_DIR (default target/firmware-host).
+#
+#   FIRMWARE_DRY_RUN=1 scripts/firmware.sh   # print the install command and build folders only
+#                                            # (FIRMWARE_UID=1000 pretends not to be root)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$PWD
@@ -16,16 +24,48 @@ EPISODES=${EPISODES:-100}
 PINBALL_EPISODES=${PINBALL_EPISODES:-20}
 SEED=${SEED:-1}
 QEMU_TIMEOUT=${QEMU_TIMEOUT:-300}
+FIRMWARE_TARGET_DIR=$ROOT/target/firmware
+
+APT_UPDATE=(apt-get update -qq)
+APT_INSTALL=(apt-get install -y -qq --no-install-recommends --no-remove qemu-system-arm)
+if [ "${FIRMWARE_UID:-$(id -u)}" -eq 0 ]; then
+    SUDO=()
+elif command -v sudo >/dev/null && sudo -n true 2>/dev/null; then
+    SUDO=(sudo)
+else
+    SUDO=(none)
+fi
+
+install_qemu() {
+    if [ "${SUDO[*]}" = none ]; then
+        echo "qemu-system-arm is missing, and installing it needs root. Run:" >&2
+        echo "  sudo ${APT_UPDATE[*]} && sudo DEBIAN_FRONTEND=noninteractive ${APT_INSTALL[*]}" >&2
+        exit 1
+    fi
+    "${SUDO[@]}" "${APT_UPDATE[@]}"
+    "${SUDO[@]}" env DEBIAN_FRONTEND=noninteractive "${APT_INSTALL[@]}"
+}
+
+if [ -n "${FIRMWARE_DRY_RUN:-}" ]; then
+    if [ "${SUDO[*]}" = none ]; then
+        echo "install: (needs root) sudo ${APT_INSTALL[*]}"
+    else
+        echo "install: ${SUDO[*]}${SUDO[*]:+ }${APT_INSTALL[*]}"
+    fi
+    echo "firmware builds: $FIRMWARE_TARGET_DIR/<name>"
+    echo "host build: ${HOST_TARGET_DIR:-$ROOT/target/firmware-host}"
+    exit 0
+fi
 
 if ! command -v qemu-system-arm >/dev/null; then
-    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq qemu-system-arm
+    install_qemu
 fi
 for t in thumbv7em-none-eabihf thumbv6m-none-eabi; do
     rustup target list --installed | grep -qx "$t" || rustup target add "$t"
 done
 
 # The host side: `pearl rollout` once the CLI has it, else the example's rollout mode.
-export CARGO_TARGET_DIR=${HOST_TARGET_DIR:-$ROOT/target-firmware-host}
+export CARGO_TARGET_DIR=${HOST_TARGET_DIR:-$ROOT/target/firmware-host}
 cargo build -q --release -p pearl-host --bin pearl --example train_and_export
 if "$CARGO_TARGET_DIR/release/pearl" rollout --help >/dev/null 2>&1; then
     HOST=("$CARGO_TARGET_DIR/release/pearl" rollout)
@@ -44,7 +84,7 @@ fail=0
 run() {
     local name=$1 target=$2 features=$3 episodes=$4 fixed=$5
     shift 5
-    local tdir=$ROOT/target-fw-$name
+    local tdir=$FIRMWARE_TARGET_DIR/$name
     local blob=firmware/policies/${name%%-*}.bin
     echo "== $name ($target${features:+, features $features})"
     (cd firmware && CARGO_TARGET_DIR=$tdir PEARL_EPISODES=$episodes PEARL_SEED=$SEED \
