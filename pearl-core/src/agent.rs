@@ -968,7 +968,7 @@ impl<'a, V: Value> Agent<'a, V> {
                 -INPUT_LIMIT
             });
         }
-        if x > INPUT_LIMIT || x < -INPUT_LIMIT {
+        if !(-INPUT_LIMIT..=INPUT_LIMIT).contains(&x) {
             self.inputs.saturated = self.inputs.saturated.saturating_add(1);
             return Ok(if x > 0.0 { INPUT_LIMIT } else { -INPUT_LIMIT });
         }
@@ -983,10 +983,7 @@ impl<'a, V: Value> Agent<'a, V> {
         learn: bool,
         step: u32,
     ) -> Result<([f32; MAX_STATE_VARS], usize), EnvFault> {
-        if obs
-            .iter()
-            .all(|x| x.is_finite() && *x <= INPUT_LIMIT && *x >= -INPUT_LIMIT)
-        {
+        if obs.iter().all(|x| (-INPUT_LIMIT..=INPUT_LIMIT).contains(x)) {
             return Ok(to_f32(obs));
         }
         let mut bounded = [0.0f64; MAX_STATE_VARS];

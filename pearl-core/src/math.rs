@@ -162,13 +162,7 @@ pub trait Value: Copy + PartialOrd + PartialEq + Default + core::fmt::Debug {
 /// arises only from NaN or infinite operands, which [`Value`] never produces).
 #[inline]
 fn saturate_f32(x: f32) -> f32 {
-    if x > f32::MAX {
-        f32::MAX
-    } else if x < -f32::MAX {
-        -f32::MAX
-    } else {
-        x
-    }
+    x.clamp(-f32::MAX, f32::MAX)
 }
 
 impl Value for f32 {

@@ -99,7 +99,7 @@ impl Env for Faulty {
             truncated: self.t >= 60,
             info: Info { success: goal },
         };
-        if self.armed() && self.every_step > 0 && self.t % self.every_step == 0 {
+        if self.armed() && self.every_step > 0 && self.t.is_multiple_of(self.every_step) {
             match self.target {
                 Target::Reward => step.reward = self.bad,
                 Target::Obs => step.obs = obs_from(&[self.bad]),

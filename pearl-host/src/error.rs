@@ -106,6 +106,9 @@ impl fmt::Display for HostError {
                     out.display()
                 )?;
                 for (trial, message) in failures {
+                    // Most trial messages already start with "trial K: ".
+                    let own = format!("trial {trial}: ");
+                    let message = message.strip_prefix(&own).unwrap_or(message);
                     write!(f, "\n  trial {trial}: {message}")?;
                 }
                 Ok(())

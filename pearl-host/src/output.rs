@@ -793,6 +793,24 @@ mod tests {
         let text = fs::read_to_string(&p).unwrap();
         assert!(text.contains("\"nonfinite_clamped\": 4"), "{text}");
         assert_eq!(read_done(&p).unwrap(), counted);
+        // The summary says so; a summary without such counts does not mention them.
+        let cfg = crate::presets::find(
+            crate::presets::Family::Paper,
+            Domain::Office,
+            Variant::Uniform,
+        )
+        .unwrap()
+        .resolve(&[])
+        .unwrap();
+        let git = ("x".to_string(), None);
+        let s = Summary::new(&cfg, vec![rec.clone(), counted], git.clone(), "c".into());
+        assert!(
+            s.text().contains("4 non-finite reward/observation value(s) clamped, 0 beyond the f32 range saturated, 2 saturated TD update(s)"),
+            "{}",
+            s.text()
+        );
+        let s = Summary::new(&cfg, vec![rec.clone()], git, "c".into());
+        assert!(!s.text().contains("bounded values"), "{}", s.text());
         let eps = vec![EpisodeRecord {
             episode: 1,
             ret: -0.1 - 0.2,

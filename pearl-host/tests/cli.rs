@@ -380,7 +380,10 @@ fn help_texts_cite_no_file_outside_the_repository() {
     ] {
         let help = ok(&pearl(&[cmd, "--help"], &dir));
         for missing in ["algorithm.md", "domains.md", "style.md", "../shared"] {
-            assert!(!help.contains(missing), "pearl {cmd} --help cites {missing}:\n{help}");
+            assert!(
+                !help.contains(missing),
+                "pearl {cmd} --help cites {missing}:\n{help}"
+            );
         }
     }
 }
@@ -413,5 +416,8 @@ fn the_readme_command_table_lists_every_flag() {
             }
         }
     }
-    assert!(missing.is_empty(), "README.md's command table misses: {missing:?}");
+    assert!(
+        missing.is_empty(),
+        "README.md's command table misses: {missing:?}"
+    );
 }

@@ -40,10 +40,16 @@ fn firmware_script_installs_the_least_and_builds_under_target() {
             "{install}"
         );
         if uid == Some("1000") {
-            assert!(install.contains("sudo"), "not root: sudo, or the command to run: {install}");
+            assert!(
+                install.contains("sudo"),
+                "not root: sudo, or the command to run: {install}"
+            );
         }
         if uid == Some("0") {
-            assert!(install.starts_with("apt-get"), "root needs no sudo: {install}");
+            assert!(
+                install.starts_with("apt-get"),
+                "root needs no sudo: {install}"
+            );
         }
         for line in out.lines().filter(|l| l.contains("build")) {
             let dir = line.split_once(": ").map_or("", |(_, d)| d);
