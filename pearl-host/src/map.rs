@@ -560,7 +560,7 @@ pub fn draw_map(args: &MapArgs) -> Result<MapReport, HostError> {
     let pinball = match domain {
         Domain::Pinball => Some(
             Pinball::new(PinballConfig::default())
-                .map_err(|e| HostError::Usage(format!("pinball geometry: {e:?}")))?,
+                .map_err(|e| HostError::Usage(format!("pinball geometry: {e}")))?,
         ),
         _ => None,
     };

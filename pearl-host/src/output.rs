@@ -209,9 +209,12 @@ pub fn eval_csv(records: &[EvalRecord]) -> Vec<u8> {
 }
 
 fn read_csv(path: &Path, header: &[&str]) -> Result<Vec<(u64, csv::StringRecord)>, HostError> {
-    let mut r = csv::Reader::from_path(path).map_err(|e| match e.into_kind() {
-        csv::ErrorKind::Io(io) => HostError::io("read", path, io),
-        other => HostError::parse(path, None, format!("{other:?}")),
+    let mut r = csv::Reader::from_path(path).map_err(|e| {
+        let text = e.to_string();
+        match e.into_kind() {
+            csv::ErrorKind::Io(io) => HostError::io("read", path, io),
+            _ => HostError::parse(path, None, text),
+        }
     })?;
     let found = r
         .headers()
