@@ -797,14 +797,7 @@ mod tests {
         assert!(text.contains("\"nonfinite_clamped\": 4"), "{text}");
         assert_eq!(read_done(&p).unwrap(), counted);
         // The summary says so; a summary without such counts does not mention them.
-        let cfg = crate::presets::find(
-            crate::presets::Family::Paper,
-            Domain::Office,
-            Variant::Uniform,
-        )
-        .unwrap()
-        .resolve(&[])
-        .unwrap();
+        let cfg = crate::presets::PRESETS[0].resolve(&[]).unwrap();
         let git = ("x".to_string(), None);
         let s = Summary::new(&cfg, vec![rec.clone(), counted], git.clone(), "c".into());
         assert!(

@@ -346,8 +346,12 @@ fn train_says_where_its_configuration_comes_from() {
     let o = pearl(&args, &dir);
     ok(&o);
     let err = String::from_utf8_lossy(&o.stderr);
+    // The default family's Office flexible preset, then the flags in the order applied.
     assert!(
-        err.contains("(preset paper/office_flexible + --episodes 30 + --set eval_every=10 + --set eval_episodes=5 + --set n_refine=10)"),
+        err.contains("(preset ")
+            && err.contains(
+                "/office_flexible + --episodes 30 + --set eval_every=10 + --set eval_episodes=5 + --set n_refine=10)"
+            ),
         "{err}"
     );
     // A reference run's config.toml: the message names that file, not "(paper preset)".

@@ -11,7 +11,7 @@ use pearl_core::rng::Pcg32;
 use pearl_core::space::{Action, ActionSpace, Obs, StateSpace};
 use pearl_host::config::{Config, Domain, NonFiniteMode, Variant};
 use pearl_host::learner::{OwnedStorage, initial_abstraction};
-use pearl_host::presets::{self, Family};
+use pearl_host::presets;
 use pearl_host::trial::{agent_config, capacity, fault_message};
 
 /// Office with `bad` as the reward of every primitive step from step `from_step` of the whole
@@ -54,7 +54,10 @@ impl Env for BadOffice {
 }
 
 fn office(nonfinite: NonFiniteMode) -> Config {
-    let mut cfg = presets::find(Family::Paper, Domain::Office, Variant::Uniform)
+    // Any family's Office uniform preset (the families' names are not the point here).
+    let mut cfg = presets::PRESETS
+        .iter()
+        .find(|p| p.domain == Domain::Office && p.variant == Variant::Uniform)
         .expect("preset")
         .resolve(&[])
         .expect("valid");
