@@ -85,9 +85,10 @@ fn run() -> Result<(), String> {
                 );
                 last = f;
             }
-        });
+        })
     })
-    .map_err(|e| e.to_string())
+    .map_err(|e| e.to_string())?
+    .map_err(|e| format!("trial {trial}: {e}"))
 }
 
 fn sizes(a: &pearl_core::agent::Agent<'_, f32>) -> (usize, usize) {

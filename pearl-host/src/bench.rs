@@ -16,7 +16,7 @@ use crate::cli::BenchArgs;
 use crate::error::HostError;
 use crate::output::write_atomic;
 use crate::presets;
-use crate::trial::with_agent;
+use crate::trial::{self, with_agent};
 
 /// One repeat's times, in seconds.
 #[derive(Clone, Copy, Debug, Serialize, PartialEq)]
@@ -73,6 +73,15 @@ fn median(mut xs: Vec<f64>) -> f64 {
 /// # Errors
 /// A [`HostError`] for a bad configuration or an unwritable output file.
 pub fn run(args: &BenchArgs) -> Result<BenchReport, HostError> {
+    // Arguments first: nothing is timed for an output that cannot be written.
+    if args.repeats == 0 {
+        return Err(HostError::Usage(
+            "--repeats 0: the benchmark needs at least 1 repeat".into(),
+        ));
+    }
+    if let Some(out) = &args.out {
+        crate::output::check_out_file(out, "--out")?;
+    }
     let variant = args.variant;
     let preset = presets::find(args.preset, args.domain, variant).ok_or_else(|| {
         HostError::Usage(format!(
@@ -90,7 +99,7 @@ pub fn run(args: &BenchArgs) -> Result<BenchReport, HostError> {
     let mut repeats = Vec::new();
     let mut train_steps = 0u64;
     let mut sizes = (0, 0);
-    for r in 0..args.repeats.max(1) {
+    for r in 0..args.repeats {
         let times = with_agent(&cfg, args.seed, |agent, env| {
             let mut streams = Streams::new(args.seed);
             let mut t = BenchTimes {
@@ -102,7 +111,7 @@ pub fn run(args: &BenchArgs) -> Result<BenchReport, HostError> {
             let mut steps = 0u64;
             let start = Instant::now();
             let mut last = start;
-            agent.run(env, &mut streams, cfg.episodes, |event, _| {
+            let result = agent.run(env, &mut streams, cfg.episodes, |event, _| {
                 let now = Instant::now();
                 let dt = now.duration_since(last).as_secs_f64();
                 last = now;
@@ -117,9 +126,12 @@ pub fn run(args: &BenchArgs) -> Result<BenchReport, HostError> {
             });
             t.total_s = start.elapsed().as_secs_f64();
             let abs = agent.abstraction();
-            (t, steps, (abs.num_states(), abs.num_actions()))
+            result
+                .map(|()| (t, steps, (abs.num_states(), abs.num_actions())))
+                .map_err(|fault| trial::fault_message(args.seed, &fault))
         })
-        .map_err(|e| HostError::Usage(e.to_string()))?;
+        .map_err(|e| HostError::Usage(e.to_string()))?
+        .map_err(HostError::Usage)?;
         if !args.quiet {
             eprintln!(
                 "repeat {}: total {:.3} s (act+learn {:.3}, eval {:.3}, refine {:.3})",

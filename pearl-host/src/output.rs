@@ -68,12 +68,13 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), HostError> {
         .map_or_else(|| "file".into(), |n| n.to_string_lossy().into_owned());
     let n = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
     let tmp = dir.join(format!(".{name}.tmp-{}-{n}", std::process::id()));
+    // Errors name `path`, the file the user asked for, not the hidden temporary file.
     let result = (|| {
-        let mut f = fs::File::create(&tmp).map_err(|e| HostError::io("create", &tmp, e))?;
+        let mut f = fs::File::create(&tmp).map_err(|e| HostError::io("write", path, e))?;
         f.write_all(bytes)
-            .map_err(|e| HostError::io("write", &tmp, e))?;
-        f.sync_all().map_err(|e| HostError::io("sync", &tmp, e))?;
-        fs::rename(&tmp, path).map_err(|e| HostError::io("rename into place", path, e))
+            .map_err(|e| HostError::io("write", path, e))?;
+        f.sync_all().map_err(|e| HostError::io("write", path, e))?;
+        fs::rename(&tmp, path).map_err(|e| HostError::io("write", path, e))
     })();
     if result.is_err() {
         let _ = fs::remove_file(&tmp);
@@ -81,23 +82,88 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), HostError> {
     result
 }
 
+/// Checks, before any work is done, that the file `path` (given with the command-line flag
+/// `flag`) can be written: its directory exists and `path` is not a directory.
+///
+/// # Errors
+/// [`HostError::Usage`] naming the flag, the path and what to do.
+pub fn check_out_file(path: &Path, flag: &str) -> Result<(), HostError> {
+    if path.is_dir() {
+        return Err(HostError::Usage(format!(
+            "{flag} {}: is a directory; give a file name",
+            path.display()
+        )));
+    }
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        return Err(HostError::Usage(format!(
+            "{flag} {}: the directory {} does not exist; create it first or choose another path",
+            path.display(),
+            dir.display()
+        )));
+    }
+    Ok(())
+}
+
 /// Remove temporary files that a killed [`write_atomic`] left in `dir`.
 ///
 /// # Errors
 /// The directory cannot be listed.
-pub fn remove_temp_files(dir: &Path) -> Result<(), HostError> {
+pub fn remove_temp_files(dir: &Path) -> Result<Vec<PathBuf>, HostError> {
+    remove_stale_temp_files(dir, std::time::Duration::ZERO)
+}
+
+/// How old a temporary file of a run directory must be before a run removes it: a live
+/// [`write_atomic`] (of another shard writing into the same directory) renames its file within
+/// milliseconds, so one older than this was left by a killed run.
+pub const STALE_TEMP_AGE: std::time::Duration = std::time::Duration::from_secs(60);
+
+/// Remove the temporary files of [`write_atomic`] in `dir` that were last modified at least
+/// `age` ago; returns the files removed.
+///
+/// # Errors
+/// The directory cannot be listed, or a stale temporary file cannot be removed.
+pub fn remove_stale_temp_files(
+    dir: &Path,
+    age: std::time::Duration,
+) -> Result<Vec<PathBuf>, HostError> {
     let entries = match fs::read_dir(dir) {
         Ok(e) => e,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
         Err(e) => return Err(HostError::io("list", dir, e)),
     };
+    let mut removed = Vec::new();
     for entry in entries.flatten() {
         let name = entry.file_name().to_string_lossy().into_owned();
-        if name.starts_with('.') && name.contains(".tmp-") {
-            let _ = fs::remove_file(entry.path());
+        if !(name.starts_with('.') && name.contains(".tmp-")) {
+            continue;
+        }
+        let old_enough = age.is_zero()
+            || entry
+                .metadata()
+                .and_then(|m| m.modified())
+                .ok()
+                .and_then(|t| t.elapsed().ok())
+                .is_some_and(|elapsed| elapsed >= age);
+        if old_enough {
+            let path = entry.path();
+            match fs::remove_file(&path) {
+                Ok(()) => removed.push(path),
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => {
+                    return Err(HostError::io(
+                        "remove the leftover temporary file",
+                        &path,
+                        e,
+                    ));
+                }
+            }
         }
     }
-    Ok(())
+    Ok(removed)
 }
 
 fn csv_bytes(header: &[&str], rows: impl Iterator<Item = Vec<String>>) -> Vec<u8> {
@@ -146,9 +212,12 @@ pub(crate) fn read_csv(
     path: &Path,
     header: &[&str],
 ) -> Result<Vec<(u64, csv::StringRecord)>, HostError> {
-    let mut r = csv::Reader::from_path(path).map_err(|e| match e.into_kind() {
-        csv::ErrorKind::Io(io) => HostError::io("read", path, io),
-        other => HostError::parse(path, None, format!("{other:?}")),
+    let mut r = csv::Reader::from_path(path).map_err(|e| {
+        let text = e.to_string();
+        match e.into_kind() {
+            csv::ErrorKind::Io(io) => HostError::io("read", path, io),
+            _ => HostError::parse(path, None, text),
+        }
     })?;
     let found = r
         .headers()
@@ -265,6 +334,23 @@ pub struct DoneRecord {
     pub refine_full: u32,
     /// Wall time of the trial in seconds (the only field that differs between identical runs).
     pub wall_s: f64,
+    /// NaN or infinite rewards and observation values clamped (`env.nonfinite = "clamp"`);
+    /// written only when not zero.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub nonfinite_clamped: u64,
+    /// Finite rewards and observation values beyond ±3.4e38 (the f32 range), saturated;
+    /// written only when not zero.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub inputs_saturated: u64,
+    /// TD updates whose reward, TD error or new Q value reached the f32 range's limit; written
+    /// only when not zero.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub updates_saturated: u64,
+}
+
+#[allow(clippy::trivially_copy_pass_by_ref)]
+fn is_zero(x: &u64) -> bool {
+    *x == 0
 }
 
 impl DoneRecord {
@@ -281,6 +367,9 @@ impl DoneRecord {
             abstract_actions: out.abstract_actions,
             refine_full: out.refine_full,
             wall_s,
+            nonfinite_clamped: out.inputs.nonfinite,
+            inputs_saturated: out.inputs.saturated,
+            updates_saturated: out.inputs.saturated_updates,
         }
     }
 }
@@ -403,6 +492,20 @@ impl Summary {
                 Some(true) => " (uncommitted changes)",
                 _ => "",
             }
+        ) + &self.bounded_text()
+    }
+
+    /// A line on the rewards and observations the learner had to bound (empty when none).
+    fn bounded_text(&self) -> String {
+        let sum = |f: fn(&DoneRecord) -> u64| self.trials.iter().map(f).sum::<u64>();
+        let clamped = sum(|t| t.nonfinite_clamped);
+        let saturated = sum(|t| t.inputs_saturated);
+        let updates = sum(|t| t.updates_saturated);
+        if clamped == 0 && saturated == 0 && updates == 0 {
+            return String::new();
+        }
+        format!(
+            "\n  bounded values (see done.json): {clamped} non-finite reward/observation value(s) clamped, {saturated} beyond the f32 range saturated, {updates} saturated TD update(s)"
         )
     }
 }
@@ -650,6 +753,20 @@ mod tests {
     }
 
     #[test]
+    fn a_failed_atomic_write_names_the_file_asked_for_and_what_to_do() {
+        let dir = scratch("nodir");
+        let target = dir.join("nodir").join("p.bin");
+        let e = write_atomic(&target, b"x").unwrap_err().to_string();
+        assert!(
+            e.starts_with(&format!("cannot write {}: ", target.display())),
+            "{e}"
+        );
+        assert!(!e.contains(".tmp-") && !e.contains("Os {"), "{e}");
+        assert!(e.contains("create it first or choose another path"), "{e}");
+        let _ = fs::remove_dir_all(&dir);
+    }
+
+    #[test]
     fn records_round_trip_exactly() {
         let dir = scratch("roundtrip");
         // 0.1 + 0.2 and 1/3 need 17 digits: serde_json's `float_roundtrip` must be on.
@@ -663,10 +780,36 @@ mod tests {
             abstract_actions: 9,
             refine_full: 1,
             wall_s: 0.9199999999999999,
+            nonfinite_clamped: 0,
+            inputs_saturated: 0,
+            updates_saturated: 0,
         };
         let p = dir.join(DONE_FILE);
         write_atomic(&p, &json_bytes(&rec)).unwrap();
         assert_eq!(read_done(&p).unwrap(), rec);
+        // Zero counts are not written (a done.json of a finite run is as before); others are.
+        let text = fs::read_to_string(&p).unwrap();
+        assert!(!text.contains("nonfinite_clamped"), "{text}");
+        let counted = DoneRecord {
+            nonfinite_clamped: 4,
+            updates_saturated: 2,
+            ..rec.clone()
+        };
+        write_atomic(&p, &json_bytes(&counted)).unwrap();
+        let text = fs::read_to_string(&p).unwrap();
+        assert!(text.contains("\"nonfinite_clamped\": 4"), "{text}");
+        assert_eq!(read_done(&p).unwrap(), counted);
+        // The summary says so; a summary without such counts does not mention them.
+        let cfg = crate::presets::PRESETS[0].resolve(&[]).unwrap();
+        let git = ("x".to_string(), None);
+        let s = Summary::new(&cfg, vec![rec.clone(), counted], git.clone(), "c".into());
+        assert!(
+            s.text().contains("4 non-finite reward/observation value(s) clamped, 0 beyond the f32 range saturated, 2 saturated TD update(s)"),
+            "{}",
+            s.text()
+        );
+        let s = Summary::new(&cfg, vec![rec.clone()], git, "c".into());
+        assert!(!s.text().contains("bounded values"), "{}", s.text());
         let eps = vec![EpisodeRecord {
             episode: 1,
             ret: -0.1 - 0.2,

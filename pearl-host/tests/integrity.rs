@@ -34,7 +34,7 @@ use proptest::prelude::*;
 
 /// Office uniform, 300 episodes, refinement every 100: small blobs, a few refinements.
 fn config() -> Config {
-    let mut cfg = presets::find(Family::Paper, Domain::Office, Variant::Uniform)
+    let mut cfg = presets::find(Family::PaperTables, Domain::Office, Variant::Uniform)
         .expect("preset")
         .resolve(&[])
         .expect("valid preset");

@@ -337,3 +337,105 @@ fn failing_trials_keep_the_others_files() {
     run(&cfg, &plan(&clean, 0, 4, 1, false));
     assert_same_tree(&clean, &out);
 }
+
+#[test]
+fn resume_removes_the_temporary_files_a_kill_left() {
+    let root = scratch("temp-cleanup");
+    let cfg = tiny(&[]);
+    let (a, b) = (root.join("whole"), root.join("killed"));
+    run(&cfg, &plan(&a, 0, 2, 1, false));
+    run(&cfg, &plan(&b, 0, 2, 1, false));
+
+    // A kill while config.toml was written leaves its temporary file in DIR (two minutes ago);
+    // one of a finished trial's files likewise; a temporary file written just now may belong
+    // to another shard writing into DIR at this moment, and stays.
+    let two_minutes_ago = std::time::SystemTime::now() - std::time::Duration::from_secs(120);
+    let stale = [
+        b.join(".config.toml.tmp-4242-0"),
+        b.join(".summary.json.tmp-4242-1"),
+        b.join("trial_1").join(".policy.bin.tmp-4242-2"),
+    ];
+    for p in &stale {
+        fs::write(p, b"partial").expect("temp");
+        fs::File::options()
+            .write(true)
+            .open(p)
+            .and_then(|f| f.set_modified(two_minutes_ago))
+            .expect("mtime");
+    }
+    let young = b.join(".summary.json.tmp-777-0");
+    fs::write(&young, b"being written").expect("temp");
+
+    let r = runner::run(&cfg, &plan(&b, 0, 2, 1, true), real).expect("resume");
+    assert_eq!(r.skipped, vec![0, 1]);
+    for p in &stale {
+        assert!(!p.exists(), "{} was kept", p.display());
+    }
+    assert!(
+        young.exists(),
+        "a young temporary file of another writer was removed"
+    );
+    fs::remove_file(&young).expect("rm");
+    assert_same_tree(&a, &b);
+}
+
+#[test]
+fn a_drawn_progress_bar_ends_with_a_newline_and_a_hidden_one_writes_nothing() {
+    use indicatif::{ProgressBar, ProgressDrawTarget, TermLike};
+    use std::sync::{Arc, Mutex};
+
+    /// A terminal that records what is drawn on it.
+    #[derive(Debug, Clone, Default)]
+    struct Screen(Arc<Mutex<String>>);
+    impl TermLike for Screen {
+        fn width(&self) -> u16 {
+            80
+        }
+        fn move_cursor_up(&self, _: usize) -> std::io::Result<()> {
+            Ok(())
+        }
+        fn move_cursor_down(&self, _: usize) -> std::io::Result<()> {
+            Ok(())
+        }
+        fn move_cursor_right(&self, _: usize) -> std::io::Result<()> {
+            Ok(())
+        }
+        fn move_cursor_left(&self, _: usize) -> std::io::Result<()> {
+            Ok(())
+        }
+        fn write_line(&self, s: &str) -> std::io::Result<()> {
+            self.0.lock().unwrap().push_str(&format!("{s}\n"));
+            Ok(())
+        }
+        fn write_str(&self, s: &str) -> std::io::Result<()> {
+            self.0.lock().unwrap().push_str(s);
+            Ok(())
+        }
+        fn clear_line(&self) -> std::io::Result<()> {
+            Ok(())
+        }
+        fn flush(&self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    let screen = Screen::default();
+    let bar = ProgressBar::with_draw_target(
+        Some(10),
+        ProgressDrawTarget::term_like(Box::new(screen.clone())),
+    );
+    bar.inc(10);
+    let mut after = Vec::new();
+    runner::finish_bar(&bar, &mut after);
+    assert!(bar.is_finished());
+    let drawn = screen.0.lock().unwrap().clone();
+    // The bar was drawn, and its last line is left open: the summary would follow on it.
+    assert!(!drawn.is_empty() && !drawn.ends_with('\n'), "{drawn:?}");
+    // The bar's own last line has no newline; finish_bar closes it.
+    assert_eq!(after, b"\n");
+
+    let hidden = ProgressBar::hidden();
+    let mut after = Vec::new();
+    runner::finish_bar(&hidden, &mut after);
+    assert!(after.is_empty());
+}
