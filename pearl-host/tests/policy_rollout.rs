@@ -34,15 +34,22 @@ fn bad_blobs_are_errors() {
         rollout(&v, 1, 1, false),
         Err(RolloutError::Decode(_))
     ));
-    // Tag 1 (Pinball) on an Office policy: the spaces differ.
+    // A changed byte under an intact checksum is refused by the checksum (format 3).
     let mut v = OFFICE.to_vec();
     v[5] = 1;
+    assert!(matches!(
+        rollout(&v, 1, 1, false),
+        Err(RolloutError::Decode(_))
+    ));
+    // Tag 1 (Pinball) on an Office policy, checksum recomputed: the spaces differ.
+    reseal(&mut v);
     assert!(matches!(
         rollout(&v, 1, 1, false),
         Err(RolloutError::SpaceMismatch(Domain::Pinball))
     ));
     let mut v = OFFICE.to_vec();
     v[5] = 9;
+    reseal(&mut v);
     assert!(matches!(
         rollout(&v, 1, 1, false),
         Err(RolloutError::UnknownDomain(9))
@@ -91,4 +98,11 @@ fn fixed_point_agrees_with_f32_on_all_domains() {
         assert!(c.leaf_differs * 100 < c.states, "{domain}: {c:?}");
         assert!(c.max_param_diff < 1e-3, "{domain}: {c:?}");
     }
+}
+
+/// Recomputes a policy blob's CRC-32 trailer after an edit (format version 3).
+fn reseal(v: &mut [u8]) {
+    let n = v.len() - pearl_core::checksum::CRC_BYTES;
+    let t = pearl_core::checksum::trailer(&v[..n]);
+    v[n..].copy_from_slice(&t);
 }
