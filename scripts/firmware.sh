@@ -10,8 +10,10 @@
 #
 # Needs qemu-system-arm and the two rustup targets. A missing qemu-system-arm is installed with
 # apt-get, the least that runs these tests: no recommended packages (no GUI), and never removing
-# an installed package (--no-remove: apt-get stops instead); through sudo when not root, or, when
-# sudo cannot run without a password, the exact command is printed and the script stops.
+# an installed package (--no-remove: apt-get stops instead) unless told to: where the install
+# would remove one (a newer qemu-utils, say), the script names it and stops, and goes on only
+# with PEARL_APT_ALLOW_REMOVE=1 or under CI (CI set). Through sudo when not root, or, when sudo
+# cannot run without a password, the exact command is printed and the script stops.
 # Builds go under target/: the firmware's into target/firmware/<name>, the host's into
 # $HOST_TARGET_DIR (default target/firmware-host).
 #
@@ -43,7 +45,23 @@ install_qemu() {
         exit 1
     fi
     "${SUDO[@]}" "${APT_UPDATE[@]}"
-    "${SUDO[@]}" env DEBIAN_FRONTEND=noninteractive "${APT_INSTALL[@]}"
+    if "${SUDO[@]}" env DEBIAN_FRONTEND=noninteractive "${APT_INSTALL[@]}"; then
+        return
+    fi
+    # apt-get refused because the install would remove a package (on some machines a newer
+    # qemu-utils than Debian's qemu-system-arm accepts). Say which, and go on only when told to.
+    local removed
+    removed=$(apt-get install -s --no-install-recommends qemu-system-arm 2>/dev/null |
+        awk '/^Remv/ {print $2}' | tr '\n' ' ')
+    if [ -z "${CI:-}" ] && [ -z "${PEARL_APT_ALLOW_REMOVE:-}" ]; then
+        echo "Installing qemu-system-arm would remove: ${removed:-(apt-get did not say)}" >&2
+        echo "Run this script again with PEARL_APT_ALLOW_REMOVE=1 to allow that, or install" >&2
+        echo "qemu-system-arm yourself." >&2
+        exit 1
+    fi
+    echo "note: installing qemu-system-arm removes: ${removed:-(apt-get did not say)}" >&2
+    "${SUDO[@]}" env DEBIAN_FRONTEND=noninteractive \
+        "${APT_INSTALL[@]/--no-remove/--no-install-recommends}"
 }
 
 if [ -n "${FIRMWARE_DRY_RUN:-}" ]; then
