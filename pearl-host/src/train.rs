@@ -71,7 +71,7 @@ pub fn resolve_config(args: &TrainArgs) -> Result<Config, HostError> {
 }
 
 /// Where the configuration of `args` comes from, in the order it is applied: the preset, then
-/// `--config FILE`, `--episodes`, `--beta` and every `--set` (e.g. `preset paper/office_flexible
+/// `--config FILE`, `--episodes`, `--beta` and every `--set` (e.g. `preset reference/office_flexible
 /// + --config run/config.toml + --set alpha=0.1`).
 pub fn config_sources(args: &TrainArgs) -> String {
     let variant = args.variant.unwrap_or_else(|| {
