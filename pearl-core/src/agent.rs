@@ -911,19 +911,11 @@ impl<'a, V: Value> Agent<'a, V> {
         let Some(b) = self.abs.apts().param_box(a) else {
             return (state, u32::MAX);
         };
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut h = crate::rng::FNV_OFFSET;
         let n = usize::from(b.n);
-        for j in 0..n {
-            let (lo, hi) = (
-                b.lo.get(j).copied().unwrap_or(0.0),
-                b.hi.get(j).copied().unwrap_or(0.0),
-            );
-            for w in [lo.to_bits(), hi.to_bits()] {
-                for byte in w.to_le_bytes() {
-                    h ^= u64::from(byte);
-                    h = h.wrapping_mul(0x0000_0100_0000_01b3);
-                }
-            }
+        for (lo, hi) in b.lo.iter().zip(b.hi.iter()).take(n) {
+            h = crate::rng::fnv1a(h, &lo.to_bits().to_le_bytes());
+            h = crate::rng::fnv1a(h, &hi.to_bits().to_le_bytes());
         }
         (state ^ crate::rng::splitmix64(h), u32::from(b.label))
     }
@@ -1461,16 +1453,32 @@ impl<'a, V: Value> Agent<'a, V> {
         for v in values.iter_mut() {
             *v = (*v - lo) / (hi - lo);
         }
-        let cut = cluster_values(
+        // The Ward cut, then (reference) close clusters merged. The reference merges after a
+        // first SVM fit that it then discards, so merging before the only fit gives the same
+        // classifier; a merge down to one cluster would make the reference's fit fail.
+        let clusters = cluster_values(
             values,
             max_clusters,
             &self.cfg.threshold_schedule,
             self.flex.cluster,
             self.flex.steps,
             self.flex.labels,
-        );
-        match cut {
-            Ok(c) if c.n_clusters >= 2 => {}
+        )
+        .and_then(|cut| {
+            if self.cfg.merge_close_clusters && cut.n_clusters >= 2 {
+                let labels = self.flex.labels.get_mut(..n).unwrap_or_default();
+                merge_close_clusters(
+                    values,
+                    labels,
+                    MERGE_THRESHOLD,
+                    effective_max_clusters(n, max_clusters),
+                )
+            } else {
+                Ok(cut.n_clusters)
+            }
+        });
+        match clusters {
+            Ok(k) if k >= 2 => {}
             Ok(_) => {
                 self.flex_report.one_cluster += 1;
                 return Err(RefineError::NotRefinable);
@@ -1478,29 +1486,6 @@ impl<'a, V: Value> Agent<'a, V> {
             Err(_) => {
                 self.flex_report.failed += 1;
                 return Err(RefineError::NotRefinable);
-            }
-        }
-        if self.cfg.merge_close_clusters {
-            // The reference merges after a first SVM fit that it then discards; merging before
-            // the only fit gives the same classifier.
-            let values = self.flex.values.get(..n).unwrap_or_default();
-            let labels = self.flex.labels.get_mut(..n).unwrap_or_default();
-            match merge_close_clusters(
-                values,
-                labels,
-                MERGE_THRESHOLD,
-                effective_max_clusters(n, max_clusters),
-            ) {
-                Ok(k) if k >= 2 => {}
-                Ok(_) => {
-                    // One cluster left: the reference's SVM fit would fail on one class.
-                    self.flex_report.one_cluster += 1;
-                    return Err(RefineError::NotRefinable);
-                }
-                Err(_) => {
-                    self.flex_report.failed += 1;
-                    return Err(RefineError::NotRefinable);
-                }
             }
         }
         let rows = self.flex.rows.get(..n).unwrap_or_default();

@@ -100,7 +100,7 @@ use crate::apt::Sampling;
 use crate::checksum::{self, CRC_BYTES, TrailerError};
 use crate::env::Env;
 use crate::math::{self, Fix, Value};
-use crate::rng::Pcg32;
+use crate::rng::{Pcg32, fnv1a as fnv};
 use crate::space::{
     Action, ActionSpace, MAX_ACTIONS, MAX_PARAMS, MAX_STATE_VARS, ParamKind, StateSpace, VarKind,
 };
@@ -1501,18 +1501,7 @@ impl core::fmt::Display for RolloutReport {
     }
 }
 
-/// FNV-1a 64-bit offset basis.
-pub const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
-const FNV_PRIME: u64 = 0x0000_0100_0000_01b3;
-
-#[inline]
-fn fnv(mut h: u64, bytes: &[u8]) -> u64 {
-    for &b in bytes {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(FNV_PRIME);
-    }
-    h
-}
+pub use crate::rng::FNV_OFFSET;
 
 /// Folds one action into a [`RolloutReport::checksum`]: the label, then the first `n_params`
 /// parameters' `f64` bits.

@@ -106,6 +106,21 @@ impl Pcg32 {
     }
 }
 
+/// FNV-1a 64-bit offset basis: the `h` to start [`fnv1a`] from.
+pub const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+const FNV_PRIME: u64 = 0x0000_0100_0000_01b3;
+
+/// FNV-1a 64-bit: folds `bytes` into the running hash `h` (start from [`FNV_OFFSET`]). Used for
+/// the concrete memo's keys, the rollout checksums and the host's configuration fingerprint.
+#[inline]
+pub fn fnv1a(mut h: u64, bytes: &[u8]) -> u64 {
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(FNV_PRIME);
+    }
+    h
+}
+
 /// SplitMix64 finaliser, used to spread seeds.
 pub const fn splitmix64(x: u64) -> u64 {
     let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);

@@ -346,13 +346,10 @@ pub struct ConcreteMemo<'a> {
 
 /// The memo key of a concrete state: FNV-1a over the state rounded to 5 decimals.
 pub fn state_key(s: &[f32]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut h = crate::rng::FNV_OFFSET;
     for &x in s {
         let q = math::round(f64::from(x) * 1e5) as i64;
-        for b in q.to_le_bytes() {
-            h ^= u64::from(b);
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
+        h = crate::rng::fnv1a(h, &q.to_le_bytes());
     }
     crate::rng::splitmix64(h)
 }

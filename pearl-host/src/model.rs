@@ -123,12 +123,7 @@ pub fn config_fingerprint(cfg: &Config) -> u64 {
     let mut c = cfg.clone();
     c.episodes = 0;
     let text = serde_json::to_string(&c).unwrap_or_default();
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in text.bytes() {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
+    pearl_core::rng::fnv1a(pearl_core::rng::FNV_OFFSET, text.as_bytes())
 }
 
 impl ModelDump {
