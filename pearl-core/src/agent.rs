@@ -31,8 +31,8 @@ use crate::refine::{self, ActionCandidate, Dispersion, SelectConfig, Selection, 
 use crate::rng::Pcg32;
 use crate::space::MAX_STATE_VARS;
 use crate::stats::{
-    BlockRef, ConcreteMemo, LeafStat, LeafStats, MemoSlot, PairStats, Sample, SamplePool, Welford,
-    reference_concrete_step, state_key,
+    BlockRef, ConcreteMemo, IntervalStates, LeafStat, LeafStats, MemoSlot, PairStats, Sample,
+    SamplePool, StatePoint, Welford, reference_concrete_step, state_key,
 };
 use crate::svm::{
     Gamma, LinearClassifier, MAX_RFF, RffClassifier, RffConfig, SvmConfig, SvmError, SvmScratch,
@@ -99,6 +99,30 @@ pub enum ClusterValue {
     Paper,
     /// δ̂(s) only (the reference).
     TdOnly,
+}
+
+/// Where a flexible split's points come from (algorithm.md §3.4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum ClusterPoints {
+    /// pearl's own (default): the state's reservoir of [`crate::stats::Sample`]s
+    /// ([`crate::stats::SamplePool`]), one per sampled visit, each with its own δ̂ and V̂; a
+    /// state visited twice can appear twice.
+    #[default]
+    Reservoir,
+    /// The reference's (`Abstraction.find_flexible_refinement`) and the paper's "the concrete
+    /// states contained within s̄": every distinct concrete state visited in the interval under
+    /// ā*, once, with the mean of its δ̂ (and of its V̂) over its visits
+    /// ([`crate::stats::IntervalStates`]). Needs [`AgentStorage::interval_states`].
+    IntervalStates,
+}
+
+impl ClusterPoints {
+    /// `true` for the default ([`ClusterPoints::Reservoir`]).
+    pub fn is_default(&self) -> bool {
+        *self == ClusterPoints::Reservoir
+    }
 }
 
 /// How the concrete one-step Q table Q_c(s, ā) behind δ̂ and V̂ (paper eq. 2) is kept.
@@ -276,6 +300,8 @@ pub struct AgentConfig {
     pub value_dispersion: Dispersion,
     /// What a flexible split clusters.
     pub cluster_value: ClusterValue,
+    /// Which points a flexible split clusters (default [`ClusterPoints::Reservoir`]).
+    pub cluster_points: ClusterPoints,
     /// Refine abstract actions too (default `true`).
     pub refine_actions: bool,
     /// A real interval stays refinable while wider than this (algorithm.md §1: 0.001).
@@ -326,6 +352,7 @@ impl AgentConfig {
             td_dispersion: Dispersion::Sd,
             value_dispersion: Dispersion::Sd,
             cluster_value: ClusterValue::Paper,
+            cluster_points: ClusterPoints::Reservoir,
             refine_actions: true,
             min_width: 0.001,
             kernel: Kernel::Linear,
@@ -363,6 +390,10 @@ pub struct AgentStorage<'a, V> {
     /// The memo's copy frozen at the start of each refinement interval: as long as `memo` with
     /// [`ConcreteQ::Frozen`], otherwise unused (may be empty).
     pub memo_frozen: &'a mut [MemoSlot],
+    /// The distinct concrete states of the interval with [`ClusterPoints::IntervalStates`]
+    /// (at least one slot per distinct (state, abstract action) pair of an interval, plus an
+    /// eighth; pairs beyond are dropped and counted), otherwise unused (may be empty).
+    pub interval_states: &'a mut [StatePoint],
     /// Selection buffer of candidate states (at least `k_cap`; larger keeps the exact top-k
     /// when many states are candidates).
     pub state_candidates: &'a mut [StateCandidate],
@@ -590,6 +621,7 @@ pub struct Agent<'a, V: Value> {
     pool: SamplePool<'a>,
     memo: ConcreteMemo<'a>,
     memo_frozen: ConcreteMemo<'a>,
+    points: IntervalStates<'a>,
     state_sel: &'a mut [StateCandidate],
     action_sel: &'a mut [ActionCandidate],
     flex: FlexStorage<'a>,
@@ -605,6 +637,8 @@ pub struct Agent<'a, V: Value> {
     full_events: u32,
     at_boundary: bool,
     inputs: InputCounts,
+    splits_subsampled: u32,
+    points_dropped: u64,
 }
 
 /// The largest reward or observation magnitude that enters the learner (the `f32` range).
@@ -666,12 +700,19 @@ impl<'a, V: Value> Agent<'a, V> {
             samples_per_state,
             memo,
             memo_frozen,
+            interval_states,
             state_candidates,
             action_candidates,
             flex,
         } = storage;
         if cfg.concrete_q == ConcreteQ::Frozen && memo_frozen.len() != memo.len() {
             return Err(AgentError::StorageTooSmall("memo_frozen"));
+        }
+        if cfg.cluster_points == ClusterPoints::IntervalStates
+            && cfg.variant == Variant::Flexible
+            && interval_states.is_empty()
+        {
+            return Err(AgentError::StorageTooSmall("interval_states"));
         }
         check_stat_sizes(
             &abstraction,
@@ -704,6 +745,7 @@ impl<'a, V: Value> Agent<'a, V> {
             pool: SamplePool::new(samples, sample_refs, per_leaf),
             memo: ConcreteMemo::new(memo),
             memo_frozen: ConcreteMemo::new(memo_frozen),
+            points: IntervalStates::new(interval_states),
             state_sel: state_candidates,
             action_sel: action_candidates,
             flex,
@@ -723,6 +765,8 @@ impl<'a, V: Value> Agent<'a, V> {
             full_events: 0,
             at_boundary: true,
             inputs: InputCounts::default(),
+            splits_subsampled: 0,
+            points_dropped: 0,
         };
         agent.take_snapshot();
         Ok(agent)
@@ -788,12 +832,19 @@ impl<'a, V: Value> Agent<'a, V> {
             samples_per_state,
             memo,
             memo_frozen,
+            interval_states,
             state_candidates,
             action_candidates,
             flex,
         } = storage;
         if cfg.concrete_q == ConcreteQ::Frozen && memo_frozen.len() != memo.len() {
             return Err(AgentError::StorageTooSmall("memo_frozen"));
+        }
+        if cfg.cluster_points == ClusterPoints::IntervalStates
+            && cfg.variant == Variant::Flexible
+            && interval_states.is_empty()
+        {
+            return Err(AgentError::StorageTooSmall("interval_states"));
         }
         if !state.at_boundary {
             return Err(AgentError::Restore(RestoreError::NotAtBoundary));
@@ -840,6 +891,7 @@ impl<'a, V: Value> Agent<'a, V> {
             pool: SamplePool::new(samples, sample_refs, per_leaf),
             memo: ConcreteMemo::from_slots(memo),
             memo_frozen: ConcreteMemo::new(memo_frozen),
+            points: IntervalStates::new(interval_states),
             state_sel: state_candidates,
             action_sel: action_candidates,
             flex,
@@ -855,6 +907,8 @@ impl<'a, V: Value> Agent<'a, V> {
             full_events: state.full_events,
             at_boundary: true,
             inputs: InputCounts::default(),
+            splits_subsampled: 0,
+            points_dropped: 0,
         };
         agent.take_snapshot();
         Ok(agent)
@@ -892,6 +946,18 @@ impl<'a, V: Value> Agent<'a, V> {
     /// Samples the statistics' pool refused for lack of blocks in the current interval.
     pub fn samples_dropped(&self) -> u32 {
         self.pool.dropped()
+    }
+    /// Visits of new (state, action) pairs the interval-state table refused for lack of slots
+    /// ([`ClusterPoints::IntervalStates`]), over the intervals since the agent was built or
+    /// restored.
+    pub fn interval_states_dropped(&self) -> u64 {
+        self.points_dropped + u64::from(self.points.dropped())
+    }
+    /// Flexible splits since the agent was built or restored whose interval held more
+    /// distinct states of ā* than the split's storage takes, so that a uniform random subset
+    /// of them was clustered ([`ClusterPoints::IntervalStates`]).
+    pub fn splits_subsampled(&self) -> u32 {
+        self.splits_subsampled
     }
 
     fn take_snapshot(&mut self) {
@@ -998,7 +1064,13 @@ impl<'a, V: Value> Agent<'a, V> {
         }
         self.leaves.record_state(leaf.index(), s);
         self.leaves.record_v_hat(leaf.index(), v_hat);
-        if self.cfg.variant == Variant::Flexible {
+        if self.cfg.variant == Variant::Flexible
+            && self.cfg.cluster_points == ClusterPoints::IntervalStates
+        {
+            let key = state_key(s);
+            // NodeId is a u16 index.
+            self.points.record(s, key, a.0, leaf.0, delta_hat, v_hat);
+        } else if self.cfg.variant == Variant::Flexible {
             let mut state = [0.0f32; MAX_STATE_VARS];
             for (d, &x) in state.iter_mut().zip(s.iter()) {
                 *d = x;
@@ -1406,13 +1478,79 @@ impl<'a, V: Value> Agent<'a, V> {
         self.pairs.clear();
         self.leaves.clear();
         self.pool.clear();
+        self.points_dropped += u64::from(self.points.dropped());
+        self.points.clear();
         self.take_snapshot();
         self.at_boundary = true;
         report
     }
 
+    /// J of one point (paper eq. 4, or δ̂ alone).
+    fn j_value(&self, beta: f32, delta_hat: f32, v_hat: f32) -> f32 {
+        match self.cfg.cluster_value {
+            ClusterValue::Paper => beta * delta_hat + (1.0 - beta) * v_hat,
+            ClusterValue::TdOnly => delta_hat,
+        }
+    }
+
+    /// The reservoir samples of `cand`'s state taken under its action into the split's rows
+    /// and values (at most `cap`); their count.
+    fn gather_reservoir(&mut self, cand: &StateCandidate, cap: usize, beta: f32) -> usize {
+        let mut n = 0usize;
+        for smp in self.pool.samples(cand.leaf.index()) {
+            if smp.action != cand.action.0 || n >= cap {
+                continue;
+            }
+            let j = self.j_value(beta, smp.delta_hat, smp.v_hat);
+            if let (Some(row), Some(v)) = (self.flex.rows.get_mut(n), self.flex.values.get_mut(n)) {
+                *row = smp.state;
+                *v = j;
+                n += 1;
+            }
+        }
+        n
+    }
+
+    /// Every distinct concrete state of the interval in `cand`'s state under its action, with
+    /// its mean δ̂ (and V̂), into the split's rows and values; their count. When there are
+    /// more than `cap`, a uniform random subset of `cap` (algorithm R, statistics stream).
+    fn gather_interval_states(&mut self, cand: &StateCandidate, cap: usize, beta: f32) -> usize {
+        let mut n = 0usize;
+        let mut seen = 0u32;
+        for p in self.points.points() {
+            if p.leaf != cand.leaf.0 || p.action != cand.action.0 {
+                continue;
+            }
+            seen = seen.saturating_add(1);
+            let j = match self.cfg.cluster_value {
+                ClusterValue::Paper => {
+                    f64::from(beta) * p.mean_delta() + (1.0 - f64::from(beta)) * p.mean_v()
+                }
+                ClusterValue::TdOnly => p.mean_delta(),
+            } as f32;
+            let slot = if n < cap {
+                n += 1;
+                Some(n - 1)
+            } else {
+                let r = self.stats_rng.below(seen) as usize;
+                (r < cap).then_some(r)
+            };
+            if let Some(i) = slot
+                && let (Some(row), Some(v)) =
+                    (self.flex.rows.get_mut(i), self.flex.values.get_mut(i))
+            {
+                *row = p.state;
+                *v = j;
+            }
+        }
+        if seen as usize > cap {
+            self.splits_subsampled = self.splits_subsampled.saturating_add(1);
+        }
+        n.min(self.flex.rows.len()).min(self.flex.values.len())
+    }
+
     /// Flexible refinement of one state (algorithm.md §3.4; paper "Learning flexible
-    /// refinements", eq. 4): the reservoir samples of `s̄` taken under ā*, their
+    /// refinements", eq. 4): the points of `s̄` taken under ā* ([`ClusterPoints`]), their
     /// J(s) = β·δ̂(s) + (1−β)·V̂(s) min–max normalised, Ward clustering cut exactly from the
     /// dendrogram at most `max_clusters` clusters (2 for ≤ 20 points), a linear SVM on the
     /// normalised non-constant state variables, one child per class the SVM predicts.
@@ -1420,21 +1558,10 @@ impl<'a, V: Value> Agent<'a, V> {
         let cap = self.flex.capacity();
         let max_clusters = usize::from(self.cfg.max_clusters.max(2));
         let beta = self.beta as f32;
-        let mut n = 0usize;
-        for smp in self.pool.samples(cand.leaf.index()) {
-            if smp.action != cand.action.0 || n >= cap {
-                continue;
-            }
-            let j = match self.cfg.cluster_value {
-                ClusterValue::Paper => beta * smp.delta_hat + (1.0 - beta) * smp.v_hat,
-                ClusterValue::TdOnly => smp.delta_hat,
-            };
-            if let (Some(row), Some(v)) = (self.flex.rows.get_mut(n), self.flex.values.get_mut(n)) {
-                *row = smp.state;
-                *v = j;
-                n += 1;
-            }
-        }
+        let n = match self.cfg.cluster_points {
+            ClusterPoints::Reservoir => self.gather_reservoir(cand, cap, beta),
+            ClusterPoints::IntervalStates => self.gather_interval_states(cand, cap, beta),
+        };
         if n < max_clusters || n < 2 {
             self.flex_report.too_few_samples += 1;
             return Err(RefineError::NotRefinable);
@@ -1725,6 +1852,7 @@ mod tests {
                 samples_per_state: 0,
                 memo: &mut self.memo,
                 memo_frozen: &mut [],
+                interval_states: &mut [],
                 state_candidates: &mut self.sc,
                 action_candidates: &mut self.ac,
                 flex: FlexStorage::none(),
@@ -1987,6 +2115,25 @@ mod tests {
         let mut streams = Streams::new(1);
         agent.run(&mut env, &mut streams, 60, |_, _| {}).unwrap();
         assert!(!agent.memo_slots().iter().all(|m| *m == MemoSlot::EMPTY));
+    }
+
+    #[test]
+    fn interval_state_points_need_their_storage_when_flexible() {
+        let env = Corridor::new();
+        let mut arenas = Arenas::<f32>::new(256, 4096);
+        let mut cfg = config();
+        cfg.cluster_points = ClusterPoints::IntervalStates;
+        // Uniform refinement never clusters: no table needed.
+        assert!(Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 1).is_ok());
+        cfg.variant = Variant::Flexible;
+        assert_eq!(
+            Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 1).err(),
+            Some(AgentError::StorageTooSmall("interval_states"))
+        );
+        let mut table = vec![StatePoint::EMPTY; 64];
+        let mut storage = arenas.lend();
+        storage.interval_states = &mut table;
+        assert!(Agent::new(cfg, &env, storage, CORRIDOR_SPLIT, 0, 1).is_ok());
     }
 
     #[test]

@@ -16,6 +16,12 @@
 //!   full, reservoir sampling (Vitter's algorithm R, with the caller's generator) keeps a uniform
 //!   sample of everything seen. When the pool has no free block, a newly visited state keeps no
 //!   samples (counted in [`SamplePool::dropped`]): its flexible split is then skipped.
+//! - [`IntervalStates`]: per (concrete state, abstract action) of the interval, the sums of δ̂
+//!   and V̂ and the visit count, as the reference's per-interval buffers keep them
+//!   (`tderror_buffer_s_absa`): a flexible split then clusters every distinct concrete state of
+//!   the interval once, with its mean value ([`crate::agent::ClusterPoints::IntervalStates`]), instead of the
+//!   reservoir's samples. A fixed-capacity open-addressing table; a new key that finds the table
+//!   at its load limit is dropped and counted ([`IntervalStates::dropped`]).
 //! - [`ConcreteMemo`]: the reference's one-step "concrete" Q table Q_c(s, ā), keyed by the state
 //!   rounded to 5 decimals, as a fixed-capacity open-addressing table. A state it does not hold
 //!   reads as the abstract value Q̄(s̄, ā) (algorithm.md §2). When the probe window of a new key
@@ -478,6 +484,162 @@ pub fn reference_concrete_step(
     (qf, r + gamma * boot_frozen - qf)
 }
 
+/// One distinct (concrete state, abstract action) of the current interval in [`IntervalStates`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct StatePoint {
+    /// [`state_key`] of the state (with `action`, the table's key).
+    pub key: u64,
+    /// The concrete state (the first visit's values).
+    pub state: [f32; MAX_STATE_VARS],
+    /// The abstract action's slot.
+    pub action: u32,
+    /// The abstract state (SPA-CAT leaf index) the state was in.
+    pub leaf: u16,
+    /// Visits in the interval (0: an empty slot).
+    pub count: u32,
+    /// Sum of δ̂ over the visits.
+    pub sum_delta: f64,
+    /// Sum of V̂ over the visits.
+    pub sum_v: f64,
+}
+
+impl StatePoint {
+    /// An empty slot.
+    pub const EMPTY: StatePoint = StatePoint {
+        key: 0,
+        state: [0.0; MAX_STATE_VARS],
+        action: 0,
+        leaf: 0,
+        count: 0,
+        sum_delta: 0.0,
+        sum_v: 0.0,
+    };
+
+    /// Mean δ̂ over the visits.
+    pub fn mean_delta(&self) -> f64 {
+        self.sum_delta / f64::from(self.count.max(1))
+    }
+
+    /// Mean V̂ over the visits.
+    pub fn mean_v(&self) -> f64 {
+        self.sum_v / f64::from(self.count.max(1))
+    }
+}
+
+/// The distinct (concrete state, abstract action) pairs of one refinement interval with their
+/// δ̂ and V̂ sums, in caller-provided slots (open addressing, linear probing).
+///
+/// The table is filled to at most 7/8 of its slots, so every probe ends at an empty slot; a new
+/// key beyond that is dropped and counted. Cleared at every refinement.
+pub struct IntervalStates<'a> {
+    slots: &'a mut [StatePoint],
+    used: usize,
+    dropped: u32,
+}
+
+impl<'a> IntervalStates<'a> {
+    /// A table over `slots`, emptied (zero slots: every record is dropped).
+    pub fn new(slots: &'a mut [StatePoint]) -> Self {
+        for s in slots.iter_mut() {
+            *s = StatePoint::EMPTY;
+        }
+        IntervalStates {
+            slots,
+            used: 0,
+            dropped: 0,
+        }
+    }
+
+    /// The most entries the table takes (7/8 of its slots).
+    pub fn limit(&self) -> usize {
+        self.slots.len() - self.slots.len() / 8
+    }
+
+    fn home(&self, key: u64, action: u32) -> usize {
+        let h = crate::rng::splitmix64(key ^ u64::from(action).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        (h % self.slots.len().max(1) as u64) as usize
+    }
+
+    /// Adds one visit of `state` (key [`state_key`]) under `action` in `leaf`, with its δ̂ and
+    /// V̂. A pair not held yet takes a new slot (its `state` is kept), or is dropped when the
+    /// table is at its [`limit`](Self::limit).
+    pub fn record(&mut self, state: &[f32], key: u64, action: u32, leaf: u16, delta: f64, v: f64) {
+        let n = self.slots.len();
+        if n == 0 {
+            self.dropped = self.dropped.saturating_add(1);
+            return;
+        }
+        let mut i = self.home(key, action);
+        for _ in 0..n {
+            let full = self.used >= self.limit();
+            let Some(slot) = self.slots.get_mut(i) else {
+                break;
+            };
+            if slot.count == 0 {
+                if full {
+                    break;
+                }
+                let mut st = [0.0f32; MAX_STATE_VARS];
+                for (d, &x) in st.iter_mut().zip(state.iter()) {
+                    *d = x;
+                }
+                *slot = StatePoint {
+                    key,
+                    state: st,
+                    action,
+                    leaf,
+                    count: 1,
+                    sum_delta: delta,
+                    sum_v: v,
+                };
+                self.used += 1;
+                return;
+            }
+            if slot.key == key && slot.action == action && slot.leaf == leaf {
+                slot.count = slot.count.saturating_add(1);
+                slot.sum_delta += delta;
+                slot.sum_v += v;
+                return;
+            }
+            i = if i + 1 == n { 0 } else { i + 1 };
+        }
+        self.dropped = self.dropped.saturating_add(1);
+    }
+
+    /// The held pairs, in slot order.
+    pub fn points(&self) -> impl Iterator<Item = &StatePoint> {
+        self.slots.iter().filter(|p| p.count > 0)
+    }
+
+    /// Distinct pairs held.
+    pub fn len(&self) -> usize {
+        self.used
+    }
+
+    /// `true` when nothing is held.
+    pub fn is_empty(&self) -> bool {
+        self.used == 0
+    }
+
+    /// Visits of new pairs dropped since the last [`clear`](Self::clear) because the table was
+    /// full.
+    pub fn dropped(&self) -> u32 {
+        self.dropped
+    }
+
+    /// Forgets everything (the start of an interval).
+    pub fn clear(&mut self) {
+        if self.used > 0 || self.dropped > 0 {
+            for s in self.slots.iter_mut() {
+                *s = StatePoint::EMPTY;
+            }
+        }
+        self.used = 0;
+        self.dropped = 0;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -576,5 +738,64 @@ mod tests {
         let mut zero = ConcreteMemo::new(&mut none);
         zero.set(1, 1, 1.0);
         assert_eq!(zero.get(1, 1), None);
+    }
+
+    #[test]
+    fn interval_states_average_each_distinct_pair_and_refuse_beyond_the_limit() {
+        let mut slots = vec![StatePoint::EMPTY; 16];
+        let mut t = IntervalStates::new(&mut slots);
+        assert_eq!(t.limit(), 14);
+        let (a, b) = ([0.25f32, 0.5], [0.75f32, 0.5]);
+        let (ka, kb) = (state_key(&a), state_key(&b));
+        // State a visited three times under action 1 (δ̂ 1, 2, 6), once under action 2; b once.
+        t.record(&a, ka, 1, 7, 1.0, 10.0);
+        t.record(&a, ka, 1, 7, 2.0, 20.0);
+        t.record(&a, ka, 2, 7, -4.0, 0.0);
+        t.record(&b, kb, 1, 7, 3.0, 30.0);
+        t.record(&a, ka, 1, 7, 6.0, 30.0);
+        assert_eq!(t.len(), 3);
+        let pa1 = t
+            .points()
+            .find(|p| p.key == ka && p.action == 1)
+            .copied()
+            .unwrap();
+        assert_eq!(pa1.count, 3);
+        assert_eq!(pa1.mean_delta(), 3.0);
+        assert_eq!(pa1.mean_v(), 20.0);
+        assert_eq!(&pa1.state[..2], &a);
+        assert!(pa1.state[2..].iter().all(|&x| x == 0.0));
+        let pa2 = t
+            .points()
+            .find(|p| p.key == ka && p.action == 2)
+            .copied()
+            .unwrap();
+        assert_eq!((pa2.count, pa2.mean_delta()), (1, -4.0));
+        // The same state in another leaf (after a split) is another pair.
+        t.record(&a, ka, 1, 8, 5.0, 0.0);
+        assert_eq!(t.len(), 4);
+        // Fill up: 14 pairs held at most, the rest dropped and counted, never a panic; a held
+        // pair still accumulates at the limit.
+        for i in 0..100u32 {
+            let s = [i as f32, 0.0];
+            t.record(&s, state_key(&s), 9, 0, 1.0, 1.0);
+        }
+        assert_eq!(t.len(), 14);
+        assert_eq!(t.dropped(), 100 - 10);
+        t.record(&a, ka, 1, 7, 0.0, 0.0);
+        let pa1 = t
+            .points()
+            .find(|p| p.key == ka && p.action == 1 && p.leaf == 7)
+            .copied()
+            .unwrap();
+        assert_eq!(pa1.count, 4);
+        assert_eq!(t.points().count(), 14);
+        t.clear();
+        assert!(t.is_empty());
+        assert_eq!((t.points().count(), t.dropped()), (0, 0));
+        // Zero slots: every visit is dropped.
+        let mut none: [StatePoint; 0] = [];
+        let mut zero = IntervalStates::new(&mut none);
+        zero.record(&a, ka, 1, 0, 1.0, 1.0);
+        assert_eq!((zero.len(), zero.dropped()), (0, 1));
     }
 }

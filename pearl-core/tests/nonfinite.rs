@@ -158,6 +158,7 @@ impl Arenas {
             samples_per_state: 0,
             memo: &mut self.memo,
             memo_frozen: &mut [],
+            interval_states: &mut [],
             state_candidates: &mut self.sc,
             action_candidates: &mut self.ac,
             flex: FlexStorage::none(),

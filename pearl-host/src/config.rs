@@ -12,6 +12,7 @@
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+use pearl_core::agent::ClusterPoints;
 use serde::{Deserialize, Serialize};
 
 /// The benchmark domain (algorithm.md §5; domains.md).
@@ -224,7 +225,9 @@ pub struct Capacity {
     pub state_nodes: u32,
     /// Action-parameter-tree nodes over all abstract states.
     pub apt_nodes: u32,
-    /// Concrete samples kept per abstract state for refinement statistics.
+    /// Flexible refinement: the reservoir's samples per abstract state (`compat.cluster_points
+    /// = "reservoir"`), or the most distinct interval states one split clusters
+    /// (`"interval-states"`; a uniform random subset beyond).
     pub samples_per_state: u32,
 }
 
@@ -254,6 +257,12 @@ pub struct Compat {
     /// key existed, which ran with `live`).
     #[serde(default = "ConcreteQ::live")]
     pub concrete_q: ConcreteQ,
+    /// Which points a flexible split clusters: `reservoir` (pearl's sample reservoir) or
+    /// `interval-states` (every distinct concrete state of the interval with its mean δ̂, as
+    /// the reference). Written to `config.toml` only when not `reservoir`, so that
+    /// configurations written before the key existed read (and fingerprint) the same.
+    #[serde(default, skip_serializing_if = "ClusterPoints::is_default")]
+    pub cluster_points: ClusterPoints,
     /// The environment's own time limit (Soccer's 100 macro-steps) is terminal: no bootstrap.
     pub timeout_is_terminal: bool,
 }

@@ -13,7 +13,7 @@ use pearl_core::math::Value;
 use pearl_core::q::Storage;
 use pearl_core::refine::{ActionCandidate, StateCandidate};
 use pearl_core::space::MAX_STATE_VARS;
-use pearl_core::stats::{BlockRef, LeafStat, MemoSlot, Sample, Welford};
+use pearl_core::stats::{BlockRef, LeafStat, MemoSlot, Sample, StatePoint, Welford};
 use pearl_core::svm::LinearClassifier;
 use pearl_core::svm::{MAX_RFF, RffClassifier, SvmScratch};
 use pearl_core::td::TraceEntry;
@@ -35,8 +35,13 @@ pub struct Capacity {
     pub memo: usize,
     /// Also allocate the memo's frozen copy (`compat.concrete_q = "frozen"`).
     pub memo_frozen: bool,
-    /// Reservoir size per abstract state (flexible refinement).
+    /// Reservoir size per abstract state (flexible refinement), and the most points one
+    /// flexible split clusters.
     pub samples_per_state: usize,
+    /// Slots of the interval-state table (`compat.cluster_points = "interval-states"`; 0
+    /// otherwise, and then no reservoir is needed either way).
+    #[serde(default)]
+    pub interval_states: usize,
     /// Abstract states that can hold a reservoir in one interval.
     pub sample_states: usize,
     /// Candidate buffer size of the selection.
@@ -53,6 +58,7 @@ impl Default for Capacity {
             memo: 1 << 18,
             memo_frozen: false,
             samples_per_state: 1_000,
+            interval_states: 0,
             sample_states: 1_024,
             candidates: 4_096,
         }
@@ -90,6 +96,7 @@ pub struct OwnedStorage<V> {
     samples_per_state: usize,
     memo: Vec<MemoSlot>,
     memo_frozen: Vec<MemoSlot>,
+    interval_states: Vec<StatePoint>,
     state_candidates: Vec<StateCandidate>,
     action_candidates: Vec<ActionCandidate>,
     flex_rows: Vec<[f32; MAX_STATE_VARS]>,
@@ -106,7 +113,8 @@ impl<V: Value> OwnedStorage<V> {
     /// Allocates arenas of the given sizes (`samples` only when `flexible`).
     pub fn new(cap: &Capacity, flexible: bool) -> Self {
         let nodes = cap.nodes.min(usize::from(u16::MAX));
-        let sample_slots = if flexible {
+        // The interval-state table replaces the reservoirs.
+        let sample_slots = if flexible && cap.interval_states == 0 {
             cap.samples_per_state * cap.sample_states
         } else {
             0
@@ -126,6 +134,10 @@ impl<V: Value> OwnedStorage<V> {
             samples_per_state: cap.samples_per_state,
             memo: vec![MemoSlot::EMPTY; cap.memo],
             memo_frozen: vec![MemoSlot::EMPTY; if cap.memo_frozen { cap.memo } else { 0 }],
+            interval_states: vec![
+                StatePoint::EMPTY;
+                if flexible { cap.interval_states } else { 0 }
+            ],
             state_candidates: vec![StateCandidate::EMPTY; cap.candidates],
             action_candidates: vec![ActionCandidate::EMPTY; cap.candidates],
             flex_rows: vec![[0.0; MAX_STATE_VARS]; flex_n],
@@ -157,6 +169,7 @@ impl<V: Value> OwnedStorage<V> {
             samples_per_state: self.samples_per_state,
             memo: &mut self.memo,
             memo_frozen: &mut self.memo_frozen,
+            interval_states: &mut self.interval_states,
             state_candidates: &mut self.state_candidates,
             action_candidates: &mut self.action_candidates,
             flex: FlexStorage {

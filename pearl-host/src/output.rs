@@ -346,6 +346,16 @@ pub struct DoneRecord {
     /// only when not zero.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub updates_saturated: u64,
+    /// Flexible splits that clustered a random subset of their interval's distinct states,
+    /// because there were more than `capacity.samples_per_state` (`compat.cluster_points =
+    /// "interval-states"`); counted since the trial (or its last resume) started, written only
+    /// when not zero.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub splits_subsampled: u64,
+    /// Visits of new (state, action) pairs the interval-state table had no room for, counted
+    /// as `splits_subsampled`; written only when not zero.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub interval_states_dropped: u64,
 }
 
 #[allow(clippy::trivially_copy_pass_by_ref)]
@@ -370,6 +380,8 @@ impl DoneRecord {
             nonfinite_clamped: out.inputs.nonfinite,
             inputs_saturated: out.inputs.saturated,
             updates_saturated: out.inputs.saturated_updates,
+            splits_subsampled: out.splits_subsampled,
+            interval_states_dropped: out.interval_states_dropped,
         }
     }
 }
@@ -783,6 +795,8 @@ mod tests {
             nonfinite_clamped: 0,
             inputs_saturated: 0,
             updates_saturated: 0,
+            splits_subsampled: 2,
+            interval_states_dropped: 0,
         };
         let p = dir.join(DONE_FILE);
         write_atomic(&p, &json_bytes(&rec)).unwrap();

@@ -69,6 +69,10 @@ pub struct TrialOutput {
     /// Rewards and observation values the learner clamped or saturated, and TD updates that
     /// saturated (all zero in a run of finite, in-range values).
     pub inputs: InputCounts,
+    /// Flexible splits that clustered a random subset of their interval's states.
+    pub splits_subsampled: u64,
+    /// Visits the interval-state table had no room for.
+    pub interval_states_dropped: u64,
     /// Files to write into the trial's directory beside the CSVs (name, bytes): the learned
     /// model (`model.bin`) and the deployable policy (`policy.bin`).
     pub artifacts: Vec<(String, Vec<u8>)>,
@@ -167,6 +171,7 @@ pub fn agent_config(cfg: &Config) -> AgentConfig {
         c::ConcreteQ::Live => pearl_core::agent::ConcreteQ::Live,
         c::ConcreteQ::Frozen => pearl_core::agent::ConcreteQ::Frozen,
     };
+    a.cluster_points = cfg.compat.cluster_points;
     a.min_width = cfg.min_width;
     a.kernel = match cfg.kernel {
         c::Kernel::Linear => Kernel::Linear,
@@ -213,6 +218,24 @@ pub fn domain_options(cfg: &Config) -> DomainOptions {
     }
 }
 
+/// Slots of the interval-state table for a flexible run with `compat.cluster_points =
+/// "interval-states"` (0 otherwise): room for every primitive step of an interval
+/// (`n_refine × horizon` distinct pairs at most) at the table's 7/8 load limit, rounded up to a
+/// power of two and capped at 2^20 slots (beyond, new pairs are dropped and counted).
+pub fn interval_state_slots(cfg: &Config) -> usize {
+    if cfg.variant != crate::config::Variant::Flexible
+        || cfg.compat.cluster_points != pearl_core::agent::ClusterPoints::IntervalStates
+    {
+        return 0;
+    }
+    let steps = (cfg.n_refine as usize).saturating_mul(cfg.horizon as usize);
+    steps
+        .saturating_add(steps / 7 + 1)
+        .checked_next_power_of_two()
+        .unwrap_or(1 << 20)
+        .min(1 << 20)
+}
+
 /// The arena sizes a host [`Config`] asks for.
 pub fn capacity(cfg: &Config) -> Capacity {
     let nodes = cfg.capacity.state_nodes as usize;
@@ -223,6 +246,7 @@ pub fn capacity(cfg: &Config) -> Capacity {
         samples_per_state: cfg.capacity.samples_per_state as usize,
         sample_states: crate::learner::sample_states(nodes),
         memo_frozen: cfg.compat.concrete_q == crate::config::ConcreteQ::Frozen,
+        interval_states: interval_state_slots(cfg),
         ..Capacity::default()
     }
 }
@@ -374,6 +398,8 @@ fn drive(
         abstract_actions: 0,
         refine_full: 0,
         inputs: InputCounts::default(),
+        splits_subsampled: 0,
+        interval_states_dropped: 0,
         artifacts: Vec::new(),
     };
     // ε used during an episode: the agent decays it at the episode's end.
@@ -420,6 +446,8 @@ fn drive(
     out.abstract_actions = abs.num_actions() as u32;
     out.refine_full = agent.arena_full_events();
     out.inputs = agent.input_counts();
+    out.splits_subsampled = u64::from(agent.splits_subsampled());
+    out.interval_states_dropped = agent.interval_states_dropped();
     let (domain, opts) = (env.domain(), domain_options(cfg));
     let (state, actions) = (env.observation_space().clone(), env.action_space().clone());
     let model = ModelDump::from_agent(

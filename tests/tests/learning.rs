@@ -2,6 +2,7 @@
 //! function `pearl train` calls): a seeded snapshot of a short run, thread-count independence,
 //! and a learning check on Office.
 
+use pearl_core::agent::ClusterPoints;
 use pearl_host::config::{Domain, Variant};
 use pearl_host::presets::{self, Family};
 use pearl_host::trial::{Progress, TrialOutput, run_trial};
@@ -101,7 +102,7 @@ fn uniform_pearl_learns_office() {
 
 #[test]
 fn each_reference_switch_changes_a_flexible_run() {
-    // The reference family turns on the three flexible-refinement switches of `[compat]`;
+    // The reference family turns on the four flexible-refinement switches of `[compat]`;
     // turning any one of them off must change what a seeded run does (so each is wired through
     // to the agent). The threshold schedule matters only when the reference's 0.01 steps
     // overshoot past a merge height (2 of the 40 reference fixture cases), which is rare: it is
@@ -122,16 +123,20 @@ fn each_reference_switch_changes_a_flexible_run() {
             pearl_host::config::ThresholdSchedule::Reference
         );
         assert_eq!(c.compat.concrete_q, pearl_host::config::ConcreteQ::Frozen);
+        assert_eq!(c.compat.cluster_points, ClusterPoints::IntervalStates);
     }
     let mut merge_off = office.clone();
     merge_off.compat.merge_close_clusters = false;
     let mut live_q = office.clone();
     live_q.compat.concrete_q = pearl_host::config::ConcreteQ::Live;
+    let mut reservoir = office.clone();
+    reservoir.compat.cluster_points = ClusterPoints::Reservoir;
     let mut exact_cut = pinball.clone();
     exact_cut.compat.threshold_schedule = pearl_host::config::ThresholdSchedule::Exact;
     for (name, base, changed) in [
         ("merge_close_clusters", &office, &merge_off),
         ("concrete_q", &office, &live_q),
+        ("cluster_points", &office, &reservoir),
         ("threshold_schedule", &pinball, &exact_cut),
     ] {
         let (a, b) = (fingerprint(&run(base, 4)), fingerprint(&run(changed, 4)));
@@ -158,11 +163,7 @@ fn seeded_flexible_office_run_learns_and_matches_its_snapshot() {
     let (episodes, rest): (Vec<&str>, Vec<&str>) = full
         .lines()
         .partition(|l| !l.starts_with("eval") && !l.starts_with("end"));
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in episodes.join("\n").bytes() {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
+    let h = pearl_core::rng::fnv1a(pearl_core::rng::FNV_OFFSET, episodes.join("\n").as_bytes());
     insta::assert_snapshot!(
         "office_flexible_reference_trial1",
         format!("episodes fnv1a {h:016x}\n{}\n", rest.join("\n"))
