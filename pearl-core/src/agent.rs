@@ -547,6 +547,32 @@ pub struct RefineReport {
     pub fraction: f64,
     /// What flexible splits did in this phase.
     pub flexible: FlexReport,
+    /// How many points this phase's flexible splits gathered to cluster.
+    pub points: PointCounts,
+}
+
+/// The points the flexible splits of one refinement phase gathered (after the per-split cap
+/// of the split's storage): for comparing with the reference's split sizes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct PointCounts {
+    /// Flexible splits attempted (each gathered its points; skipped ones included).
+    pub splits: u32,
+    /// Points over all of them.
+    pub total: u64,
+    /// Fewest points of one split (0 when `splits` is 0).
+    pub min: u32,
+    /// Most points of one split.
+    pub max: u32,
+}
+
+impl PointCounts {
+    fn add(&mut self, n: usize) {
+        let n = u32::try_from(n).unwrap_or(u32::MAX);
+        self.min = if self.splits == 0 { n } else { self.min.min(n) };
+        self.max = self.max.max(n);
+        self.splits = self.splits.saturating_add(1);
+        self.total = self.total.saturating_add(u64::from(n));
+    }
 }
 
 /// Outcomes of the flexible splits of one refinement phase (algorithm.md §3.4). The counts
@@ -1401,7 +1427,7 @@ impl<'a, V: Value> Agent<'a, V> {
                             .bisect_state(cand.leaf, vars.get(..m).unwrap_or_default())
                     }
                 }
-                Variant::Flexible => self.flexible_split(&cand),
+                Variant::Flexible => self.flexible_split(&cand, &mut report.points),
             };
             match result {
                 Ok(children) => {
@@ -1554,7 +1580,11 @@ impl<'a, V: Value> Agent<'a, V> {
     /// J(s) = β·δ̂(s) + (1−β)·V̂(s) min–max normalised, Ward clustering cut exactly from the
     /// dendrogram at most `max_clusters` clusters (2 for ≤ 20 points), a linear SVM on the
     /// normalised non-constant state variables, one child per class the SVM predicts.
-    fn flexible_split(&mut self, cand: &StateCandidate) -> Result<Children, RefineError> {
+    fn flexible_split(
+        &mut self,
+        cand: &StateCandidate,
+        points: &mut PointCounts,
+    ) -> Result<Children, RefineError> {
         let cap = self.flex.capacity();
         let max_clusters = usize::from(self.cfg.max_clusters.max(2));
         let beta = self.beta as f32;
@@ -1562,6 +1592,7 @@ impl<'a, V: Value> Agent<'a, V> {
             ClusterPoints::Reservoir => self.gather_reservoir(cand, cap, beta),
             ClusterPoints::IntervalStates => self.gather_interval_states(cand, cap, beta),
         };
+        points.add(n);
         if n < max_clusters || n < 2 {
             self.flex_report.too_few_samples += 1;
             return Err(RefineError::NotRefinable);

@@ -11,8 +11,10 @@
 //! (`success_rate,mean_return,abstract_states,abstract_actions`) and `refine` (`beta,fraction,
 //! state_candidates,states_selected,states_split,states_skipped,action_candidates,
 //! actions_selected,actions_split,arena_full,flex_split,flex_too_few_samples,
-//! flex_constant_values,flex_one_cluster,flex_one_class_predicted,flex_failed,abstract_states,
-//! abstract_actions`; the `flex_*` counts are this phase's, not the trial's running totals).
+//! flex_constant_values,flex_one_cluster,flex_one_class_predicted,flex_failed,points_splits,
+//! points_min,points_max,points_total,abstract_states,abstract_actions`; the `flex_*` counts are
+//! this phase's, not the trial's running totals; `points_*` are the points this phase's flexible
+//! splits gathered to cluster: splits attempted, fewest and most of one split, and the sum).
 
 use std::process::ExitCode;
 
@@ -65,7 +67,7 @@ fn run() -> Result<(), String> {
                 let f = r.flexible;
                 let (s, n) = sizes(a);
                 println!(
-                    "refine,{ep},{:.4},{:.4},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{s},{n}",
+                    "refine,{ep},{:.4},{:.4},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{s},{n}",
                     r.beta,
                     r.fraction,
                     r.selection.state_candidates,
@@ -82,6 +84,10 @@ fn run() -> Result<(), String> {
                     f.one_cluster - last.one_cluster,
                     f.one_class_predicted - last.one_class_predicted,
                     f.failed - last.failed,
+                    r.points.splits,
+                    r.points.min,
+                    r.points.max,
+                    r.points.total,
                 );
                 last = f;
             }
