@@ -413,7 +413,7 @@ fn no_file_cites_a_document_outside_the_repository() {
 #[test]
 fn the_documents_have_the_numbered_sections_the_code_cites() {
     let checker = Checker::new(root());
-    let alg = &checker.sections["docs/algorithm.md"];
+    let alg = &checker.sections[&format!("{}.md", SECTIONED[0])];
     for s in [
         "1", "2", "3", "3.1", "3.2", "3.3", "3.4", "3.5", "3.6", "3.7", "3.8", "4", "5", "6", "7",
     ] {
@@ -422,7 +422,7 @@ fn the_documents_have_the_numbered_sections_the_code_cites() {
             "the algorithm document has no §{s}: {alg:?}"
         );
     }
-    let dom = &checker.sections["docs/domains.md"];
+    let dom = &checker.sections[&format!("{}.md", SECTIONED[1])];
     for s in ["0", "1", "2", "3", "4", "5", "6", "7", "8"] {
         assert!(dom.contains(s), "the domains document has no §{s}: {dom:?}");
     }
@@ -498,7 +498,8 @@ fn the_scanner_flags_bare_names_missing_sections_and_private_paths() {
         format!("let x = \"{}\";", private_paths()[0]),
         "outside",
     );
-    bad("docs/algorithm.md", format!("as {sec}3.9 says"), "own §3.9");
-    let own = checker.line("docs/algorithm.md", &format!("as {sec}3.4 says"));
+    let alg_doc = format!("{}.md", SECTIONED[0]);
+    bad(&alg_doc, format!("as {sec}3.9 says"), "own §3.9");
+    let own = checker.line(&alg_doc, &format!("as {sec}3.4 says"));
     assert!(own.is_empty(), "{own:?}");
 }
