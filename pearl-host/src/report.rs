@@ -379,6 +379,20 @@ fn flat(c: &Config) -> Vec<(String, String)> {
     if let Ok(toml::Value::Table(t)) = toml::Value::try_from(c) {
         walk("", &t, &mut out);
     }
+    // Keys written only when not at their default (so that older configurations fingerprint
+    // the same) are absent when at it: name the default value.
+    let defaults = [
+        ("env.nonfinite", toml::Value::try_from(c.env.nonfinite)),
+        (
+            "compat.cluster_points",
+            toml::Value::try_from(c.compat.cluster_points),
+        ),
+    ];
+    for (key, value) in defaults {
+        if let (false, Ok(toml::Value::String(v))) = (out.iter().any(|(k, _)| k == key), value) {
+            out.push((key.to_string(), v));
+        }
+    }
     out
 }
 
