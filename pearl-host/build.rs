@@ -23,7 +23,7 @@ fn main() {
         "pearl-core/src",
         "envs/src",
         "pearl-host/src",
-        "presets",
+        "pearl-host/presets",
         "Cargo.toml",
         "Cargo.lock",
     ];

@@ -46,7 +46,7 @@ fn office_config() -> AgentConfig {
     cfg
 }
 
-/// Pinball as the reference preset (`presets/reference/pinball_uniform.toml`) has it: ε decay
+/// Pinball as the reference preset (`pearl-host/presets/reference/pinball_uniform.toml`) has it: ε decay
 /// 0.999 and one variable per uniform split, the setting that reaches the hole (10 of 10
 /// trials of the reference preset do).
 fn pinball_config() -> AgentConfig {

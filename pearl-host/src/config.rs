@@ -994,7 +994,7 @@ fn bytes(n: u64) -> String {
 mod tests {
     use super::*;
 
-    const BASE: &str = include_str!("../../presets/paper-tables/office_flexible.toml");
+    const BASE: &str = include_str!("../presets/paper-tables/office_flexible.toml");
 
     fn base() -> Origin {
         Origin::Preset("paper-tables/office_flexible".into())

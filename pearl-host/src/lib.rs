@@ -4,7 +4,7 @@
 //!
 //! - [`cli`]: the clap `Args` of every command.
 //! - [`config`]: the experiment [`config::Config`], overrides and validation; [`presets`]: the
-//!   embedded `presets/<family>/<domain>_<variant>.toml` files.
+//!   embedded `pearl-host/presets/<family>/<domain>_<variant>.toml` files.
 //! - [`trial`]: the interface to the learner, `run_trial(cfg, trial, progress)`.
 //! - [`runner`]: trials in parallel (rayon), progress bar, resume, shards.
 //! - [`output`]: the files of a run directory, the summary, merging shard directories.

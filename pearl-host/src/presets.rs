@@ -1,5 +1,6 @@
-//! The embedded presets: `presets/<family>/<domain>_<variant>.toml` at the repository root,
-//! compiled into the binary with `include_str!` so that `pearl` stands alone.
+//! The embedded presets: `pearl-host/presets/<family>/<domain>_<variant>.toml` (inside the
+//! `pearl-host` package, so that its `cargo package` holds them), compiled into the binary with
+//! `include_str!` so that `pearl` stands alone.
 //!
 //! - family `reference` (the default of `pearl train`): the values of the reference code's YAML
 //!   files (`yamls/<domain>_<variant>_0.yaml`) and the reference code's side of algorithm.md §6,
@@ -28,7 +29,7 @@ impl Family {
     /// Every family.
     pub const ALL: [Family; 2] = [Family::Reference, Family::PaperTables];
 
-    /// The directory name under `presets/`, and the name on the command line.
+    /// The directory name under `pearl-host/presets/`, and the name on the command line.
     pub fn as_str(self) -> &'static str {
         match self {
             Family::PaperTables => "paper-tables",
@@ -84,7 +85,7 @@ pub struct Preset {
     pub domain: Domain,
     /// Its variant.
     pub variant: Variant,
-    /// The TOML text, as in `presets/<family>/<domain>_<variant>.toml`.
+    /// The TOML text, as in `pearl-host/presets/<family>/<domain>_<variant>.toml`.
     pub text: &'static str,
 }
 
@@ -109,97 +110,97 @@ pub const PRESETS: &[Preset] = &[
         family: Family::PaperTables,
         domain: Domain::Office,
         variant: Variant::Uniform,
-        text: include_str!("../../presets/paper-tables/office_uniform.toml"),
+        text: include_str!("../presets/paper-tables/office_uniform.toml"),
     },
     Preset {
         family: Family::PaperTables,
         domain: Domain::Office,
         variant: Variant::Flexible,
-        text: include_str!("../../presets/paper-tables/office_flexible.toml"),
+        text: include_str!("../presets/paper-tables/office_flexible.toml"),
     },
     Preset {
         family: Family::PaperTables,
         domain: Domain::Pinball,
         variant: Variant::Uniform,
-        text: include_str!("../../presets/paper-tables/pinball_uniform.toml"),
+        text: include_str!("../presets/paper-tables/pinball_uniform.toml"),
     },
     Preset {
         family: Family::PaperTables,
         domain: Domain::Pinball,
         variant: Variant::Flexible,
-        text: include_str!("../../presets/paper-tables/pinball_flexible.toml"),
+        text: include_str!("../presets/paper-tables/pinball_flexible.toml"),
     },
     Preset {
         family: Family::PaperTables,
         domain: Domain::Transport,
         variant: Variant::Uniform,
-        text: include_str!("../../presets/paper-tables/transport_uniform.toml"),
+        text: include_str!("../presets/paper-tables/transport_uniform.toml"),
     },
     Preset {
         family: Family::PaperTables,
         domain: Domain::Transport,
         variant: Variant::Flexible,
-        text: include_str!("../../presets/paper-tables/transport_flexible.toml"),
+        text: include_str!("../presets/paper-tables/transport_flexible.toml"),
     },
     Preset {
         family: Family::PaperTables,
         domain: Domain::Soccer,
         variant: Variant::Uniform,
-        text: include_str!("../../presets/paper-tables/soccer_uniform.toml"),
+        text: include_str!("../presets/paper-tables/soccer_uniform.toml"),
     },
     Preset {
         family: Family::PaperTables,
         domain: Domain::Soccer,
         variant: Variant::Flexible,
-        text: include_str!("../../presets/paper-tables/soccer_flexible.toml"),
+        text: include_str!("../presets/paper-tables/soccer_flexible.toml"),
     },
     Preset {
         family: Family::Reference,
         domain: Domain::Office,
         variant: Variant::Uniform,
-        text: include_str!("../../presets/reference/office_uniform.toml"),
+        text: include_str!("../presets/reference/office_uniform.toml"),
     },
     Preset {
         family: Family::Reference,
         domain: Domain::Office,
         variant: Variant::Flexible,
-        text: include_str!("../../presets/reference/office_flexible.toml"),
+        text: include_str!("../presets/reference/office_flexible.toml"),
     },
     Preset {
         family: Family::Reference,
         domain: Domain::Pinball,
         variant: Variant::Uniform,
-        text: include_str!("../../presets/reference/pinball_uniform.toml"),
+        text: include_str!("../presets/reference/pinball_uniform.toml"),
     },
     Preset {
         family: Family::Reference,
         domain: Domain::Pinball,
         variant: Variant::Flexible,
-        text: include_str!("../../presets/reference/pinball_flexible.toml"),
+        text: include_str!("../presets/reference/pinball_flexible.toml"),
     },
     Preset {
         family: Family::Reference,
         domain: Domain::Transport,
         variant: Variant::Uniform,
-        text: include_str!("../../presets/reference/transport_uniform.toml"),
+        text: include_str!("../presets/reference/transport_uniform.toml"),
     },
     Preset {
         family: Family::Reference,
         domain: Domain::Transport,
         variant: Variant::Flexible,
-        text: include_str!("../../presets/reference/transport_flexible.toml"),
+        text: include_str!("../presets/reference/transport_flexible.toml"),
     },
     Preset {
         family: Family::Reference,
         domain: Domain::Soccer,
         variant: Variant::Uniform,
-        text: include_str!("../../presets/reference/soccer_uniform.toml"),
+        text: include_str!("../presets/reference/soccer_uniform.toml"),
     },
     Preset {
         family: Family::Reference,
         domain: Domain::Soccer,
         variant: Variant::Flexible,
-        text: include_str!("../../presets/reference/soccer_flexible.toml"),
+        text: include_str!("../presets/reference/soccer_flexible.toml"),
     },
 ];
 

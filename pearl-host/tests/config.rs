@@ -45,9 +45,9 @@ fn every_preset_parses_and_validates() {
 
 #[test]
 fn every_preset_file_is_embedded() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../presets");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets");
     let mut files: Vec<PathBuf> = Vec::new();
-    for family in std::fs::read_dir(&root).expect("presets/") {
+    for family in std::fs::read_dir(&root).expect("pearl-host/presets/") {
         for f in std::fs::read_dir(family.expect("entry").path()).expect("family dir") {
             files.push(f.expect("entry").path());
         }
