@@ -29,7 +29,7 @@ cargo build -p pearl-core --features defmt --target thumbv7em-none-eabihf
 cargo build -p pearl-core --features policy-rff --target thumbv6m-none-eabi
 # The workspace tests enable policy-rff (through pearl-host); this checks the reader without it.
 cargo test -p pearl-core --release --test policy_decode
-cargo build -p envs --target thumbv6m-none-eabi
+cargo build -p pearl-envs --target thumbv6m-none-eabi
 
 step "firmware under QEMU (Cortex-M4F f32 and Q16.16, Cortex-M0 Q16.16): checksums equal to the host's"
 HOST_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}" bash scripts/firmware.sh

@@ -1,12 +1,12 @@
-//! Primitive steps per second of each domain, with random actions (as `envs::check` draws them)
-//! and resets whenever an episode ends.
+//! Primitive steps per second of each domain, with random actions (as `pearl_envs::check` draws
+//! them) and resets whenever an episode ends.
 //!
-//! `cargo bench -p envs --bench steps`; criterion reports the time of a batch of 1 000 steps.
+//! `cargo bench -p pearl-envs --bench steps`; criterion reports the time of a batch of 1 000 steps.
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use envs::any::{AnyEnv, Domain, DomainOptions};
-use envs::check::random_action;
 use pearl_core::env::Env;
 use pearl_core::rng::Pcg32;
+use pearl_envs::any::{AnyEnv, Domain, DomainOptions};
+use pearl_envs::check::random_action;
 use std::hint::black_box;
 
 fn steps(c: &mut Criterion) {

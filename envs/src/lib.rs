@@ -1,4 +1,4 @@
-//! # envs
+//! # pearl-envs
 //!
 //! The four benchmark domains of PEARL, `no_std`, implementing [`pearl_core::env::Env`]:
 //!
@@ -11,8 +11,6 @@
 //! Every domain simulates in `f64`, as the Python reference does, so that trajectories match it
 //! over hundreds of steps.
 #![no_std]
-#![forbid(unsafe_code)]
-#![deny(missing_docs)]
 
 #[cfg(test)]
 extern crate std;

@@ -4,10 +4,10 @@
 mod common;
 use common::{num, rows};
 
-use envs::office::{self, Office, OfficeConfig};
 use pearl_core::env::{Env, StartError};
 use pearl_core::rng::Pcg32;
 use pearl_core::space::Action;
+use pearl_envs::office::{self, Office, OfficeConfig};
 
 const ROUTE: &str = include_str!("fixtures/office_route.csv");
 const COLLISIONS: &str = include_str!("fixtures/office_collisions.csv");
@@ -319,9 +319,9 @@ fn same_seed_same_trajectory() {
 #[test]
 fn passes_the_environment_checker() {
     let mut env = Office::default();
-    let report = envs::check::check_env(&mut env, 17, 5_000, true).unwrap();
+    let report = pearl_envs::check::check_env(&mut env, 17, 5_000, true).unwrap();
     assert_eq!(report.steps, 5_000);
     assert!(report.truncated >= 10, "{report:?}");
     let mut quiet = no_slip();
-    envs::check::check_env(&mut quiet, 17, 2_000, false).unwrap();
+    pearl_envs::check::check_env(&mut quiet, 17, 2_000, false).unwrap();
 }

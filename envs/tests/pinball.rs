@@ -10,14 +10,14 @@
 //! - `pinball_reference_goal.csv`: a 42-action sequence that reaches the target, run in the
 //!   reference; checked to 1e-9, then its +10 000 and success.
 
-use envs::pinball::{
-    ACC_NONE, ACC_X, ACC_Y, CfgError, DEC_X, DEC_Y, PINBALL_SIMPLE_SINGLE_CFG, Pinball,
-    PinballConfig, Polygon, Polygons,
-};
 use pearl_core::env::{Env, StartError, Step};
 use pearl_core::math;
 use pearl_core::rng::Pcg32;
 use pearl_core::space::Action;
+use pearl_envs::pinball::{
+    ACC_NONE, ACC_X, ACC_Y, CfgError, DEC_X, DEC_Y, PINBALL_SIMPLE_SINGLE_CFG, Pinball,
+    PinballConfig, Polygon, Polygons,
+};
 
 const SECTION7: &str = include_str!("fixtures/pinball_reference_section7.csv");
 const SPEC_ROWS: &str = include_str!("fixtures/pinball_spec_rows.csv");

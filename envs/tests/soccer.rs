@@ -11,12 +11,12 @@ use common::rows;
 use std::collections::BTreeMap;
 use std::vec::Vec;
 
-use envs::soccer::{
-    KICKABLE, KickTo, OBS_DIM, STATE_DIM, Soccer, SoccerConfig, SoccerVariant, action_name,
-};
 use pearl_core::env::{Env, StartError};
 use pearl_core::rng::Pcg32;
 use pearl_core::space::Action;
+use pearl_envs::soccer::{
+    KICKABLE, KickTo, OBS_DIM, STATE_DIM, Soccer, SoccerConfig, SoccerVariant, action_name,
+};
 
 const TOL: f64 = 1e-6;
 

@@ -6,11 +6,11 @@ use common::{num, rows};
 
 use std::collections::VecDeque;
 
-use envs::geom::{self, Buffer, Rect};
-use envs::transport::{self, Transport, TransportConfig};
 use pearl_core::env::{Env, StartError};
 use pearl_core::rng::Pcg32;
 use pearl_core::space::Action;
+use pearl_envs::geom::{self, Buffer, Rect};
+use pearl_envs::transport::{self, Transport, TransportConfig};
 
 const ROUTE: &str = include_str!("fixtures/transport_route.csv");
 const COLLISIONS: &str = include_str!("fixtures/transport_collisions.csv");
@@ -473,9 +473,9 @@ fn same_seed_same_trajectory_and_unknown_labels() {
 #[test]
 fn passes_the_environment_checker() {
     let mut env = Transport::default();
-    let report = envs::check::check_env(&mut env, 17, 5_000, true).unwrap();
+    let report = pearl_envs::check::check_env(&mut env, 17, 5_000, true).unwrap();
     assert_eq!(report.steps, 5_000);
     assert!(report.truncated >= 10, "{report:?}");
     let mut quiet = no_slip();
-    envs::check::check_env(&mut quiet, 17, 2_000, false).unwrap();
+    pearl_envs::check::check_env(&mut quiet, 17, 2_000, false).unwrap();
 }

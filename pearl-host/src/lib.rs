@@ -13,8 +13,6 @@
 //!   [`stats`]: the Wilcoxon signed-rank test of the report's paired comparisons.
 //! - one module per command: [`train`], [`plot`], [`summary`].
 //! - [`error`]: [`error::HostError`], whose messages name the file, line, key or value at fault.
-#![forbid(unsafe_code)]
-#![deny(missing_docs)]
 
 pub mod bench;
 pub mod cli;

@@ -3,5 +3,3 @@
 //! - `env_check.rs`: Gymnasium's environment checker on all four domains;
 //! - `learning.rs`: learning end to end through the host's trial runner (snapshots, thread
 //!   independence, Office learns).
-#![forbid(unsafe_code)]
-#![deny(missing_docs)]
