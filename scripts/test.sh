@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The project's whole check, as the README states it and as CI runs it:
-# format, lints, tests, the no_std core on two Cortex-M targets, docs without warnings.
+# format, lints, tests, the no_std core on two Cortex-M targets, docs without warnings, packages.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -36,6 +36,15 @@ HOST_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}" bash scripts/firmware.sh
 
 step "docs without warnings"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
+
+step "crates.io packages (pearl-core, pearl-envs, pearl-host), each built from its .crate"
+# Fails on what a crates.io user would hit: a file the crate needs outside its package (an
+# include_str! path, a readme), a path dependency without a version, a build that changes the
+# sources. Workspace members are packaged together (pearl-envs and pearl-host are verified
+# against the just-packaged pearl-core and pearl-envs), offline, with the committed Cargo.lock
+# (--locked); everything is written under the target directory (target/package), nothing into
+# the source tree. --allow-dirty only lets a checkout with uncommitted edits run the check.
+cargo package -p pearl-core -p pearl-envs -p pearl-host --offline --locked --allow-dirty
 
 echo
 echo "all checks passed"
