@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The project's whole check, as the README states it and as CI runs it:
-# format, lints, tests, the no_std core on two Cortex-M targets, docs without warnings.
+# format, lints, tests, the no_std core on two Cortex-M targets, docs without warnings, packages.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -29,13 +29,22 @@ cargo build -p pearl-core --features defmt --target thumbv7em-none-eabihf
 cargo build -p pearl-core --features policy-rff --target thumbv6m-none-eabi
 # The workspace tests enable policy-rff (through pearl-host); this checks the reader without it.
 cargo test -p pearl-core --release --test policy_decode
-cargo build -p envs --target thumbv6m-none-eabi
+cargo build -p pearl-envs --target thumbv6m-none-eabi
 
 step "firmware under QEMU (Cortex-M4F f32 and Q16.16, Cortex-M0 Q16.16): checksums equal to the host's"
 HOST_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}" bash scripts/firmware.sh
 
 step "docs without warnings"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
+
+step "crates.io packages (pearl-core, pearl-envs, pearl-host), each built from its .crate"
+# Fails on what a crates.io user would hit: a file the crate needs outside its package (an
+# include_str! path, a readme), a path dependency without a version, a build that changes the
+# sources. Workspace members are packaged together (pearl-envs and pearl-host are verified
+# against the just-packaged pearl-core and pearl-envs), offline, with the committed Cargo.lock
+# (--locked); everything is written under the target directory (target/package), nothing into
+# the source tree. --allow-dirty only lets a checkout with uncommitted edits run the check.
+cargo package -p pearl-core -p pearl-envs -p pearl-host --offline --locked --allow-dirty
 
 echo
 echo "all checks passed"

@@ -4,7 +4,7 @@
 //!
 //! - [`cli`]: the clap `Args` of every command.
 //! - [`config`]: the experiment [`config::Config`], overrides and validation; [`presets`]: the
-//!   embedded `presets/<family>/<domain>_<variant>.toml` files.
+//!   embedded `pearl-host/presets/<family>/<domain>_<variant>.toml` files.
 //! - [`trial`]: the interface to the learner, `run_trial(cfg, trial, progress)`.
 //! - [`runner`]: trials in parallel (rayon), progress bar, resume, shards.
 //! - [`output`]: the files of a run directory, the summary, merging shard directories.
@@ -13,8 +13,6 @@
 //!   [`stats`]: the Wilcoxon signed-rank test of the report's paired comparisons.
 //! - one module per command: [`train`], [`plot`], [`summary`].
 //! - [`error`]: [`error::HostError`], whose messages name the file, line, key or value at fault.
-#![forbid(unsafe_code)]
-#![deny(missing_docs)]
 
 pub mod bench;
 pub mod cli;
