@@ -34,6 +34,10 @@ cargo build -p pearl-envs --target thumbv6m-none-eabi
 step "firmware under QEMU (Cortex-M4F f32 and Q16.16, Cortex-M0 Q16.16): checksums equal to the host's"
 HOST_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}" bash scripts/firmware.sh
 
+step "fuzz targets build (cargo-fuzz itself needs nightly; this checks they compile, warnings denied)"
+RUSTFLAGS="-D warnings" cargo check --locked --manifest-path fuzz/Cargo.toml \
+    --target-dir "${CARGO_TARGET_DIR:-target}/fuzz-check"
+
 step "docs without warnings"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
 

@@ -25,7 +25,7 @@ use pearl_host::trial::{capacity, make_env};
 fn config() -> &'static Config {
     static C: OnceLock<Config> = OnceLock::new();
     C.get_or_init(|| {
-        let mut cfg = presets::find(Family::Paper, Domain::Office, Variant::Uniform)
+        let mut cfg = presets::find(Family::PaperTables, Domain::Office, Variant::Uniform)
             .expect("preset")
             .resolve(&[])
             .expect("valid preset");
@@ -59,9 +59,11 @@ fuzz_target!(|data: &[u8]| {
         };
     }
     if let Ok((mut agent, mut streams)) = m.restore(cfg, &env, &mut storage) {
+        // What is fuzzed is that a restored agent never panics; an environment fault it
+        // reports is an ordinary outcome.
         for _ in 0..3 {
-            agent.train_episode(&mut env, &mut streams.env);
+            let _ = agent.train_episode(&mut env, &mut streams.env);
         }
-        agent.evaluate(&mut env, &mut streams.eval_env, &mut streams.eval, 2);
+        let _ = agent.evaluate(&mut env, &mut streams.eval_env, &mut streams.eval, 2);
     }
 });
