@@ -1,8 +1,10 @@
 //! PEARL policy firmware: embeds an exported policy blob (Office by default, Pinball with the
 //! `pinball` feature), validates it with `Policy::from_bytes`, runs it against the domain
 //! simulated on the device for a fixed number of seeded episodes through
-//! `pearl_core::policy::rollout` (the host's `pearl rollout` code path), and prints over
-//! semihosting the report line, the stack high-water mark and the per-decision cost.
+//! `pearl_core::policy::rollout_f32` (the host's `pearl rollout` episode loop, each observation
+//! rounded to `f32` and decided by `Policy::act_with_f32`, as on a device whose sensors give
+//! `f32`), and prints over semihosting the report line, the stack high-water mark and the
+//! per-decision cost. `scripts/firmware.sh` compares the line with the host's `f64` rollout.
 //!
 //! Arithmetic: `f32` on the hard-float Cortex-M4F build, Q16.16 on the Cortex-M0 build (or
 //! with the `fixed` feature). Episodes and seed come from `PEARL_EPISODES` / `PEARL_SEED` at
@@ -76,29 +78,40 @@ fn stack_high_water() -> u32 {
 }
 
 /// SysTick ticks of `n` decisions on states drawn uniformly from the policy's state space,
-/// minus the ticks of drawing the states alone. Under `-icount shift=0` one instruction is one
-/// nanosecond of virtual time, and SysTick runs at the core clock (25 MHz on mps2-an386,
-/// 16 MHz on microbit), so instructions = ticks · 10⁹ / f.
+/// minus the ticks of drawing the states alone, for observations given in `f64`
+/// (`Policy::act_with`) and in `f32` (`Policy::act_with_f32`, the rollout's path; the states
+/// are the same draws rounded to `f32`, rounded in both the timed and the baseline loop). Under
+/// `-icount shift=0` one instruction is one nanosecond of virtual time, and SysTick runs at the
+/// core clock (25 MHz on mps2-an386, 16 MHz on microbit), so instructions = ticks · 10⁹ / f.
 #[cfg(feature = "bench")]
-fn bench(policy: &Policy<'_>, n: u32) -> (u32, u32) {
+fn bench(policy: &Policy<'_>, n: u32) -> [u32; 2] {
     use cortex_m::peripheral::syst::SystClkSource;
     use pearl_core::apt::Sampling;
     use pearl_core::rng::Pcg32;
     let Some(p) = cortex_m::Peripherals::take() else {
-        return (0, 0);
+        return [0, 0];
     };
     let mut syst = p.SYST;
     syst.set_clock_source(SystClkSource::Core);
     syst.set_reload(0x00ff_ffff);
     syst.clear_current();
     syst.enable_counter();
-    let time = |with_act: bool| {
+    // (with_act, f32 observations)
+    let time = |with_act: bool, f32_obs: bool| {
         let mut rng = Pcg32::new(99, 1);
         let mut sink = 0u32;
         let start = cortex_m::peripheral::SYST::get_current();
         for _ in 0..n {
             let obs = [rng.next_f64(), rng.next_f64(), 0.0, 1.0];
-            if with_act {
+            if f32_obs {
+                let obs = obs.map(|x| x as f32);
+                if with_act {
+                    let a = policy.act_with_f32(&obs, ARITH, Sampling::Midpoint, None);
+                    sink = sink.wrapping_add(u32::from(a.label));
+                } else {
+                    sink = sink.wrapping_add(obs[0].to_bits() ^ obs[1].to_bits());
+                }
+            } else if with_act {
                 let a = policy.act_with(&obs, ARITH, Sampling::Midpoint, None);
                 sink = sink.wrapping_add(u32::from(a.label));
             } else {
@@ -109,9 +122,9 @@ fn bench(policy: &Policy<'_>, n: u32) -> (u32, u32) {
         core::hint::black_box(sink);
         start.wrapping_sub(end) & 0x00ff_ffff
     };
-    let base = time(false);
-    let total = time(true);
-    (total.saturating_sub(base), n)
+    let f64_obs = time(true, false).saturating_sub(time(false, false));
+    let f32_obs = time(true, true).saturating_sub(time(false, true));
+    [f64_obs, f32_obs]
 }
 
 /// Runs the rollout on the environment the blob names.
@@ -132,7 +145,7 @@ fn run(policy: &Policy<'_>) -> Result<(), &'static str> {
             if !policy.matches(env.observation_space(), env.action_space()) {
                 return Err("the policy's spaces are not Office's");
             }
-            policy::rollout(policy, &mut env, EPISODES, SEED, ARITH)
+            policy::rollout_f32(policy, &mut env, EPISODES, SEED, ARITH)
         }
         #[cfg(feature = "pinball")]
         1 => {
@@ -141,15 +154,16 @@ fn run(policy: &Policy<'_>) -> Result<(), &'static str> {
             if !policy.matches(env.observation_space(), env.action_space()) {
                 return Err("the policy's spaces are not Pinball's");
             }
-            policy::rollout(policy, &mut env, EPISODES, SEED, ARITH)
+            policy::rollout_f32(policy, &mut env, EPISODES, SEED, ARITH)
         }
         _ => return Err("this firmware does not simulate the policy's domain"),
     };
     hprintln!("{}", report);
     #[cfg(feature = "bench")]
     {
-        let (ticks, n) = bench(policy, 10_000);
-        hprintln!("bench: {} SysTick ticks for {} decisions", ticks, n);
+        let [f64_obs, f32_obs] = bench(policy, 10_000);
+        hprintln!("bench: {} SysTick ticks for 10000 decisions (f64 observations)", f64_obs);
+        hprintln!("bench: {} SysTick ticks for 10000 decisions (f32 observations)", f32_obs);
     }
     Ok(())
 }

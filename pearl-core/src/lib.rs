@@ -17,7 +17,8 @@
 //! - [`agent`]: the PEARL loop (paper Alg. 1): acting, learning, refinement phases, greedy
 //!   evaluation, and the resumable state at a refinement boundary.
 //! - [`policy`]: the deployable greedy policy: a validated, zero-copy reader of exported blobs,
-//!   evaluated in `f32` or Q16.16, and the rollout the host and the firmware share.
+//!   evaluated in `f32` or Q16.16 from `f64` or `f32` observations, and the rollout the host
+//!   and the firmware share (files: `format`, `decode`, `arith`, `act`).
 //! - [`checksum`]: the CRC-32 trailer of every blob pearl writes (policy, model, checkpoint).
 //! - [`rng`]: the seeded PCG32 generator every random draw comes from.
 //! - [`math`]: the only module that calls `libm`; the [`math::Value`] number type (f32 or Q16.16).

@@ -1,0 +1,246 @@
+//! Tests of the arithmetic shortcuts and of the `f32` observation path against the `f64` one,
+//! on the firmware's committed policies (`firmware/policies`).
+
+use super::arith::{Num, fix_bits_to_f64};
+use super::*;
+use crate::math::{Fix, Value};
+use crate::rng::Pcg32;
+
+static OFFICE: &[u8] = include_bytes!("../../../firmware/policies/office.bin");
+static PINBALL: &[u8] = include_bytes!("../../../firmware/policies/pinball.bin");
+#[cfg(feature = "policy-rff")]
+static OFFICE_RFF: &[u8] = include_bytes!("../../../firmware/policies/office_rff.bin");
+
+fn check_fix_of_f32(bits: u32) {
+    let x = f32::from_bits(bits);
+    assert_eq!(
+        fix_of_f32(x).to_bits(),
+        <Fix as Value>::from_f32(x).to_bits(),
+        "f32 bits {bits:08x} ({x:e})"
+    );
+}
+
+#[test]
+fn fix_of_f32_is_the_fixed_crates_conversion() {
+    // Every exponent and sign with a strided sweep of the mantissas, plus the patterns next to
+    // every Q16.16 rounding boundary of the exponents that round (ties, just below, just above).
+    for bits in (0..=u32::MAX).step_by(997) {
+        check_fix_of_f32(bits);
+    }
+    for sign in [0u32, 1 << 31] {
+        for e in 100u32..=160 {
+            for low in 0..64u32 {
+                for top in [0u32, 0x40_0000, 0x7f_ffc0] {
+                    check_fix_of_f32(sign | e << 23 | top | low);
+                }
+            }
+            // Exact ties: a single bit set below the Q16.16 point, with odd and even units.
+            for k in 0..23u32 {
+                for unit in [0u32, 1 << 22, 3 << 21] {
+                    check_fix_of_f32(sign | e << 23 | unit | (1 << k));
+                    check_fix_of_f32(sign | e << 23 | unit | (1 << k) | (1 << (k + 1).min(22)));
+                }
+            }
+        }
+    }
+    for x in [
+        0.0f32,
+        -0.0,
+        32_767.998,
+        32_768.0,
+        -32_768.0,
+        -32_768.01,
+        1e-30,
+        f32::MAX,
+    ] {
+        check_fix_of_f32(x.to_bits());
+    }
+    for bits in [
+        0x7f80_0000,
+        0xff80_0000,
+        0x7fc0_0000,
+        0xffc0_0001,
+        1,
+        0x8000_0001,
+    ] {
+        check_fix_of_f32(bits);
+    }
+}
+
+/// All 2³² patterns (about a minute in release): `cargo test --release -p pearl-core
+/// fix_of_f32_exhaustive -- --ignored`.
+#[test]
+#[ignore]
+fn fix_of_f32_exhaustive() {
+    for bits in 0..=u32::MAX {
+        check_fix_of_f32(bits);
+    }
+}
+
+#[test]
+fn fix_bits_to_f64_is_exact_scaling() {
+    let mut rng = Pcg32::new(7, 1);
+    let edges = [
+        0,
+        1,
+        -1,
+        2,
+        65_536,
+        -65_536,
+        i32::MAX,
+        i32::MIN,
+        i32::MIN + 1,
+    ];
+    for bits in edges
+        .into_iter()
+        .chain((0..100_000).map(|_| rng.next_u32() as i32))
+    {
+        let want = bits as f64 * (1.0 / 65_536.0);
+        assert_eq!(fix_bits_to_f64(bits).to_bits(), want.to_bits(), "{bits}");
+    }
+}
+
+#[test]
+fn midpoints_are_the_f64_formula_bit_for_bit() {
+    let mut rng = Pcg32::new(8, 1);
+    let draw = |rng: &mut Pcg32| -> f32 {
+        match rng.below(4) {
+            // Any finite pattern (wild exponents, subnormals).
+            0 => {
+                let x = f32::from_bits(rng.next_u32());
+                if x.is_finite() { x } else { 1.0 }
+            }
+            1 => rng.next_f32(),
+            2 => rng.next_f32() * 20.0 - 10.0,
+            _ => f32::from_bits(rng.below(1 << 24)),
+        }
+    };
+    for i in 0..400_000 {
+        let (mut lo, mut hi) = (draw(&mut rng), draw(&mut rng));
+        if i % 3 == 0 {
+            hi = lo;
+        }
+        if lo > hi {
+            core::mem::swap(&mut lo, &mut hi);
+        }
+        let want = (f64::from(lo) + f64::from(hi)) * 0.5;
+        assert_eq!(
+            <f32 as Num>::midpoint(lo, hi).to_bits(),
+            want.to_bits(),
+            "{lo:e} {hi:e}"
+        );
+        let (a, b) = (fix_of_f32(lo), fix_of_f32(hi));
+        let old = ((i64::from(a.to_bits()) + i64::from(b.to_bits())) >> 1) as f64 / 65_536.0;
+        assert_eq!(
+            <Fix as Num>::midpoint(a, b).to_bits(),
+            old.to_bits(),
+            "{a} {b}"
+        );
+    }
+    for (lo, hi) in [
+        (f32::MAX, f32::MAX),
+        (-f32::MAX, f32::MAX),
+        (1e-45, 1e-45),
+        (-0.0, 0.0),
+    ] {
+        let want = (f64::from(lo) + f64::from(hi)) * 0.5;
+        assert_eq!(<f32 as Num>::midpoint(lo, hi).to_bits(), want.to_bits());
+    }
+}
+
+/// Observations spread over the policy's state space (and 10 % beyond its bounds), as `f64`
+/// and as the `f32` a device would hold.
+fn observations(p: &Policy<'_>, n: usize, seed: u64) -> impl Iterator<Item = [f64; 8]> {
+    let mut rng = Pcg32::new(seed, 3);
+    let vars: [(f64, f64); 8] = core::array::from_fn(|v| {
+        p.vars
+            .get(v)
+            .map_or((0.0, 0.0), |r| (r.lo.into(), r.hi.into()))
+    });
+    (0..n).map(move |_| {
+        core::array::from_fn(|v| {
+            let (lo, hi) = vars[v];
+            let w = hi - lo;
+            lo - 0.1 * w + 1.2 * w * rng.next_f64()
+        })
+    })
+}
+
+fn as_f32(o: &[f64]) -> [f32; 8] {
+    core::array::from_fn(|i| o.get(i).map_or(0.0, |&x| x as f32))
+}
+
+/// The `f32` observation path against the `f64` one on `blob`: identical actions under
+/// [`Arith::F32`] always; under [`Arith::Fixed`], returns how many states decided differently,
+/// and asserts every such state has a value whose Q16.16 conversion differs between the paths.
+fn f32_path_against_f64(blob: &[u8], seed: u64) -> usize {
+    let p = Policy::from_bytes(blob).unwrap();
+    let n = p.n_vars();
+    let mut fixed_diffs = 0;
+    for o in observations(&p, 20_000, seed) {
+        let (o64, o32) = (&o[..n], as_f32(&o));
+        let o32 = &o32[..n];
+        assert_eq!(p.act_f32(o32), p.act(o64));
+        assert_eq!(p.leaf_of_f32(o32, Arith::F32), p.leaf_of(o64, Arith::F32));
+        for sampling in [Sampling::Uniform, Sampling::Midpoint] {
+            let (mut r1, mut r2) = (Pcg32::new(seed, 9), Pcg32::new(seed, 9));
+            let a = p.act_with_f32(o32, Arith::F32, sampling, Some(&mut r1));
+            assert_eq!(a, p.act_with(o64, Arith::F32, sampling, Some(&mut r2)));
+        }
+        let fx = p.act_with_f32(o32, Arith::Fixed, Sampling::Midpoint, None);
+        if fx != p.act_with(o64, Arith::Fixed, Sampling::Midpoint, None) {
+            fixed_diffs += 1;
+            let converted_apart = o64
+                .iter()
+                .zip(o32)
+                .any(|(&x, &y)| <Fix as Value>::from_f64(x) != fix_of_f32(y));
+            assert!(
+                converted_apart,
+                "{o64:?}: the Q16.16 paths differ on equal values"
+            );
+        }
+    }
+    fixed_diffs
+}
+
+#[test]
+fn the_f32_observation_path_decides_as_the_f64_path() {
+    let office = f32_path_against_f64(OFFICE, 1);
+    let pinball = f32_path_against_f64(PINBALL, 2);
+    std::eprintln!("Q16.16 decisions that differ of 20 000: office {office}, pinball {pinball}");
+    // Rare in Q16.16 (module documentation): at most 1 state in 1 000.
+    assert!(
+        office <= 20 && pinball <= 20,
+        "office {office}, pinball {pinball}"
+    );
+    #[cfg(feature = "policy-rff")]
+    {
+        let rff = f32_path_against_f64(OFFICE_RFF, 3);
+        std::eprintln!("Q16.16 decisions that differ of 20 000: office_rff {rff}");
+        assert!(rff <= 20, "office_rff {rff}");
+    }
+}
+
+#[test]
+fn fixed_values_of_an_f64_and_of_its_f32_differ_only_at_a_rounding_tie() {
+    // The Q16.16 conversion of x and of x as f32 differ by one unit at most, and only when
+    // x as f32 is exactly halfway between two Q16.16 values (|x| < 256).
+    let mut rng = Pcg32::new(11, 1);
+    let mut differ = 0u32;
+    for _ in 0..1_000_000 {
+        let x = rng.next_f64() * 2.0 - 1.0;
+        let (a, b) = (<Fix as Value>::from_f64(x), fix_of_f32(x as f32));
+        if a != b {
+            differ += 1;
+            assert_eq!((a.to_bits() - b.to_bits()).abs(), 1, "{x}");
+            let scaled = f64::from(x as f32) * 131_072.0;
+            assert!(
+                scaled == scaled.trunc() && scaled as i64 % 2 != 0,
+                "{x}: not at a tie"
+            );
+        }
+    }
+    std::eprintln!("Q16.16 conversions that differ of 1 000 000 on [-1, 1): {differ}");
+    // About 2^(k−8) of the values of [2^k, 2^(k+1)): ~1/512 on [0.5, 1), ~1/1024 of the rest.
+    assert!((500..4_000).contains(&differ), "{differ}");
+}
