@@ -87,8 +87,8 @@
 //!
 //! # Fixed point
 //!
-//! [`Arith::Fixed`] evaluates the same blob in Q16.16 ([`Fix`]): observations, bounds,
-//! thresholds and classifier values are converted to [`Fix`] as they are read (an `f32` by
+//! [`Arith::Fixed`] evaluates the same blob in Q16.16 ([`Fix`](crate::math::Fix)): observations, bounds,
+//! thresholds and classifier values are converted to [`Fix`](crate::math::Fix) as they are read (an `f32` by
 //! [`fix_of_f32`], 32-bit integer operations on its bit pattern, the same value as the `fixed`
 //! crate's conversion; an `f64` observation by the `fixed` crate; rounding to nearest,
 //! saturating, NaN → 0), and every comparison, product, sum and midpoint is integer
