@@ -13,7 +13,8 @@ use pearl_core::space::{Action, ActionSpace, Obs, StateSpace};
 /// The four benchmark domains.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Domain {
     /// Continuous OfficeWorld.
     Office,
@@ -41,6 +42,16 @@ impl Domain {
             Domain::Pinball => "pinball",
             Domain::Transport => "transport",
             Domain::Soccer => "soccer",
+        }
+    }
+
+    /// Number of state variables PEARL observes (Office `[x, y, coffee, mail]`, Pinball
+    /// `[x, y, ẋ, ẏ]`, Transport `[x, y, package, city]`, Soccer the 17-value observation): the
+    /// length of the domain's observation space.
+    pub const fn state_dims(self) -> usize {
+        match self {
+            Domain::Office | Domain::Pinball | Domain::Transport => 4,
+            Domain::Soccer => 17,
         }
     }
 

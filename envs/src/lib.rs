@@ -14,7 +14,8 @@
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
-#[cfg(test)]
+// std only for tests, and for the clap derives of the `clap` feature (host-only).
+#[cfg(any(test, feature = "clap"))]
 extern crate std;
 
 pub mod any;

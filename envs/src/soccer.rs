@@ -255,6 +255,7 @@ const BALL: Kind = Kind {
 /// Which reference the environment follows.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
 pub enum SoccerVariant {
     /// PEARL's vendored gym-goal: goal reward 200, shoot-left `y ∈ [−7.01, 0]`, shoot-right
     /// `y ∈ [0, 7.01]`, the 14 state values clipped and written back after every macro-step and
@@ -269,6 +270,7 @@ pub enum SoccerVariant {
 /// Where kick-to aims.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
 pub enum KickTo {
     /// The reference's bug: the target is `(x, x)` (numpy broadcasts the scalar `x`), `y` is
     /// ignored.

@@ -46,7 +46,8 @@ use crate::tree::{
 /// Which refinement paradigm splits abstract states.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Variant {
     /// Bisection of the variables of largest spread (PEARL-uniform).
     Uniform,
@@ -54,10 +55,30 @@ pub enum Variant {
     Flexible,
 }
 
+impl Variant {
+    /// Both variants.
+    pub const ALL: [Variant; 2] = [Variant::Uniform, Variant::Flexible];
+
+    /// The name used in files, presets and on the command line (the serde and clap name).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Variant::Uniform => "uniform",
+            Variant::Flexible => "flexible",
+        }
+    }
+}
+
+impl core::fmt::Display for Variant {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// The β schedule of the heterogeneity (algorithm.md §3.7).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum BetaMode {
     /// β annealed from `beta_start` by `beta_decay` per phase down to `beta_min` (default).
     TdToV,
@@ -126,13 +147,14 @@ impl ClusterPoints {
 }
 
 /// How the concrete one-step Q table Q_c(s, ā) behind δ̂ and V̂ (paper eq. 2) is kept.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
 pub enum ConcreteQ {
     /// pearl's own (default): entries keyed by the state and the abstract action's slot; an
     /// entry not held reads as the abstract value Q̄(s̄, ā) of the interval's snapshot; δ̂ is
     /// taken against the live table, updated by the steps before it.
+    #[default]
     Live,
     /// The reference's (`AbstractTDlambdaAgent.add_measure_to_concrete_tderror`): entries keyed
     /// by the state and the abstract action's label and parameter box (so they survive a split
@@ -149,16 +171,24 @@ pub enum ConcreteQ {
 /// range, about 3.4e38) is saturated to it and counted in [`InputCounts::saturated`], and the
 /// TD arithmetic saturates at the value type's range ([`Value`]), counted in
 /// [`InputCounts::saturated_updates`]; so the learner never holds an infinite or NaN Q value.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
 pub enum NonFinite {
     /// The episode stops and the call returns an [`EnvFault`] naming the episode, the step and
     /// the value (default).
+    #[default]
     Error,
     /// The value is clamped (±∞ to ±[`f32::MAX`], NaN to 0) and counted in
     /// [`InputCounts::nonfinite`].
     Clamp,
+}
+
+impl NonFinite {
+    /// `true` for the default ([`NonFinite::Error`]).
+    pub fn is_default(&self) -> bool {
+        *self == NonFinite::Error
+    }
 }
 
 /// Which value of a step was not finite.

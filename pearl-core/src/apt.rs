@@ -180,6 +180,7 @@ pub fn check_structure(nodes: &[AptNode]) -> Result<(), RestoreError> {
 /// How a concrete parameter is drawn from an abstract action's box (algorithm.md §2).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum Sampling {
     /// Uniform: reals by [`Pcg32::uniform`] in `[lo, hi)`, integers uniform over the box's

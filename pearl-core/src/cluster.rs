@@ -615,6 +615,34 @@ pub struct ThresholdSchedule {
     pub accumulate: bool,
 }
 
+/// A [`ThresholdSchedule`] by name, as configuration files spell it (`"exact"`, `"reference"`,
+/// `"paper"`); [`NamedSchedule::schedule`] is the schedule.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum NamedSchedule {
+    /// [`ThresholdSchedule::EXACT`]: the smallest threshold ≥ 0.1 that leaves at most
+    /// `max_clusters` clusters, read off the dendrogram (the limit of a vanishing step; default).
+    #[default]
+    Exact,
+    /// [`ThresholdSchedule::REFERENCE`]: the reference's loop, 0.1 then `+= 0.01` until at most
+    /// `max_clusters` clusters remain (it can overshoot and leave fewer).
+    Reference,
+    /// [`ThresholdSchedule::PAPER`]: the paper's text, 0.1 in steps of 0.001.
+    Paper,
+}
+
+impl NamedSchedule {
+    /// The schedule this name stands for.
+    pub const fn schedule(self) -> ThresholdSchedule {
+        match self {
+            NamedSchedule::Exact => ThresholdSchedule::EXACT,
+            NamedSchedule::Reference => ThresholdSchedule::REFERENCE,
+            NamedSchedule::Paper => ThresholdSchedule::PAPER,
+        }
+    }
+}
+
 /// The result of a threshold-schedule cut.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Cut {

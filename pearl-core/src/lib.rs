@@ -31,6 +31,8 @@
 //! - `defmt`: `defmt::Format` derives, for logging on a device.
 //! - `policy-rff`: [`policy::Policy`] reads policies with RFF splits (format version 2); about
 //!   1.2 KB more flash on a Cortex-M0.
+//! - `clap`: `clap::ValueEnum` derives on [`agent::Variant`] and [`agent::BetaMode`], so that a
+//!   command line takes the same names as the serde form (needs std: for a host, never a device).
 #![doc = include_str!("../README.md")]
 #![no_std]
 #![forbid(unsafe_code)]
@@ -40,7 +42,8 @@
     deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
 
-#[cfg(test)]
+// std only for tests, and for the clap derives of the `clap` feature (host-only).
+#[cfg(any(test, feature = "clap"))]
 extern crate std;
 
 pub mod agent;

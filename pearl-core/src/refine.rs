@@ -20,7 +20,7 @@ use crate::tree::{MAX_AXIS_VARS, NodeId};
 /// How the dispersion of a set of values is measured.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
 pub enum Dispersion {
     /// The population standard deviation (the paper's SD; default).
     Sd,

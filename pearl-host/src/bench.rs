@@ -87,8 +87,8 @@ pub fn run(args: &BenchArgs) -> Result<BenchReport, HostError> {
         HostError::Usage(format!(
             "no {} preset for {} {}",
             args.preset.as_str(),
-            args.domain.as_str(),
-            variant.as_str()
+            args.domain.name(),
+            variant.name()
         ))
     })?;
     let mut cfg = preset.resolve(&[]).map_err(HostError::Config)?;
@@ -148,8 +148,8 @@ pub fn run(args: &BenchArgs) -> Result<BenchReport, HostError> {
     }
     let pick = |f: fn(&BenchTimes) -> f64| median(repeats.iter().map(f).collect());
     let report = BenchReport {
-        domain: args.domain.as_str().to_string(),
-        variant: variant.as_str().to_string(),
+        domain: args.domain.name().to_string(),
+        variant: variant.name().to_string(),
         preset: args.preset.as_str().to_string(),
         episodes: cfg.episodes,
         seed: args.seed,

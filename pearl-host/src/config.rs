@@ -12,209 +12,19 @@
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-use pearl_core::agent::ClusterPoints;
 use serde::{Deserialize, Serialize};
 
-/// The benchmark domain (algorithm.md §5; domains.md).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum Domain {
-    /// Continuous 3×3-room OfficeWorld.
-    Office,
-    /// Konidaris' Pinball.
-    Pinball,
-    /// Multi-city Transport (the reference's "logistics").
-    Transport,
-    /// Robot Soccer Goal (the reference's "goal").
-    Soccer,
-}
-
-impl Domain {
-    /// Every domain, in the order of the paper's tables.
-    pub const ALL: [Domain; 4] = [
-        Domain::Office,
-        Domain::Pinball,
-        Domain::Transport,
-        Domain::Soccer,
-    ];
-
-    /// The name used in files, presets and the CLI.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Domain::Office => "office",
-            Domain::Pinball => "pinball",
-            Domain::Transport => "transport",
-            Domain::Soccer => "soccer",
-        }
-    }
-
-    /// Number of state variables PEARL observes (domains.md: Office `[x, y, coffee, mail]`,
-    /// Pinball `[x, y, ẋ, ẏ]`, Transport `[x, y, package, city]`, Soccer the 17-value
-    /// observation), used to check variable indices in the configuration.
-    pub fn state_dims(self) -> usize {
-        match self {
-            Domain::Office | Domain::Pinball | Domain::Transport => 4,
-            Domain::Soccer => 17,
-        }
-    }
-}
-
-impl fmt::Display for Domain {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-/// How abstract states are refined (paper "PEARL-uniform" and "PEARL-flexible").
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum Variant {
-    /// PEARL-uniform: axis bisection of the most spread variables.
-    Uniform,
-    /// PEARL-flexible: clustering of J values (paper eq. 4) and a linear classifier.
-    Flexible,
-}
-
-impl Variant {
-    /// Both variants.
-    pub const ALL: [Variant; 2] = [Variant::Uniform, Variant::Flexible];
-
-    /// The name used in files, presets and the CLI.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Variant::Uniform => "uniform",
-            Variant::Flexible => "flexible",
-        }
-    }
-}
-
-impl fmt::Display for Variant {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-/// How the heterogeneity weight β evolves (paper eq. 3 and its ablations; algorithm.md §3.7).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum BetaMode {
-    /// β starts at `beta_start` and falls by `beta_decay` per refinement phase to `beta_min`.
-    TdToV,
-    /// β = 1 always: TD-error dispersion only.
-    Td,
-    /// β = 0 always: value dispersion only.
-    V,
-}
-
-/// The classifier of flexible refinement (algorithm.md §6, "SVM kernel on Pinball").
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Kernel {
-    /// A linear SVM on the normalised state variables.
-    Linear,
-    /// Random Fourier features followed by a linear SVM, approximating an rbf kernel.
-    Rff,
-}
-
-/// How a concrete parameter is drawn inside an abstract action's box (algorithm.md §2).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Sampling {
-    /// Uniformly inside the interval (Office, Transport).
-    Uniform,
-    /// The interval's midpoint (Pinball, Soccer).
-    Midpoint,
-}
-
-/// The bootstrap discount after a k-step abstract action (algorithm.md §6).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Bootstrap {
-    /// γ, whatever the number of primitive steps (paper and reference).
-    Gamma,
-    /// γ^k for a k-step macro (semi-MDP).
-    GammaK,
-}
-
-/// A dispersion statistic in the heterogeneity (algorithm.md §6).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Dispersion {
-    /// The standard deviation (paper eq. 3).
-    Sd,
-    /// The reference code's statistic (values: signed std/mean; TD errors: std / max(mean, 1)).
-    Reference,
-}
-
-/// The value flexible refinement clusters (algorithm.md §6, "clustering value J").
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ClusterValue {
-    /// J = β·δ̂ + (1−β)·V̂ (paper eq. 4).
-    Paper,
-    /// δ̂ only (reference code).
-    TdOnly,
-}
-
-/// The Ward cut's distance-threshold schedule of flexible refinement.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ThresholdSchedule {
-    /// The smallest threshold ≥ 0.1 that leaves at most `max_clusters` clusters, read off the
-    /// dendrogram (the limit of a vanishing step).
-    Exact,
-    /// The reference's loop: 0.1, then `+= 0.01` until at most `max_clusters` clusters remain
-    /// (it can overshoot and leave fewer).
-    Reference,
-    /// The paper's text: 0.1 in steps of 0.001.
-    Paper,
-}
-
-impl ThresholdSchedule {
-    /// The value of configurations that predate the key.
-    pub fn exact() -> Self {
-        ThresholdSchedule::Exact
-    }
-}
-
-/// How the concrete one-step Q table behind δ̂ and V̂ (paper eq. 2) is kept.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ConcreteQ {
-    /// pearl's: keyed by the abstract action's slot, a missing entry reads as the abstract
-    /// value, δ̂ against the live table.
-    Live,
-    /// The reference's: keyed by the action's label and parameter box, a missing entry reads
-    /// as 0, δ̂ against the table frozen at the start of the refinement interval.
-    Frozen,
-}
-
-impl ConcreteQ {
-    /// The value of configurations that predate the key.
-    pub fn live() -> Self {
-        ConcreteQ::Live
-    }
-}
-
-/// Which Soccer rules (domains.md §4).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum SoccerVariant {
-    /// PEARL's changes: goal reward 200, split shoot ranges, state clipping written back.
-    Pearl,
-    /// Upstream gym-goal.
-    GymGoal,
-}
-
-/// Soccer's kick-to target (domains.md §4, "kick-to bug").
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum KickTo {
-    /// Upstream behaviour: the target is (x, x).
-    UpstreamX,
-    /// The target is (x, y).
-    Corrected,
-}
+// The configuration's enums are pearl-core's and the envs' own types (their serde names are the
+// file format, their clap names the command line's), re-exported here under the names the host
+// has always used for them.
+pub use envs::any::Domain;
+pub use envs::soccer::{KickTo, SoccerVariant};
+pub use pearl_core::agent::{
+    BetaMode, Bootstrap, ClusterPoints, ClusterValue, ConcreteQ, Kernel, NonFinite, Variant,
+};
+pub use pearl_core::apt::Sampling;
+pub use pearl_core::cluster::NamedSchedule;
+pub use pearl_core::refine::Dispersion;
 
 /// Arena capacities lent to pearl-core, allocated once per trial (style.md, "Capacity without a
 /// heap"). An exhausted arena stops refinement and is counted, never a crash.
@@ -251,11 +61,11 @@ pub struct Compat {
     pub merge_close_clusters: bool,
     /// The Ward cut's distance-threshold schedule (absent in run directories written before
     /// the key existed, which ran with `exact`).
-    #[serde(default = "ThresholdSchedule::exact")]
-    pub threshold_schedule: ThresholdSchedule,
+    #[serde(default)]
+    pub threshold_schedule: NamedSchedule,
     /// How the concrete Q table behind δ̂ is kept (absent in run directories written before the
     /// key existed, which ran with `live`).
-    #[serde(default = "ConcreteQ::live")]
+    #[serde(default)]
     pub concrete_q: ConcreteQ,
     /// Which points a flexible split clusters: `reservoir` (pearl's sample reservoir) or
     /// `interval-states` (every distinct concrete state of the interval with its mean δ̂, as
@@ -265,24 +75,6 @@ pub struct Compat {
     pub cluster_points: ClusterPoints,
     /// The environment's own time limit (Soccer's 100 macro-steps) is terminal: no bootstrap.
     pub timeout_is_terminal: bool,
-}
-
-/// What a NaN or infinite reward or observation value from the environment does (`[env]
-/// nonfinite`; pearl-core's `NonFinite`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum NonFiniteMode {
-    /// The trial fails with an error naming the episode, the step and the value (default).
-    #[default]
-    Error,
-    /// The value is clamped (±∞ to ±3.4e38, NaN to 0) and counted in the trial's `done.json`.
-    Clamp,
-}
-
-impl NonFiniteMode {
-    fn is_default(&self) -> bool {
-        *self == NonFiniteMode::Error
-    }
 }
 
 /// Environment options.
@@ -298,8 +90,8 @@ pub struct EnvOptions {
     /// A NaN or infinite reward or observation: an error (default) or clamped and counted.
     /// Written to `config.toml` only when not the default, so that configurations written
     /// before the key existed read (and fingerprint) the same.
-    #[serde(default, skip_serializing_if = "NonFiniteMode::is_default")]
-    pub nonfinite: NonFiniteMode,
+    #[serde(default, skip_serializing_if = "NonFinite::is_default")]
+    pub nonfinite: NonFinite,
 }
 
 /// Everything one trial needs besides its seed. Written to `DIR/config.toml` by `pearl train`.
@@ -1062,6 +854,91 @@ mod tests {
         b.alpha = 0.3;
         b.capacity.apt_nodes = 7;
         assert_eq!(a.diff(&b), vec!["alpha", "capacity.apt_nodes"]);
+    }
+
+    /// The JSON (and TOML) name of a unit variant.
+    fn name<T: Serialize>(x: T) -> String {
+        match serde_json::to_value(x) {
+            Ok(serde_json::Value::String(s)) => s,
+            other => panic!("not a string: {other:?}"),
+        }
+    }
+
+    #[test]
+    fn enum_names_are_the_file_format() {
+        // The names config.toml files, presets and fingerprints have always used (the host's
+        // own enums before they became pearl-core's and the envs').
+        let cases = [
+            (name(Domain::Office), "office"),
+            (name(Domain::Pinball), "pinball"),
+            (name(Domain::Transport), "transport"),
+            (name(Domain::Soccer), "soccer"),
+            (name(Variant::Uniform), "uniform"),
+            (name(Variant::Flexible), "flexible"),
+            (name(BetaMode::TdToV), "td-to-v"),
+            (name(BetaMode::Td), "td"),
+            (name(BetaMode::V), "v"),
+            (name(Kernel::Linear), "linear"),
+            (name(Kernel::Rff), "rff"),
+            (name(Sampling::Uniform), "uniform"),
+            (name(Sampling::Midpoint), "midpoint"),
+            (name(Bootstrap::Gamma), "gamma"),
+            (name(Bootstrap::GammaK), "gamma-k"),
+            (name(Dispersion::Sd), "sd"),
+            (name(Dispersion::Reference), "reference"),
+            (name(ClusterValue::Paper), "paper"),
+            (name(ClusterValue::TdOnly), "td-only"),
+            (name(ClusterPoints::Reservoir), "reservoir"),
+            (name(ClusterPoints::IntervalStates), "interval-states"),
+            (name(NamedSchedule::Exact), "exact"),
+            (name(NamedSchedule::Reference), "reference"),
+            (name(NamedSchedule::Paper), "paper"),
+            (name(ConcreteQ::Live), "live"),
+            (name(ConcreteQ::Frozen), "frozen"),
+            (name(NonFinite::Error), "error"),
+            (name(NonFinite::Clamp), "clamp"),
+            (name(SoccerVariant::Pearl), "pearl"),
+            (name(SoccerVariant::GymGoal), "gym-goal"),
+            (name(KickTo::UpstreamX), "upstream-x"),
+            (name(KickTo::Corrected), "corrected"),
+        ];
+        for (got, want) in cases {
+            assert_eq!(got, want);
+        }
+        // The defaults of keys that older files lack.
+        assert_eq!(NamedSchedule::default(), NamedSchedule::Exact);
+        assert_eq!(ConcreteQ::default(), ConcreteQ::Live);
+        assert_eq!(NonFinite::default(), NonFinite::Error);
+    }
+
+    #[test]
+    fn command_line_names_are_the_file_names() {
+        use clap::ValueEnum;
+        fn check<T: ValueEnum + Serialize + Clone>(what: &str) {
+            assert!(!T::value_variants().is_empty());
+            for v in T::value_variants() {
+                let clap_name = v.to_possible_value().map(|p| p.get_name().to_string());
+                assert_eq!(clap_name, Some(name(v.clone())), "{what}");
+            }
+        }
+        check::<Domain>("domain");
+        check::<Variant>("variant");
+        check::<BetaMode>("beta");
+        for d in Domain::ALL {
+            assert_eq!(d.name(), name(d));
+        }
+        for v in Variant::ALL {
+            assert_eq!(v.name(), name(v));
+        }
+    }
+
+    #[test]
+    fn state_dims_are_the_observation_lengths() {
+        use pearl_core::env::Env;
+        for d in Domain::ALL {
+            let env = envs::any::AnyEnv::new(d, &envs::any::DomainOptions::default()).unwrap();
+            assert_eq!(env.observation_space().len(), d.state_dims(), "{d}");
+        }
     }
 
     #[test]

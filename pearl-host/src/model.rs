@@ -198,8 +198,8 @@ impl ModelDump {
         storage: &'s mut OwnedStorage<f32>,
     ) -> Result<(Agent<'s, f32>, Streams), String> {
         if self.config_fingerprint != config_fingerprint(cfg)
-            || self.domain != cfg.domain.as_str()
-            || self.variant != cfg.variant.as_str()
+            || self.domain != cfg.domain.name()
+            || self.variant != cfg.variant.name()
         {
             return Err("the model was learned with another configuration".into());
         }

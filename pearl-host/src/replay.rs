@@ -307,10 +307,8 @@ pub fn replay_with(
 pub fn run(args: &crate::cli::ReplayArgs) -> Result<(), HostError> {
     let text = std::fs::read_to_string(&args.actions)
         .map_err(|e| HostError::io("read", &args.actions, e))?;
-    let domain = Domain::from_name(args.domain.as_str())
-        .ok_or_else(|| HostError::Usage(format!("unknown domain {}", args.domain.as_str())))?;
     let (csv, outside) = replay_with(
-        domain,
+        args.domain,
         &text,
         args.start.as_deref(),
         args.no_noise,

@@ -1031,7 +1031,7 @@ pub fn markdown(groups: &[Group], figures: (bool, bool)) -> String {
             find_all(groups, **d, Variant::Flexible, BetaMode::TdToV).is_empty()
                 && find_all(groups, **d, Variant::Uniform, BetaMode::TdToV).is_empty()
         })
-        .map(|d| d.as_str())
+        .map(|d| d.name())
         .collect();
     if !no_main.is_empty() {
         let _ = writeln!(

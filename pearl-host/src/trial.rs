@@ -8,14 +8,9 @@
 
 use std::fmt;
 
-use envs::any::{AnyEnv, Domain, DomainOptions};
-use pearl_core::agent::{
-    Agent, AgentConfig, BetaMode, Bootstrap, ClusterValue, EnvFault, Event, InputCounts, Kernel,
-    NonFinite, Streams, Variant,
-};
-use pearl_core::apt::Sampling;
+use envs::any::{AnyEnv, DomainOptions};
+use pearl_core::agent::{Agent, AgentConfig, EnvFault, Event, InputCounts, Streams, Variant};
 use pearl_core::env::Env;
-use pearl_core::refine::Dispersion;
 
 use crate::config::Config;
 use crate::export::export_policy;
@@ -114,7 +109,6 @@ pub fn fault_message(trial: u64, fault: &EnvFault) -> String {
 
 /// The agent configuration a host [`Config`] describes.
 pub fn agent_config(cfg: &Config) -> AgentConfig {
-    use crate::config as c;
     let mut a = AgentConfig::new(cfg.alpha, cfg.gamma, cfg.lambda, cfg.epsilon_decay);
     a.epsilon_start = cfg.epsilon_start;
     a.epsilon_min = cfg.epsilon_min;
@@ -125,11 +119,7 @@ pub fn agent_config(cfg: &Config) -> AgentConfig {
     a.beta_start = cfg.beta_start;
     a.beta_decay = cfg.beta_decay;
     a.beta_min = cfg.beta_min;
-    a.beta_mode = match cfg.beta_mode {
-        c::BetaMode::TdToV => BetaMode::TdToV,
-        c::BetaMode::Td => BetaMode::Td,
-        c::BetaMode::V => BetaMode::V,
-    };
+    a.beta_mode = cfg.beta_mode;
     a.k_cap = cfg.k_cap;
     a.k_cap_actions = cfg.k_cap_actions;
     a.variables_to_split = if cfg.compat.variables_to_split_bug {
@@ -137,50 +127,21 @@ pub fn agent_config(cfg: &Config) -> AgentConfig {
     } else {
         cfg.variables_to_split.min(u32::from(u8::MAX)) as u8
     };
-    a.variant = match cfg.variant {
-        c::Variant::Uniform => Variant::Uniform,
-        c::Variant::Flexible => Variant::Flexible,
-    };
+    a.variant = cfg.variant;
     a.max_clusters = cfg.max_clusters.min(u32::from(u8::MAX)) as u8;
-    a.sampling = match cfg.sampling {
-        c::Sampling::Uniform => Sampling::Uniform,
-        c::Sampling::Midpoint => Sampling::Midpoint,
-    };
+    a.sampling = cfg.sampling;
     a.timeout_terminal = cfg.compat.timeout_is_terminal;
-    a.bootstrap = match cfg.compat.bootstrap {
-        c::Bootstrap::Gamma => Bootstrap::Gamma,
-        c::Bootstrap::GammaK => Bootstrap::GammaK,
-    };
-    let disp = |d: c::Dispersion| match d {
-        c::Dispersion::Sd => Dispersion::Sd,
-        c::Dispersion::Reference => Dispersion::Reference,
-    };
-    a.td_dispersion = disp(cfg.compat.td_dispersion);
-    a.value_dispersion = disp(cfg.compat.value_dispersion);
-    a.cluster_value = match cfg.compat.cluster_value {
-        c::ClusterValue::Paper => ClusterValue::Paper,
-        c::ClusterValue::TdOnly => ClusterValue::TdOnly,
-    };
+    a.bootstrap = cfg.compat.bootstrap;
+    a.td_dispersion = cfg.compat.td_dispersion;
+    a.value_dispersion = cfg.compat.value_dispersion;
+    a.cluster_value = cfg.compat.cluster_value;
     a.merge_close_clusters = cfg.compat.merge_close_clusters;
-    a.threshold_schedule = match cfg.compat.threshold_schedule {
-        c::ThresholdSchedule::Exact => pearl_core::cluster::ThresholdSchedule::EXACT,
-        c::ThresholdSchedule::Reference => pearl_core::cluster::ThresholdSchedule::REFERENCE,
-        c::ThresholdSchedule::Paper => pearl_core::cluster::ThresholdSchedule::PAPER,
-    };
-    a.concrete_q = match cfg.compat.concrete_q {
-        c::ConcreteQ::Live => pearl_core::agent::ConcreteQ::Live,
-        c::ConcreteQ::Frozen => pearl_core::agent::ConcreteQ::Frozen,
-    };
+    a.threshold_schedule = cfg.compat.threshold_schedule.schedule();
+    a.concrete_q = cfg.compat.concrete_q;
     a.cluster_points = cfg.compat.cluster_points;
     a.min_width = cfg.min_width;
-    a.kernel = match cfg.kernel {
-        c::Kernel::Linear => Kernel::Linear,
-        c::Kernel::Rff => Kernel::Rff,
-    };
-    a.nonfinite = match cfg.env.nonfinite {
-        c::NonFiniteMode::Error => NonFinite::Error,
-        c::NonFiniteMode::Clamp => NonFinite::Clamp,
-    };
+    a.kernel = cfg.kernel;
+    a.nonfinite = cfg.env.nonfinite;
     a
 }
 
@@ -189,32 +150,17 @@ pub fn agent_config(cfg: &Config) -> AgentConfig {
 /// # Errors
 /// A [`TrialError`] if the domain cannot be built (Pinball's embedded map failing to parse).
 pub fn make_env(cfg: &Config) -> Result<AnyEnv, TrialError> {
-    use crate::config as c;
-    let domain = match cfg.domain {
-        c::Domain::Office => Domain::Office,
-        c::Domain::Pinball => Domain::Pinball,
-        c::Domain::Transport => Domain::Transport,
-        c::Domain::Soccer => Domain::Soccer,
-    };
-    let opts = domain_options(cfg);
-    AnyEnv::new(domain, &opts).map_err(|e| TrialError {
-        message: format!("{domain}: {e}"),
+    AnyEnv::new(cfg.domain, &domain_options(cfg)).map_err(|e| TrialError {
+        message: format!("{}: {e}", cfg.domain),
     })
 }
 
 /// The domain options a host [`Config`] describes.
 pub fn domain_options(cfg: &Config) -> DomainOptions {
-    use crate::config as c;
     DomainOptions {
         noise: cfg.env.noise,
-        soccer_variant: match cfg.env.soccer_variant {
-            c::SoccerVariant::Pearl => envs::soccer::SoccerVariant::Pearl,
-            c::SoccerVariant::GymGoal => envs::soccer::SoccerVariant::GymGoal,
-        },
-        kick_to: match cfg.env.kick_to {
-            c::KickTo::UpstreamX => envs::soccer::KickTo::UpstreamX,
-            c::KickTo::Corrected => envs::soccer::KickTo::Corrected,
-        },
+        soccer_variant: cfg.env.soccer_variant,
+        kick_to: cfg.env.kick_to,
     }
 }
 
@@ -223,7 +169,7 @@ pub fn domain_options(cfg: &Config) -> DomainOptions {
 /// (`n_refine × horizon` distinct pairs at most) at the table's 7/8 load limit, rounded up to a
 /// power of two and capped at 2^20 slots (beyond, new pairs are dropped and counted).
 pub fn interval_state_slots(cfg: &Config) -> usize {
-    if cfg.variant != crate::config::Variant::Flexible
+    if cfg.variant != Variant::Flexible
         || cfg.compat.cluster_points != pearl_core::agent::ClusterPoints::IntervalStates
     {
         return 0;
@@ -245,7 +191,7 @@ pub fn capacity(cfg: &Config) -> Capacity {
         actions: cfg.capacity.apt_nodes as usize,
         samples_per_state: cfg.capacity.samples_per_state as usize,
         sample_states: crate::learner::sample_states(nodes),
-        memo_frozen: cfg.compat.concrete_q == crate::config::ConcreteQ::Frozen,
+        memo_frozen: cfg.compat.concrete_q == pearl_core::agent::ConcreteQ::Frozen,
         interval_states: interval_state_slots(cfg),
         ..Capacity::default()
     }
@@ -363,8 +309,7 @@ pub fn resume_trial(
     }
     let mut env = make_env(cfg)?;
     let cap = capacity(cfg);
-    let mut storage =
-        OwnedStorage::<f32>::new(&cap, cfg.variant == crate::config::Variant::Flexible);
+    let mut storage = OwnedStorage::<f32>::new(&cap, cfg.variant == Variant::Flexible);
     let (mut agent, mut streams) = model.restore(cfg, &env, &mut storage).map_err(err)?;
     drive(
         cfg,
@@ -455,8 +400,8 @@ fn drive(
         streams,
         &state,
         &actions,
-        cfg.domain.as_str(),
-        cfg.variant.as_str(),
+        cfg.domain.name(),
+        cfg.variant.name(),
         trial,
         config_fingerprint(cfg),
     );

@@ -344,15 +344,15 @@ fn every_size_and_count_has_an_upper_bound_naming_key_bound_and_memory() {
 
 #[test]
 fn nonfinite_is_an_env_key_written_only_when_not_the_default() {
-    use pearl_host::config::NonFiniteMode;
+    use pearl_host::config::NonFinite;
     let cfg = set(&[]).expect("valid");
-    assert_eq!(cfg.env.nonfinite, NonFiniteMode::Error);
+    assert_eq!(cfg.env.nonfinite, NonFinite::Error);
     assert!(
         !cfg.to_toml().contains("nonfinite"),
         "old config.toml files stay as they were"
     );
     let clamp = set(&["env.nonfinite=clamp"]).expect("valid");
-    assert_eq!(clamp.env.nonfinite, NonFiniteMode::Clamp);
+    assert_eq!(clamp.env.nonfinite, NonFinite::Clamp);
     let text = clamp.to_toml();
     assert!(text.contains("nonfinite = \"clamp\""), "{text}");
     let back = Config::from_toml_str(&text, Origin::Preset("x".into())).expect("reads back");

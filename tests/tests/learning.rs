@@ -120,7 +120,7 @@ fn each_reference_switch_changes_a_flexible_run() {
         assert!(c.compat.merge_close_clusters);
         assert_eq!(
             c.compat.threshold_schedule,
-            pearl_host::config::ThresholdSchedule::Reference
+            pearl_host::config::NamedSchedule::Reference
         );
         assert_eq!(c.compat.concrete_q, pearl_host::config::ConcreteQ::Frozen);
         assert_eq!(c.compat.cluster_points, ClusterPoints::IntervalStates);
@@ -132,7 +132,7 @@ fn each_reference_switch_changes_a_flexible_run() {
     let mut reservoir = office.clone();
     reservoir.compat.cluster_points = ClusterPoints::Reservoir;
     let mut exact_cut = pinball.clone();
-    exact_cut.compat.threshold_schedule = pearl_host::config::ThresholdSchedule::Exact;
+    exact_cut.compat.threshold_schedule = pearl_host::config::NamedSchedule::Exact;
     for (name, base, changed) in [
         ("merge_close_clusters", &office, &merge_off),
         ("concrete_q", &office, &live_q),

@@ -9,7 +9,7 @@ use pearl_core::agent::{Agent, EnvFault, InputCounts, Streams, Variant as AgentV
 use pearl_core::env::{Env, Step};
 use pearl_core::rng::Pcg32;
 use pearl_core::space::{Action, ActionSpace, Obs, StateSpace};
-use pearl_host::config::{Config, Domain, NonFiniteMode, Variant};
+use pearl_host::config::{Config, Domain, NonFinite, Variant};
 use pearl_host::learner::{OwnedStorage, initial_abstraction};
 use pearl_host::presets;
 use pearl_host::trial::{agent_config, capacity, fault_message};
@@ -53,7 +53,7 @@ impl Env for BadOffice {
     }
 }
 
-fn office(nonfinite: NonFiniteMode) -> Config {
+fn office(nonfinite: NonFinite) -> Config {
     // Any family's Office uniform preset (the families' names are not the point here).
     let mut cfg = presets::PRESETS
         .iter()
@@ -101,7 +101,7 @@ fn run(
 
 #[test]
 fn an_infinite_reward_fails_the_trial_with_a_message_naming_everything() {
-    let cfg = office(NonFiniteMode::Error);
+    let cfg = office(NonFinite::Error);
     let (result, ..) = run(&cfg, 4, 1_000, f64::INFINITY);
     let fault = result.expect_err("an infinite reward stops the trial");
     let message = fault_message(4, &fault);
@@ -121,7 +121,7 @@ fn an_infinite_reward_fails_the_trial_with_a_message_naming_everything() {
 
 #[test]
 fn clamp_mode_counts_and_a_huge_reward_saturates() {
-    let cfg = office(NonFiniteMode::Clamp);
+    let cfg = office(NonFinite::Clamp);
     let (result, counts, finite, greedy) = run(&cfg, 1, 500, f64::NAN);
     result.expect("clamped");
     assert!(
@@ -129,7 +129,7 @@ fn clamp_mode_counts_and_a_huge_reward_saturates() {
         "{counts:?} {greedy}"
     );
 
-    let cfg = office(NonFiniteMode::Error);
+    let cfg = office(NonFinite::Error);
     let (result, counts, finite, greedy) = run(&cfg, 1, 500, 1e300);
     result.expect("a finite reward is no error");
     assert!(
