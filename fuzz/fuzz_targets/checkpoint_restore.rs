@@ -20,7 +20,7 @@ use pearl_host::config::{Config, Domain, Variant};
 use pearl_host::learner::OwnedStorage;
 use pearl_host::model::{ArenaSizes, ModelDump, config_fingerprint};
 use pearl_host::presets::{self, Family};
-use pearl_host::trial::{capacity, make_env};
+use pearl_host::trial::{make_env, storage_sizes};
 
 fn config() -> &'static Config {
     static C: OnceLock<Config> = OnceLock::new();
@@ -43,21 +43,13 @@ fuzz_target!(|data: &[u8]| {
     };
     let cfg = config();
     let mut env = make_env(cfg).expect("env");
-    let mut storage = OwnedStorage::<f32>::new(&capacity(cfg), false);
+    let mut storage = OwnedStorage::<f32>::new(&storage_sizes(cfg));
     m.config_fingerprint = config_fingerprint(cfg);
-    m.domain = cfg.domain.as_str().to_string();
-    m.variant = cfg.variant.as_str().to_string();
+    m.domain = cfg.domain.name().to_string();
+    m.variant = cfg.variant.name().to_string();
     m.state_space = env.observation_space().clone();
     m.action_space = env.action_space().clone();
-    {
-        let st = storage.lend();
-        m.arenas = ArenaSizes {
-            nodes: st.abstraction.nodes.len().min(pearl_core::tree::MAX_NODES) as u64,
-            classifiers: st.abstraction.classifiers.len().min(usize::from(u16::MAX)) as u64,
-            actions: st.abstraction.actions.len().min(st.abstraction.q.len()) as u64,
-            memo: st.memo.len() as u64,
-        };
-    }
+    m.arenas = ArenaSizes::of(storage.sizes());
     if let Ok((mut agent, mut streams)) = m.restore(cfg, &env, &mut storage) {
         for _ in 0..3 {
             agent.train_episode(&mut env, &mut streams.env);

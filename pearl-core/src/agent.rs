@@ -433,9 +433,198 @@ pub struct AgentStorage<'a, V> {
     pub flex: FlexStorage<'a>,
 }
 
+/// SVM feature entries a flexible split needs per sample: `max(MAX_STATE_VARS, MAX_RFF)` (the
+/// normalised state, or its random Fourier features). [`FlexStorage::features`] holds
+/// `samples_per_state` times this.
+pub const FEATURES_PER_SAMPLE: usize = if MAX_STATE_VARS > MAX_RFF {
+    MAX_STATE_VARS
+} else {
+    MAX_RFF
+};
+
+/// How much a trial's arenas hold: the sizes chosen for a run, from which [`StorageSizes::new`]
+/// derives the length of every slice of [`AgentStorage`].
+///
+/// An exhausted arena is not an error while learning: refinement stops there and is counted
+/// ([`Agent::arena_full_events`]); only an arena too small for the initial abstraction fails
+/// [`Agent::new`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Capacity {
+    /// SPA-CAT node slots, internal and leaves (at most [`crate::tree::MAX_NODES`]: `NodeId` is
+    /// a `u16`; more are not used).
+    pub nodes: usize,
+    /// Classifier slots of flexible splits (linear and, with [`Kernel::Rff`], RFF ones).
+    pub classifiers: usize,
+    /// APT node slots over all abstract states (and as many Q values).
+    pub actions: usize,
+    /// Eligibility-trace slots.
+    pub traces: usize,
+    /// Concrete-memo slots.
+    pub memo: usize,
+    /// Reservoir size per abstract state (flexible refinement), and the most points one
+    /// flexible split clusters.
+    pub samples_per_state: usize,
+    /// Abstract states that can hold a reservoir in one interval.
+    pub sample_states: usize,
+    /// Slots of the interval-state table ([`ClusterPoints::IntervalStates`]).
+    pub interval_states: usize,
+    /// Candidate buffer size of the selection (states and actions each).
+    pub candidates: usize,
+}
+
+impl Capacity {
+    /// The host's defaults for a quick run: 8192 nodes, 2048 classifiers, 262 144 APT nodes,
+    /// 64 traces, 2^18 memo slots, reservoirs of 1000 samples for 1024 states, no interval-state
+    /// table, 4096 candidates.
+    pub const DEFAULT: Capacity = Capacity {
+        nodes: 8_192,
+        classifiers: 2_048,
+        actions: 262_144,
+        traces: 64,
+        memo: 1 << 18,
+        samples_per_state: 1_000,
+        sample_states: 1_024,
+        interval_states: 0,
+        candidates: 4_096,
+    };
+}
+
+impl Default for Capacity {
+    fn default() -> Self {
+        Capacity::DEFAULT
+    }
+}
+
+/// The length of every slice of an [`AgentStorage`] for one configuration: the one place where
+/// a [`Capacity`] and an [`AgentConfig`] become arena sizes, so that the host's heap-allocated
+/// storage and a firmware's `static` arrays are sized by the same rules.
+///
+/// [`StorageSizes::new`] is a `const fn`, so on a device
+///
+/// ```
+/// use pearl_core::agent::{AgentConfig, Capacity, StorageSizes};
+/// const CFG: AgentConfig = AgentConfig::new(0.05, 0.99, 0.1, 0.9989);
+/// const CAP: Capacity = Capacity { nodes: 256, actions: 2048, memo: 1024, ..Capacity::DEFAULT };
+/// const SIZES: StorageSizes = StorageSizes::new(&CFG, &CAP);
+/// static NODES: [pearl_core::tree::Node; SIZES.nodes] = [pearl_core::tree::Node::EMPTY; SIZES.nodes];
+/// assert_eq!(NODES.len(), 256);
+/// assert_eq!(SIZES.samples, 0); // uniform refinement keeps no samples
+/// ```
+///
+/// The rules: the uniform variant gets no classifier, sample, interval-state or flexible
+/// working storage; the flexible one gets `samples_per_state × sample_states` pooled samples
+/// with [`ClusterPoints::Reservoir`], or `interval_states` table slots (and no pool) with
+/// [`ClusterPoints::IntervalStates`], and one row of every [`FlexStorage`] slice per reservoir
+/// slot ([`FEATURES_PER_SAMPLE`] feature entries each); the frozen memo is as long as the memo
+/// with [`ConcreteQ::Frozen`], empty otherwise; the Q values, their snapshot and the TD
+/// statistics are as long as the APT arena, the leaf statistics and reservoir handles as the
+/// SPA-CAT arena.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StorageSizes {
+    /// [`Storage::nodes`] (at most [`crate::tree::MAX_NODES`]).
+    pub nodes: usize,
+    /// [`Storage::classifiers`].
+    pub classifiers: usize,
+    /// [`Storage::actions`].
+    pub actions: usize,
+    /// [`Storage::q`].
+    pub q: usize,
+    /// [`AgentStorage::snapshot`].
+    pub snapshot: usize,
+    /// [`AgentStorage::traces`].
+    pub traces: usize,
+    /// [`AgentStorage::pair_stats`].
+    pub pair_stats: usize,
+    /// [`AgentStorage::leaf_stats`].
+    pub leaf_stats: usize,
+    /// [`AgentStorage::samples`] (the sample pool).
+    pub samples: usize,
+    /// [`AgentStorage::sample_refs`].
+    pub sample_refs: usize,
+    /// [`AgentStorage::samples_per_state`] (a count, not a slice).
+    pub samples_per_state: usize,
+    /// [`AgentStorage::memo`].
+    pub memo: usize,
+    /// [`AgentStorage::memo_frozen`].
+    pub memo_frozen: usize,
+    /// [`AgentStorage::interval_states`].
+    pub interval_states: usize,
+    /// [`AgentStorage::state_candidates`].
+    pub state_candidates: usize,
+    /// [`AgentStorage::action_candidates`].
+    pub action_candidates: usize,
+    /// [`FlexStorage::rows`].
+    pub flex_rows: usize,
+    /// [`FlexStorage::values`].
+    pub flex_values: usize,
+    /// [`FlexStorage::labels`].
+    pub flex_labels: usize,
+    /// [`FlexStorage::cluster`].
+    pub flex_cluster: usize,
+    /// [`FlexStorage::steps`].
+    pub flex_steps: usize,
+    /// [`FlexStorage::svm`].
+    pub flex_svm: usize,
+    /// [`FlexStorage::features`].
+    pub flex_features: usize,
+    /// [`FlexStorage::rff`].
+    pub rff: usize,
+}
+
+impl StorageSizes {
+    /// The slice lengths for `cfg` (its variant, cluster points and concrete-Q mode) and `cap`
+    /// (see the type's documentation for the rules).
+    pub const fn new(cfg: &AgentConfig, cap: &Capacity) -> Self {
+        let flexible = matches!(cfg.variant, Variant::Flexible);
+        let interval = flexible && matches!(cfg.cluster_points, ClusterPoints::IntervalStates);
+        let nodes = if cap.nodes < crate::tree::MAX_NODES {
+            cap.nodes
+        } else {
+            crate::tree::MAX_NODES
+        };
+        let classifiers = if flexible { cap.classifiers } else { 0 };
+        let flex = if flexible { cap.samples_per_state } else { 0 };
+        StorageSizes {
+            nodes,
+            classifiers,
+            actions: cap.actions,
+            q: cap.actions,
+            snapshot: cap.actions,
+            traces: cap.traces,
+            pair_stats: cap.actions,
+            leaf_stats: nodes,
+            samples: if flexible && !interval {
+                cap.samples_per_state.saturating_mul(cap.sample_states)
+            } else {
+                0
+            },
+            sample_refs: nodes,
+            samples_per_state: cap.samples_per_state,
+            memo: cap.memo,
+            memo_frozen: if matches!(cfg.concrete_q, ConcreteQ::Frozen) {
+                cap.memo
+            } else {
+                0
+            },
+            interval_states: if interval { cap.interval_states } else { 0 },
+            state_candidates: cap.candidates,
+            action_candidates: cap.candidates,
+            flex_rows: flex,
+            flex_values: flex,
+            flex_labels: flex,
+            flex_cluster: flex,
+            flex_steps: flex,
+            flex_svm: flex,
+            flex_features: flex.saturating_mul(FEATURES_PER_SAMPLE),
+            rff: classifiers,
+        }
+    }
+}
+
 /// Working storage of one flexible split (clustering and SVM training), reused for every split.
 /// Each slice needs one entry per sample of a state's reservoir (`samples_per_state`), and
-/// `features` `samples_per_state × MAX_STATE_VARS` entries; shorter slices cap the samples used.
+/// `features` `samples_per_state ×` [`FEATURES_PER_SAMPLE`] entries; shorter slices cap the
+/// samples used ([`StorageSizes`] sizes them).
 pub struct FlexStorage<'a> {
     /// The concrete states of the split's samples.
     pub rows: &'a mut [[f32; MAX_STATE_VARS]],
@@ -449,7 +638,7 @@ pub struct FlexStorage<'a> {
     pub steps: &'a mut [MergeStep],
     /// The SVM trainer's workspace.
     pub svm: &'a mut [SvmScratch],
-    /// The SVM's features: `samples_per_state × max(MAX_STATE_VARS, MAX_RFF)` entries.
+    /// The SVM's features: `samples_per_state ×` [`FEATURES_PER_SAMPLE`] entries.
     pub features: &'a mut [f32],
     /// The arena of RFF classifiers the tree keeps (used with [`Kernel::Rff`] only).
     pub rff: &'a mut [RffClassifier],
@@ -479,7 +668,7 @@ impl FlexStorage<'_> {
             .min(self.cluster.len())
             .min(self.steps.len() + 1)
             .min(self.svm.len())
-            .min(self.features.len() / MAX_STATE_VARS.max(MAX_RFF))
+            .min(self.features.len() / FEATURES_PER_SAMPLE)
     }
 }
 
@@ -627,18 +816,7 @@ pub struct AgentState {
     pub at_boundary: bool,
 }
 
-/// How much of each abstraction arena saved state fills (see [`Agent::restore`]).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub struct UsedCounts {
-    /// SPA-CAT nodes.
-    pub nodes: usize,
-    /// Classifiers.
-    pub classifiers: usize,
-    /// APT nodes (and Q values).
-    pub actions: usize,
-    /// RFF classifiers (in [`FlexStorage::rff`]; 0 unless the kernel is [`Kernel::Rff`]).
-    pub rff: usize,
-}
+pub use crate::q::UsedCounts;
 
 /// The PEARL agent over value type `V` (`f32` or [`crate::math::Fix`]).
 pub struct Agent<'a, V: Value> {
@@ -802,6 +980,24 @@ impl<'a, V: Value> Agent<'a, V> {
         Ok(agent)
     }
 
+    /// A trial's start from its one seed: [`Agent::new`] with `seed` (its training-policy and
+    /// statistics streams) and the trial's [`Streams`] of the same seed (environment and
+    /// evaluation streams), which the caller passes to [`Agent::run`] or [`Agent::run_from`].
+    ///
+    /// # Errors
+    /// As [`Agent::new`].
+    pub fn new_trial<E: Env>(
+        cfg: AgentConfig,
+        env: &E,
+        storage: AgentStorage<'a, V>,
+        initial_split: &[&[usize]],
+        action_bisections: u8,
+        seed: u64,
+    ) -> Result<(Self, Streams), AgentError> {
+        let agent = Agent::new(cfg, env, storage, initial_split, action_bisections, seed)?;
+        Ok((agent, Streams::new(seed)))
+    }
+
     /// The agent's saveable scalars and generators (see [`AgentState`]). With
     /// [`Agent::abstraction`]'s arenas, [`Agent::memo_slots`] and the trial's [`Streams`] this
     /// is the full learning state; it is complete only at a refinement boundary
@@ -901,10 +1097,8 @@ impl<'a, V: Value> Agent<'a, V> {
             env.observation_space(),
             env.action_space(),
             abstraction,
-            (core::mem::take(&mut flex.rff), used.rff),
-            used.nodes,
-            used.actions,
-            used.classifiers,
+            core::mem::take(&mut flex.rff),
+            used,
             rule,
         )
         .map_err(AgentError::Restore)?;
@@ -1033,7 +1227,6 @@ impl<'a, V: Value> Agent<'a, V> {
 
     /// Records one primitive step for refinement (paper eq. 2): δ̂(s, ā) against the snapshot,
     /// the concrete memo's one-step update, V̂(s), the state's spread, and a reservoir sample.
-    #[allow(clippy::too_many_arguments)]
     fn record_primitive(
         &mut self,
         s: &[f32],

@@ -54,6 +54,21 @@ use crate::tree::{
     SpaCat, SplitRule, StateBox,
 };
 
+/// How much of each abstraction arena saved state fills (see [`Abstraction::from_parts`] and
+/// [`crate::agent::Agent::restore`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct UsedCounts {
+    /// SPA-CAT nodes.
+    pub nodes: usize,
+    /// Classifiers.
+    pub classifiers: usize,
+    /// APT nodes (and Q values).
+    pub actions: usize,
+    /// RFF classifiers (in [`crate::agent::FlexStorage::rff`]; 0 unless the kernel is
+    /// [`crate::agent::Kernel::Rff`]).
+    pub rff: usize,
+}
+
 /// The caller-lent arenas of an [`Abstraction`].
 #[derive(Debug)]
 pub struct Storage<'a, V> {
@@ -140,8 +155,9 @@ impl<'a, V: Value> Abstraction<'a, V> {
     }
 
     /// An abstraction over pre-filled arenas (restoring saved learning state, e.g. a model
-    /// file): the first `used_nodes` SPA-CAT nodes, `used_classifiers` classifiers and
-    /// `used_actions` APT nodes and Q values of `storage` are the saved abstraction, built under
+    /// file): the first `used.nodes` SPA-CAT nodes, `used.classifiers` classifiers and
+    /// `used.actions` APT nodes and Q values of `storage` are the saved abstraction (`used.rff`
+    /// is ignored: there is no RFF arena here), built under
     /// `rule`. The counters (abstract states, abstract actions) are recomputed and everything is
     /// validated — the tree by [`SpaCat::from_parts`], the APTs by [`AptForest::from_parts`],
     /// and here: every APT node's owner is a used SPA-CAT node; each leaf's record names
@@ -156,40 +172,33 @@ impl<'a, V: Value> Abstraction<'a, V> {
         state_space: &StateSpace,
         action_space: &ActionSpace,
         storage: Storage<'a, V>,
-        used_nodes: usize,
-        used_actions: usize,
-        used_classifiers: usize,
+        used: UsedCounts,
         rule: SplitRule,
     ) -> Result<Self, RestoreError> {
-        Self::from_parts_with_rff(
-            state_space,
-            action_space,
-            storage,
-            (&mut [], 0),
-            used_nodes,
-            used_actions,
-            used_classifiers,
-            rule,
-        )
+        let used = UsedCounts { rff: 0, ..used };
+        Self::from_parts_with_rff(state_space, action_space, storage, &mut [], used, rule)
     }
 
     /// [`Abstraction::from_parts`] for an abstraction whose tree may hold RFF splits: `rff` is
-    /// the RFF classifier arena and how many of its slots are the saved classifiers (validated
-    /// by [`SpaCat::from_parts_with_rff`]).
+    /// the RFF classifier arena, whose first `used.rff` slots are the saved classifiers
+    /// (validated by [`SpaCat::from_parts_with_rff`]).
     ///
     /// # Errors
     /// As [`Abstraction::from_parts`].
-    #[allow(clippy::too_many_arguments)]
     pub fn from_parts_with_rff(
         state_space: &StateSpace,
         action_space: &ActionSpace,
         storage: Storage<'a, V>,
-        rff: (&'a mut [RffClassifier], usize),
-        used_nodes: usize,
-        used_actions: usize,
-        used_classifiers: usize,
+        rff: &'a mut [RffClassifier],
+        used: UsedCounts,
         rule: SplitRule,
     ) -> Result<Self, RestoreError> {
+        let UsedCounts {
+            nodes: used_nodes,
+            classifiers: used_classifiers,
+            actions: used_actions,
+            rff: used_rff,
+        } = used;
         let Storage {
             nodes,
             classifiers,
@@ -208,10 +217,10 @@ impl<'a, V: Value> Abstraction<'a, V> {
             state_space,
             nodes,
             classifiers,
-            rff.0,
+            rff,
             used_nodes,
             used_classifiers,
-            rff.1,
+            used_rff,
             rule,
         )?;
         let apts = AptForest::from_parts(action_space, actions, used_actions, rule)?;

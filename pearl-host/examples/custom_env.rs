@@ -10,12 +10,12 @@
 //! Run it with `cargo run --release -p pearl-host --example custom_env`; `cargo test` runs its
 //! test, which checks that the greedy policy learns to land.
 
-use pearl_core::agent::{Agent, AgentConfig, Event, Streams};
+use pearl_core::agent::{Agent, AgentConfig, Event};
 use pearl_core::env::{Env, Info, StartError, Step};
 use pearl_core::math;
 use pearl_core::rng::Pcg32;
 use pearl_core::space::{Action, ActionSpace, ActionSpec, Obs, Param, StateSpace, Var, obs_from};
-use pearl_host::learner::{Capacity, OwnedStorage};
+use pearl_host::learner::{Capacity, OwnedStorage, StorageSizes};
 
 /// The environment: implement [`Env`] and nothing else.
 struct Drone {
@@ -111,12 +111,11 @@ fn train(seed: u64, episodes: u32) -> (Vec<f64>, usize, usize) {
         actions: 32_768,
         ..Capacity::default()
     };
-    let mut storage = OwnedStorage::<f32>::new(&cap, false);
+    let mut storage = OwnedStorage::<f32>::new(&StorageSizes::new(&cfg, &cap));
     // Initial abstraction: x and y bisected twice each (16 states); the heading's whole range.
     let initial: &[&[usize]] = &[&[0, 1], &[0, 1]];
-    let mut agent =
-        Agent::new(cfg, &env, storage.lend(), initial, 0, seed).expect("arenas large enough");
-    let mut streams = Streams::new(seed);
+    let (mut agent, mut streams) =
+        Agent::new_trial(cfg, &env, storage.lend(), initial, 0, seed).expect("arenas large enough");
     let mut evals = Vec::new();
     agent
         .run(&mut env, &mut streams, episodes, |event, _| {

@@ -16,7 +16,7 @@
 
 use std::process::ExitCode;
 
-use pearl_core::agent::{Event, FlexReport, Streams};
+use pearl_core::agent::{Event, FlexReport};
 use pearl_host::config::{Domain, Override, Variant};
 use pearl_host::presets::{self, parse_family};
 use pearl_host::trial::with_agent;
@@ -52,10 +52,9 @@ fn run() -> Result<(), String> {
     let cfg = preset.resolve(&overrides).map_err(|e| e.to_string())?;
     let episodes = cfg.episodes;
     println!("kind,episode,values...");
-    with_agent(&cfg, trial, |agent, env| {
-        let mut streams = Streams::new(trial);
+    with_agent(&cfg, trial, |agent, env, streams| {
         let mut last = FlexReport::default();
-        agent.run(env, &mut streams, episodes, |e, a| match e {
+        agent.run(env, streams, episodes, |e, a| match e {
             Event::Episode(..) => {}
             Event::Eval(ep, ev) => {
                 let (s, n) = sizes(a);

@@ -9,7 +9,7 @@
 
 use std::time::Instant;
 
-use pearl_core::agent::{Event, Streams};
+use pearl_core::agent::Event;
 use serde::Serialize;
 
 use crate::cli::BenchArgs;
@@ -100,8 +100,7 @@ pub fn run(args: &BenchArgs) -> Result<BenchReport, HostError> {
     let mut train_steps = 0u64;
     let mut sizes = (0, 0);
     for r in 0..args.repeats {
-        let times = with_agent(&cfg, args.seed, |agent, env| {
-            let mut streams = Streams::new(args.seed);
+        let times = with_agent(&cfg, args.seed, |agent, env, streams| {
             let mut t = BenchTimes {
                 total_s: 0.0,
                 act_learn_s: 0.0,
@@ -111,7 +110,7 @@ pub fn run(args: &BenchArgs) -> Result<BenchReport, HostError> {
             let mut steps = 0u64;
             let start = Instant::now();
             let mut last = start;
-            let result = agent.run(env, &mut streams, cfg.episodes, |event, _| {
+            let result = agent.run(env, streams, cfg.episodes, |event, _| {
                 let now = Instant::now();
                 let dt = now.duration_since(last).as_secs_f64();
                 last = now;

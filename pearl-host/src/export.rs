@@ -282,7 +282,6 @@ impl PolicyDraft {
     ///
     /// # Errors
     /// [`ExportError::LeafWithoutAction`], [`ExportError::TooManyNodes`].
-    #[allow(clippy::too_many_arguments)]
     pub fn from_abstraction<V: Value>(
         abs: &Abstraction<'_, V>,
         state: &StateSpace,

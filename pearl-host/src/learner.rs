@@ -1,11 +1,12 @@
 //! Heap-allocated arenas for the agent and one trial of learning on the host.
 //!
-//! pearl-core borrows every arena; here they are `Vec`s sized from a [`Capacity`], lent to the
-//! [`Agent`] for the length of a trial.
+//! pearl-core borrows every arena; here they are `Vec`s of the lengths pearl-core's
+//! [`StorageSizes`] gives for a configuration and a [`Capacity`], lent to the [`Agent`] for the
+//! length of a trial.
 
 use envs::any::{AnyEnv, Domain};
 use pearl_core::agent::{
-    Agent, AgentConfig, AgentError, AgentStorage, EnvFault, Event, FlexStorage, Streams,
+    Agent, AgentConfig, AgentError, AgentStorage, EnvFault, Event, FlexStorage,
 };
 use pearl_core::apt::AptNode;
 use pearl_core::cluster::{ClusterScratch, MergeStep};
@@ -15,55 +16,11 @@ use pearl_core::refine::{ActionCandidate, StateCandidate};
 use pearl_core::space::MAX_STATE_VARS;
 use pearl_core::stats::{BlockRef, LeafStat, MemoSlot, Sample, StatePoint, Welford};
 use pearl_core::svm::LinearClassifier;
-use pearl_core::svm::{MAX_RFF, RffClassifier, SvmScratch};
+use pearl_core::svm::{RffClassifier, SvmScratch};
 use pearl_core::td::TraceEntry;
 use pearl_core::tree::Node;
 
-/// Arena sizes of one trial.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Capacity {
-    /// SPA-CAT nodes (at most 65 535).
-    pub nodes: usize,
-    /// Classifier slots of flexible splits.
-    pub classifiers: usize,
-    /// APT nodes (and Q values).
-    pub actions: usize,
-    /// Eligibility-trace slots.
-    pub traces: usize,
-    /// Concrete-memo slots.
-    pub memo: usize,
-    /// Also allocate the memo's frozen copy (`compat.concrete_q = "frozen"`).
-    pub memo_frozen: bool,
-    /// Reservoir size per abstract state (flexible refinement), and the most points one
-    /// flexible split clusters.
-    pub samples_per_state: usize,
-    /// Slots of the interval-state table (`compat.cluster_points = "interval-states"`; 0
-    /// otherwise, and then no reservoir is needed either way).
-    #[serde(default)]
-    pub interval_states: usize,
-    /// Abstract states that can hold a reservoir in one interval.
-    pub sample_states: usize,
-    /// Candidate buffer size of the selection.
-    pub candidates: usize,
-}
-
-impl Default for Capacity {
-    fn default() -> Self {
-        Capacity {
-            nodes: 8_192,
-            classifiers: 2_048,
-            actions: 262_144,
-            traces: 64,
-            memo: 1 << 18,
-            memo_frozen: false,
-            samples_per_state: 1_000,
-            interval_states: 0,
-            sample_states: 1_024,
-            candidates: 4_096,
-        }
-    }
-}
+pub use pearl_core::agent::{Capacity, StorageSizes};
 
 /// Bytes one APT slot takes: the node, its Q value and snapshot, its TD statistics.
 pub const BYTES_PER_APT_NODE: usize = core::mem::size_of::<AptNode>()
@@ -83,6 +40,7 @@ pub fn sample_states(nodes: usize) -> usize {
 
 /// Every arena of an [`Agent`], owned.
 pub struct OwnedStorage<V> {
+    sizes: StorageSizes,
     nodes: Vec<Node>,
     classifiers: Vec<LinearClassifier>,
     actions: Vec<AptNode>,
@@ -110,45 +68,41 @@ pub struct OwnedStorage<V> {
 }
 
 impl<V: Value> OwnedStorage<V> {
-    /// Allocates arenas of the given sizes (`samples` only when `flexible`).
-    pub fn new(cap: &Capacity, flexible: bool) -> Self {
-        let nodes = cap.nodes.min(usize::from(u16::MAX));
-        // The interval-state table replaces the reservoirs.
-        let sample_slots = if flexible && cap.interval_states == 0 {
-            cap.samples_per_state * cap.sample_states
-        } else {
-            0
-        };
-        let flex_n = if flexible { cap.samples_per_state } else { 0 };
+    /// Allocates arenas of the given sizes.
+    pub fn new(sizes: &StorageSizes) -> Self {
+        let z = sizes;
         OwnedStorage {
-            nodes: vec![Node::EMPTY; nodes],
-            classifiers: vec![LinearClassifier::EMPTY; if flexible { cap.classifiers } else { 0 }],
-            actions: vec![AptNode::EMPTY; cap.actions],
-            q: vec![V::ZERO; cap.actions],
-            snapshot: vec![V::ZERO; cap.actions],
-            traces: vec![TraceEntry::EMPTY; cap.traces],
-            pair_stats: vec![Welford::EMPTY; cap.actions],
-            leaf_stats: vec![LeafStat::EMPTY; nodes],
-            samples: vec![Sample::EMPTY; sample_slots],
-            sample_refs: vec![BlockRef::EMPTY; nodes],
-            samples_per_state: cap.samples_per_state,
-            memo: vec![MemoSlot::EMPTY; cap.memo],
-            memo_frozen: vec![MemoSlot::EMPTY; if cap.memo_frozen { cap.memo } else { 0 }],
-            interval_states: vec![
-                StatePoint::EMPTY;
-                if flexible { cap.interval_states } else { 0 }
-            ],
-            state_candidates: vec![StateCandidate::EMPTY; cap.candidates],
-            action_candidates: vec![ActionCandidate::EMPTY; cap.candidates],
-            flex_rows: vec![[0.0; MAX_STATE_VARS]; flex_n],
-            flex_values: vec![0.0; flex_n],
-            flex_labels: vec![0; flex_n],
-            flex_cluster: vec![ClusterScratch::EMPTY; flex_n],
-            flex_steps: vec![MergeStep::EMPTY; flex_n],
-            flex_svm: vec![SvmScratch::EMPTY; flex_n],
-            flex_features: vec![0.0; flex_n * MAX_STATE_VARS.max(MAX_RFF)],
-            flex_rff: vec![RffClassifier::EMPTY; if flexible { cap.classifiers } else { 0 }],
+            sizes: *sizes,
+            nodes: vec![Node::EMPTY; z.nodes],
+            classifiers: vec![LinearClassifier::EMPTY; z.classifiers],
+            actions: vec![AptNode::EMPTY; z.actions],
+            q: vec![V::ZERO; z.q],
+            snapshot: vec![V::ZERO; z.snapshot],
+            traces: vec![TraceEntry::EMPTY; z.traces],
+            pair_stats: vec![Welford::EMPTY; z.pair_stats],
+            leaf_stats: vec![LeafStat::EMPTY; z.leaf_stats],
+            samples: vec![Sample::EMPTY; z.samples],
+            sample_refs: vec![BlockRef::EMPTY; z.sample_refs],
+            samples_per_state: z.samples_per_state,
+            memo: vec![MemoSlot::EMPTY; z.memo],
+            memo_frozen: vec![MemoSlot::EMPTY; z.memo_frozen],
+            interval_states: vec![StatePoint::EMPTY; z.interval_states],
+            state_candidates: vec![StateCandidate::EMPTY; z.state_candidates],
+            action_candidates: vec![ActionCandidate::EMPTY; z.action_candidates],
+            flex_rows: vec![[0.0; MAX_STATE_VARS]; z.flex_rows],
+            flex_values: vec![0.0; z.flex_values],
+            flex_labels: vec![0; z.flex_labels],
+            flex_cluster: vec![ClusterScratch::EMPTY; z.flex_cluster],
+            flex_steps: vec![MergeStep::EMPTY; z.flex_steps],
+            flex_svm: vec![SvmScratch::EMPTY; z.flex_svm],
+            flex_features: vec![0.0; z.flex_features],
+            flex_rff: vec![RffClassifier::EMPTY; z.rff],
         }
+    }
+
+    /// The sizes the arenas were allocated with.
+    pub fn sizes(&self) -> &StorageSizes {
+        &self.sizes
     }
 
     /// Lends every arena.
@@ -214,12 +168,11 @@ pub fn run_agent<V: Value, R>(
     on_end: impl FnOnce(&Agent<'_, V>) -> R,
 ) -> Result<R, RunError> {
     let domain = env.domain();
-    let flexible = cfg.variant == pearl_core::agent::Variant::Flexible;
-    let mut storage = OwnedStorage::<V>::new(cap, flexible);
+    let mut storage = OwnedStorage::<V>::new(&StorageSizes::new(&cfg, cap));
     let (split, bisections) = initial_abstraction(domain);
-    let mut agent =
-        Agent::new(cfg, env, storage.lend(), split, bisections, seed).map_err(RunError::Agent)?;
-    let mut streams = Streams::new(seed);
+    let (mut agent, mut streams) =
+        Agent::new_trial(cfg, env, storage.lend(), split, bisections, seed)
+            .map_err(RunError::Agent)?;
     agent
         .run(env, &mut streams, episodes, |e, a| on_event(e, a))
         .map_err(RunError::Env)?;

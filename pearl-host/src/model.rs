@@ -47,7 +47,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::Config;
 use crate::error::HostError;
-use crate::learner::OwnedStorage;
+use crate::learner::{OwnedStorage, StorageSizes};
 
 /// The first bytes of a model file.
 pub const MODEL_MAGIC: [u8; 4] = *b"PRLM";
@@ -59,7 +59,8 @@ pub const MODEL_VERSION_RFF: u16 = 3;
 /// The older model format version without RFF section or checksum (still read).
 pub const MODEL_VERSION_LINEAR: u16 = 2;
 
-/// The arena sizes a model was learned in: a resumed run needs the same (they decide when
+/// The arena sizes a model was learned in, as the model file records them (a part of
+/// [`StorageSizes`], which decides them): a resumed run needs the same (they decide when
 /// refinement finds an arena full, and where memo entries live).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ArenaSizes {
@@ -71,6 +72,19 @@ pub struct ArenaSizes {
     pub actions: u64,
     /// Concrete-memo slots.
     pub memo: u64,
+}
+
+impl ArenaSizes {
+    /// The recorded part of `sizes`: the SPA-CAT, classifier, APT (the shorter of the APT and
+    /// Q arenas, as the abstraction uses them) and memo lengths.
+    pub fn of(sizes: &StorageSizes) -> Self {
+        ArenaSizes {
+            nodes: sizes.nodes as u64,
+            classifiers: sizes.classifiers as u64,
+            actions: sizes.actions.min(sizes.q) as u64,
+            memo: sizes.memo as u64,
+        }
+    }
 }
 
 /// A trial's learned model.
@@ -127,18 +141,14 @@ pub fn config_fingerprint(cfg: &Config) -> u64 {
 }
 
 impl ModelDump {
-    /// The model of a trained agent, with its learning state: `streams` are the trial's
-    /// generators as they are now, `config_fingerprint` that of its configuration.
-    #[allow(clippy::too_many_arguments)]
-    pub fn from_agent(
+    /// The model of trial `trial` of `cfg`, trained by `agent` on `env`, with its learning
+    /// state: `streams` are the trial's generators as they are now.
+    pub fn from_agent<E: Env>(
         agent: &Agent<'_, f32>,
         streams: &Streams,
-        state_space: &StateSpace,
-        action_space: &ActionSpace,
-        domain: &str,
-        variant: &str,
+        env: &E,
+        cfg: &Config,
         trial: u64,
-        config_fingerprint: u64,
     ) -> Self {
         let abs = agent.abstraction();
         let state = agent.state();
@@ -160,23 +170,18 @@ impl ModelDump {
         ModelDump {
             magic: MODEL_MAGIC,
             version: MODEL_VERSION,
-            domain: domain.to_string(),
-            variant: variant.to_string(),
+            domain: cfg.domain.name().to_string(),
+            variant: cfg.variant.name().to_string(),
             trial,
             episodes: agent.episodes(),
-            state_space: state_space.clone(),
-            action_space: action_space.clone(),
+            state_space: env.observation_space().clone(),
+            action_space: env.action_space().clone(),
             nodes: abs.tree().nodes().to_vec(),
             classifiers: abs.tree().classifiers().to_vec(),
             apt: abs.apts().nodes().to_vec(),
             q: abs.q_values().to_vec(),
-            config_fingerprint,
-            arenas: ArenaSizes {
-                nodes: abs.tree().capacity() as u64,
-                classifiers: abs.tree().classifiers_used().1 as u64,
-                actions: abs.apts().capacity() as u64,
-                memo: agent.memo_slots().len() as u64,
-            },
+            config_fingerprint: config_fingerprint(cfg),
+            arenas: ArenaSizes::of(&crate::trial::storage_sizes(cfg)),
             agent: state,
             streams: streams.clone(),
             memo,
@@ -210,19 +215,14 @@ impl ModelDump {
         if self.q.len() != self.apt.len() {
             return Err("the model has not one Q value per APT node".into());
         }
-        let st = storage.lend();
-        let sizes = ArenaSizes {
-            nodes: st.abstraction.nodes.len().min(pearl_core::tree::MAX_NODES) as u64,
-            classifiers: st.abstraction.classifiers.len().min(usize::from(u16::MAX)) as u64,
-            actions: st.abstraction.actions.len().min(st.abstraction.q.len()) as u64,
-            memo: st.memo.len() as u64,
-        };
+        let sizes = ArenaSizes::of(storage.sizes());
         if sizes != self.arenas {
             return Err(format!(
                 "arena sizes {sizes:?} differ from the model's {:?}",
                 self.arenas
             ));
         }
+        let st = storage.lend();
         let fill = |what: &str, dst_len: usize, src_len: usize| {
             if src_len > dst_len {
                 Err(format!("the model's {what} do not fit the arena"))

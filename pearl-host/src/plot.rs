@@ -252,7 +252,6 @@ pub struct Curve<'a> {
 ///
 /// # Errors
 /// The backend's drawing errors.
-#[allow(clippy::too_many_arguments)]
 pub fn draw_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     title: &str,

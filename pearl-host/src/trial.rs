@@ -7,6 +7,7 @@
 //! The learner is pearl-core's [`Agent`], on arenas from [`crate::learner`].
 
 use std::fmt;
+use std::ops::RangeInclusive;
 
 use envs::any::{AnyEnv, DomainOptions};
 use pearl_core::agent::{Agent, AgentConfig, EnvFault, Event, InputCounts, Streams, Variant};
@@ -14,8 +15,8 @@ use pearl_core::env::Env;
 
 use crate::config::Config;
 use crate::export::export_policy;
-use crate::learner::{Capacity, OwnedStorage};
-use crate::model::{ModelDump, config_fingerprint};
+use crate::learner::{Capacity, OwnedStorage, StorageSizes};
+use crate::model::ModelDump;
 
 /// One training episode (algorithm.md §4, "Per training episode").
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -182,7 +183,8 @@ pub fn interval_state_slots(cfg: &Config) -> usize {
         .min(1 << 20)
 }
 
-/// The arena sizes a host [`Config`] asks for.
+/// The capacity a host [`Config`] asks for: its `[capacity]` table, the interval-state
+/// table's slots ([`interval_state_slots`]) and the host's defaults for the rest.
 pub fn capacity(cfg: &Config) -> Capacity {
     let nodes = cfg.capacity.state_nodes as usize;
     Capacity {
@@ -191,10 +193,15 @@ pub fn capacity(cfg: &Config) -> Capacity {
         actions: cfg.capacity.apt_nodes as usize,
         samples_per_state: cfg.capacity.samples_per_state as usize,
         sample_states: crate::learner::sample_states(nodes),
-        memo_frozen: cfg.compat.concrete_q == pearl_core::agent::ConcreteQ::Frozen,
         interval_states: interval_state_slots(cfg),
-        ..Capacity::default()
+        ..Capacity::DEFAULT
     }
+}
+
+/// The length of every arena of a trial of `cfg` (pearl-core's [`StorageSizes`] of
+/// [`agent_config`] and [`capacity`]): what [`OwnedStorage::new`] allocates.
+pub fn storage_sizes(cfg: &Config) -> StorageSizes {
+    StorageSizes::new(&agent_config(cfg), &capacity(cfg))
 }
 
 /// The initial split rounds of a host [`Config`], as pearl-core takes them.
@@ -205,28 +212,29 @@ fn initial_split(cfg: &Config) -> Vec<Vec<usize>> {
         .collect()
 }
 
-/// Builds trial `trial`'s environment and agent (seed = `trial`) on fresh arenas and hands both
-/// to `f`; returns what `f` returns.
+/// Builds trial `trial`'s environment, agent and streams (seed = `trial`, given once:
+/// [`Agent::new_trial`]) on fresh arenas and hands them to `f`; returns what `f` returns.
 ///
 /// # Errors
 /// A [`TrialError`] when the arenas are too small for the initial abstraction.
 pub fn with_agent<R>(
     cfg: &Config,
     trial: u64,
-    f: impl FnOnce(&mut Agent<'_, f32>, &mut AnyEnv) -> R,
+    f: impl FnOnce(&mut Agent<'_, f32>, &mut AnyEnv, &mut Streams) -> R,
 ) -> Result<R, TrialError> {
     let mut env = make_env(cfg)?;
     let acfg = agent_config(cfg);
-    let cap = capacity(cfg);
     let rounds = initial_split(cfg);
     let round_refs: Vec<&[usize]> = rounds.iter().map(Vec::as_slice).collect();
     let bisections = cfg.initial_action_bisections.min(u32::from(u8::MAX)) as u8;
-    let mut storage = OwnedStorage::<f32>::new(&cap, acfg.variant == Variant::Flexible);
-    let mut agent = Agent::new(acfg, &env, storage.lend(), &round_refs, bisections, trial)
-        .map_err(|e| TrialError {
-            message: format!("trial {trial}: {e}"),
-        })?;
-    Ok(f(&mut agent, &mut env))
+    let mut storage = OwnedStorage::<f32>::new(&StorageSizes::new(&acfg, &capacity(cfg)));
+    let (mut agent, mut streams) =
+        Agent::new_trial(acfg, &env, storage.lend(), &round_refs, bisections, trial).map_err(
+            |e| TrialError {
+                message: format!("trial {trial}: {e}"),
+            },
+        )?;
+    Ok(f(&mut agent, &mut env, &mut streams))
 }
 
 /// Runs one trial; calls `progress` after every episode (and after every evaluation).
@@ -241,18 +249,8 @@ pub fn run_trial(
     trial: u64,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<TrialOutput, TrialError> {
-    with_agent(cfg, trial, |agent, env| {
-        let mut streams = Streams::new(trial);
-        drive(
-            cfg,
-            trial,
-            agent,
-            env,
-            &mut streams,
-            1,
-            cfg.episodes,
-            progress,
-        )
+    with_agent(cfg, trial, |agent, env, streams| {
+        drive(cfg, trial, agent, env, streams, 1..=cfg.episodes, progress)
     })?
 }
 
@@ -270,10 +268,9 @@ pub fn run_trial_until(
     stop_after: u32,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<TrialOutput, TrialError> {
-    with_agent(cfg, trial, |agent, env| {
-        let mut streams = Streams::new(trial);
+    with_agent(cfg, trial, |agent, env, streams| {
         let last = stop_after.min(cfg.episodes);
-        drive(cfg, trial, agent, env, &mut streams, 1, last, progress)
+        drive(cfg, trial, agent, env, streams, 1..=last, progress)
     })?
 }
 
@@ -308,8 +305,7 @@ pub fn resume_trial(
         )));
     }
     let mut env = make_env(cfg)?;
-    let cap = capacity(cfg);
-    let mut storage = OwnedStorage::<f32>::new(&cap, cfg.variant == Variant::Flexible);
+    let mut storage = OwnedStorage::<f32>::new(&storage_sizes(cfg));
     let (mut agent, mut streams) = model.restore(cfg, &env, &mut storage).map_err(err)?;
     drive(
         cfg,
@@ -317,25 +313,23 @@ pub fn resume_trial(
         &mut agent,
         &mut env,
         &mut streams,
-        episodes_done.saturating_add(1),
-        cfg.episodes,
+        episodes_done.saturating_add(1)..=cfg.episodes,
         progress,
     )
 }
 
-/// Runs episodes `first ..= last` of a trial of `cfg.episodes` episodes and collects the
+/// Runs `episodes` (`first ..= last`) of a trial of `cfg.episodes` episodes and collects the
 /// records and the artifacts (model with the streams as they are at the end, and policy).
-#[allow(clippy::too_many_arguments)]
 fn drive(
     cfg: &Config,
     trial: u64,
     agent: &mut Agent<'_, f32>,
     env: &mut AnyEnv,
     streams: &mut Streams,
-    first: u32,
-    last: u32,
+    episodes: RangeInclusive<u32>,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<TrialOutput, TrialError> {
+    let (first, last) = (*episodes.start(), *episodes.end());
     let mut out = TrialOutput {
         episodes: Vec::with_capacity(last.saturating_sub(first).saturating_add(1) as usize),
         evals: Vec::new(),
@@ -393,25 +387,18 @@ fn drive(
     out.inputs = agent.input_counts();
     out.splits_subsampled = u64::from(agent.splits_subsampled());
     out.interval_states_dropped = agent.interval_states_dropped();
-    let (domain, opts) = (env.domain(), domain_options(cfg));
-    let (state, actions) = (env.observation_space().clone(), env.action_space().clone());
-    let model = ModelDump::from_agent(
-        agent,
-        streams,
-        &state,
-        &actions,
-        cfg.domain.name(),
-        cfg.variant.name(),
-        trial,
-        config_fingerprint(cfg),
-    );
+    let model = ModelDump::from_agent(agent, streams, env, cfg, trial);
     let model = model.to_bytes().map_err(|e| TrialError {
         message: e.to_string(),
     })?;
     out.artifacts.push((MODEL_FILE.to_string(), model));
-    let policy = export_policy(agent, domain, &opts, &state, &actions).map_err(|e| TrialError {
-        message: format!("trial {trial}: policy export: {e}"),
-    })?;
+    let (state, actions) = (env.observation_space().clone(), env.action_space().clone());
+    let policy =
+        export_policy(agent, cfg.domain, &domain_options(cfg), &state, &actions).map_err(|e| {
+            TrialError {
+                message: format!("trial {trial}: policy export: {e}"),
+            }
+        })?;
     out.artifacts.push((POLICY_FILE.to_string(), policy));
     Ok(out)
 }

@@ -28,7 +28,7 @@ use pearl_host::model::ModelDump;
 use pearl_host::presets::{self, Family};
 use pearl_host::tree_dot::{self, DotOptions};
 use pearl_host::trial::{
-    MODEL_FILE, POLICY_FILE, TrialOutput, capacity, make_env, run_trial, run_trial_until,
+    MODEL_FILE, POLICY_FILE, TrialOutput, make_env, run_trial, run_trial_until, storage_sizes,
 };
 use proptest::prelude::*;
 
@@ -88,7 +88,7 @@ fn seal(body: &[u8]) -> Vec<u8> {
 fn restore(cfg: &Config, bytes: &[u8]) -> Result<u32, String> {
     let model = ModelDump::from_bytes(bytes)?;
     let env = make_env(cfg).map_err(|e| e.message)?;
-    let mut storage = OwnedStorage::<f32>::new(&capacity(cfg), cfg.variant == Variant::Flexible);
+    let mut storage = OwnedStorage::<f32>::new(&storage_sizes(cfg));
     let (agent, _) = model.restore(cfg, &env, &mut storage)?;
     Ok(agent.episodes())
 }

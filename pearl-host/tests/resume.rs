@@ -9,8 +9,8 @@ use pearl_host::learner::OwnedStorage;
 use pearl_host::model::{MODEL_VERSION, MODEL_VERSION_LINEAR, MODEL_VERSION_RFF, ModelDump};
 use pearl_host::presets::{self, Family};
 use pearl_host::trial::{
-    MODEL_FILE, POLICY_FILE, Progress, TrialOutput, capacity, make_env, resume_trial, run_trial,
-    run_trial_until,
+    MODEL_FILE, POLICY_FILE, Progress, TrialOutput, make_env, resume_trial, run_trial,
+    run_trial_until, storage_sizes,
 };
 use proptest::prelude::*;
 
@@ -128,7 +128,7 @@ fn office_flexible_rff_resumes_exactly() {
     let mut bad = m.clone();
     bad.rff[0].phase[0] = f32::NAN;
     let env = make_env(&cfg).expect("env");
-    let mut storage = OwnedStorage::<f32>::new(&capacity(&cfg), true);
+    let mut storage = OwnedStorage::<f32>::new(&storage_sizes(&cfg));
     let bytes = bad.to_bytes().expect("bytes");
     let e = ModelDump::from_bytes(&bytes)
         .expect("decodes")
@@ -139,14 +139,14 @@ fn office_flexible_rff_resumes_exactly() {
     // The same model as an older version 3 file (no checksum) still restores.
     let mut v3 = m.clone();
     v3.version = MODEL_VERSION_RFF;
-    let mut storage = OwnedStorage::<f32>::new(&capacity(&cfg), true);
+    let mut storage = OwnedStorage::<f32>::new(&storage_sizes(&cfg));
     let back = ModelDump::from_bytes(&v3.to_bytes().expect("bytes")).expect("decodes");
     assert_eq!(back.rff, m.rff);
     assert!(back.restore(&cfg, &env, &mut storage).is_ok());
     // A version 2 file cannot carry them: the RFF nodes then name missing classifiers.
     let mut v2 = m.clone();
     v2.version = MODEL_VERSION_LINEAR;
-    let mut storage = OwnedStorage::<f32>::new(&capacity(&cfg), true);
+    let mut storage = OwnedStorage::<f32>::new(&storage_sizes(&cfg));
     let e = ModelDump::from_bytes(&v2.to_bytes().expect("bytes"))
         .expect("decodes")
         .restore(&cfg, &env, &mut storage)
@@ -171,7 +171,7 @@ fn boundary_model() -> &'static (Config, Vec<u8>) {
 fn restore(cfg: &Config, bytes: &[u8]) -> Result<u32, String> {
     let model = ModelDump::from_bytes(bytes)?;
     let env = make_env(cfg).map_err(|e| e.message)?;
-    let mut storage = OwnedStorage::<f32>::new(&capacity(cfg), cfg.variant == Variant::Flexible);
+    let mut storage = OwnedStorage::<f32>::new(&storage_sizes(cfg));
     let (agent, _) = model.restore(cfg, &env, &mut storage)?;
     Ok(agent.episodes())
 }

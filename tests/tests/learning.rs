@@ -61,7 +61,7 @@ fn seeded_short_runs_match_their_snapshots() {
         cfg.eval_episodes = 10;
         let out = run(&cfg, 1);
         insta::assert_snapshot!(
-            format!("{}_uniform_trial1", domain.as_str()),
+            format!("{}_uniform_trial1", domain.name()),
             fingerprint(&out)
         );
     }

@@ -4,15 +4,15 @@
 //! `env.nonfinite = "clamp"` clamps and counts instead; a huge finite reward saturates, is
 //! counted, and greedy episodes still act.
 
-use envs::any::{AnyEnv, Domain as EnvDomain, DomainOptions};
-use pearl_core::agent::{Agent, EnvFault, InputCounts, Streams, Variant as AgentVariant};
+use envs::any::{AnyEnv, DomainOptions};
+use pearl_core::agent::{Agent, EnvFault, InputCounts};
 use pearl_core::env::{Env, Step};
 use pearl_core::rng::Pcg32;
 use pearl_core::space::{Action, ActionSpace, Obs, StateSpace};
 use pearl_host::config::{Config, Domain, NonFinite, Variant};
 use pearl_host::learner::{OwnedStorage, initial_abstraction};
 use pearl_host::presets;
-use pearl_host::trial::{agent_config, capacity, fault_message};
+use pearl_host::trial::{agent_config, fault_message, storage_sizes};
 
 /// Office with `bad` as the reward of every primitive step from step `from_step` of the whole
 /// run on (training and evaluation steps counted together).
@@ -77,7 +77,7 @@ fn run(
     from_step: u64,
     bad: f64,
 ) -> (Result<(), EnvFault>, InputCounts, bool, u32) {
-    let inner = AnyEnv::new(EnvDomain::Office, &DomainOptions::default()).expect("office");
+    let inner = AnyEnv::new(Domain::Office, &DomainOptions::default()).expect("office");
     let mut env = BadOffice {
         inner,
         steps: 0,
@@ -85,12 +85,10 @@ fn run(
         bad,
     };
     let acfg = agent_config(cfg);
-    let mut storage =
-        OwnedStorage::<f32>::new(&capacity(cfg), acfg.variant == AgentVariant::Flexible);
-    let (split, bisections) = initial_abstraction(EnvDomain::Office);
-    let mut agent =
-        Agent::new(acfg, &env, storage.lend(), split, bisections, trial).expect("agent");
-    let mut streams = Streams::new(trial);
+    let mut storage = OwnedStorage::<f32>::new(&storage_sizes(cfg));
+    let (split, bisections) = initial_abstraction(Domain::Office);
+    let (mut agent, mut streams) =
+        Agent::new_trial(acfg, &env, storage.lend(), split, bisections, trial).expect("agent");
     let result = agent.run(&mut env, &mut streams, cfg.episodes, |_, _| {});
     let finite = agent.abstraction().q_values().iter().all(|q| q.is_finite());
     let greedy = agent
