@@ -2083,6 +2083,74 @@ mod tests {
         }
     }
 
+    #[test]
+    fn storage_sizes_follow_the_configuration() {
+        let cap = Capacity {
+            nodes: 100_000,
+            classifiers: 50,
+            actions: 700,
+            traces: 9,
+            memo: 300,
+            samples_per_state: 8,
+            sample_states: 5,
+            interval_states: 64,
+            candidates: 11,
+        };
+        let mut cfg = config();
+        // Uniform: no classifier, sample, interval-state or flexible working storage.
+        let u = StorageSizes::new(&cfg, &cap);
+        assert_eq!(u.nodes, crate::tree::MAX_NODES);
+        assert_eq!((u.leaf_stats, u.sample_refs), (u.nodes, u.nodes));
+        assert_eq!(
+            (u.actions, u.q, u.snapshot, u.pair_stats),
+            (700, 700, 700, 700)
+        );
+        assert_eq!((u.traces, u.memo, u.memo_frozen), (9, 300, 0));
+        assert_eq!((u.state_candidates, u.action_candidates), (11, 11));
+        assert_eq!(
+            (u.classifiers, u.rff, u.samples, u.interval_states),
+            (0, 0, 0, 0)
+        );
+        assert_eq!((u.flex_rows, u.flex_features, u.flex_steps), (0, 0, 0));
+        // Flexible with the reservoir: the pool, and one flexible row per reservoir slot.
+        cfg.variant = Variant::Flexible;
+        let f = StorageSizes::new(&cfg, &cap);
+        assert_eq!((f.classifiers, f.rff), (50, 50));
+        assert_eq!(
+            (f.samples, f.samples_per_state, f.interval_states),
+            (40, 8, 0)
+        );
+        assert_eq!(f.flex_features, 8 * FEATURES_PER_SAMPLE);
+        // Slices of these lengths let a split use every reservoir slot.
+        let mut rows = vec![[0.0f32; MAX_STATE_VARS]; f.flex_rows];
+        let mut values = vec![0.0f32; f.flex_values];
+        let mut labels = vec![0u32; f.flex_labels];
+        let mut cluster = vec![ClusterScratch::EMPTY; f.flex_cluster];
+        let mut steps = vec![MergeStep::EMPTY; f.flex_steps];
+        let mut svm = vec![SvmScratch::EMPTY; f.flex_svm];
+        let mut features = vec![0.0f32; f.flex_features];
+        let flex = FlexStorage {
+            rows: &mut rows,
+            values: &mut values,
+            labels: &mut labels,
+            cluster: &mut cluster,
+            steps: &mut steps,
+            svm: &mut svm,
+            features: &mut features,
+            rff: &mut [],
+        };
+        assert_eq!(flex.capacity(), 8);
+        // Interval states replace the pool; the frozen memo doubles the memo.
+        cfg.cluster_points = ClusterPoints::IntervalStates;
+        cfg.concrete_q = ConcreteQ::Frozen;
+        let i = StorageSizes::new(&cfg, &cap);
+        assert_eq!((i.samples, i.interval_states, i.memo_frozen), (0, 64, 300));
+        assert_eq!(i.flex_rows, 8);
+        // Interval states mean nothing to the uniform variant.
+        cfg.variant = Variant::Uniform;
+        assert_eq!(StorageSizes::new(&cfg, &cap).interval_states, 0);
+    }
+
     fn config() -> AgentConfig {
         let mut c = AgentConfig::new(0.1, 0.95, 0.5, 0.99);
         c.horizon = 60;

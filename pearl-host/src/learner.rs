@@ -198,3 +198,48 @@ impl std::fmt::Display for RunError {
 }
 
 impl std::error::Error for RunError {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Variant;
+    use crate::presets::{Family, find};
+
+    #[test]
+    fn owned_storage_lends_the_sizes_it_was_given() {
+        let preset = find(Family::Reference, Domain::Office, Variant::Flexible).unwrap();
+        let cfg = preset.resolve(&[]).unwrap();
+        let z = crate::trial::storage_sizes(&cfg);
+        assert!(z.interval_states > 0 && z.memo_frozen == z.memo && z.flex_rows > 0);
+        let mut owned = OwnedStorage::<f32>::new(&z);
+        assert_eq!(owned.sizes(), &z);
+        let st = owned.lend();
+        let got = StorageSizes {
+            nodes: st.abstraction.nodes.len(),
+            classifiers: st.abstraction.classifiers.len(),
+            actions: st.abstraction.actions.len(),
+            q: st.abstraction.q.len(),
+            snapshot: st.snapshot.len(),
+            traces: st.traces.len(),
+            pair_stats: st.pair_stats.len(),
+            leaf_stats: st.leaf_stats.len(),
+            samples: st.samples.len(),
+            sample_refs: st.sample_refs.len(),
+            samples_per_state: st.samples_per_state,
+            memo: st.memo.len(),
+            memo_frozen: st.memo_frozen.len(),
+            interval_states: st.interval_states.len(),
+            state_candidates: st.state_candidates.len(),
+            action_candidates: st.action_candidates.len(),
+            flex_rows: st.flex.rows.len(),
+            flex_values: st.flex.values.len(),
+            flex_labels: st.flex.labels.len(),
+            flex_cluster: st.flex.cluster.len(),
+            flex_steps: st.flex.steps.len(),
+            flex_svm: st.flex.svm.len(),
+            flex_features: st.flex.features.len(),
+            rff: st.flex.rff.len(),
+        };
+        assert_eq!(got, z);
+    }
+}
