@@ -12,7 +12,8 @@
 //! over hundreds of steps.
 #![no_std]
 
-#[cfg(test)]
+// std only for tests, and for the clap derives of the `clap` feature (host-only).
+#[cfg(any(test, feature = "clap"))]
 extern crate std;
 
 pub mod any;

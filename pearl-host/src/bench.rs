@@ -9,7 +9,7 @@
 
 use std::time::Instant;
 
-use pearl_core::agent::{Event, Streams};
+use pearl_core::agent::Event;
 use serde::Serialize;
 
 use crate::cli::BenchArgs;
@@ -87,8 +87,8 @@ pub fn run(args: &BenchArgs) -> Result<BenchReport, HostError> {
         HostError::Usage(format!(
             "no {} preset for {} {}",
             args.preset.as_str(),
-            args.domain.as_str(),
-            variant.as_str()
+            args.domain.name(),
+            variant.name()
         ))
     })?;
     let mut cfg = preset.resolve(&[]).map_err(HostError::Config)?;
@@ -100,8 +100,7 @@ pub fn run(args: &BenchArgs) -> Result<BenchReport, HostError> {
     let mut train_steps = 0u64;
     let mut sizes = (0, 0);
     for r in 0..args.repeats {
-        let times = with_agent(&cfg, args.seed, |agent, env| {
-            let mut streams = Streams::new(args.seed);
+        let times = with_agent(&cfg, args.seed, |agent, env, streams| {
             let mut t = BenchTimes {
                 total_s: 0.0,
                 act_learn_s: 0.0,
@@ -111,7 +110,7 @@ pub fn run(args: &BenchArgs) -> Result<BenchReport, HostError> {
             let mut steps = 0u64;
             let start = Instant::now();
             let mut last = start;
-            let result = agent.run(env, &mut streams, cfg.episodes, |event, _| {
+            let result = agent.run(env, streams, cfg.episodes, |event, _| {
                 let now = Instant::now();
                 let dt = now.duration_since(last).as_secs_f64();
                 last = now;
@@ -148,8 +147,8 @@ pub fn run(args: &BenchArgs) -> Result<BenchReport, HostError> {
     }
     let pick = |f: fn(&BenchTimes) -> f64| median(repeats.iter().map(f).collect());
     let report = BenchReport {
-        domain: args.domain.as_str().to_string(),
-        variant: variant.as_str().to_string(),
+        domain: args.domain.name().to_string(),
+        variant: variant.name().to_string(),
         preset: args.preset.as_str().to_string(),
         episodes: cfg.episodes,
         seed: args.seed,

@@ -7,20 +7,16 @@
 //! The learner is pearl-core's [`Agent`], on arenas from [`crate::learner`].
 
 use std::fmt;
+use std::ops::RangeInclusive;
 
-use envs::any::{AnyEnv, Domain, DomainOptions};
-use pearl_core::agent::{
-    Agent, AgentConfig, BetaMode, Bootstrap, ClusterValue, EnvFault, Event, InputCounts, Kernel,
-    NonFinite, Streams, Variant,
-};
-use pearl_core::apt::Sampling;
+use envs::any::{AnyEnv, DomainOptions};
+use pearl_core::agent::{Agent, AgentConfig, EnvFault, Event, InputCounts, Streams, Variant};
 use pearl_core::env::Env;
-use pearl_core::refine::Dispersion;
 
 use crate::config::Config;
 use crate::export::export_policy;
-use crate::learner::{Capacity, OwnedStorage};
-use crate::model::{ModelDump, config_fingerprint};
+use crate::learner::{Capacity, OwnedStorage, StorageSizes};
+use crate::model::ModelDump;
 
 /// One training episode (algorithm.md §4, "Per training episode").
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -114,7 +110,6 @@ pub fn fault_message(trial: u64, fault: &EnvFault) -> String {
 
 /// The agent configuration a host [`Config`] describes.
 pub fn agent_config(cfg: &Config) -> AgentConfig {
-    use crate::config as c;
     let mut a = AgentConfig::new(cfg.alpha, cfg.gamma, cfg.lambda, cfg.epsilon_decay);
     a.epsilon_start = cfg.epsilon_start;
     a.epsilon_min = cfg.epsilon_min;
@@ -125,11 +120,7 @@ pub fn agent_config(cfg: &Config) -> AgentConfig {
     a.beta_start = cfg.beta_start;
     a.beta_decay = cfg.beta_decay;
     a.beta_min = cfg.beta_min;
-    a.beta_mode = match cfg.beta_mode {
-        c::BetaMode::TdToV => BetaMode::TdToV,
-        c::BetaMode::Td => BetaMode::Td,
-        c::BetaMode::V => BetaMode::V,
-    };
+    a.beta_mode = cfg.beta_mode;
     a.k_cap = cfg.k_cap;
     a.k_cap_actions = cfg.k_cap_actions;
     a.variables_to_split = if cfg.compat.variables_to_split_bug {
@@ -137,50 +128,21 @@ pub fn agent_config(cfg: &Config) -> AgentConfig {
     } else {
         cfg.variables_to_split.min(u32::from(u8::MAX)) as u8
     };
-    a.variant = match cfg.variant {
-        c::Variant::Uniform => Variant::Uniform,
-        c::Variant::Flexible => Variant::Flexible,
-    };
+    a.variant = cfg.variant;
     a.max_clusters = cfg.max_clusters.min(u32::from(u8::MAX)) as u8;
-    a.sampling = match cfg.sampling {
-        c::Sampling::Uniform => Sampling::Uniform,
-        c::Sampling::Midpoint => Sampling::Midpoint,
-    };
+    a.sampling = cfg.sampling;
     a.timeout_terminal = cfg.compat.timeout_is_terminal;
-    a.bootstrap = match cfg.compat.bootstrap {
-        c::Bootstrap::Gamma => Bootstrap::Gamma,
-        c::Bootstrap::GammaK => Bootstrap::GammaK,
-    };
-    let disp = |d: c::Dispersion| match d {
-        c::Dispersion::Sd => Dispersion::Sd,
-        c::Dispersion::Reference => Dispersion::Reference,
-    };
-    a.td_dispersion = disp(cfg.compat.td_dispersion);
-    a.value_dispersion = disp(cfg.compat.value_dispersion);
-    a.cluster_value = match cfg.compat.cluster_value {
-        c::ClusterValue::Paper => ClusterValue::Paper,
-        c::ClusterValue::TdOnly => ClusterValue::TdOnly,
-    };
+    a.bootstrap = cfg.compat.bootstrap;
+    a.td_dispersion = cfg.compat.td_dispersion;
+    a.value_dispersion = cfg.compat.value_dispersion;
+    a.cluster_value = cfg.compat.cluster_value;
     a.merge_close_clusters = cfg.compat.merge_close_clusters;
-    a.threshold_schedule = match cfg.compat.threshold_schedule {
-        c::ThresholdSchedule::Exact => pearl_core::cluster::ThresholdSchedule::EXACT,
-        c::ThresholdSchedule::Reference => pearl_core::cluster::ThresholdSchedule::REFERENCE,
-        c::ThresholdSchedule::Paper => pearl_core::cluster::ThresholdSchedule::PAPER,
-    };
-    a.concrete_q = match cfg.compat.concrete_q {
-        c::ConcreteQ::Live => pearl_core::agent::ConcreteQ::Live,
-        c::ConcreteQ::Frozen => pearl_core::agent::ConcreteQ::Frozen,
-    };
+    a.threshold_schedule = cfg.compat.threshold_schedule.schedule();
+    a.concrete_q = cfg.compat.concrete_q;
     a.cluster_points = cfg.compat.cluster_points;
     a.min_width = cfg.min_width;
-    a.kernel = match cfg.kernel {
-        c::Kernel::Linear => Kernel::Linear,
-        c::Kernel::Rff => Kernel::Rff,
-    };
-    a.nonfinite = match cfg.env.nonfinite {
-        c::NonFiniteMode::Error => NonFinite::Error,
-        c::NonFiniteMode::Clamp => NonFinite::Clamp,
-    };
+    a.kernel = cfg.kernel;
+    a.nonfinite = cfg.env.nonfinite;
     a
 }
 
@@ -189,32 +151,17 @@ pub fn agent_config(cfg: &Config) -> AgentConfig {
 /// # Errors
 /// A [`TrialError`] if the domain cannot be built (Pinball's embedded map failing to parse).
 pub fn make_env(cfg: &Config) -> Result<AnyEnv, TrialError> {
-    use crate::config as c;
-    let domain = match cfg.domain {
-        c::Domain::Office => Domain::Office,
-        c::Domain::Pinball => Domain::Pinball,
-        c::Domain::Transport => Domain::Transport,
-        c::Domain::Soccer => Domain::Soccer,
-    };
-    let opts = domain_options(cfg);
-    AnyEnv::new(domain, &opts).map_err(|e| TrialError {
-        message: format!("{domain}: {e}"),
+    AnyEnv::new(cfg.domain, &domain_options(cfg)).map_err(|e| TrialError {
+        message: format!("{}: {e}", cfg.domain),
     })
 }
 
 /// The domain options a host [`Config`] describes.
 pub fn domain_options(cfg: &Config) -> DomainOptions {
-    use crate::config as c;
     DomainOptions {
         noise: cfg.env.noise,
-        soccer_variant: match cfg.env.soccer_variant {
-            c::SoccerVariant::Pearl => envs::soccer::SoccerVariant::Pearl,
-            c::SoccerVariant::GymGoal => envs::soccer::SoccerVariant::GymGoal,
-        },
-        kick_to: match cfg.env.kick_to {
-            c::KickTo::UpstreamX => envs::soccer::KickTo::UpstreamX,
-            c::KickTo::Corrected => envs::soccer::KickTo::Corrected,
-        },
+        soccer_variant: cfg.env.soccer_variant,
+        kick_to: cfg.env.kick_to,
     }
 }
 
@@ -223,7 +170,7 @@ pub fn domain_options(cfg: &Config) -> DomainOptions {
 /// (`n_refine × horizon` distinct pairs at most) at the table's 7/8 load limit, rounded up to a
 /// power of two and capped at 2^20 slots (beyond, new pairs are dropped and counted).
 pub fn interval_state_slots(cfg: &Config) -> usize {
-    if cfg.variant != crate::config::Variant::Flexible
+    if cfg.variant != Variant::Flexible
         || cfg.compat.cluster_points != pearl_core::agent::ClusterPoints::IntervalStates
     {
         return 0;
@@ -236,7 +183,8 @@ pub fn interval_state_slots(cfg: &Config) -> usize {
         .min(1 << 20)
 }
 
-/// The arena sizes a host [`Config`] asks for.
+/// The capacity a host [`Config`] asks for: its `[capacity]` table, the interval-state
+/// table's slots ([`interval_state_slots`]) and the host's defaults for the rest.
 pub fn capacity(cfg: &Config) -> Capacity {
     let nodes = cfg.capacity.state_nodes as usize;
     Capacity {
@@ -245,10 +193,15 @@ pub fn capacity(cfg: &Config) -> Capacity {
         actions: cfg.capacity.apt_nodes as usize,
         samples_per_state: cfg.capacity.samples_per_state as usize,
         sample_states: crate::learner::sample_states(nodes),
-        memo_frozen: cfg.compat.concrete_q == crate::config::ConcreteQ::Frozen,
         interval_states: interval_state_slots(cfg),
-        ..Capacity::default()
+        ..Capacity::DEFAULT
     }
+}
+
+/// The length of every arena of a trial of `cfg` (pearl-core's [`StorageSizes`] of
+/// [`agent_config`] and [`capacity`]): what [`OwnedStorage::new`] allocates.
+pub fn storage_sizes(cfg: &Config) -> StorageSizes {
+    StorageSizes::new(&agent_config(cfg), &capacity(cfg))
 }
 
 /// The initial split rounds of a host [`Config`], as pearl-core takes them.
@@ -259,28 +212,29 @@ fn initial_split(cfg: &Config) -> Vec<Vec<usize>> {
         .collect()
 }
 
-/// Builds trial `trial`'s environment and agent (seed = `trial`) on fresh arenas and hands both
-/// to `f`; returns what `f` returns.
+/// Builds trial `trial`'s environment, agent and streams (seed = `trial`, given once:
+/// [`Agent::new_trial`]) on fresh arenas and hands them to `f`; returns what `f` returns.
 ///
 /// # Errors
 /// A [`TrialError`] when the arenas are too small for the initial abstraction.
 pub fn with_agent<R>(
     cfg: &Config,
     trial: u64,
-    f: impl FnOnce(&mut Agent<'_, f32>, &mut AnyEnv) -> R,
+    f: impl FnOnce(&mut Agent<'_, f32>, &mut AnyEnv, &mut Streams) -> R,
 ) -> Result<R, TrialError> {
     let mut env = make_env(cfg)?;
     let acfg = agent_config(cfg);
-    let cap = capacity(cfg);
     let rounds = initial_split(cfg);
     let round_refs: Vec<&[usize]> = rounds.iter().map(Vec::as_slice).collect();
     let bisections = cfg.initial_action_bisections.min(u32::from(u8::MAX)) as u8;
-    let mut storage = OwnedStorage::<f32>::new(&cap, acfg.variant == Variant::Flexible);
-    let mut agent = Agent::new(acfg, &env, storage.lend(), &round_refs, bisections, trial)
-        .map_err(|e| TrialError {
-            message: format!("trial {trial}: {e}"),
-        })?;
-    Ok(f(&mut agent, &mut env))
+    let mut storage = OwnedStorage::<f32>::new(&StorageSizes::new(&acfg, &capacity(cfg)));
+    let (mut agent, mut streams) =
+        Agent::new_trial(acfg, &env, storage.lend(), &round_refs, bisections, trial).map_err(
+            |e| TrialError {
+                message: format!("trial {trial}: {e}"),
+            },
+        )?;
+    Ok(f(&mut agent, &mut env, &mut streams))
 }
 
 /// Runs one trial; calls `progress` after every episode (and after every evaluation).
@@ -295,18 +249,8 @@ pub fn run_trial(
     trial: u64,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<TrialOutput, TrialError> {
-    with_agent(cfg, trial, |agent, env| {
-        let mut streams = Streams::new(trial);
-        drive(
-            cfg,
-            trial,
-            agent,
-            env,
-            &mut streams,
-            1,
-            cfg.episodes,
-            progress,
-        )
+    with_agent(cfg, trial, |agent, env, streams| {
+        drive(cfg, trial, agent, env, streams, 1..=cfg.episodes, progress)
     })?
 }
 
@@ -324,10 +268,9 @@ pub fn run_trial_until(
     stop_after: u32,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<TrialOutput, TrialError> {
-    with_agent(cfg, trial, |agent, env| {
-        let mut streams = Streams::new(trial);
+    with_agent(cfg, trial, |agent, env, streams| {
         let last = stop_after.min(cfg.episodes);
-        drive(cfg, trial, agent, env, &mut streams, 1, last, progress)
+        drive(cfg, trial, agent, env, streams, 1..=last, progress)
     })?
 }
 
@@ -362,9 +305,7 @@ pub fn resume_trial(
         )));
     }
     let mut env = make_env(cfg)?;
-    let cap = capacity(cfg);
-    let mut storage =
-        OwnedStorage::<f32>::new(&cap, cfg.variant == crate::config::Variant::Flexible);
+    let mut storage = OwnedStorage::<f32>::new(&storage_sizes(cfg));
     let (mut agent, mut streams) = model.restore(cfg, &env, &mut storage).map_err(err)?;
     drive(
         cfg,
@@ -372,25 +313,23 @@ pub fn resume_trial(
         &mut agent,
         &mut env,
         &mut streams,
-        episodes_done.saturating_add(1),
-        cfg.episodes,
+        episodes_done.saturating_add(1)..=cfg.episodes,
         progress,
     )
 }
 
-/// Runs episodes `first ..= last` of a trial of `cfg.episodes` episodes and collects the
+/// Runs `episodes` (`first ..= last`) of a trial of `cfg.episodes` episodes and collects the
 /// records and the artifacts (model with the streams as they are at the end, and policy).
-#[allow(clippy::too_many_arguments)]
 fn drive(
     cfg: &Config,
     trial: u64,
     agent: &mut Agent<'_, f32>,
     env: &mut AnyEnv,
     streams: &mut Streams,
-    first: u32,
-    last: u32,
+    episodes: RangeInclusive<u32>,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<TrialOutput, TrialError> {
+    let (first, last) = (*episodes.start(), *episodes.end());
     let mut out = TrialOutput {
         episodes: Vec::with_capacity(last.saturating_sub(first).saturating_add(1) as usize),
         evals: Vec::new(),
@@ -448,25 +387,18 @@ fn drive(
     out.inputs = agent.input_counts();
     out.splits_subsampled = u64::from(agent.splits_subsampled());
     out.interval_states_dropped = agent.interval_states_dropped();
-    let (domain, opts) = (env.domain(), domain_options(cfg));
-    let (state, actions) = (env.observation_space().clone(), env.action_space().clone());
-    let model = ModelDump::from_agent(
-        agent,
-        streams,
-        &state,
-        &actions,
-        cfg.domain.as_str(),
-        cfg.variant.as_str(),
-        trial,
-        config_fingerprint(cfg),
-    );
+    let model = ModelDump::from_agent(agent, streams, env, cfg, trial);
     let model = model.to_bytes().map_err(|e| TrialError {
         message: e.to_string(),
     })?;
     out.artifacts.push((MODEL_FILE.to_string(), model));
-    let policy = export_policy(agent, domain, &opts, &state, &actions).map_err(|e| TrialError {
-        message: format!("trial {trial}: policy export: {e}"),
-    })?;
+    let (state, actions) = (env.observation_space().clone(), env.action_space().clone());
+    let policy =
+        export_policy(agent, cfg.domain, &domain_options(cfg), &state, &actions).map_err(|e| {
+            TrialError {
+                message: format!("trial {trial}: policy export: {e}"),
+            }
+        })?;
     out.artifacts.push((POLICY_FILE.to_string(), policy));
     Ok(out)
 }
