@@ -50,7 +50,7 @@ pub struct Rect {
 }
 
 impl Rect {
-    /// The rectangle `[x0, x1] × [y0, y1]` (s0-range × s1-range, as domains.md lists walls).
+    /// The rectangle `[x0, x1] × [y0, y1]` (s0-range × s1-range, as docs/domains.md lists walls).
     pub const fn new(x0: f64, x1: f64, y0: f64, y1: f64) -> Self {
         Rect { x0, x1, y0, y1 }
     }

@@ -65,7 +65,7 @@
 //! [`Env::reset`] always starts at (0.05, 0.05) with no items and uses no randomness.
 //! [`Env::reset_from`] takes the full state `[s0, s1, has_coffee, has_mail]`: s0, s1 finite in
 //! `[0, 1)`, flags exactly 0 or 1, the point not strictly inside a wall; it resets and then sets
-//! the flags (domains.md §8).
+//! the flags (docs/domains.md §8).
 //!
 //! ## Episode End
 //!

@@ -74,7 +74,7 @@
 //! [`Env::reset_from`] takes `[s0, s1, has_package, city]`: s0, s1 finite in `[0, 1)`,
 //! has_package exactly 0 or 1, city exactly 0, 1 or 2, the point not strictly inside a block of
 //! that city (a point on a block's edge, such as the airport (0.7, 0.25) of city 1, is
-//! accepted); it resets and then sets the flag and the city (domains.md §8).
+//! accepted); it resets and then sets the flag and the city (docs/domains.md §8).
 //!
 //! ## Episode End
 //!

@@ -1,5 +1,5 @@
 //! Office against the Python reference (fixtures from AAIR-lab/PEARL `7c242fc`, see
-//! `tests/fixtures/README-office-transport.md`) and the rules of domains.md §1, §6–§8.
+//! `tests/fixtures/README-office-transport.md`) and the rules of docs/domains.md §1, §6–§8.
 
 mod common;
 use common::{num, rows};
@@ -43,7 +43,7 @@ fn hand_route_matches_the_reference_step_by_step() {
         assert!(!step.truncated);
         ret += step.reward;
     }
-    // domains.md §7: coffee at step 17 at (0.15, 0.75), mail at step 31 at (0.5, 0.6),
+    // docs/domains.md §7: coffee at step 17 at (0.15, 0.75), mail at step 31 at (0.5, 0.6),
     // success at step 52 at (0.90, 0.95), return 950
     assert_eq!(table[16][5], "1");
     assert_eq!(table[15][5], "0");

@@ -1,9 +1,9 @@
 //! Pinball against the Python reference (AAIR-lab/PEARL @ 7c242fc9) and its collision rules.
 //!
 //! Fixtures (see each file's header for provenance):
-//! - `pinball_reference_section7.csv`: the reference run of domains.md §7, dumped from the
+//! - `pinball_reference_section7.csv`: the reference run of docs/domains.md §7, dumped from the
 //!   reference Python at full precision; every row is checked to 1e-9.
-//! - `pinball_spec_rows.csv`: the rows domains.md §7 prints (6 decimals); checked to the printed
+//! - `pinball_spec_rows.csv`: the rows docs/domains.md §7 prints (6 decimals); checked to the printed
 //!   precision.
 //! - `pinball_reference_random.csv`: four 600-step reference traces under random actions (two
 //!   from random starts), to 1e-9, rewards and flags exactly.

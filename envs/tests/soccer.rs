@@ -1,9 +1,9 @@
-//! Robot Soccer Goal against the Python reference (domains.md §4, §7, §8).
+//! Robot Soccer Goal against the Python reference (docs/domains.md §4, §7, §8).
 //!
 //! `fixtures/soccer_{cases,trace}.csv` hold reset, per-tick and per-macro-step states of the
 //! reference `goal_env.py` (PEARL's vendored copy and upstream gym-goal), run with a Python port
 //! of `Pcg32` as its random generator; their headers say exactly how they were made. Every value
-//! is compared to 1e-6 (domains.md §8), and tick counts, done and success flags exactly.
+//! is compared to 1e-6 (docs/domains.md §8), and tick counts, done and success flags exactly.
 
 mod common;
 use common::rows;
@@ -261,7 +261,7 @@ fn section7_noise_free_runs() {
 
 #[test]
 fn first_kick_of_upstream_bug_aims_at_x_x() {
-    // domains.md §4: the first kick for (14, 3) from (0, 5) gives the ball 0.06·((14,14)−(0,5)).
+    // docs/domains.md §4: the first kick for (14, 3) from (0, 5) gives the ball 0.06·((14,14)−(0,5)).
     for (kick_to, target) in [
         (KickTo::UpstreamX, [14.0, 14.0]),
         (KickTo::Corrected, [14.0, 3.0]),
@@ -324,7 +324,7 @@ fn gym_goal_variant_pays_50_and_takes_both_shoot_ranges() {
 
 #[test]
 fn reset_ball_is_kickable_and_first_kick_to_kicks() {
-    // domains.md §8: the ball starts 1.6 − 1e-12 from the player. In f64 it is always within
+    // docs/domains.md §8: the ball starts 1.6 − 1e-12 from the player. In f64 it is always within
     // kicking range, so the first kick-to kicks (the ball moves on tick 1) instead of chasing
     // (a turn, which would leave the ball still).
     let mut rng = Pcg32::new(7, 7);

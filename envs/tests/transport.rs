@@ -1,5 +1,5 @@
 //! Multi-city Transport against the Python reference (fixtures from AAIR-lab/PEARL `7c242fc`,
-//! see `tests/fixtures/README-office-transport.md`) and the facts of domains.md §3, §6–§8.
+//! see `tests/fixtures/README-office-transport.md`) and the facts of docs/domains.md §3, §6–§8.
 
 mod common;
 use common::{num, rows};
@@ -155,7 +155,7 @@ fn reference_run_and_intended_plan() {
         }
     }
     let (seed, ret) = found.expect("some seed lands like the script");
-    // domains.md §6: 10000 − 17 moves and flies − 2·1 rejection (the pickup pays 0)
+    // docs/domains.md §6: 10000 − 17 moves and flies − 2·1 rejection (the pickup pays 0)
     assert_eq!(ret, 10_000.0 - 17.0 - 2.0, "seed {seed}");
 }
 

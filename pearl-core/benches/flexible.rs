@@ -1,4 +1,4 @@
-//! One flexible refinement's learning job (spec §3.4), at the size PEARL meets on Pinball:
+//! One flexible refinement's learning job (docs/algorithm.md §3.4), at the size PEARL meets on Pinball:
 //! Ward clustering of 2 000 J values, the threshold-schedule cut (paper schedule, at most 4
 //! clusters), and the cross-validated linear SVM (3 C values × k folds, then the final fit) on
 //! 2 000 samples of a 4-variable state.

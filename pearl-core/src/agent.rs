@@ -1,4 +1,4 @@
-//! The PEARL loop (paper Alg. 1; algorithm.md §2–4): act, execute an abstract action until the
+//! The PEARL loop (paper Alg. 1; docs/algorithm.md §2–4): act, execute an abstract action until the
 //! abstract state changes, learn with TD(λ), gather statistics, refine every `n_refine`
 //! episodes, evaluate greedily.
 //!
@@ -74,7 +74,7 @@ impl core::fmt::Display for Variant {
     }
 }
 
-/// The β schedule of the heterogeneity (algorithm.md §3.7).
+/// The β schedule of the heterogeneity (docs/algorithm.md §3.7).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
@@ -99,7 +99,7 @@ pub enum Bootstrap {
     GammaK,
 }
 
-/// The classifier of flexible refinement (algorithm.md §6, "SVM kernel on Pinball").
+/// The classifier of flexible refinement (docs/algorithm.md §6, "SVM kernel on Pinball").
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
@@ -111,7 +111,7 @@ pub enum Kernel {
     Rff,
 }
 
-/// What flexible refinement clusters (algorithm.md §3.4).
+/// What flexible refinement clusters (docs/algorithm.md §3.4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
@@ -122,7 +122,7 @@ pub enum ClusterValue {
     TdOnly,
 }
 
-/// Where a flexible split's points come from (algorithm.md §3.4).
+/// Where a flexible split's points come from (docs/algorithm.md §3.4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
@@ -273,7 +273,7 @@ pub struct InputCounts {
     pub saturated_updates: u64,
 }
 
-/// The agent's hyperparameters (paper tables 1–2; algorithm.md §5). Build with
+/// The agent's hyperparameters (paper tables 1–2; docs/algorithm.md §5). Build with
 /// [`AgentConfig::new`] and change fields.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -334,7 +334,7 @@ pub struct AgentConfig {
     pub cluster_points: ClusterPoints,
     /// Refine abstract actions too (default `true`).
     pub refine_actions: bool,
-    /// A real interval stays refinable while wider than this (algorithm.md §1: 0.001).
+    /// A real interval stays refinable while wider than this (docs/algorithm.md §1: 0.001).
     pub min_width: f64,
     /// The classifier of flexible splits.
     pub kernel: Kernel,
@@ -794,7 +794,7 @@ impl PointCounts {
     }
 }
 
-/// Outcomes of the flexible splits of one refinement phase (algorithm.md §3.4). The counts
+/// Outcomes of the flexible splits of one refinement phase (docs/algorithm.md §3.4). The counts
 /// accumulate over the trial.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -910,7 +910,7 @@ fn check_stat_sizes<V>(
 
 impl<'a, V: Value> Agent<'a, V> {
     /// An agent with the initial abstraction: the state variables of `initial_split` bisected
-    /// once (each inner slice one round, algorithm.md §5) and every abstract action bisected
+    /// once (each inner slice one round, docs/algorithm.md §5) and every abstract action bisected
     /// `action_bisections` times.
     ///
     /// # Errors
@@ -1561,7 +1561,7 @@ impl<'a, V: Value> Agent<'a, V> {
         self.episode(env, env_rng, Some(policy_rng))
     }
 
-    /// `episodes` greedy episodes (algorithm.md §4); remembers the success rate for the next
+    /// `episodes` greedy episodes (docs/algorithm.md §4); remembers the success rate for the next
     /// refinement fraction.
     ///
     /// # Errors
@@ -1596,7 +1596,7 @@ impl<'a, V: Value> Agent<'a, V> {
         Ok(out)
     }
 
-    /// One refinement phase (algorithm.md §3): select, split states, bisect actions, carry values
+    /// One refinement phase (docs/algorithm.md §3): select, split states, bisect actions, carry values
     /// over; then β decays, the statistics are emptied and a new snapshot is taken.
     pub fn refine(&mut self) -> RefineReport {
         let fraction = refine::refinement_fraction(self.epsilon, self.last_success);
@@ -1715,7 +1715,7 @@ impl<'a, V: Value> Agent<'a, V> {
             self.full_events += 1;
         }
         report.flexible = self.flex_report;
-        // β schedule, statistics emptied, new snapshot (algorithm.md §3.7–3.8).
+        // β schedule, statistics emptied, new snapshot (docs/algorithm.md §3.7–3.8).
         if self.cfg.beta_mode == BetaMode::TdToV {
             let b = self.beta - self.cfg.beta_decay;
             self.beta = if b > self.cfg.beta_min {
@@ -1798,7 +1798,7 @@ impl<'a, V: Value> Agent<'a, V> {
         n.min(self.flex.rows.len()).min(self.flex.values.len())
     }
 
-    /// Flexible refinement of one state (algorithm.md §3.4; paper "Learning flexible
+    /// Flexible refinement of one state (docs/algorithm.md §3.4; paper "Learning flexible
     /// refinements", eq. 4): the points of `s̄` taken under ā* ([`ClusterPoints`]), their
     /// J(s) = β·δ̂(s) + (1−β)·V̂(s) min–max normalised, Ward clustering cut exactly from the
     /// dendrogram at most `max_clusters` clusters (2 for ≤ 20 points), a linear SVM on the

@@ -3,7 +3,7 @@
 //! Every abstract state owns one APT per action label (paper, "State and Action
 //! Abstractions"); an APT node is a box over the label's 0–2 parameters and the leaves of an APT
 //! are the label's abstract actions in that state. Bisection cuts every refinable parameter at
-//! once (algorithm.md §1), giving `2^k` children stored contiguously; child `c` lies in the upper
+//! once (docs/algorithm.md §1), giving `2^k` children stored contiguously; child `c` lies in the upper
 //! half of the `t`-th cut parameter iff bit `t` of `c` is set. A label with no parameter, or a
 //! box that cannot be cut, is a single abstract action.
 //!
@@ -177,7 +177,7 @@ pub fn check_structure(nodes: &[AptNode]) -> Result<(), RestoreError> {
     Ok(())
 }
 
-/// How a concrete parameter is drawn from an abstract action's box (algorithm.md §2).
+/// How a concrete parameter is drawn from an abstract action's box (docs/algorithm.md §2).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
@@ -524,7 +524,7 @@ impl<'a> AptForest<'a> {
                 .is_some_and(|s| s.iter().any(Option::is_some))
     }
 
-    /// Bisects leaf `a` on every refinable parameter (algorithm.md §1; reference
+    /// Bisects leaf `a` on every refinable parameter (docs/algorithm.md §1; reference
     /// `CAT.refine_action`), appending `2^k` children. The children are owned by `a`'s owner.
     ///
     /// # Errors
@@ -629,7 +629,7 @@ impl<'a> AptForest<'a> {
         Some(ActionId(id as u32))
     }
 
-    /// A concrete action drawn from node `a`'s box (algorithm.md §2, "Executing an abstract
+    /// A concrete action drawn from node `a`'s box (docs/algorithm.md §2, "Executing an abstract
     /// action"; reference `Abstraction.sample_action`). `None` when `a` is not used.
     pub fn sample(&self, a: ActionId, mode: Sampling, rng: &mut Pcg32) -> Option<Action> {
         let b = self.param_box(a)?;

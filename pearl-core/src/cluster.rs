@@ -1,6 +1,6 @@
 //! Agglomerative clustering with Ward linkage, heap-free, on caller-provided storage.
 //!
-//! Flexible refinement (paper, "Learning flexible refinements"; spec §3.4) clusters the
+//! Flexible refinement (paper, "Learning flexible refinements"; docs/algorithm.md §3.4) clusters the
 //! per-sample scores J(s) (paper eq. 4) with Ward agglomerative clustering and an adaptive
 //! distance threshold. The reference code re-runs scikit-learn's
 //! `AgglomerativeClustering(n_clusters=None, distance_threshold=t, linkage="ward")` for
@@ -755,7 +755,7 @@ impl ThresholdSchedule {
     }
 }
 
-/// PEARL's clustering of the J values (spec §3.4): Ward linkage of the 1-D `values`, cut by
+/// PEARL's clustering of the J values (docs/algorithm.md §3.4): Ward linkage of the 1-D `values`, cut by
 /// `schedule` at [`effective_max_clusters`]`(n, max_clusters)`, labels into `labels[..n]`.
 /// Returns the cut; `steps[..n − 1]` holds the dendrogram.
 ///

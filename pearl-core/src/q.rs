@@ -4,7 +4,7 @@
 //! There is one Q value per APT node, indexed by [`ActionId`]: an abstract action belongs to
 //! exactly one abstract state, so the id names the pair (s̄, ā). Values of internal APT nodes and
 //! of the APTs of split states are kept but no longer used. All values start at 0
-//! (algorithm.md §1). Refinement carries values over (algorithm.md §3.6, reference
+//! (docs/algorithm.md §1). Refinement carries values over (docs/algorithm.md §3.6, reference
 //! `Abstraction.refine_abstract_state` / `refine_abstract_action`): a split state's children
 //! each get a full copy of its APTs with their Q values, and every sub-action of a bisected
 //! action starts with its parent's value.
@@ -339,7 +339,7 @@ impl<'a, V: Value> Abstraction<'a, V> {
     pub fn action_box(&self, a: ActionId) -> Option<ParamBox> {
         self.apts.param_box(a)
     }
-    /// Whether variable `var` of abstract state `leaf` can be cut (algorithm.md §1).
+    /// Whether variable `var` of abstract state `leaf` can be cut (docs/algorithm.md §1).
     pub fn is_refinable_var(&self, leaf: NodeId, var: usize) -> bool {
         self.tree.is_refinable_var(leaf, var)
     }
@@ -448,7 +448,7 @@ impl<'a, V: Value> Abstraction<'a, V> {
         self.q.get_mut(..n).unwrap_or_default()
     }
     /// max_ā Q(s̄, ā) over the abstract actions of `leaf` (0 when it has none, e.g. a
-    /// non-leaf). The bootstrap of the TD target (algorithm.md §2).
+    /// non-leaf). The bootstrap of the TD target (docs/algorithm.md §2).
     pub fn max_q(&self, leaf: NodeId) -> V {
         let mut best: Option<V> = None;
         for a in self.actions(leaf) {
@@ -460,7 +460,7 @@ impl<'a, V: Value> Abstraction<'a, V> {
         best.unwrap_or(V::ZERO)
     }
     /// The greedy abstract action of `leaf`: arg-max of Q, ties broken uniformly at random with
-    /// one draw from `rng` (algorithm.md §2; reference `Qtable.get_best_action`). `None` when
+    /// one draw from `rng` (docs/algorithm.md §2; reference `Qtable.get_best_action`). `None` when
     /// `leaf` is not a current abstract state.
     pub fn greedy(&self, leaf: NodeId, rng: &mut Pcg32) -> Option<ActionId> {
         let mut best: Option<V> = None;
@@ -481,7 +481,7 @@ impl<'a, V: Value> Abstraction<'a, V> {
             .nth(k as usize)
     }
     /// An exploratory abstract action of `leaf`: a label uniformly, then one of its abstract
-    /// actions uniformly (algorithm.md §2; reference `get_random_action`). Two draws from
+    /// actions uniformly (docs/algorithm.md §2; reference `get_random_action`). Two draws from
     /// `rng`. `None` when `leaf` is not a current abstract state.
     pub fn random_action(&self, leaf: NodeId, rng: &mut Pcg32) -> Option<ActionId> {
         if !self.tree.is_leaf(leaf) {
@@ -496,7 +496,7 @@ impl<'a, V: Value> Abstraction<'a, V> {
     // ---------------------------------------------------------------- refinement
 
     /// Uniform refinement of abstract state `leaf` on `vars` (see [`SpaCat::bisect`]): `2^m`
-    /// children, each with a full copy of `leaf`'s APTs and Q values (algorithm.md §3.3, §3.6).
+    /// children, each with a full copy of `leaf`'s APTs and Q values (docs/algorithm.md §3.3, §3.6).
     ///
     /// # Errors
     /// Those of [`SpaCat::bisect`], and [`RefineError::Full`]`(Actions)` when the copies do not
@@ -599,7 +599,7 @@ impl<'a, V: Value> Abstraction<'a, V> {
         Ok(children)
     }
 
-    /// Action refinement (algorithm.md §3.5): bisects abstract action `a` on every refinable
+    /// Action refinement (docs/algorithm.md §3.5): bisects abstract action `a` on every refinable
     /// parameter; every sub-action starts with `a`'s Q value (§3.6).
     ///
     /// # Errors
@@ -631,7 +631,7 @@ impl<'a, V: Value> Abstraction<'a, V> {
         Ok(children)
     }
 
-    /// The initial abstraction (algorithm.md §5; reference `initialize_abstraction`): for each
+    /// The initial abstraction (docs/algorithm.md §5; reference `initialize_abstraction`): for each
     /// round of `rounds`, every current abstract state is bisected on the round's variables that
     /// it can still cut (a round of more than [`MAX_AXIS_VARS`] variables is done as
     /// consecutive splits of at most that many, which gives the same partition); then every

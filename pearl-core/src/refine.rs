@@ -1,5 +1,5 @@
 //! Heterogeneity, selection of what to refine, and uniform (bisection) refinement
-//! (algorithm.md §3; paper "Learning Abstraction Trees", eq. 3, and Alg. 1 lines 12–20).
+//! (docs/algorithm.md §3; paper "Learning Abstraction Trees", eq. 3, and Alg. 1 lines 12–20).
 //!
 //! - [`heterogeneity`] H(s̄, ā) = β·SD\[δ(s̄, ā)\] + (1−β)·SD\[V̂(s_i)\]_{s_i ∈ s̄} (paper eq. 3);
 //!   H(s̄) = max_ā H(s̄, ā).
@@ -142,7 +142,7 @@ pub struct Selection {
     pub overflow: usize,
 }
 
-/// Ranks the abstract states and actions for refinement (algorithm.md §3.1–3.2).
+/// Ranks the abstract states and actions for refinement (docs/algorithm.md §3.1–3.2).
 ///
 /// States: every current abstract state with a refinable variable gets H(s̄) =
 /// max_ā H(s̄, ā); those with H > 0 are candidates; the top min(⌊f·count⌋, k_cap) are selected.
@@ -288,7 +288,7 @@ fn insert_best<T: Copy>(
     }
 }
 
-/// The variables a uniform refinement of `leaf` bisects (algorithm.md §3.3): the
+/// The variables a uniform refinement of `leaf` bisects (docs/algorithm.md §3.3): the
 /// `variables_to_split` refinable variables with the largest spread (SD of the visited
 /// concrete states), ties to the higher index, spread 0 excluded. Writes them into `out` in
 /// increasing index order and returns how many (0: nothing to split).

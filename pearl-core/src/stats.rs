@@ -1,6 +1,6 @@
 //! What refinement needs, in bounded memory.
 //!
-//! Gathered during the training episodes of one refinement interval (algorithm.md §2, paper
+//! Gathered during the training episodes of one refinement interval (docs/algorithm.md §2, paper
 //! Alg. 1 lines 8–11) and emptied after each refinement phase:
 //!
 //! - [`PairStats`]: per abstract action (an abstract action belongs to exactly one abstract
@@ -24,7 +24,7 @@
 //!   at its load limit is dropped and counted ([`IntervalStates::dropped`]).
 //! - [`ConcreteMemo`]: the reference's one-step "concrete" Q table Q_c(s, ā), keyed by the state
 //!   rounded to 5 decimals, as a fixed-capacity open-addressing table. A state it does not hold
-//!   reads as the abstract value Q̄(s̄, ā) (algorithm.md §2). When the probe window of a new key
+//!   reads as the abstract value Q̄(s̄, ā) (docs/algorithm.md §2). When the probe window of a new key
 //!   is full, the oldest-probed slot is overwritten (documented and tested).
 //!
 //! Standard deviations are population SDs (numpy's `np.std`, ddof = 0).

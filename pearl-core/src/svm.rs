@@ -5,7 +5,7 @@
 //! that became children are stored, so prediction is an arg-max over the node's children and
 //! every state reaches exactly one child.
 //!
-//! # Training (spec §3.4, paper "Learning flexible refinements")
+//! # Training (docs/algorithm.md §3.4, paper "Learning flexible refinements")
 //!
 //! [`train_linear`] follows the reference's `FlexibleRefinement.find_decision_boundaries`:
 //!
@@ -1193,7 +1193,7 @@ fn accuracy<S: AsRef<[f32]>>(
     right as f64 / rows.len().max(1) as f64
 }
 
-/// Trains the multi-class linear SVM of a flexible refinement (spec §3.4; see the
+/// Trains the multi-class linear SVM of a flexible refinement (docs/algorithm.md §3.4; see the
 /// [module docs](self)) on `rows` (states; variables `0..n_vars` are candidates) labelled by
 /// `labels` (cluster labels, any `u32`s, at most [`MAX_CLASSES`] distinct), into `out`.
 ///
@@ -1386,7 +1386,7 @@ fn normal(rng: &mut Pcg32) -> f64 {
     math::sqrt(-2.0 * math::ln(u1)) * math::cos(2.0 * PI * u2)
 }
 
-/// [`train_linear`] behind random Fourier features (the RBF-kernel option of spec §6): the same
+/// [`train_linear`] behind random Fourier features (the RBF-kernel option of docs/algorithm.md §6): the same
 /// normalisation, then `z(x) = √(2/D)·cos(W x + b)` with `W ~ N(0, 2γ I)` and `b ~ U(0, 2π)`
 /// drawn from `rng` (row by row of `W`, then `b`), then the same cross-validated one-vs-rest
 /// SVM on `z`. Cross-validation uses the same features (the reference cross-validates a linear

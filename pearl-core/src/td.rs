@@ -1,6 +1,6 @@
 //! TD(λ) with accumulating traces in a fixed-capacity trace set.
 //!
-//! On an abstract transition (s̄, ā, R̄, s̄') (algorithm.md §2; paper Alg. 1; reference
+//! On an abstract transition (s̄, ā, R̄, s̄') (docs/algorithm.md §2; paper Alg. 1; reference
 //! `AbstractTDlambdaAgent.update_qvalue`):
 //!
 //! 1. δ = R̄ + γ·max_ā' Q(s̄', ā') − Q(s̄, ā), or δ = R̄ − Q(s̄, ā) on a terminal step
@@ -49,7 +49,7 @@ impl<V: Value> TraceEntry<V> {
     };
 }
 
-/// The TD error δ (algorithm.md §2): `reward + γ·max_next − q_sa`, or `reward − q_sa` when
+/// The TD error δ (docs/algorithm.md §2): `reward + γ·max_next − q_sa`, or `reward − q_sa` when
 /// `terminal` (the target is R̄ on a terminal step).
 #[inline]
 pub fn td_error<V: Value>(reward: V, gamma: V, max_next: V, q_sa: V, terminal: bool) -> V {
@@ -163,7 +163,7 @@ impl<'a, V: Value> Traces<'a, V> {
     }
 
     /// Q(x) += α·δ·e(x) for every traced x (ids past `q` are skipped), then e(x) *= γλ; traces
-    /// that fall to `≤ threshold` are dropped (algorithm.md §2).
+    /// that fall to `≤ threshold` are dropped (docs/algorithm.md §2).
     pub fn update(&mut self, q: &mut [V], delta: V, alpha: V, gamma_lambda: V) {
         let ad = alpha.mul(delta);
         let mut i = 0;

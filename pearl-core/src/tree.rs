@@ -9,7 +9,7 @@
 //! - by a **classifier** ([`Node::Classifier`], flexible refinement): an index into the classifier
 //!   arena; the child is [`LinearClassifier::predict`]. Its children share the parent's box.
 //!
-//! # Interval semantics (algorithm.md §1)
+//! # Interval semantics (docs/algorithm.md §1)
 //!
 //! A box is `[lo, hi)` per variable — lower bound inclusive, upper exclusive — except where `hi` is
 //! the space's upper bound, which is inclusive. [`SpaCat::lookup`] first **clamps** every value to
@@ -179,7 +179,7 @@ impl Node {
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
 pub struct SplitRule {
-    /// A real interval is refinable while `hi − lo > min_width` (algorithm.md §1: 0.001).
+    /// A real interval is refinable while `hi − lo > min_width` (docs/algorithm.md §1: 0.001).
     pub min_width: f32,
     /// Where a real interval is cut.
     pub midpoint: Midpoint,
@@ -565,7 +565,7 @@ pub(crate) fn integer_range(lo: f32, hi: f32, closed: bool) -> (i64, i64) {
     (first, last)
 }
 
-/// The split value of one interval, or `None` if it is not refinable (algorithm.md §1).
+/// The split value of one interval, or `None` if it is not refinable (docs/algorithm.md §1).
 ///
 /// Integer intervals `{a..=b}` (`b ≥ a + 1`) split at `⌊(a+b)/2⌋ + 1`; real intervals wider than
 /// `min_width` split at the midpoint chosen by `rule` (strictly inside the interval).
@@ -1008,7 +1008,7 @@ impl<'a> SpaCat<'a> {
         }
     }
 
-    /// The leaf (abstract state) of state `s` (algorithm.md §1: every state maps to exactly one
+    /// The leaf (abstract state) of state `s` (docs/algorithm.md §1: every state maps to exactly one
     /// leaf).
     ///
     /// Each value is first clamped to the space's bounds (NaN to the lower bound; variables
@@ -1153,7 +1153,7 @@ impl<'a> SpaCat<'a> {
         Some(b)
     }
 
-    /// Whether variable `var` of leaf `id` can be cut (algorithm.md §1); `false` for a non-leaf
+    /// Whether variable `var` of leaf `id` can be cut (docs/algorithm.md §1); `false` for a non-leaf
     /// or an out-of-range variable.
     pub fn is_refinable_var(&self, id: NodeId, var: usize) -> bool {
         self.is_leaf(id)

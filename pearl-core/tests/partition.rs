@@ -1,6 +1,6 @@
 //! Property tests: after any sequence of random refinements (uniform bisections, linear
 //! classifier splits and RFF classifier splits) the SPA-CAT and the APTs still
-//! partition their spaces exactly (algorithm.md §1), values carry over (§3.6), and a refused
+//! partition their spaces exactly (docs/algorithm.md §1), values carry over (§3.6), and a refused
 //! refinement (full arena, unrefinable variable) leaves everything unchanged.
 //!
 //! Probe points sit exactly on the boundaries: at split values, one `f32`/`f64` step below

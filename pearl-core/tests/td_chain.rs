@@ -1,4 +1,4 @@
-//! TD(λ) (algorithm.md §2) on a 5-state deterministic chain, through the real abstraction.
+//! TD(λ) (docs/algorithm.md §2) on a 5-state deterministic chain, through the real abstraction.
 //!
 //! States 0..=4 (one integer variable, refined into 5 singleton leaves), one action without
 //! parameters that moves right; leaving state 4 pays 1 and ends the episode. Every episode

@@ -26,8 +26,9 @@ pub use pearl_core::apt::Sampling;
 pub use pearl_core::cluster::NamedSchedule;
 pub use pearl_core::refine::Dispersion;
 
-/// Arena capacities lent to pearl-core, allocated once per trial (style.md, "Capacity without a
-/// heap"). An exhausted arena stops refinement and is counted, never a crash.
+/// Arena capacities lent to pearl-core, allocated once per trial: pearl-core has no heap, so
+/// every arena has a fixed capacity chosen here. An exhausted arena stops refinement and is
+/// counted, never a crash.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Capacity {
@@ -42,7 +43,7 @@ pub struct Capacity {
 }
 
 /// Reference-compatibility switches: where the reference code differs from the paper
-/// (algorithm.md §6). The `paper-tables` presets take the paper's side, the `reference` ones the code's.
+/// (docs/algorithm.md §6). The `paper-tables` presets take the paper's side, the `reference` ones the code's.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Compat {

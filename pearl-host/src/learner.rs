@@ -140,7 +140,7 @@ impl<V: Value> OwnedStorage<V> {
     }
 }
 
-/// The learner-side facts of a domain that are not hyperparameters (algorithm.md §5): the
+/// The learner-side facts of a domain that are not hyperparameters (docs/algorithm.md §5): the
 /// initial split rounds and the initial action bisections.
 pub fn initial_abstraction(domain: Domain) -> (&'static [&'static [usize]], u8) {
     match domain {

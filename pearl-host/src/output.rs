@@ -318,7 +318,7 @@ pub fn read_evals(path: &Path) -> Result<Vec<EvalRecord>, HostError> {
 pub struct DoneRecord {
     /// The trial index.
     pub trial: u64,
-    /// Its seed (equal to the trial index, algorithm.md §4).
+    /// Its seed (equal to the trial index, docs/algorithm.md §4).
     pub seed: u64,
     /// Training episodes run.
     pub episodes: u32,

@@ -3,10 +3,10 @@
 //! `include_str!` so that `pearl` stands alone.
 //!
 //! - family `reference` (the default of `pearl train`): the values of the reference code's YAML
-//!   files (`yamls/<domain>_<variant>_0.yaml`) and the reference code's side of algorithm.md §6,
+//!   files (`yamls/<domain>_<variant>_0.yaml`) and the reference code's side of docs/algorithm.md §6,
 //!   the settings that reproduce the paper's results;
 //! - family `paper-tables`: the paper's tables 1 (flexible) and 2 (uniform) taken literally
-//!   (algorithm.md §5), the paper's side of every difference in algorithm.md §6. It was called
+//!   (docs/algorithm.md §5), the paper's side of every difference in docs/algorithm.md §6. It was called
 //!   `paper` before; that name is refused with a message naming the new one ([`parse_family`]).
 //!
 //! A run directory's `config.toml` holds the resolved configuration, not the family's name, so

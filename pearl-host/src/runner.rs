@@ -1,6 +1,7 @@
 //! Trials in parallel: seeds, progress, atomic files, resume, shards.
 //!
-//! Trial `k` has seed `k` (style.md "Host experiments": seeds are `start..start+n`). Only
+//! Trial `k` has seed `k` (an experiment of `n` trials from `start` uses the seeds
+//! `start..start+n`). Only
 //! `trial_fn(cfg, k)` decides trial `k`'s output, and each trial writes only its own directory,
 //! so the files do not depend on the thread count or on which trials run beside it. The summary
 //! is rebuilt at the end from every `done.json` in the directory, sorted by trial index.

@@ -1,7 +1,7 @@
 //! One trial: the interface between the host (runner, files, plots) and the learner.
 //!
 //! [`run_trial`] is the only place that decides a trial's output: given the configuration and
-//! the trial index (which is the seed, algorithm.md §4), it returns the same [`TrialOutput`]
+//! the trial index (which is the seed, docs/algorithm.md §4), it returns the same [`TrialOutput`]
 //! whatever runs beside it and on whichever thread.
 //!
 //! The learner is pearl-core's [`Agent`], on arenas from [`crate::learner`].
@@ -18,7 +18,7 @@ use crate::export::export_policy;
 use crate::learner::{Capacity, OwnedStorage, StorageSizes};
 use crate::model::ModelDump;
 
-/// One training episode (algorithm.md §4, "Per training episode").
+/// One training episode (docs/algorithm.md §4, "Per training episode").
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EpisodeRecord {
     /// 1-based training episode number.
@@ -37,7 +37,7 @@ pub struct EpisodeRecord {
     pub epsilon: f64,
 }
 
-/// One greedy evaluation (algorithm.md §4: every `eval_every` episodes, `eval_episodes` greedy
+/// One greedy evaluation (docs/algorithm.md §4: every `eval_every` episodes, `eval_episodes` greedy
 /// episodes with no learning).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EvalRecord {
@@ -239,7 +239,7 @@ pub fn with_agent<R>(
 
 /// Runs one trial; calls `progress` after every episode (and after every evaluation).
 ///
-/// The trial's seed is `trial` (algorithm.md §4: seed = trial index). Only `(cfg, trial)`
+/// The trial's seed is `trial` (docs/algorithm.md §4: seed = trial index). Only `(cfg, trial)`
 /// decides the output: every random draw comes from the trial's own PCG32 streams.
 ///
 /// # Errors

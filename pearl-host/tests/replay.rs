@@ -167,7 +167,7 @@ fn pinball_section7_trace_through_the_cli() {
 
 #[test]
 fn transport_steps_through_the_cli() {
-    // domains.md §7: fly(1) not near an airport, down×3, right(0.04) rejected, fly(1.7).
+    // docs/domains.md §7: fly(1) not near an airport, down×3, right(0.04) rejected, fly(1.7).
     let actions = "label,p0,p1\n4,1,\n1,0.05,\n1,0.05,\n1,0.05,\n3,0.04,\n4,1.7,\n";
     let out = replay("transport", actions, &["--no-noise", "--seed", "3"]);
     let rewards: Vec<f64> = out.rows[1..].iter().map(|r| r[5]).collect();

@@ -3,7 +3,7 @@
 //!
 //! A learned PEARL agent acts greedily by walking the SPA-CAT to its abstract state and drawing a
 //! concrete action from the arg-max abstract action's parameter box (paper Alg. 1, "act";
-//! algorithm.md §2 and §4; reference `Qtable.get_best_action` + `Abstraction.sample_action`).
+//! docs/algorithm.md §2 and §4; reference `Qtable.get_best_action` + `Abstraction.sample_action`).
 //! Only that is needed on a device: the SPA-CAT's splits and, per leaf, the label and parameter
 //! box of its greedy abstract action. The host exports exactly that (pearl-host's `export`
 //! module) in the blob format below; [`Policy::from_bytes`] checks every byte of it and then
