@@ -1,13 +1,19 @@
-//! The SPA-CAT arena: nodes (axis split, classifier split, leaf) and lookup as one walk.
+//! The SPA-CAT arena: nodes (axis split, linear-classifier split, RFF-classifier split, leaf)
+//! and lookup as one walk.
 //!
 //! The SPA-CAT (paper, "State and Action Abstractions") is a tree over the state space whose
-//! leaves are the abstract states. An internal node splits its region either
+//! leaves are the abstract states. An internal node splits its region in one of three ways:
 //!
 //! - by **axis bisection** ([`Node::Axis`], uniform refinement): `m ≤` [`MAX_AXIS_VARS`] chosen
 //!   variables are cut at their midpoints, giving `2^m` children stored contiguously; the child
-//!   index is the bit pattern "`s[vars[i]] ≥ mids[i]`" (bit `i` for the `i`-th split variable), or
-//! - by a **classifier** ([`Node::Classifier`], flexible refinement): an index into the classifier
-//!   arena; the child is [`LinearClassifier::predict`]. Its children share the parent's box.
+//!   index is the bit pattern "`s[vars[i]] ≥ mids[i]`" (bit `i` for the `i`-th split variable);
+//! - by a **linear classifier** ([`Node::Classifier`], flexible refinement with the linear SVM):
+//!   an index into the classifier arena; the child is [`LinearClassifier::predict`];
+//! - by an **RFF classifier** ([`Node::Rff`], flexible refinement with `Kernel::Rff`): an index
+//!   into the RFF arena the tree is lent; the child is the prediction of the linear SVM on the
+//!   state's random Fourier features.
+//!
+//! A classifier split's children share the parent's box.
 //!
 //! # Interval semantics (docs/algorithm.md §1)
 //!

@@ -1,18 +1,39 @@
 //! # pearl-host
 //!
-//! The desktop side of pearl: the `pearl` command line, experiments, files and plots.
+//! The desktop side of pearl: the `pearl` command line, experiments, files and plots. Its
+//! modules, by layer (each a flat file; see the end for why):
 //!
-//! - [`cli`]: the clap `Args` of every command.
-//! - [`config`]: the experiment [`config::Config`], overrides and validation; [`presets`]: the
-//!   embedded `pearl-host/presets/<family>/<domain>_<variant>.toml` files.
-//! - [`trial`]: the interface to the learner, `run_trial(cfg, trial, progress)`.
-//! - [`runner`]: trials in parallel (rayon), progress bar, resume, shards.
-//! - [`output`]: the files of a run directory, the summary, merging shard directories.
-//! - [`plot`]: learning-curve figures (plotters with an embedded font).
-//! - [`compact`]: the compact per-trial copy of run directories that the report is made from;
-//!   [`stats`]: the Wilcoxon signed-rank test of the report's paired comparisons.
-//! - one module per command: [`train`], [`plot`], [`summary`].
+//! **The learner on the host**
+//! - [`config`]: the experiment [`config::Config`] (pearl-core's and the envs' types used
+//!   directly), overrides and validation; [`presets`]: the embedded
+//!   `pearl-host/presets/<family>/<domain>_<variant>.toml` files.
+//! - [`trial`]: one trial, `run_trial(cfg, trial, progress)`, and the configuration's
+//!   [`pearl_core::agent::StorageSizes`]; [`learner`]: the heap-owned arenas lent to the agent.
+//! - [`runner`]: trials in parallel (rayon), the progress bar, resume, shards.
+//!
+//! **The files of a run directory**
+//! - [`output`]: `config.toml`, `episodes.csv`, `eval.csv`, `done.json`, the summary, merging
+//!   shard directories; [`summary`]: `summary.json` and the printed summary.
+//! - [`model`]: `model.bin`, the learned model and resumable checkpoint (format, validation);
+//!   [`export`]: `policy.bin` and `pearl export` / `pearl resume`.
+//! - [`compact`]: the compact per-trial copy the committed reports are made from.
+//!
+//! **Figures and reports**
+//! - [`plot`]: learning curves (plotters, embedded font); [`map`]: a trial's abstract states
+//!   over a 2-D domain map; [`tree_dot`]: the SPA-CAT and APTs as Graphviz DOT.
+//! - [`report`]: the results report beside the paper's numbers; [`stats`]: its Wilcoxon
+//!   signed-rank test.
+//!
+//! **The other commands**
+//! - [`cli`]: the clap `Args` of every command; [`train`]: `pearl train`; [`bench`](mod@bench): timed
+//!   trials; [`replay`]: a fixed action sequence through a domain; [`rollout`]: greedy episodes
+//!   of a policy blob, as the firmware runs them.
 //! - [`error`]: [`error::HostError`], whose messages name the file, line, key or value at fault.
+//!
+//! Why flat: every module is part of the crate's public API (the examples, the integration
+//! tests and the fuzz targets use `pearl_host::<module>` paths), the layers above are documented
+//! here and in the README's layout section, and no module is large enough to need sub-modules of
+//! its own; folders would only lengthen the paths.
 
 pub mod bench;
 pub mod cli;
