@@ -7,13 +7,15 @@
 //!
 //! - [`env`](mod@env): the [`env::Env`] trait a domain implements (reset, step, spaces).
 //! - [`space`]: state variables and action parameters, their kinds and bounds; [`space::Action`].
-//! - [`tree`]: the SPA-CAT, a tree over the state space whose leaves are abstract states.
+//! - [`tree`]: the SPA-CAT, a tree over the state space whose leaves are abstract states (files:
+//!   the arena and lookup in `mod.rs`, `node`, `region`, `split`, `restore`).
 //! - [`apt`]: the action parameter trees each abstract state owns, one per action label.
 //! - [`q`]: the Q-table over (abstract state, abstract action).
 //! - [`td`]: TD(λ) with accumulating traces.
 //! - [`stats`]: the statistics refinement needs, in bounded memory.
 //! - [`refine`]: heterogeneity, selection, uniform refinement.
-//! - [`cluster`], [`svm`]: the small learners of flexible refinement.
+//! - [`cluster`], [`svm`]: the small learners of flexible refinement (svm files: `model`,
+//!   `config`, `error`, `classes`, `solver`, `cv`, `train`, `rff`).
 //! - [`agent`]: the PEARL loop (paper Alg. 1): acting, learning, refinement phases, greedy
 //!   evaluation, and the resumable state at a refinement boundary.
 //! - [`policy`]: the deployable greedy policy: a validated, zero-copy reader of exported blobs,

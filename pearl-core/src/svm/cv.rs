@@ -3,7 +3,7 @@
 //! `C` and the class weights.
 
 use super::classes::Classes;
-use super::solver::{fit_ovr, row};
+use super::solver::{FitParams, Matrix, fit_ovr, row};
 use super::{MAX_CLASSES, SolveOutcome, SvmConfig, SvmError, SvmScratch};
 use crate::rng::Pcg32;
 
@@ -132,6 +132,7 @@ pub(super) fn select_and_fit(
     rng: &mut Pcg32,
     mut store: impl FnMut(usize, &[f64], f64),
 ) -> CoreFit {
+    let m = Matrix { x, dim };
     let n = sc.len();
     let k = classes.k;
     let n_splits = usize::from(cfg.max_folds).min(classes.min_count() as usize);
@@ -156,34 +157,29 @@ pub(super) fn select_and_fit(
                     e.best = f32::NEG_INFINITY;
                     e.pred = 0;
                 }
-                let o = fit_ovr(
-                    x,
-                    dim,
-                    sc,
-                    k,
-                    Some(f),
+                let params = FitParams {
+                    hold_out: Some(f),
                     c,
-                    &cv_w,
+                    class_w: &cv_w,
                     cfg,
-                    rng,
-                    |class, w, b, sc| {
-                        for (i, e) in sc.iter_mut().enumerate() {
-                            if e.fold != f {
-                                continue;
-                            }
-                            let mut s = b;
-                            for (&wj, &xj) in w.iter().zip(row(x, dim, i)) {
-                                s += wj * f64::from(xj);
-                            }
-                            // Arg-max in class order, first on ties, NaN never wins (as `predict`).
-                            let s = s as f32;
-                            if s > e.best {
-                                e.best = s;
-                                e.pred = class as u8;
-                            }
+                };
+                let o = fit_ovr(m, sc, k, &params, rng, |class, w, b, sc| {
+                    for (i, e) in sc.iter_mut().enumerate() {
+                        if e.fold != f {
+                            continue;
                         }
-                    },
-                );
+                        let mut s = b;
+                        for (&wj, &xj) in w.iter().zip(row(x, dim, i)) {
+                            s += wj * f64::from(xj);
+                        }
+                        // Arg-max in class order, first on ties, NaN never wins (as `predict`).
+                        let s = s as f32;
+                        if s > e.best {
+                            e.best = s;
+                            e.pred = class as u8;
+                        }
+                    }
+                });
                 if o == SolveOutcome::IterationCap {
                     fit.cv_capped += 1;
                 }
@@ -215,17 +211,12 @@ pub(super) fn select_and_fit(
     for e in sc.iter_mut() {
         e.fold = u8::MAX;
     }
-    fit.outcome = fit_ovr(
-        x,
-        dim,
-        sc,
-        k,
-        None,
-        fit.c,
-        &final_w,
+    let params = FitParams {
+        hold_out: None,
+        c: fit.c,
+        class_w: &final_w,
         cfg,
-        rng,
-        |c, w, b, _| store(c, w, b),
-    );
+    };
+    fit.outcome = fit_ovr(m, sc, k, &params, rng, |c, w, b, _| store(c, w, b));
     fit
 }

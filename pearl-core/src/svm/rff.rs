@@ -4,7 +4,7 @@
 use core::f64::consts::PI;
 
 use super::model::normalise;
-use super::train::{fit_normalisation, fit_on_features, prepare};
+use super::train::{Inputs, fit_normalisation, fit_on_features, prepare};
 #[cfg(doc)]
 use super::train_linear;
 use super::{MAX_RFF, RffClassifier, SvmConfig, SvmError, SvmScratch, TrainReport};
@@ -65,19 +65,21 @@ pub fn train_rff<S: AsRef<[f32]>>(
     out: &mut RffClassifier,
 ) -> Result<TrainReport, SvmError> {
     *out = RffClassifier::EMPTY;
-    let result = train_rff_inner(rows, n_vars, labels, cfg, rff, scratch, features, rng, out);
+    let inputs = Inputs {
+        rows,
+        n_vars,
+        labels,
+        cfg,
+    };
+    let result = train_rff_inner(&inputs, rff, scratch, features, rng, out);
     if result.is_err() {
         *out = RffClassifier::EMPTY;
     }
     result
 }
 
-#[allow(clippy::too_many_arguments)]
 pub(super) fn train_rff_inner<S: AsRef<[f32]>>(
-    rows: &[S],
-    n_vars: usize,
-    labels: &[u32],
-    cfg: &SvmConfig,
+    inputs: &Inputs<'_, S>,
     rff: &RffConfig,
     scratch: &mut [SvmScratch],
     features: &mut [f32],
@@ -93,7 +95,8 @@ pub(super) fn train_rff_inner<S: AsRef<[f32]>>(
     {
         return Err(SvmError::InvalidConfig);
     }
-    let (sc, classes) = prepare(rows, labels, cfg, scratch)?;
+    let (rows, n_vars) = (inputs.rows, inputs.n_vars);
+    let prep = prepare(inputs, scratch)?;
     let nf = fit_normalisation(rows, n_vars, &mut out.vars, &mut out.offset, &mut out.scale)?;
     out.n_features = nf;
     let gamma = match rff.gamma {
@@ -129,7 +132,5 @@ pub(super) fn train_rff_inner<S: AsRef<[f32]>>(
         *b = (2.0 * PI * rng.next_f64()) as f32;
     }
     out.n_components = d as u8;
-    fit_on_features(
-        rows, labels, d, sc, &classes, cfg, features, rng, out, gamma,
-    )
+    fit_on_features(inputs, prep, d, features, rng, out, gamma)
 }

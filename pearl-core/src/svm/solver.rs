@@ -98,23 +98,48 @@ pub(super) struct Coord {
     class: u8,
 }
 
+/// The feature matrix the solver reads: one row of `dim` features per sample, row-major.
+#[derive(Clone, Copy)]
+pub(super) struct Matrix<'x> {
+    /// The features, `samples × dim`.
+    pub(super) x: &'x [f32],
+    /// Features per sample.
+    pub(super) dim: usize,
+}
+
+/// What one fit's binary problems share: the fold left out (`None`: the final fit on every
+/// sample), `C`, the class weights (`C_i = c · class_w[class_i]`) and the configuration.
+#[derive(Clone, Copy)]
+pub(super) struct FitParams<'a> {
+    /// Samples whose fold is this one are left out.
+    pub(super) hold_out: Option<u8>,
+    /// The regularisation constant `C`.
+    pub(super) c: f64,
+    /// Per dense class: its weight.
+    pub(super) class_w: &'a [f64; MAX_CLASSES],
+    /// Bias feature, iteration cap and tolerance.
+    pub(super) cfg: &'a SvmConfig,
+}
+
 /// One binary L1-hinge SVM by dual coordinate descent with shrinking (liblinear
 /// `solve_l2r_l1l2_svc`, Hsieh et al. 2008 alg. 1): samples in class `positive` are `+1`, the
 /// rest `−1`; samples whose fold is `hold_out` are left out; `C_i = c · class_w[class_i]`.
-#[allow(clippy::too_many_arguments)]
 pub(super) fn solve_binary(
-    x: &[f32],
-    dim: usize,
+    m: Matrix<'_>,
     sc: &mut [SvmScratch],
-    hold_out: Option<u8>,
+    fit: &FitParams<'_>,
     positive: u8,
-    c: f64,
-    class_w: &[f64; MAX_CLASSES],
-    cfg: &SvmConfig,
     rng: &mut Pcg32,
     w: &mut [f64; MAX_DIM],
     wb: &mut f64,
 ) -> SolveOutcome {
+    let Matrix { x, dim } = m;
+    let FitParams {
+        hold_out,
+        c,
+        class_w,
+        cfg,
+    } = *fit;
     let bias = cfg.bias;
     *w = [0.0; MAX_DIM];
     *wb = 0.0;
@@ -257,26 +282,21 @@ pub(super) fn solve_binary(
 /// Trains the one-vs-rest problems for classes `0..k` (one problem when `k == 2`: class 1 is
 /// the positive side and class 0 gets the negated weights) and hands each class's
 /// `(w, w_B · B)` to `store`, classes in increasing order. Returns the worst outcome.
-#[allow(clippy::too_many_arguments)]
 pub(super) fn fit_ovr(
-    x: &[f32],
-    dim: usize,
+    m: Matrix<'_>,
     sc: &mut [SvmScratch],
     k: usize,
-    hold_out: Option<u8>,
-    c: f64,
-    class_w: &[f64; MAX_CLASSES],
-    cfg: &SvmConfig,
+    fit: &FitParams<'_>,
     rng: &mut Pcg32,
     mut store: impl FnMut(usize, &[f64], f64, &mut [SvmScratch]),
 ) -> SolveOutcome {
+    let dim = m.dim;
+    let cfg = fit.cfg;
     let mut w = [0.0f64; MAX_DIM];
     let mut wb = 0.0f64;
     let mut outcome = SolveOutcome::Converged { iterations: 0 };
     if k == 2 {
-        let o = solve_binary(
-            x, dim, sc, hold_out, 1, c, class_w, cfg, rng, &mut w, &mut wb,
-        );
+        let o = solve_binary(m, sc, fit, 1, rng, &mut w, &mut wb);
         outcome = outcome.worst(o);
         let bias = wb * cfg.bias;
         let mut neg = [0.0f64; MAX_DIM];
@@ -287,19 +307,7 @@ pub(super) fn fit_ovr(
         store(1, w.get(..dim).unwrap_or(&[]), bias, sc);
     } else {
         for class in 0..k {
-            let o = solve_binary(
-                x,
-                dim,
-                sc,
-                hold_out,
-                class as u8,
-                c,
-                class_w,
-                cfg,
-                rng,
-                &mut w,
-                &mut wb,
-            );
+            let o = solve_binary(m, sc, fit, class as u8, rng, &mut w, &mut wb);
             outcome = outcome.worst(o);
             store(class, w.get(..dim).unwrap_or(&[]), wb * cfg.bias, sc);
         }

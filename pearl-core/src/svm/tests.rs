@@ -4,7 +4,7 @@ use core::f64::consts::PI;
 
 use super::classes::Classes;
 use super::rff::normal;
-use super::solver::{fit_ovr, score};
+use super::solver::{FitParams, Matrix, fit_ovr, score};
 use super::train::fit_normalisation;
 use super::*;
 use crate::math;
@@ -145,23 +145,19 @@ fn cv_accuracy_matches_an_independent_recomputation() {
         for (gi, &c) in C_GRID.iter().enumerate() {
             let mut clf = norm.clone();
             clf.n_classes = 3;
-            fit_ovr(
-                &x,
-                2,
-                &mut sc,
-                3,
-                Some(f),
+            let params = FitParams {
+                hold_out: Some(f),
                 c,
-                &ones,
-                &cfg,
-                &mut rng,
-                |k, w, b, _| {
-                    for (o, &v) in clf.weights[k].iter_mut().zip(w) {
-                        *o = v as f32;
-                    }
-                    clf.bias[k] = b as f32;
-                },
-            );
+                class_w: &ones,
+                cfg: &cfg,
+            };
+            let m = Matrix { x: &x, dim: 2 };
+            fit_ovr(m, &mut sc, 3, &params, &mut rng, |k, w, b, _| {
+                for (o, &v) in clf.weights[k].iter_mut().zip(w) {
+                    *o = v as f32;
+                }
+                clf.bias[k] = b as f32;
+            });
             let (mut right, mut total) = (0, 0);
             for i in (0..n).filter(|&i| folds[i] == f) {
                 total += 1;

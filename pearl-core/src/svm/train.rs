@@ -205,49 +205,66 @@ pub fn train_linear<S: AsRef<[f32]>>(
     out: &mut LinearClassifier,
 ) -> Result<TrainReport, SvmError> {
     *out = LinearClassifier::EMPTY;
-    let result = train_linear_inner(rows, n_vars, labels, cfg, scratch, features, rng, out);
+    let inputs = Inputs {
+        rows,
+        n_vars,
+        labels,
+        cfg,
+    };
+    let result = train_linear_inner(&inputs, scratch, features, rng, out);
     if result.is_err() {
         *out = LinearClassifier::EMPTY;
     }
     result
 }
 
-#[allow(clippy::too_many_arguments)]
+/// The training inputs both trainers take (the public functions' first arguments, together).
+pub(super) struct Inputs<'a, S> {
+    /// The states.
+    pub(super) rows: &'a [S],
+    /// Variables `0..n_vars` of each state are candidate features.
+    pub(super) n_vars: usize,
+    /// One label per state.
+    pub(super) labels: &'a [u32],
+    /// The training configuration.
+    pub(super) cfg: &'a SvmConfig,
+}
+
+/// What [`prepare`] hands on: the used scratch entries, each reset and holding its sample's
+/// dense class, and the classes.
+pub(super) struct Prepared<'s> {
+    /// `scratch[..rows.len()]`.
+    pub(super) sc: &'s mut [SvmScratch],
+    /// The distinct labels.
+    pub(super) classes: Classes,
+}
+
 pub(super) fn train_linear_inner<S: AsRef<[f32]>>(
-    rows: &[S],
-    n_vars: usize,
-    labels: &[u32],
-    cfg: &SvmConfig,
+    inputs: &Inputs<'_, S>,
     scratch: &mut [SvmScratch],
     features: &mut [f32],
     rng: &mut Pcg32,
     out: &mut LinearClassifier,
 ) -> Result<TrainReport, SvmError> {
-    let (sc, classes) = prepare(rows, labels, cfg, scratch)?;
-    let nf = fit_normalisation(rows, n_vars, &mut out.vars, &mut out.offset, &mut out.scale)?;
+    let prep = prepare(inputs, scratch)?;
+    let nf = fit_normalisation(
+        inputs.rows,
+        inputs.n_vars,
+        &mut out.vars,
+        &mut out.offset,
+        &mut out.scale,
+    )?;
     out.n_features = nf;
-    fit_on_features(
-        rows,
-        labels,
-        usize::from(nf),
-        sc,
-        &classes,
-        cfg,
-        features,
-        rng,
-        out,
-        0.0,
-    )
+    fit_on_features(inputs, prep, usize::from(nf), features, rng, out, 0.0)
 }
 
 /// The first steps of both trainers: checks the inputs and returns the used scratch entries,
 /// each reset and holding its sample's dense class, with the classes.
 pub(super) fn prepare<'s, S: AsRef<[f32]>>(
-    rows: &[S],
-    labels: &[u32],
-    cfg: &SvmConfig,
+    inputs: &Inputs<'_, S>,
     scratch: &'s mut [SvmScratch],
-) -> Result<(&'s mut [SvmScratch], Classes), SvmError> {
+) -> Result<Prepared<'s>, SvmError> {
+    let (rows, labels, cfg) = (inputs.rows, inputs.labels, inputs.cfg);
     let n = check_inputs(rows, labels, cfg, scratch.len())?;
     let sc = scratch.get_mut(..n).ok_or(SvmError::Internal)?;
     let classes = Classes::new(labels)?;
@@ -255,7 +272,7 @@ pub(super) fn prepare<'s, S: AsRef<[f32]>>(
         *e = SvmScratch::EMPTY;
         e.class = classes.dense(l);
     }
-    Ok((sc, classes))
+    Ok(Prepared { sc, classes })
 }
 
 /// What the shared end of training needs of a classifier whose input map is already set: its
@@ -305,19 +322,18 @@ impl Trainable<MAX_RFF> for RffClassifier {
 /// The shared end of both trainers: maps every row to its `dim` features in `features`, runs
 /// the cross-validated one-vs-rest fit into `out`'s weights, drops the classes no training row
 /// is predicted as, and reports (`gamma` as given).
-#[allow(clippy::too_many_arguments)]
 pub(super) fn fit_on_features<S: AsRef<[f32]>, const W: usize, C: Trainable<W>>(
-    rows: &[S],
-    labels: &[u32],
+    inputs: &Inputs<'_, S>,
+    prep: Prepared<'_>,
     dim: usize,
-    sc: &mut [SvmScratch],
-    classes: &Classes,
-    cfg: &SvmConfig,
     features: &mut [f32],
     rng: &mut Pcg32,
     out: &mut C,
     gamma: f64,
 ) -> Result<TrainReport, SvmError> {
+    let (rows, labels, cfg) = (inputs.rows, inputs.labels, inputs.cfg);
+    let Prepared { sc, classes } = prep;
+    let classes = &classes;
     let got = features.len();
     let needed = sc
         .len()
