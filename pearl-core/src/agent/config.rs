@@ -1,0 +1,275 @@
+//! The agent's configuration: [`AgentConfig`] (paper tables 1–2; docs/algorithm.md §5) and the
+//! enums of its choices.
+
+use crate::apt::Sampling;
+use crate::cluster::ThresholdSchedule;
+use crate::refine::Dispersion;
+
+/// Which refinement paradigm splits abstract states.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+pub enum Variant {
+    /// Bisection of the variables of largest spread (PEARL-uniform).
+    Uniform,
+    /// Clustering plus a linear SVM boundary (PEARL-flexible).
+    Flexible,
+}
+
+impl Variant {
+    /// Both variants.
+    pub const ALL: [Variant; 2] = [Variant::Uniform, Variant::Flexible];
+
+    /// The name used in files, presets and on the command line (the serde and clap name).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Variant::Uniform => "uniform",
+            Variant::Flexible => "flexible",
+        }
+    }
+}
+
+impl core::fmt::Display for Variant {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The β schedule of the heterogeneity (docs/algorithm.md §3.7).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+pub enum BetaMode {
+    /// β annealed from `beta_start` by `beta_decay` per phase down to `beta_min` (default).
+    TdToV,
+    /// β = 1 always: TD-error dispersion only.
+    Td,
+    /// β = 0 always: value dispersion only.
+    V,
+}
+
+/// The discount applied to the bootstrap after a k-step abstract action.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum Bootstrap {
+    /// γ, whatever k (paper and reference; default).
+    Gamma,
+    /// γ^k (semi-MDP).
+    GammaK,
+}
+
+/// The classifier of flexible refinement (docs/algorithm.md §6, "SVM kernel on Pinball").
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum Kernel {
+    /// A linear SVM on the normalised state variables (default).
+    Linear,
+    /// Random Fourier features (32, γ = sklearn's "scale") followed by the linear SVM, which
+    /// approximates the RBF kernel the paper uses on Pinball.
+    Rff,
+}
+
+/// What flexible refinement clusters (docs/algorithm.md §3.4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum ClusterValue {
+    /// J(s) = β·δ̂(s) + (1−β)·V̂(s) (paper eq. 4; default).
+    Paper,
+    /// δ̂(s) only (the reference).
+    TdOnly,
+}
+
+/// Where a flexible split's points come from (docs/algorithm.md §3.4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum ClusterPoints {
+    /// pearl's own (default): the state's reservoir of [`crate::stats::Sample`]s
+    /// ([`crate::stats::SamplePool`]), one per sampled visit, each with its own δ̂ and V̂; a
+    /// state visited twice can appear twice.
+    #[default]
+    Reservoir,
+    /// The reference's (`Abstraction.find_flexible_refinement`) and the paper's "the concrete
+    /// states contained within s̄": every distinct concrete state visited in the interval under
+    /// ā*, once, with the mean of its δ̂ (and of its V̂) over its visits
+    /// ([`crate::stats::IntervalStates`]). Needs [`AgentStorage::interval_states`].
+    IntervalStates,
+}
+
+impl ClusterPoints {
+    /// `true` for the default ([`ClusterPoints::Reservoir`]).
+    pub fn is_default(&self) -> bool {
+        *self == ClusterPoints::Reservoir
+    }
+}
+
+/// How the concrete one-step Q table Q_c(s, ā) behind δ̂ and V̂ (paper eq. 2) is kept.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum ConcreteQ {
+    /// pearl's own (default): entries keyed by the state and the abstract action's slot; an
+    /// entry not held reads as the abstract value Q̄(s̄, ā) of the interval's snapshot; δ̂ is
+    /// taken against the live table, updated by the steps before it.
+    #[default]
+    Live,
+    /// The reference's (`AbstractTDlambdaAgent.add_measure_to_concrete_tderror`): entries keyed
+    /// by the state and the abstract action's label and parameter box (so they survive a split
+    /// of the abstract state, whose children copy the parent's boxes); an entry not held reads
+    /// as 0, the reference's initial value; δ̂ and V̂ are taken against a copy of the table
+    /// frozen at the start of the refinement interval (`_frozen_qtable_s_absa`), while the live
+    /// table goes on learning. Needs [`AgentStorage::memo_frozen`] as long as the memo.
+    Frozen,
+}
+
+/// What the agent does with a NaN or infinite reward or observation value from the environment.
+///
+/// Whatever the choice, a *finite* reward or observation value beyond ±[`f32::MAX`] (the `f32`
+/// range, about 3.4e38) is saturated to it and counted in [`InputCounts::saturated`], and the
+/// TD arithmetic saturates at the value type's range ([`Value`]), counted in
+/// [`InputCounts::saturated_updates`]; so the learner never holds an infinite or NaN Q value.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum NonFinite {
+    /// The episode stops and the call returns an [`EnvFault`] naming the episode, the step and
+    /// the value (default).
+    #[default]
+    Error,
+    /// The value is clamped (±∞ to ±[`f32::MAX`], NaN to 0) and counted in
+    /// [`InputCounts::nonfinite`].
+    Clamp,
+}
+
+impl NonFinite {
+    /// `true` for the default ([`NonFinite::Error`]).
+    pub fn is_default(&self) -> bool {
+        *self == NonFinite::Error
+    }
+}
+
+/// The agent's hyperparameters (paper tables 1–2; docs/algorithm.md §5). Build with
+/// [`AgentConfig::new`] and change fields.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[non_exhaustive]
+pub struct AgentConfig {
+    /// Step size α.
+    pub alpha: f64,
+    /// Discount γ.
+    pub gamma: f64,
+    /// Trace decay λ.
+    pub lambda: f64,
+    /// ε at the first episode.
+    pub epsilon_start: f64,
+    /// ε ← max(ε·decay, ε_min) after every training episode.
+    pub epsilon_decay: f64,
+    /// Floor of ε.
+    pub epsilon_min: f64,
+    /// Most primitive steps in an episode (the learner's `h`).
+    pub horizon: u32,
+    /// Episodes between refinement phases.
+    pub n_refine: u32,
+    /// Episodes between greedy evaluations.
+    pub eval_every: u32,
+    /// Greedy episodes per evaluation.
+    pub eval_episodes: u32,
+    /// β at the start.
+    pub beta_start: f64,
+    /// β decrease per refinement phase.
+    pub beta_decay: f64,
+    /// Floor of β.
+    pub beta_min: f64,
+    /// The β schedule.
+    pub beta_mode: BetaMode,
+    /// Most states refined per phase.
+    pub k_cap: u32,
+    /// Most abstract actions refined per phase.
+    pub k_cap_actions: u32,
+    /// Variables a uniform state refinement bisects.
+    pub variables_to_split: u8,
+    /// Uniform or flexible state refinement.
+    pub variant: Variant,
+    /// Most clusters of a flexible split.
+    pub max_clusters: u8,
+    /// How concrete parameters are drawn from an abstract action.
+    pub sampling: Sampling,
+    /// Treat an episode cut by the horizon (`truncated`) as terminal in the TD target, as the
+    /// reference does (default `true`).
+    pub timeout_terminal: bool,
+    /// Bootstrap discount after a k-step abstract action.
+    pub bootstrap: Bootstrap,
+    /// TD-error dispersion measure.
+    pub td_dispersion: Dispersion,
+    /// Value dispersion measure.
+    pub value_dispersion: Dispersion,
+    /// What a flexible split clusters.
+    pub cluster_value: ClusterValue,
+    /// Which points a flexible split clusters (default [`ClusterPoints::Reservoir`]).
+    pub cluster_points: ClusterPoints,
+    /// Refine abstract actions too (default `true`).
+    pub refine_actions: bool,
+    /// A real interval stays refinable while wider than this (docs/algorithm.md §1: 0.001).
+    pub min_width: f64,
+    /// The classifier of flexible splits.
+    pub kernel: Kernel,
+    /// Merge clusters whose J centroids are closer than [`crate::cluster::MERGE_THRESHOLD`]
+    /// (and down to `max_clusters`) before the SVM, as the reference does (default `false`).
+    pub merge_close_clusters: bool,
+    /// The distance-threshold schedule of the Ward cut (default [`ThresholdSchedule::EXACT`];
+    /// the reference's is [`ThresholdSchedule::REFERENCE`]).
+    pub threshold_schedule: ThresholdSchedule,
+    /// How the concrete Q table behind δ̂ is kept (default [`ConcreteQ::Live`]).
+    pub concrete_q: ConcreteQ,
+    /// What a NaN or infinite reward or observation from the environment does (default
+    /// [`NonFinite::Error`]).
+    pub nonfinite: NonFinite,
+}
+
+impl AgentConfig {
+    /// The paper's shared defaults with the given α, γ, λ and ε decay: ε 1 → 0.05,
+    /// n_refine 100, evaluations of 100 episodes every 100, β 1 → 0.15 by 0.02, uniform, k caps
+    /// 5/5, 2 variables per split, 3 clusters, uniform parameter draws, horizon 400.
+    pub const fn new(alpha: f64, gamma: f64, lambda: f64, epsilon_decay: f64) -> Self {
+        AgentConfig {
+            alpha,
+            gamma,
+            lambda,
+            epsilon_start: 1.0,
+            epsilon_decay,
+            epsilon_min: 0.05,
+            horizon: 400,
+            n_refine: 100,
+            eval_every: 100,
+            eval_episodes: 100,
+            beta_start: 1.0,
+            beta_decay: 0.02,
+            beta_min: 0.15,
+            beta_mode: BetaMode::TdToV,
+            k_cap: 5,
+            k_cap_actions: 5,
+            variables_to_split: 2,
+            variant: Variant::Uniform,
+            max_clusters: 3,
+            sampling: Sampling::Uniform,
+            timeout_terminal: true,
+            bootstrap: Bootstrap::Gamma,
+            td_dispersion: Dispersion::Sd,
+            value_dispersion: Dispersion::Sd,
+            cluster_value: ClusterValue::Paper,
+            cluster_points: ClusterPoints::Reservoir,
+            refine_actions: true,
+            min_width: 0.001,
+            kernel: Kernel::Linear,
+            merge_close_clusters: false,
+            threshold_schedule: ThresholdSchedule::EXACT,
+            concrete_q: ConcreteQ::Live,
+            nonfinite: NonFinite::Error,
+        }
+    }
+}

@@ -1,0 +1,983 @@
+//! The PEARL loop (paper Alg. 1; docs/algorithm.md §2–4): act, execute an abstract action until the
+//! abstract state changes, learn with TD(λ), gather statistics, refine every `n_refine`
+//! episodes, evaluate greedily.
+//!
+//! The [`Agent`] owns nothing but borrowed arenas ([`AgentStorage`]), its configuration and its
+//! generators, so it runs on a device as well as on the host. A trial is
+//!
+//! ```text
+//! for episode in 1..=E:
+//!     train_episode            (ε-greedy, TD(λ), statistics; ε decays)
+//!     if episode % eval_every == 0:  evaluate (100 greedy episodes, own streams, no learning)
+//!     if episode % n_refine == 0 and episode < E:  refine (β decays, statistics cleared)
+//! ```
+//!
+//! which [`Agent::run`] performs; the host calls the same three methods itself to time them.
+//!
+//! Random streams (all [`Pcg32`], seeded from the trial's seed by [`Streams::new`]): the
+//! policy and parameter draws of training, the environment during training, the statistics'
+//! reservoir sampling, and — never touching the others — the policy and the environment of
+//! evaluation. So an evaluation does not change what training does next.
+
+mod config;
+mod flexible;
+mod report;
+mod storage;
+#[cfg(test)]
+mod tests;
+
+pub use config::{
+    AgentConfig, BetaMode, Bootstrap, ClusterPoints, ClusterValue, ConcreteQ, Kernel, NonFinite,
+    Variant,
+};
+pub use report::{
+    AgentState, EnvFault, EpisodeStats, EvalStats, Event, FaultPhase, FaultSource, FlexReport,
+    InputCounts, PointCounts, RefineReport, Streams,
+};
+use storage::check_stat_sizes;
+pub use storage::{
+    AgentError, AgentStorage, Capacity, FEATURES_PER_SAMPLE, FlexStorage, StorageSizes,
+};
+
+use crate::apt::ActionId;
+use crate::env::Env;
+use crate::math::{self, Value};
+use crate::q::Abstraction;
+use crate::refine::{self, ActionCandidate, SelectConfig, StateCandidate};
+use crate::rng::Pcg32;
+use crate::space::MAX_STATE_VARS;
+use crate::stats::{
+    ConcreteMemo, IntervalStates, LeafStats, MemoSlot, PairStats, Sample, SamplePool,
+    reference_concrete_step, state_key,
+};
+use crate::svm::{LinearClassifier, RffClassifier};
+use crate::td::Traces;
+use crate::tree::{
+    Children, MAX_AXIS_VARS, Midpoint, NodeId, RefineError, RestoreError, SplitRule,
+};
+
+pub use crate::q::UsedCounts;
+
+/// The PEARL agent over value type `V` (`f32` or [`crate::math::Fix`]).
+pub struct Agent<'a, V: Value> {
+    cfg: AgentConfig,
+    abs: Abstraction<'a, V>,
+    snapshot: &'a mut [V],
+    traces: Traces<'a, V>,
+    pairs: PairStats<'a>,
+    leaves: LeafStats<'a>,
+    pool: SamplePool<'a>,
+    memo: ConcreteMemo<'a>,
+    memo_frozen: ConcreteMemo<'a>,
+    points: IntervalStates<'a>,
+    state_sel: &'a mut [StateCandidate],
+    action_sel: &'a mut [ActionCandidate],
+    flex: FlexStorage<'a>,
+    clf: LinearClassifier,
+    rff_clf: RffClassifier,
+    flex_report: FlexReport,
+    rng: Pcg32,
+    stats_rng: Pcg32,
+    epsilon: f64,
+    beta: f64,
+    last_success: f64,
+    episodes: u32,
+    full_events: u32,
+    at_boundary: bool,
+    inputs: InputCounts,
+    splits_subsampled: u32,
+    points_dropped: u64,
+}
+
+/// The largest reward or observation magnitude that enters the learner (the `f32` range).
+const INPUT_LIMIT: f64 = f32::MAX as f64;
+
+/// The concrete state as `f32`, and how many variables it has.
+fn to_f32(obs: &[f64]) -> ([f32; MAX_STATE_VARS], usize) {
+    let mut s = [0.0f32; MAX_STATE_VARS];
+    let n = obs.len().min(MAX_STATE_VARS);
+    for (d, &x) in s.iter_mut().zip(obs.iter()) {
+        *d = x as f32;
+    }
+    (s, n)
+}
+
+impl<'a, V: Value> Agent<'a, V> {
+    /// An agent with the initial abstraction: the state variables of `initial_split` bisected
+    /// once (each inner slice one round, docs/algorithm.md §5) and every abstract action bisected
+    /// `action_bisections` times.
+    ///
+    /// # Errors
+    /// [`AgentError`] when an arena is too small.
+    pub fn new<E: Env>(
+        cfg: AgentConfig,
+        env: &E,
+        storage: AgentStorage<'a, V>,
+        initial_split: &[&[usize]],
+        action_bisections: u8,
+        seed: u64,
+    ) -> Result<Self, AgentError> {
+        let AgentStorage {
+            abstraction,
+            snapshot,
+            traces,
+            pair_stats,
+            leaf_stats,
+            samples,
+            sample_refs,
+            samples_per_state,
+            memo,
+            memo_frozen,
+            interval_states,
+            state_candidates,
+            action_candidates,
+            flex,
+        } = storage;
+        if cfg.concrete_q == ConcreteQ::Frozen && memo_frozen.len() != memo.len() {
+            return Err(AgentError::StorageTooSmall("memo_frozen"));
+        }
+        if cfg.cluster_points == ClusterPoints::IntervalStates
+            && cfg.variant == Variant::Flexible
+            && interval_states.is_empty()
+        {
+            return Err(AgentError::StorageTooSmall("interval_states"));
+        }
+        check_stat_sizes(
+            &abstraction,
+            snapshot.len(),
+            pair_stats.len(),
+            leaf_stats.len(),
+        )?;
+        let rule = SplitRule::new(cfg.min_width as f32, Midpoint::Exact);
+        let mut abs = Abstraction::with_rule(
+            env.observation_space(),
+            env.action_space(),
+            abstraction,
+            rule,
+        )
+        .map_err(AgentError::New)?;
+        let mut flex = flex;
+        abs.set_rff_storage(core::mem::take(&mut flex.rff));
+        abs.initial_split(initial_split, action_bisections)
+            .map_err(AgentError::Initial)?;
+        let traces = Traces::new(traces, V::from_f32(crate::td::F32_THRESHOLD))
+            .map_err(|_| AgentError::StorageTooSmall("traces"))?;
+        let per_leaf = samples_per_state.min(samples.len());
+        let mut agent = Agent {
+            cfg,
+            abs,
+            snapshot,
+            traces,
+            pairs: PairStats::new(pair_stats),
+            leaves: LeafStats::new(leaf_stats),
+            pool: SamplePool::new(samples, sample_refs, per_leaf),
+            memo: ConcreteMemo::new(memo),
+            memo_frozen: ConcreteMemo::new(memo_frozen),
+            points: IntervalStates::new(interval_states),
+            state_sel: state_candidates,
+            action_sel: action_candidates,
+            flex,
+            clf: LinearClassifier::EMPTY,
+            rff_clf: RffClassifier::EMPTY,
+            flex_report: FlexReport::default(),
+            rng: Pcg32::from_seed_stream(seed, 0),
+            stats_rng: Pcg32::from_seed_stream(seed, 2),
+            epsilon: cfg.epsilon_start,
+            beta: match cfg.beta_mode {
+                BetaMode::TdToV => cfg.beta_start,
+                BetaMode::Td => 1.0,
+                BetaMode::V => 0.0,
+            },
+            last_success: 0.0,
+            episodes: 0,
+            full_events: 0,
+            at_boundary: true,
+            inputs: InputCounts::default(),
+            splits_subsampled: 0,
+            points_dropped: 0,
+        };
+        agent.take_snapshot();
+        Ok(agent)
+    }
+
+    /// A trial's start from its one seed: [`Agent::new`] with `seed` (its training-policy and
+    /// statistics streams) and the trial's [`Streams`] of the same seed (environment and
+    /// evaluation streams), which the caller passes to [`Agent::run`] or [`Agent::run_from`].
+    ///
+    /// # Errors
+    /// As [`Agent::new`].
+    pub fn new_trial<E: Env>(
+        cfg: AgentConfig,
+        env: &E,
+        storage: AgentStorage<'a, V>,
+        initial_split: &[&[usize]],
+        action_bisections: u8,
+        seed: u64,
+    ) -> Result<(Self, Streams), AgentError> {
+        let agent = Agent::new(cfg, env, storage, initial_split, action_bisections, seed)?;
+        Ok((agent, Streams::new(seed)))
+    }
+
+    /// The agent's saveable scalars and generators (see [`AgentState`]). With
+    /// [`Agent::abstraction`]'s arenas, [`Agent::memo_slots`] and the trial's [`Streams`] this
+    /// is the full learning state; it is complete only at a refinement boundary
+    /// (`at_boundary`), where [`Agent::restore`] accepts it.
+    pub fn state(&self) -> AgentState {
+        AgentState {
+            epsilon: self.epsilon,
+            beta: self.beta,
+            last_success: self.last_success,
+            episodes: self.episodes,
+            full_events: self.full_events,
+            flex_report: self.flex_report,
+            rng: self.rng.clone(),
+            stats_rng: self.stats_rng.clone(),
+            at_boundary: self.at_boundary,
+        }
+    }
+
+    /// The concrete-Q memo's slots (they persist across refinement intervals: save them with
+    /// the state and lend them back, same count, to [`Agent::restore`]).
+    pub fn memo_slots(&self) -> &[MemoSlot] {
+        self.memo.slots()
+    }
+
+    /// An agent around restored arenas: `storage.abstraction` holds the saved SPA-CAT nodes,
+    /// classifiers, APT nodes and Q values in its first `used` slots, and `storage.memo` the
+    /// saved memo slots; `state` is what [`Agent::state`] returned.
+    ///
+    /// Restore is defined only at a refinement boundary (right after [`Agent::new`] or
+    /// [`Agent::refine`], before the next training episode): there the statistics (TD errors,
+    /// per-state spreads, the sample pool) are empty and the Q snapshot equals the Q values, so
+    /// they are rebuilt here (cleared, snapshot taken) instead of saved. The traces are cleared
+    /// at every episode start anyway, and the SVM's output buffer is reset by every fit. With
+    /// the trial's [`Streams`] as they were, [`Agent::run_from`] then continues the trial bit
+    /// for bit as if it had never stopped, given the same `cfg` and arena sizes (the arena
+    /// sizes decide when refinement finds an arena full, and the memo's size where its entries
+    /// live).
+    ///
+    /// # Errors
+    /// [`AgentError::Restore`] when the saved abstraction is inconsistent (see
+    /// [`Abstraction::from_parts`]), a scalar is not finite or out of range, or `state` was
+    /// not taken at a boundary; [`AgentError::StorageTooSmall`] as for [`Agent::new`].
+    pub fn restore<E: Env>(
+        cfg: AgentConfig,
+        env: &E,
+        storage: AgentStorage<'a, V>,
+        used: UsedCounts,
+        state: &AgentState,
+    ) -> Result<Self, AgentError> {
+        let AgentStorage {
+            abstraction,
+            snapshot,
+            traces,
+            pair_stats,
+            leaf_stats,
+            samples,
+            sample_refs,
+            samples_per_state,
+            memo,
+            memo_frozen,
+            interval_states,
+            state_candidates,
+            action_candidates,
+            flex,
+        } = storage;
+        if cfg.concrete_q == ConcreteQ::Frozen && memo_frozen.len() != memo.len() {
+            return Err(AgentError::StorageTooSmall("memo_frozen"));
+        }
+        if cfg.cluster_points == ClusterPoints::IntervalStates
+            && cfg.variant == Variant::Flexible
+            && interval_states.is_empty()
+        {
+            return Err(AgentError::StorageTooSmall("interval_states"));
+        }
+        if !state.at_boundary {
+            return Err(AgentError::Restore(RestoreError::NotAtBoundary));
+        }
+        let unit = |x: f64| x.is_finite() && (0.0..=1.0).contains(&x);
+        if !state.epsilon.is_finite() {
+            return Err(AgentError::Restore(RestoreError::Value("epsilon")));
+        }
+        if !state.beta.is_finite() {
+            return Err(AgentError::Restore(RestoreError::Value("beta")));
+        }
+        if !unit(state.last_success) {
+            return Err(AgentError::Restore(RestoreError::Value("last_success")));
+        }
+        check_stat_sizes(
+            &abstraction,
+            snapshot.len(),
+            pair_stats.len(),
+            leaf_stats.len(),
+        )?;
+        let rule = SplitRule::new(cfg.min_width as f32, Midpoint::Exact);
+        let mut flex = flex;
+        let abs = Abstraction::from_parts_with_rff(
+            env.observation_space(),
+            env.action_space(),
+            abstraction,
+            core::mem::take(&mut flex.rff),
+            used,
+            rule,
+        )
+        .map_err(AgentError::Restore)?;
+        let traces = Traces::new(traces, V::from_f32(crate::td::F32_THRESHOLD))
+            .map_err(|_| AgentError::StorageTooSmall("traces"))?;
+        let per_leaf = samples_per_state.min(samples.len());
+        let mut agent = Agent {
+            cfg,
+            abs,
+            snapshot,
+            traces,
+            pairs: PairStats::new(pair_stats),
+            leaves: LeafStats::new(leaf_stats),
+            pool: SamplePool::new(samples, sample_refs, per_leaf),
+            memo: ConcreteMemo::from_slots(memo),
+            memo_frozen: ConcreteMemo::new(memo_frozen),
+            points: IntervalStates::new(interval_states),
+            state_sel: state_candidates,
+            action_sel: action_candidates,
+            flex,
+            clf: LinearClassifier::EMPTY,
+            rff_clf: RffClassifier::EMPTY,
+            flex_report: state.flex_report,
+            rng: state.rng.clone(),
+            stats_rng: state.stats_rng.clone(),
+            epsilon: state.epsilon,
+            beta: state.beta,
+            last_success: state.last_success,
+            episodes: state.episodes,
+            full_events: state.full_events,
+            at_boundary: true,
+            inputs: InputCounts::default(),
+            splits_subsampled: 0,
+            points_dropped: 0,
+        };
+        agent.take_snapshot();
+        Ok(agent)
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &AgentConfig {
+        &self.cfg
+    }
+    /// The abstraction learned so far.
+    pub fn abstraction(&self) -> &Abstraction<'a, V> {
+        &self.abs
+    }
+    /// Current ε.
+    pub fn epsilon(&self) -> f64 {
+        self.epsilon
+    }
+    /// Current β.
+    pub fn beta(&self) -> f64 {
+        self.beta
+    }
+    /// Training episodes run so far.
+    pub fn episodes(&self) -> u32 {
+        self.episodes
+    }
+    /// How many refinement phases hit a full arena.
+    pub fn arena_full_events(&self) -> u32 {
+        self.full_events
+    }
+    /// Rewards and observation values bounded, and TD updates saturated, so far (see
+    /// [`NonFinite`]).
+    pub fn input_counts(&self) -> InputCounts {
+        self.inputs
+    }
+    /// Samples the statistics' pool refused for lack of blocks in the current interval.
+    pub fn samples_dropped(&self) -> u32 {
+        self.pool.dropped()
+    }
+    /// Visits of new (state, action) pairs the interval-state table refused for lack of slots
+    /// ([`ClusterPoints::IntervalStates`]), over the intervals since the agent was built or
+    /// restored.
+    pub fn interval_states_dropped(&self) -> u64 {
+        self.points_dropped + u64::from(self.points.dropped())
+    }
+    /// Flexible splits since the agent was built or restored whose interval held more
+    /// distinct states of ā* than the split's storage takes, so that a uniform random subset
+    /// of them was clustered ([`ClusterPoints::IntervalStates`]).
+    pub fn splits_subsampled(&self) -> u32 {
+        self.splits_subsampled
+    }
+
+    fn take_snapshot(&mut self) {
+        let q = self.abs.q_values();
+        for (d, &v) in self.snapshot.iter_mut().zip(q.iter()) {
+            *d = v;
+        }
+        if self.cfg.concrete_q == ConcreteQ::Frozen {
+            self.memo_frozen.copy_from(&self.memo);
+        }
+    }
+
+    /// The reference's memo key of (state, abstract action): the state's key mixed with the
+    /// action's label and parameter box, so that the children of a split state, which copy the
+    /// parent's boxes, find the parent's entries.
+    fn box_key(&self, state: u64, a: ActionId) -> (u64, u32) {
+        let Some(b) = self.abs.apts().param_box(a) else {
+            return (state, u32::MAX);
+        };
+        let mut h = crate::rng::FNV_OFFSET;
+        let n = usize::from(b.n);
+        for (lo, hi) in b.lo.iter().zip(b.hi.iter()).take(n) {
+            h = crate::rng::fnv1a(h, &lo.to_bits().to_le_bytes());
+            h = crate::rng::fnv1a(h, &hi.to_bits().to_le_bytes());
+        }
+        (state ^ crate::rng::splitmix64(h), u32::from(b.label))
+    }
+
+    fn snap(&self, a: ActionId) -> V {
+        self.snapshot.get(a.index()).copied().unwrap_or(V::ZERO)
+    }
+
+    fn snap_max(&self, leaf: NodeId) -> V {
+        let mut best: Option<V> = None;
+        for a in self.abs.actions(leaf) {
+            let v = self.snap(a);
+            if best.is_none_or(|b| v > b) {
+                best = Some(v);
+            }
+        }
+        best.unwrap_or(V::ZERO)
+    }
+
+    /// Records one primitive step for refinement (paper eq. 2): δ̂(s, ā) against the snapshot,
+    /// the concrete memo's one-step update, V̂(s), the state's spread, and a reservoir sample.
+    fn record_primitive(
+        &mut self,
+        s: &[f32],
+        leaf: NodeId,
+        a: ActionId,
+        r: f64,
+        next_leaf: NodeId,
+        terminal: bool,
+    ) {
+        let gamma = self.cfg.gamma;
+        let alpha = self.cfg.alpha;
+        let boot_snap = if terminal {
+            0.0
+        } else {
+            f64::from(self.snap_max(next_leaf).to_f32())
+        };
+        // The memo's own update bootstraps from the live abstract values (reference
+        // `estimate_concrete_qvalue`).
+        let boot_live = if terminal {
+            0.0
+        } else {
+            f64::from(self.abs.max_q(next_leaf).to_f32())
+        };
+        let (qc, delta_hat) = match self.cfg.concrete_q {
+            ConcreteQ::Live => {
+                let key = state_key(s);
+                let snap_a = f64::from(self.snap(a).to_f32());
+                let qc = self.memo.get(key, a.0).map_or(snap_a, f64::from);
+                let qc_new = qc + alpha * (r + gamma * boot_live - qc);
+                self.memo.set(key, a.0, qc_new as f32);
+                (qc, r + gamma * boot_snap - qc)
+            }
+            ConcreteQ::Frozen => {
+                let (key, act) = self.box_key(state_key(s), a);
+                reference_concrete_step(
+                    &mut self.memo,
+                    &self.memo_frozen,
+                    key,
+                    act,
+                    r,
+                    boot_live,
+                    boot_snap,
+                    alpha,
+                    gamma,
+                )
+            }
+        };
+        // V̂(s) = max_ā [Q(s, ā) + α·δ̂(s, ā)]: the taken action's estimate against the other
+        // actions' snapshot values (their δ̂ at s is unobserved, i.e. taken as 0).
+        let mut v_hat = qc + alpha * delta_hat;
+        for b in self.abs.actions(leaf) {
+            if b != a {
+                let v = f64::from(self.snap(b).to_f32());
+                if v > v_hat {
+                    v_hat = v;
+                }
+            }
+        }
+        self.leaves.record_state(leaf.index(), s);
+        self.leaves.record_v_hat(leaf.index(), v_hat);
+        if self.cfg.variant == Variant::Flexible
+            && self.cfg.cluster_points == ClusterPoints::IntervalStates
+        {
+            let key = state_key(s);
+            // NodeId is a u16 index.
+            self.points.record(s, key, a.0, leaf.0, delta_hat, v_hat);
+        } else if self.cfg.variant == Variant::Flexible {
+            let mut state = [0.0f32; MAX_STATE_VARS];
+            for (d, &x) in state.iter_mut().zip(s.iter()) {
+                *d = x;
+            }
+            let sample = Sample {
+                state,
+                action: a.0,
+                delta_hat: delta_hat as f32,
+                v_hat: v_hat as f32,
+            };
+            self.pool.offer(leaf.index(), &sample, &mut self.stats_rng);
+        }
+    }
+
+    /// A reward or observation value from the environment as the learner takes it: a NaN or
+    /// an infinity is an [`EnvFault`] or clamped ([`NonFinite`]), a finite value beyond
+    /// ±[`INPUT_LIMIT`] saturated; both counted. A value in range is returned unchanged.
+    fn bound_input(
+        &mut self,
+        x: f64,
+        learn: bool,
+        step: u32,
+        source: FaultSource,
+    ) -> Result<f64, EnvFault> {
+        if x.is_nan() || x.is_infinite() {
+            if self.cfg.nonfinite == NonFinite::Error {
+                let phase = if learn {
+                    FaultPhase::Training {
+                        episode: self.episodes.saturating_add(1),
+                    }
+                } else {
+                    FaultPhase::Evaluation {
+                        after: self.episodes,
+                        episode: 0,
+                    }
+                };
+                return Err(EnvFault {
+                    phase,
+                    step,
+                    source,
+                    value: x,
+                });
+            }
+            self.inputs.nonfinite = self.inputs.nonfinite.saturating_add(1);
+            return Ok(if x.is_nan() {
+                0.0
+            } else if x > 0.0 {
+                INPUT_LIMIT
+            } else {
+                -INPUT_LIMIT
+            });
+        }
+        if !(-INPUT_LIMIT..=INPUT_LIMIT).contains(&x) {
+            self.inputs.saturated = self.inputs.saturated.saturating_add(1);
+            return Ok(if x > 0.0 { INPUT_LIMIT } else { -INPUT_LIMIT });
+        }
+        Ok(x)
+    }
+
+    /// An observation as the learner takes it ([`Agent::bound_input`] on every value), as `f32`
+    /// with its length.
+    fn observe(
+        &mut self,
+        obs: &[f64],
+        learn: bool,
+        step: u32,
+    ) -> Result<([f32; MAX_STATE_VARS], usize), EnvFault> {
+        if obs.iter().all(|x| (-INPUT_LIMIT..=INPUT_LIMIT).contains(x)) {
+            return Ok(to_f32(obs));
+        }
+        let mut bounded = [0.0f64; MAX_STATE_VARS];
+        let n = obs.len().min(MAX_STATE_VARS);
+        for (i, (d, &x)) in bounded.iter_mut().zip(obs.iter()).enumerate() {
+            *d = self.bound_input(x, learn, step, FaultSource::Obs(i))?;
+        }
+        Ok(to_f32(bounded.get(..n).unwrap_or_default()))
+    }
+
+    /// One episode. With `learn`, ε-greedy on the agent's own stream with TD(λ) and statistics;
+    /// without, greedy on `policy_rng` (ties, parameter draws) and nothing changes.
+    ///
+    /// A NaN or infinite reward or observation value stops the episode with an [`EnvFault`]
+    /// under [`NonFinite::Error`] (the values learned before it stay learned).
+    fn episode<E: Env>(
+        &mut self,
+        env: &mut E,
+        env_rng: &mut Pcg32,
+        mut policy_rng: Option<&mut Pcg32>,
+    ) -> Result<EpisodeStats, EnvFault> {
+        let learn = policy_rng.is_none();
+        let mut out = EpisodeStats::default();
+        if learn {
+            self.traces.clear();
+            self.at_boundary = false;
+        }
+        let obs = env.reset(env_rng);
+        let (mut s, n) = self.observe(&obs, learn, 0)?;
+        let mut leaf = self.abs.state_of(s.get(..n).unwrap_or_default());
+        let gamma = V::from_f64(self.cfg.gamma);
+        let alpha = V::from_f64(self.cfg.alpha);
+        let gl = V::from_f64(self.cfg.gamma * self.cfg.lambda);
+        let horizon = self.cfg.horizon;
+        let mut done = false;
+        while !done && out.steps < horizon {
+            // ---- choose an abstract action
+            let chosen = match policy_rng.as_deref_mut() {
+                Some(prng) => self.abs.greedy(leaf, prng),
+                None => {
+                    if self.rng.next_f64() < self.epsilon {
+                        self.abs.random_action(leaf, &mut self.rng)
+                    } else {
+                        self.abs.greedy(leaf, &mut self.rng)
+                    }
+                }
+            };
+            let Some(a) = chosen else { break };
+            out.decisions += 1;
+            // ---- execute it until the abstract state changes
+            let mut r_disc = 0.0f64;
+            let mut r_total = 0.0f64;
+            let mut disc = 1.0f64;
+            let mut k = 0u32;
+            let mut terminal = false;
+            let mut next_leaf = leaf;
+            loop {
+                let rng = match policy_rng.as_deref_mut() {
+                    Some(prng) => prng,
+                    None => &mut self.rng,
+                };
+                let Some(action) = self.abs.sample(a, self.cfg.sampling, rng) else {
+                    done = true;
+                    break;
+                };
+                let step = env.step(&action, env_rng);
+                let r = self.bound_input(
+                    step.reward,
+                    learn,
+                    out.steps.saturating_add(1),
+                    FaultSource::Reward,
+                )?;
+                let (s2, n2) = self.observe(&step.obs, learn, out.steps.saturating_add(1))?;
+                next_leaf = self.abs.state_of(s2.get(..n2).unwrap_or_default());
+                r_total += r;
+                r_disc += disc * r;
+                disc *= self.cfg.gamma;
+                k += 1;
+                out.steps += 1;
+                out.ret += r;
+                out.success |= step.info.success;
+                done = step.done();
+                terminal = step.terminated || (step.truncated && self.cfg.timeout_terminal);
+                if learn {
+                    self.record_primitive(
+                        s.get(..n).unwrap_or_default(),
+                        leaf,
+                        a,
+                        r,
+                        next_leaf,
+                        terminal,
+                    );
+                }
+                let unchanged = state_key(s.get(..n).unwrap_or_default())
+                    == state_key(s2.get(..n2).unwrap_or_default());
+                s = s2;
+                if done || out.steps >= horizon || unchanged || next_leaf != leaf {
+                    break;
+                }
+            }
+            // ---- learn from the abstract transition
+            if learn {
+                let r_bar = if r_disc != 0.0 { r_disc } else { r_total };
+                let g_boot = match self.cfg.bootstrap {
+                    Bootstrap::Gamma => gamma,
+                    Bootstrap::GammaK => V::from_f64(math::pow(self.cfg.gamma, f64::from(k))),
+                };
+                let rb = V::from_f64(r_bar);
+                let delta = crate::td::td_error(
+                    rb,
+                    g_boot,
+                    self.abs.max_q(next_leaf),
+                    self.abs.q(a),
+                    terminal,
+                );
+                self.traces
+                    .step(self.abs.q_values_mut(), a, delta, alpha, gl);
+                if rb.is_saturated() || delta.is_saturated() || self.abs.q(a).is_saturated() {
+                    self.inputs.saturated_updates = self.inputs.saturated_updates.saturating_add(1);
+                }
+                // Statistics: δ against the interval's snapshot (paper eq. 1).
+                let g = match self.cfg.bootstrap {
+                    Bootstrap::Gamma => self.cfg.gamma,
+                    Bootstrap::GammaK => math::pow(self.cfg.gamma, f64::from(k)),
+                };
+                let boot = if terminal {
+                    0.0
+                } else {
+                    f64::from(self.snap_max(next_leaf).to_f32())
+                };
+                let d_snap = r_bar + g * boot - f64::from(self.snap(a).to_f32());
+                self.pairs.record(a.index(), d_snap);
+            }
+            leaf = next_leaf;
+        }
+        if learn {
+            self.episodes += 1;
+            let e = self.epsilon * self.cfg.epsilon_decay;
+            self.epsilon = if e > self.cfg.epsilon_min {
+                e
+            } else {
+                self.cfg.epsilon_min
+            };
+        }
+        Ok(out)
+    }
+
+    /// One training episode: ε-greedy, TD(λ), statistics; ε decays at the end.
+    ///
+    /// # Errors
+    /// [`EnvFault`] when the environment returns a NaN or infinite reward or observation value
+    /// under [`NonFinite::Error`]; the episode stops there.
+    pub fn train_episode<E: Env>(
+        &mut self,
+        env: &mut E,
+        env_rng: &mut Pcg32,
+    ) -> Result<EpisodeStats, EnvFault> {
+        self.episode(env, env_rng, None)
+    }
+
+    /// One greedy episode without learning; ties and parameter draws from `policy_rng`.
+    ///
+    /// # Errors
+    /// As [`Agent::train_episode`].
+    pub fn greedy_episode<E: Env>(
+        &mut self,
+        env: &mut E,
+        env_rng: &mut Pcg32,
+        policy_rng: &mut Pcg32,
+    ) -> Result<EpisodeStats, EnvFault> {
+        self.episode(env, env_rng, Some(policy_rng))
+    }
+
+    /// `episodes` greedy episodes (docs/algorithm.md §4); remembers the success rate for the next
+    /// refinement fraction.
+    ///
+    /// # Errors
+    /// As [`Agent::train_episode`], naming the greedy episode; the evaluation stops there.
+    pub fn evaluate<E: Env>(
+        &mut self,
+        env: &mut E,
+        env_rng: &mut Pcg32,
+        policy_rng: &mut Pcg32,
+        episodes: u32,
+    ) -> Result<EvalStats, EnvFault> {
+        let mut succ = 0u32;
+        let mut total = 0.0f64;
+        for i in 0..episodes {
+            let ep = self
+                .greedy_episode(env, env_rng, policy_rng)
+                .map_err(|mut f| {
+                    if let FaultPhase::Evaluation { episode, .. } = &mut f.phase {
+                        *episode = i.saturating_add(1);
+                    }
+                    f
+                })?;
+            succ += u32::from(ep.success);
+            total += ep.ret;
+        }
+        let n = f64::from(episodes.max(1));
+        let out = EvalStats {
+            success_rate: f64::from(succ) / n,
+            mean_return: total / n,
+        };
+        self.last_success = out.success_rate;
+        Ok(out)
+    }
+
+    /// One refinement phase (docs/algorithm.md §3): select, split states, bisect actions, carry values
+    /// over; then β decays, the statistics are emptied and a new snapshot is taken.
+    pub fn refine(&mut self) -> RefineReport {
+        let fraction = refine::refinement_fraction(self.epsilon, self.last_success);
+        let sel_cfg = SelectConfig {
+            beta: self.beta,
+            fraction,
+            k_cap: self.cfg.k_cap as usize,
+            k_cap_actions: self.cfg.k_cap_actions as usize,
+            td_dispersion: self.cfg.td_dispersion,
+            value_dispersion: self.cfg.value_dispersion,
+        };
+        let selection = refine::select(
+            &self.abs,
+            &self.pairs,
+            &self.leaves,
+            &sel_cfg,
+            self.state_sel,
+            self.action_sel,
+        );
+        let mut report = RefineReport {
+            selection,
+            beta: self.beta,
+            fraction,
+            ..RefineReport::default()
+        };
+        // States, in increasing index order as the reference does.
+        let ns = selection.states.min(self.state_sel.len());
+        if let Some(sel) = self.state_sel.get_mut(..ns) {
+            sel.sort_unstable_by_key(|c| c.leaf.0);
+        }
+        let mut split_children: [(NodeId, Option<Children>); 64] = [(NodeId::NONE, None); 64];
+        let mut n_split = 0usize;
+        'states: for i in 0..ns {
+            let Some(&cand) = self.state_sel.get(i) else {
+                break;
+            };
+            let result = match self.cfg.variant {
+                Variant::Uniform => {
+                    let mut vars = [0usize; MAX_AXIS_VARS];
+                    let m = refine::uniform_vars(
+                        &self.abs,
+                        &self.leaves,
+                        cand.leaf,
+                        usize::from(self.cfg.variables_to_split),
+                        &mut vars,
+                    );
+                    if m == 0 {
+                        Err(RefineError::NotRefinable)
+                    } else {
+                        self.abs
+                            .bisect_state(cand.leaf, vars.get(..m).unwrap_or_default())
+                    }
+                }
+                Variant::Flexible => self.flexible_split(&cand, &mut report.points),
+            };
+            match result {
+                Ok(children) => {
+                    report.states_split += 1;
+                    if let Some(slot) = split_children.get_mut(n_split) {
+                        *slot = (cand.leaf, Some(children));
+                        n_split += 1;
+                    }
+                }
+                Err(RefineError::Full(_)) => {
+                    report.arena_full = true;
+                    break 'states;
+                }
+                Err(_) => report.states_skipped += 1,
+            }
+        }
+        // Actions: in the state itself, or in each child of a state split above.
+        if self.cfg.refine_actions && !report.arena_full {
+            let na = selection.actions.min(self.action_sel.len());
+            'actions: for i in 0..na {
+                let Some(&cand) = self.action_sel.get(i) else {
+                    break;
+                };
+                let owner = self.abs.apts().node(cand.action).map(|n| n.owner());
+                let children = split_children
+                    .get(..n_split)
+                    .unwrap_or_default()
+                    .iter()
+                    .find(|(p, _)| Some(*p) == owner)
+                    .and_then(|(_, c)| *c);
+                let mut targets = [ActionId::NONE; 1 << MAX_AXIS_VARS];
+                let mut nt = 0usize;
+                match children {
+                    Some(ch) => {
+                        for c in ch.iter() {
+                            if let Some(t) = self.abs.translate_action(cand.action, c)
+                                && let Some(slot) = targets.get_mut(nt)
+                            {
+                                *slot = t;
+                                nt += 1;
+                            }
+                        }
+                    }
+                    None => {
+                        targets[0] = cand.action;
+                        nt = 1;
+                    }
+                }
+                for &t in targets.get(..nt).unwrap_or_default() {
+                    match self.abs.bisect_action(t) {
+                        Ok(_) => report.actions_split += 1,
+                        Err(RefineError::Full(_)) => {
+                            report.arena_full = true;
+                            break 'actions;
+                        }
+                        Err(_) => {}
+                    }
+                }
+            }
+        }
+        if report.arena_full {
+            self.full_events += 1;
+        }
+        report.flexible = self.flex_report;
+        // β schedule, statistics emptied, new snapshot (docs/algorithm.md §3.7–3.8).
+        if self.cfg.beta_mode == BetaMode::TdToV {
+            let b = self.beta - self.cfg.beta_decay;
+            self.beta = if b > self.cfg.beta_min {
+                b
+            } else {
+                self.cfg.beta_min
+            };
+        }
+        self.pairs.clear();
+        self.leaves.clear();
+        self.pool.clear();
+        self.points_dropped += u64::from(self.points.dropped());
+        self.points.clear();
+        self.take_snapshot();
+        self.at_boundary = true;
+        report
+    }
+
+    /// A whole trial of `episodes` training episodes (see the module docs), calling `on_event`
+    /// after each training episode, evaluation and refinement.
+    ///
+    /// # Errors
+    /// [`EnvFault`] as [`Agent::train_episode`]; the trial stops there.
+    pub fn run<E: Env>(
+        &mut self,
+        env: &mut E,
+        streams: &mut Streams,
+        episodes: u32,
+        on_event: impl FnMut(Event, &Self),
+    ) -> Result<(), EnvFault> {
+        self.run_from(env, streams, 1, episodes, episodes, on_event)
+    }
+
+    /// Episodes `first_episode ..= last_episode` of a trial of `total_episodes` (as
+    /// [`Agent::run`] does them: evaluation every `eval_every`, refinement every `n_refine`
+    /// unless the episode is the trial's last). `run_from(…, 1, K, E, …)` then, after saving and
+    /// restoring at the refinement boundary after episode `K` ([`Agent::restore`]),
+    /// `run_from(…, K + 1, E, E, …)` is the same trial as `run(…, E, …)`.
+    ///
+    /// # Errors
+    /// [`EnvFault`] as [`Agent::train_episode`]; the trial stops there.
+    pub fn run_from<E: Env>(
+        &mut self,
+        env: &mut E,
+        streams: &mut Streams,
+        first_episode: u32,
+        last_episode: u32,
+        total_episodes: u32,
+        mut on_event: impl FnMut(Event, &Self),
+    ) -> Result<(), EnvFault> {
+        let episodes = total_episodes;
+        for ep in first_episode.max(1)..=last_episode {
+            let stats = self.train_episode(env, &mut streams.env)?;
+            on_event(Event::Episode(ep, stats), self);
+            if self.cfg.eval_every > 0 && ep % self.cfg.eval_every == 0 {
+                let ev = self.evaluate(
+                    env,
+                    &mut streams.eval_env,
+                    &mut streams.eval,
+                    self.cfg.eval_episodes,
+                )?;
+                on_event(Event::Eval(ep, ev), self);
+            }
+            if self.cfg.n_refine > 0 && ep % self.cfg.n_refine == 0 && ep < episodes {
+                let rep = self.refine();
+                on_event(Event::Refine(ep, rep), self);
+            }
+        }
+        Ok(())
+    }
+}

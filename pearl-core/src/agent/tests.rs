@@ -1,0 +1,494 @@
+//! Unit tests of the agent: a corridor environment, seeded runs, storage sizes, resume.
+
+use super::*;
+use crate::apt::AptNode;
+use crate::cluster::{ClusterScratch, MergeStep};
+use crate::env::{Info, StartError, Step};
+use crate::math::Fix;
+use crate::q::Storage;
+use crate::space::{Action, ActionSpace, ActionSpec, Obs, Param, StateSpace, Var, obs_from};
+use crate::stats::{BlockRef, LeafStat, StatePoint, Welford};
+use crate::svm::LinearClassifier;
+use crate::svm::SvmScratch;
+use crate::td::TraceEntry;
+use crate::tree::Node;
+use std::vec;
+use std::vec::Vec;
+
+/// A corridor x ∈ [0, 1]: `move(d)`, d ∈ [−0.1, 0.1]; −1 a step, +10 and done at x ≥ 0.9;
+/// a noisy start in [0, 0.2]; horizon 60.
+struct Corridor {
+    x: f64,
+    t: u32,
+    obs: StateSpace,
+    act: ActionSpace,
+}
+
+impl Corridor {
+    fn new() -> Self {
+        Corridor {
+            x: 0.0,
+            t: 0,
+            obs: StateSpace::new(&[Var::continuous(0.0, 1.0)]).unwrap(),
+            act: ActionSpace::new(&[ActionSpec::new(&[Param::real(-0.1, 0.1)]).unwrap()]).unwrap(),
+        }
+    }
+}
+
+impl Env for Corridor {
+    fn id(&self) -> &'static str {
+        "Corridor-v0"
+    }
+    fn observation_space(&self) -> &StateSpace {
+        &self.obs
+    }
+    fn action_space(&self) -> &ActionSpace {
+        &self.act
+    }
+    fn reset(&mut self, rng: &mut Pcg32) -> Obs {
+        self.x = rng.uniform(0.0, 0.2);
+        self.t = 0;
+        obs_from(&[self.x])
+    }
+    fn reset_from(&mut self, s: &[f64], _rng: &mut Pcg32) -> Result<Obs, StartError> {
+        self.x = s[0];
+        self.t = 0;
+        Ok(obs_from(&[self.x]))
+    }
+    fn step(&mut self, a: &Action, _rng: &mut Pcg32) -> Step {
+        let a = self.act.clip(a).unwrap();
+        self.t += 1;
+        self.x = (self.x + a.params[0]).clamp(0.0, 1.0);
+        let goal = self.x >= 0.9;
+        Step {
+            obs: obs_from(&[self.x]),
+            reward: if goal { 10.0 } else { -1.0 },
+            terminated: goal,
+            truncated: self.t >= 60,
+            info: Info { success: goal },
+        }
+    }
+}
+
+/// Three bisections of x: 8 abstract states to start with.
+const CORRIDOR_SPLIT: &[&[usize]] = &[&[0], &[0], &[0]];
+
+struct Arenas<V> {
+    nodes: Vec<Node>,
+    clfs: Vec<LinearClassifier>,
+    apt: Vec<AptNode>,
+    q: Vec<V>,
+    snap: Vec<V>,
+    traces: Vec<TraceEntry<V>>,
+    pairs: Vec<Welford>,
+    leaves: Vec<LeafStat>,
+    refs: Vec<BlockRef>,
+    memo: Vec<MemoSlot>,
+    sc: Vec<StateCandidate>,
+    ac: Vec<ActionCandidate>,
+}
+
+impl<V: Value> Arenas<V> {
+    fn new(nodes: usize, actions: usize) -> Self {
+        Arenas {
+            nodes: vec![Node::EMPTY; nodes],
+            clfs: vec![],
+            apt: vec![AptNode::EMPTY; actions],
+            q: vec![V::ZERO; actions],
+            snap: vec![V::ZERO; actions],
+            traces: vec![TraceEntry::EMPTY; 16],
+            pairs: vec![Welford::EMPTY; actions],
+            leaves: vec![LeafStat::EMPTY; nodes],
+            refs: vec![BlockRef::EMPTY; nodes],
+            memo: vec![MemoSlot::EMPTY; 4096],
+            sc: vec![StateCandidate::EMPTY; 64],
+            ac: vec![ActionCandidate::EMPTY; 64],
+        }
+    }
+    fn lend(&mut self) -> AgentStorage<'_, V> {
+        AgentStorage {
+            abstraction: Storage {
+                nodes: &mut self.nodes,
+                classifiers: &mut self.clfs,
+                actions: &mut self.apt,
+                q: &mut self.q,
+            },
+            snapshot: &mut self.snap,
+            traces: &mut self.traces,
+            pair_stats: &mut self.pairs,
+            leaf_stats: &mut self.leaves,
+            samples: &mut [],
+            sample_refs: &mut self.refs,
+            samples_per_state: 0,
+            memo: &mut self.memo,
+            memo_frozen: &mut [],
+            interval_states: &mut [],
+            state_candidates: &mut self.sc,
+            action_candidates: &mut self.ac,
+            flex: FlexStorage::none(),
+        }
+    }
+}
+
+#[test]
+fn storage_sizes_follow_the_configuration() {
+    let cap = Capacity {
+        nodes: 100_000,
+        classifiers: 50,
+        actions: 700,
+        traces: 9,
+        memo: 300,
+        samples_per_state: 8,
+        sample_states: 5,
+        interval_states: 64,
+        candidates: 11,
+    };
+    let mut cfg = config();
+    // Uniform: no classifier, sample, interval-state or flexible working storage.
+    let u = StorageSizes::new(&cfg, &cap);
+    assert_eq!(u.nodes, crate::tree::MAX_NODES);
+    assert_eq!((u.leaf_stats, u.sample_refs), (u.nodes, u.nodes));
+    assert_eq!(
+        (u.actions, u.q, u.snapshot, u.pair_stats),
+        (700, 700, 700, 700)
+    );
+    assert_eq!((u.traces, u.memo, u.memo_frozen), (9, 300, 0));
+    assert_eq!((u.state_candidates, u.action_candidates), (11, 11));
+    assert_eq!(
+        (u.classifiers, u.rff, u.samples, u.interval_states),
+        (0, 0, 0, 0)
+    );
+    assert_eq!((u.flex_rows, u.flex_features, u.flex_steps), (0, 0, 0));
+    // Flexible with the reservoir: the pool, and one flexible row per reservoir slot.
+    cfg.variant = Variant::Flexible;
+    let f = StorageSizes::new(&cfg, &cap);
+    assert_eq!((f.classifiers, f.rff), (50, 50));
+    assert_eq!(
+        (f.samples, f.samples_per_state, f.interval_states),
+        (40, 8, 0)
+    );
+    assert_eq!(f.flex_features, 8 * FEATURES_PER_SAMPLE);
+    // Slices of these lengths let a split use every reservoir slot.
+    let mut rows = vec![[0.0f32; MAX_STATE_VARS]; f.flex_rows];
+    let mut values = vec![0.0f32; f.flex_values];
+    let mut labels = vec![0u32; f.flex_labels];
+    let mut cluster = vec![ClusterScratch::EMPTY; f.flex_cluster];
+    let mut steps = vec![MergeStep::EMPTY; f.flex_steps];
+    let mut svm = vec![SvmScratch::EMPTY; f.flex_svm];
+    let mut features = vec![0.0f32; f.flex_features];
+    let flex = FlexStorage {
+        rows: &mut rows,
+        values: &mut values,
+        labels: &mut labels,
+        cluster: &mut cluster,
+        steps: &mut steps,
+        svm: &mut svm,
+        features: &mut features,
+        rff: &mut [],
+    };
+    assert_eq!(flex.capacity(), 8);
+    // Interval states replace the pool; the frozen memo doubles the memo.
+    cfg.cluster_points = ClusterPoints::IntervalStates;
+    cfg.concrete_q = ConcreteQ::Frozen;
+    let i = StorageSizes::new(&cfg, &cap);
+    assert_eq!((i.samples, i.interval_states, i.memo_frozen), (0, 64, 300));
+    assert_eq!(i.flex_rows, 8);
+    // Interval states mean nothing to the uniform variant.
+    cfg.variant = Variant::Uniform;
+    assert_eq!(StorageSizes::new(&cfg, &cap).interval_states, 0);
+}
+
+fn config() -> AgentConfig {
+    let mut c = AgentConfig::new(0.1, 0.95, 0.5, 0.99);
+    c.horizon = 60;
+    c.n_refine = 20;
+    c.eval_every = 20;
+    c.eval_episodes = 20;
+    c.k_cap = 4;
+    c.k_cap_actions = 4;
+    c.variables_to_split = 1;
+    c
+}
+
+/// Runs `episodes` and returns every event's numbers, bit for bit, plus the final sizes.
+fn trace<V: Value>(seed: u64, episodes: u32) -> (Vec<u64>, usize, usize, f64) {
+    let mut env = Corridor::new();
+    let mut arenas = Arenas::<V>::new(256, 4096);
+    let mut agent = Agent::new(config(), &env, arenas.lend(), CORRIDOR_SPLIT, 0, seed).unwrap();
+    let mut streams = Streams::new(seed);
+    let mut log = Vec::new();
+    let mut last_eval = 0.0;
+    agent
+        .run(&mut env, &mut streams, episodes, |e, _| match e {
+            Event::Episode(_, s) => {
+                log.push(s.ret.to_bits());
+                log.push(u64::from(s.steps));
+            }
+            Event::Eval(_, ev) => {
+                log.push(ev.success_rate.to_bits());
+                last_eval = ev.success_rate;
+            }
+            Event::Refine(_, r) => {
+                log.push(u64::from(r.states_split) << 32 | u64::from(r.actions_split))
+            }
+        })
+        .unwrap();
+    let abs = agent.abstraction();
+    (log, abs.num_states(), abs.num_actions(), last_eval)
+}
+
+#[test]
+fn learns_the_corridor_and_refines() {
+    let (_, states, actions, success) = trace::<f32>(3, 300);
+    assert!(success >= 0.9, "greedy success {success}");
+    assert!(states > 2, "states {states}");
+    assert!(actions > states, "actions {actions}");
+}
+
+#[test]
+fn fixed_point_agent_learns_too() {
+    let (_, _, _, success) = trace::<Fix>(3, 300);
+    assert!(success >= 0.9, "greedy success {success}");
+}
+
+#[test]
+fn same_seed_same_run_other_seed_other_run() {
+    let (a, ..) = trace::<f32>(7, 120);
+    let (b, ..) = trace::<f32>(7, 120);
+    let (c, ..) = trace::<f32>(8, 120);
+    assert_eq!(a, b);
+    assert_ne!(a, c);
+}
+
+#[test]
+fn full_arena_is_reported_not_fatal() {
+    let mut env = Corridor::new();
+    // Room for the initial 2 states and a few splits only.
+    let mut arenas = Arenas::<f32>::new(20, 80);
+    let mut agent = Agent::new(config(), &env, arenas.lend(), CORRIDOR_SPLIT, 0, 1).unwrap();
+    let mut streams = Streams::new(1);
+    let mut full = false;
+    agent
+        .run(&mut env, &mut streams, 200, |e, _| {
+            if let Event::Refine(_, r) = e {
+                full |= r.arena_full;
+            }
+        })
+        .unwrap();
+    assert!(full);
+    assert!(agent.arena_full_events() > 0);
+    assert!(agent.abstraction().num_states() <= 20);
+    // Still acts: a greedy episode runs to an end.
+    let ep = agent
+        .greedy_episode(&mut env, &mut streams.eval_env, &mut streams.eval)
+        .unwrap();
+    assert!(ep.steps > 0);
+}
+
+#[test]
+fn storage_too_small_is_an_error() {
+    let env = Corridor::new();
+    let mut arenas = Arenas::<f32>::new(8, 64);
+    arenas.traces.clear();
+    assert_eq!(
+        Agent::new(config(), &env, arenas.lend(), &[&[0]], 0, 1).err(),
+        Some(AgentError::StorageTooSmall("traces"))
+    );
+    let mut arenas = Arenas::<f32>::new(8, 64);
+    arenas.snap.truncate(3);
+    assert_eq!(
+        Agent::new(config(), &env, arenas.lend(), &[&[0]], 0, 1).err(),
+        Some(AgentError::StorageTooSmall("snapshot"))
+    );
+    let mut arenas = Arenas::<f32>::new(0, 64);
+    assert!(matches!(
+        Agent::new(config(), &env, arenas.lend(), &[&[0]], 0, 1),
+        Err(AgentError::New(_))
+    ));
+}
+
+/// Stops a corridor trial at the refinement boundary after episode 40, copies the used
+/// arenas and the memo into fresh ones, restores and runs on: the same events and the same
+/// final abstraction as the uninterrupted trial.
+#[test]
+fn restore_at_a_boundary_resumes_exactly() {
+    fn log_event(log: &mut Vec<u64>, e: Event) {
+        match e {
+            Event::Episode(_, s) => log.extend([s.ret.to_bits(), u64::from(s.steps)]),
+            Event::Eval(_, ev) => log.push(ev.mean_return.to_bits()),
+            Event::Refine(_, r) => {
+                log.push(u64::from(r.states_split) << 32 | u64::from(r.actions_split))
+            }
+        }
+    }
+    let (seed, total) = (5, 100);
+    let mut env = Corridor::new();
+    let mut full_arenas = Arenas::<f32>::new(256, 4096);
+    let mut full_log = Vec::new();
+    let mut agent =
+        Agent::new(config(), &env, full_arenas.lend(), CORRIDOR_SPLIT, 0, seed).unwrap();
+    let mut streams = Streams::new(seed);
+    agent
+        .run(&mut env, &mut streams, total, |e, _| {
+            log_event(&mut full_log, e)
+        })
+        .unwrap();
+    let full_q = agent.abstraction().q_values().to_vec();
+    let full_state = agent.state();
+
+    let mut a1 = Arenas::<f32>::new(256, 4096);
+    let mut log = Vec::new();
+    let mut agent = Agent::new(config(), &env, a1.lend(), CORRIDOR_SPLIT, 0, seed).unwrap();
+    let mut streams = Streams::new(seed);
+    agent
+        .run_from(&mut env, &mut streams, 1, 40, total, |e, _| {
+            log_event(&mut log, e)
+        })
+        .unwrap();
+    let state = agent.state();
+    assert!(state.at_boundary);
+    let used = UsedCounts {
+        nodes: agent.abstraction().tree().len(),
+        classifiers: 0,
+        actions: agent.abstraction().apts().len(),
+        rff: 0,
+    };
+    let states_then = agent.abstraction().num_states();
+
+    let mut a2 = Arenas::<f32>::new(256, 4096);
+    a2.nodes[..used.nodes].copy_from_slice(&a1.nodes[..used.nodes]);
+    a2.apt[..used.actions].copy_from_slice(&a1.apt[..used.actions]);
+    a2.q[..used.actions].copy_from_slice(&a1.q[..used.actions]);
+    a2.memo.copy_from_slice(&a1.memo);
+    assert!(a2.memo.iter().any(|m| *m != MemoSlot::EMPTY));
+    let mut agent = Agent::restore(config(), &env, a2.lend(), used, &state).unwrap();
+    assert_eq!(agent.abstraction().num_states(), states_then);
+    agent
+        .run_from(&mut env, &mut streams, 41, total, total, |e, _| {
+            log_event(&mut log, e)
+        })
+        .unwrap();
+    assert_eq!(log, full_log);
+    assert_eq!(agent.abstraction().q_values(), &full_q[..]);
+    assert_eq!(agent.state(), full_state);
+
+    // Not at a boundary: refused.
+    let mut a3 = Arenas::<f32>::new(256, 4096);
+    let mut bad = state.clone();
+    bad.at_boundary = false;
+    assert_eq!(
+        Agent::restore(config(), &env, a3.lend(), used, &bad).err(),
+        Some(AgentError::Restore(RestoreError::NotAtBoundary))
+    );
+    // A corrupted node: an error, not a wrong tree.
+    let mut a4 = Arenas::<f32>::new(256, 4096);
+    a4.nodes[..used.nodes].copy_from_slice(&a1.nodes[..used.nodes]);
+    a4.apt[..used.actions].copy_from_slice(&a1.apt[..used.actions]);
+    a4.nodes[1] = Node::Leaf {
+        parent: NodeId(1),
+        data: crate::tree::LeafData::EMPTY,
+    };
+    // (Found at the root, whose first child no longer names it.)
+    assert_eq!(
+        Agent::restore(config(), &env, a4.lend(), used, &state).err(),
+        Some(AgentError::Restore(RestoreError::Node(0)))
+    );
+}
+
+#[test]
+fn beta_follows_its_schedule_in_each_mode() {
+    // TD-to-V: 1, 0.98, … down by beta_decay per refinement phase to beta_min, then flat;
+    // TD-only stays at 1 and V-only at 0 whatever the configured start and decay.
+    for (mode, expect) in [
+        (BetaMode::TdToV, None),
+        (BetaMode::Td, Some(1.0)),
+        (BetaMode::V, Some(0.0)),
+    ] {
+        let env = Corridor::new();
+        let mut arenas = Arenas::<f32>::new(256, 4096);
+        let mut cfg = config();
+        cfg.beta_mode = mode;
+        cfg.beta_start = 0.5;
+        cfg.beta_decay = 0.1;
+        cfg.beta_min = 0.15;
+        let mut agent = Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 3).unwrap();
+        let mut seen = std::vec::Vec::new();
+        for _ in 0..6 {
+            seen.push(agent.beta());
+            let report = agent.refine();
+            assert_eq!(
+                report.beta,
+                *seen.last().unwrap(),
+                "the phase uses the current β"
+            );
+        }
+        seen.push(agent.beta());
+        match expect {
+            Some(b) => assert!(seen.iter().all(|&x| x == b), "{mode:?}: {seen:?}"),
+            None => {
+                let want = [0.5, 0.4, 0.3, 0.2, 0.15, 0.15, 0.15];
+                for (got, w) in seen.iter().zip(want) {
+                    assert!((got - w).abs() < 1e-12, "{seen:?}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn frozen_concrete_q_needs_its_storage() {
+    let env = Corridor::new();
+    let mut arenas = Arenas::<f32>::new(256, 4096);
+    let mut cfg = config();
+    cfg.concrete_q = ConcreteQ::Frozen;
+    assert_eq!(
+        Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 1).err(),
+        Some(AgentError::StorageTooSmall("memo_frozen"))
+    );
+    let mut frozen = vec![MemoSlot::EMPTY; 4096];
+    let mut storage = arenas.lend();
+    storage.memo_frozen = &mut frozen;
+    let mut agent = Agent::new(cfg, &env, storage, CORRIDOR_SPLIT, 0, 1).unwrap();
+    let mut env = Corridor::new();
+    let mut streams = Streams::new(1);
+    agent.run(&mut env, &mut streams, 60, |_, _| {}).unwrap();
+    assert!(!agent.memo_slots().iter().all(|m| *m == MemoSlot::EMPTY));
+}
+
+#[test]
+fn interval_state_points_need_their_storage_when_flexible() {
+    let env = Corridor::new();
+    let mut arenas = Arenas::<f32>::new(256, 4096);
+    let mut cfg = config();
+    cfg.cluster_points = ClusterPoints::IntervalStates;
+    // Uniform refinement never clusters: no table needed.
+    assert!(Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 1).is_ok());
+    cfg.variant = Variant::Flexible;
+    assert_eq!(
+        Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 1).err(),
+        Some(AgentError::StorageTooSmall("interval_states"))
+    );
+    let mut table = vec![StatePoint::EMPTY; 64];
+    let mut storage = arenas.lend();
+    storage.interval_states = &mut table;
+    assert!(Agent::new(cfg, &env, storage, CORRIDOR_SPLIT, 0, 1).is_ok());
+}
+
+#[test]
+fn evaluation_does_not_learn() {
+    let mut env = Corridor::new();
+    let mut arenas = Arenas::<f32>::new(64, 512);
+    let mut agent = Agent::new(config(), &env, arenas.lend(), &[&[0]], 0, 2).unwrap();
+    let mut streams = Streams::new(2);
+    for _ in 0..30 {
+        agent.train_episode(&mut env, &mut streams.env).unwrap();
+    }
+    let before: Vec<f32> = agent.abstraction().q_values().to_vec();
+    let eps = agent.epsilon();
+    agent
+        .evaluate(&mut env, &mut streams.eval_env, &mut streams.eval, 10)
+        .unwrap();
+    assert_eq!(agent.abstraction().q_values(), &before[..]);
+    assert_eq!(agent.epsilon(), eps);
+    assert_eq!(agent.episodes(), 30);
+}
