@@ -15,7 +15,8 @@
 //! - [`refine`]: heterogeneity, selection, uniform refinement.
 //! - [`cluster`], [`svm`]: the small learners of flexible refinement.
 //! - [`agent`]: the PEARL loop (paper Alg. 1): acting, learning, refinement phases, greedy
-//!   evaluation, and the resumable state at a refinement boundary.
+//!   evaluation, and the resumable state at a refinement boundary (files: `config`, `storage`,
+//!   `report`, `flexible`, the agent itself in `mod.rs`).
 //! - [`policy`]: the deployable greedy policy: a validated, zero-copy reader of exported blobs,
 //!   evaluated in `f32` or Q16.16 from `f64` or `f32` observations, and the rollout the host
 //!   and the firmware share (files: `format`, `decode`, `arith`, `act`).

@@ -97,7 +97,7 @@ pub enum ClusterPoints {
     /// The reference's (`Abstraction.find_flexible_refinement`) and the paper's "the concrete
     /// states contained within s̄": every distinct concrete state visited in the interval under
     /// ā*, once, with the mean of its δ̂ (and of its V̂) over its visits
-    /// ([`crate::stats::IntervalStates`]). Needs [`AgentStorage::interval_states`].
+    /// ([`crate::stats::IntervalStates`]). Needs [`AgentStorage::interval_states`](super::AgentStorage::interval_states).
     IntervalStates,
 }
 
@@ -123,26 +123,26 @@ pub enum ConcreteQ {
     /// of the abstract state, whose children copy the parent's boxes); an entry not held reads
     /// as 0, the reference's initial value; δ̂ and V̂ are taken against a copy of the table
     /// frozen at the start of the refinement interval (`_frozen_qtable_s_absa`), while the live
-    /// table goes on learning. Needs [`AgentStorage::memo_frozen`] as long as the memo.
+    /// table goes on learning. Needs [`AgentStorage::memo_frozen`](super::AgentStorage::memo_frozen) as long as the memo.
     Frozen,
 }
 
 /// What the agent does with a NaN or infinite reward or observation value from the environment.
 ///
 /// Whatever the choice, a *finite* reward or observation value beyond ±[`f32::MAX`] (the `f32`
-/// range, about 3.4e38) is saturated to it and counted in [`InputCounts::saturated`], and the
-/// TD arithmetic saturates at the value type's range ([`Value`]), counted in
-/// [`InputCounts::saturated_updates`]; so the learner never holds an infinite or NaN Q value.
+/// range, about 3.4e38) is saturated to it and counted in [`InputCounts::saturated`](super::InputCounts::saturated), and the
+/// TD arithmetic saturates at the value type's range ([`Value`](crate::math::Value)), counted in
+/// [`InputCounts::saturated_updates`](super::InputCounts::saturated_updates); so the learner never holds an infinite or NaN Q value.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
 pub enum NonFinite {
-    /// The episode stops and the call returns an [`EnvFault`] naming the episode, the step and
+    /// The episode stops and the call returns an [`EnvFault`](super::EnvFault) naming the episode, the step and
     /// the value (default).
     #[default]
     Error,
     /// The value is clamped (±∞ to ±[`f32::MAX`], NaN to 0) and counted in
-    /// [`InputCounts::nonfinite`].
+    /// [`InputCounts::nonfinite`](super::InputCounts::nonfinite).
     Clamp,
 }
 

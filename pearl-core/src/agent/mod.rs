@@ -18,6 +18,23 @@
 //! policy and parameter draws of training, the environment during training, the statistics'
 //! reservoir sampling, and — never touching the others — the policy and the environment of
 //! evaluation. So an evaluation does not change what training does next.
+//!
+//! # Layout of this module
+//!
+//! - `config`: [`AgentConfig`] and the enums of its choices ([`Variant`], [`BetaMode`],
+//!   [`Bootstrap`], [`Kernel`], [`ClusterValue`], [`ClusterPoints`], [`ConcreteQ`],
+//!   [`NonFinite`]).
+//! - `storage`: the borrowed arenas ([`AgentStorage`], [`FlexStorage`]), their sizes from a
+//!   configuration ([`Capacity`], [`StorageSizes`], [`FEATURES_PER_SAMPLE`]) and
+//!   [`AgentError`].
+//! - `report`: what the loop hands out and saves: [`EpisodeStats`], [`EvalStats`],
+//!   [`RefineReport`], [`FlexReport`], [`PointCounts`], [`Event`], [`EnvFault`],
+//!   [`InputCounts`], the trial's [`Streams`] and the resumable [`AgentState`].
+//! - this file: the [`Agent`] itself: construction and restore, the episode loop (acting,
+//!   TD(λ), statistics), evaluation, the refinement phase and [`Agent::run`].
+//! - `flexible`: the flexible split of one state (docs/algorithm.md §3.4): its points and their
+//!   J values, the Ward cut and merge, the SVM, the split; an `impl Agent` block, since it works
+//!   on the agent's private arenas, statistics stream and counters.
 
 mod config;
 mod flexible;

@@ -24,7 +24,7 @@ pub enum FaultPhase {
         /// The training episode's number.
         episode: u32,
     },
-    /// Greedy episode `episode` (1-based; 0 for a lone [`Agent::greedy_episode`]) of the
+    /// Greedy episode `episode` (1-based; 0 for a lone [`Agent::greedy_episode`](super::Agent::greedy_episode)) of the
     /// evaluation after `after` training episodes.
     Evaluation {
         /// Training episodes before the evaluation.
@@ -35,7 +35,7 @@ pub enum FaultPhase {
 }
 
 /// A NaN or infinite reward or observation value from the environment, under
-/// [`NonFinite::Error`]: where it came from and what it was. The episode stopped there.
+/// [`NonFinite::Error`](super::NonFinite::Error): where it came from and what it was. The episode stopped there.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct EnvFault {
@@ -78,12 +78,12 @@ impl core::error::Error for EnvFault {}
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct InputCounts {
-    /// NaN or infinite rewards and observation values clamped ([`NonFinite::Clamp`]).
+    /// NaN or infinite rewards and observation values clamped ([`NonFinite::Clamp`](super::NonFinite::Clamp)).
     pub nonfinite: u64,
     /// Finite rewards and observation values beyond ±[`f32::MAX`], saturated to it.
     pub saturated: u64,
     /// TD updates in which the reward R̄, the TD error or the updated Q value reached the value
-    /// type's limit ([`Value::is_saturated`]).
+    /// type's limit ([`Value::is_saturated`](crate::math::Value::is_saturated)).
     pub saturated_updates: u64,
 }
 
@@ -204,7 +204,7 @@ pub struct FlexReport {
 
 /// The agent's own scalars and generators: with the abstraction (SPA-CAT, classifiers, APTs,
 /// Q values), the concrete-Q memo and the trial's [`Streams`], everything a trial needs to
-/// resume exactly at a refinement boundary ([`Agent::state`], [`Agent::restore`]).
+/// resume exactly at a refinement boundary ([`Agent::state`](super::Agent::state), [`Agent::restore`](super::Agent::restore)).
 #[derive(Clone, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct AgentState {
@@ -229,7 +229,7 @@ pub struct AgentState {
     pub at_boundary: bool,
 }
 
-/// What [`Agent::run`] reports.
+/// What [`Agent::run`](super::Agent::run) reports.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Event {
     /// A training episode ended (its 1-based number).

@@ -65,8 +65,8 @@ pub const FEATURES_PER_SAMPLE: usize = if MAX_STATE_VARS > MAX_RFF {
 /// derives the length of every slice of [`AgentStorage`].
 ///
 /// An exhausted arena is not an error while learning: refinement stops there and is counted
-/// ([`Agent::arena_full_events`]); only an arena too small for the initial abstraction fails
-/// [`Agent::new`].
+/// ([`Agent::arena_full_events`](super::Agent::arena_full_events)); only an arena too small for the initial abstraction fails
+/// [`Agent::new`](super::Agent::new).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Capacity {
     /// SPA-CAT node slots, internal and leaves (at most [`crate::tree::MAX_NODES`]: `NodeId` is
@@ -291,7 +291,7 @@ impl FlexStorage<'_> {
     }
 }
 
-/// Why an [`Agent`] could not be built.
+/// Why an [`Agent`](super::Agent) could not be built.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
@@ -302,7 +302,7 @@ pub enum AgentError {
     Initial(RefineError),
     /// The snapshot, statistics or trace storage is shorter than required (the name).
     StorageTooSmall(&'static str),
-    /// Saved learning state could not be restored ([`Agent::restore`]).
+    /// Saved learning state could not be restored ([`Agent::restore`](super::Agent::restore)).
     Restore(RestoreError),
 }
 
