@@ -15,7 +15,8 @@
 //! - [`output`]: `config.toml`, `episodes.csv`, `eval.csv`, `done.json`, the summary, merging
 //!   shard directories; [`summary`]: `summary.json` and the printed summary.
 //! - [`model`]: `model.bin`, the learned model and resumable checkpoint (format, validation);
-//!   [`export`]: `policy.bin` and `pearl export` / `pearl resume`.
+//!   [`export`]: `policy.bin` and `pearl export`; [`resume`]: `pearl resume`, a trial
+//!   continued from a checkpoint to the run's last episode.
 //! - [`compact`]: the compact per-trial copy the committed reports are made from.
 //!
 //! **Figures and reports**
@@ -49,6 +50,7 @@ pub mod plot;
 pub mod presets;
 pub mod replay;
 pub mod report;
+pub mod resume;
 pub mod rollout;
 pub mod runner;
 pub mod stats;

@@ -17,7 +17,7 @@ fn main() -> ExitCode {
         Command::Bench(args) => pearl_host::bench::run(args).map(drop),
         Command::Export(args) => pearl_host::export::run(args),
         Command::Rollout(args) => pearl_host::rollout::run(args),
-        Command::Resume(args) => pearl_host::export::resume(args),
+        Command::Resume(args) => pearl_host::resume::run(args),
         Command::Report(args) => pearl_host::report::run(args).map(drop),
         Command::Compact(args) => pearl_host::compact::run(args).map(drop),
         Command::Map(args) => pearl_host::map::run(args).map(drop),
