@@ -1,6 +1,11 @@
 //! One type for all four domains, chosen at run time: [`Domain`] names a domain, [`AnyEnv`]
 //! holds one and implements [`Env`] by dispatch (no heap, no trait objects), so the host and a
 //! firmware can drive any domain through the same code.
+//!
+//! A policy blob (`pearl_core::policy`) names its domain by one byte, [`Domain::tag`], and the
+//! options by [`SETTINGS_LEN`] bytes, [`DomainOptions::settings_bytes`]; [`Domain::from_tag`]
+//! and [`DomainOptions::from_settings`] read them back. These four functions are the only place
+//! the encoding is written down: the host's export and `pearl rollout` and the firmware use them.
 
 use crate::office::{Office, OfficeConfig};
 use crate::pinball::{CfgError, Pinball, PinballConfig};
@@ -55,6 +60,29 @@ impl Domain {
         }
     }
 
+    /// The byte a policy blob names this domain by: its index in [`Domain::ALL`] (Office 0,
+    /// Pinball 1, Transport 2, Soccer 3).
+    pub const fn tag(self) -> u8 {
+        match self {
+            Domain::Office => 0,
+            Domain::Pinball => 1,
+            Domain::Transport => 2,
+            Domain::Soccer => 3,
+        }
+    }
+
+    /// The domain a policy blob's tag names (the inverse of [`Domain::tag`]); `None` for an
+    /// unknown tag.
+    pub const fn from_tag(tag: u8) -> Option<Domain> {
+        match tag {
+            0 => Some(Domain::Office),
+            1 => Some(Domain::Pinball),
+            2 => Some(Domain::Transport),
+            3 => Some(Domain::Soccer),
+            _ => None,
+        }
+    }
+
     /// The domain of a lower-case name.
     pub fn from_name(name: &str) -> Option<Domain> {
         Domain::ALL.into_iter().find(|d| d.name() == name)
@@ -98,6 +126,57 @@ pub struct DomainOptions {
     pub soccer_variant: SoccerVariant,
     /// Robot Soccer's kick-to: upstream (only x is used, the default) or corrected (x, y).
     pub kick_to: KickTo,
+}
+
+/// Length of [`DomainOptions::settings_bytes`].
+pub const SETTINGS_LEN: usize = 3;
+
+impl DomainOptions {
+    /// The settings bytes a policy blob records these options by: `[noise, soccer variant,
+    /// kick-to]`, each 0 or 1 (noise 1 = on; variant 0 = PEARL, 1 = gym-goal; kick-to 0 =
+    /// upstream x, 1 = corrected).
+    pub const fn settings_bytes(&self) -> [u8; SETTINGS_LEN] {
+        [
+            self.noise as u8,
+            match self.soccer_variant {
+                SoccerVariant::Pearl => 0,
+                SoccerVariant::GymGoal => 1,
+            },
+            match self.kick_to {
+                KickTo::UpstreamX => 0,
+                KickTo::Corrected => 1,
+            },
+        ]
+    }
+
+    /// The options a policy blob's settings bytes record (the inverse of
+    /// [`DomainOptions::settings_bytes`]); `None` unless `settings` is [`SETTINGS_LEN`] bytes,
+    /// each 0 or 1.
+    pub const fn from_settings(settings: &[u8]) -> Option<DomainOptions> {
+        let &[noise, variant, kick] = settings else {
+            return None;
+        };
+        let noise = match noise {
+            0 => false,
+            1 => true,
+            _ => return None,
+        };
+        let soccer_variant = match variant {
+            0 => SoccerVariant::Pearl,
+            1 => SoccerVariant::GymGoal,
+            _ => return None,
+        };
+        let kick_to = match kick {
+            0 => KickTo::UpstreamX,
+            1 => KickTo::Corrected,
+            _ => return None,
+        };
+        Some(DomainOptions {
+            noise,
+            soccer_variant,
+            kick_to,
+        })
+    }
 }
 
 impl Default for DomainOptions {
@@ -197,5 +276,143 @@ impl Env for AnyEnv {
     }
     fn step(&mut self, action: &Action, rng: &mut Pcg32) -> Step {
         dispatch!(self, e => e.step(action, rng))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every combination of the options.
+    fn all_options() -> impl Iterator<Item = DomainOptions> {
+        [false, true].into_iter().flat_map(|noise| {
+            [SoccerVariant::Pearl, SoccerVariant::GymGoal]
+                .into_iter()
+                .flat_map(move |soccer_variant| {
+                    [KickTo::UpstreamX, KickTo::Corrected]
+                        .into_iter()
+                        .map(move |kick_to| DomainOptions {
+                            noise,
+                            soccer_variant,
+                            kick_to,
+                        })
+                })
+        })
+    }
+
+    #[test]
+    fn every_domain_round_trips_through_its_tag() {
+        for (i, d) in Domain::ALL.into_iter().enumerate() {
+            assert_eq!(usize::from(d.tag()), i, "{d}: the tag is its index in ALL");
+            assert_eq!(Domain::from_tag(d.tag()), Some(d));
+        }
+        for tag in 4..=u8::MAX {
+            assert_eq!(Domain::from_tag(tag), None, "tag {tag}");
+        }
+    }
+
+    #[test]
+    fn every_option_round_trips_through_its_settings_bytes() {
+        let mut seen = std::vec::Vec::new();
+        for opts in all_options() {
+            let bytes = opts.settings_bytes();
+            assert!(bytes.iter().all(|&b| b <= 1), "{bytes:?}");
+            assert_eq!(DomainOptions::from_settings(&bytes), Some(opts));
+            assert!(!seen.contains(&bytes), "two options share {bytes:?}");
+            seen.push(bytes);
+        }
+        assert_eq!(seen.len(), 8);
+        // The values spelled out (the blob format is a contract).
+        assert_eq!(DomainOptions::default().settings_bytes(), [1, 0, 0]);
+        let other = DomainOptions {
+            noise: false,
+            soccer_variant: SoccerVariant::GymGoal,
+            kick_to: KickTo::Corrected,
+        };
+        assert_eq!(other.settings_bytes(), [0, 1, 1]);
+    }
+
+    #[test]
+    fn malformed_settings_are_refused() {
+        for bad in [
+            &[][..],
+            &[1, 0][..],
+            &[1, 0, 0, 0][..],
+            &[2, 0, 0][..],
+            &[1, 2, 0][..],
+            &[1, 0, 2][..],
+            &[0xff, 0xff, 0xff][..],
+        ] {
+            assert_eq!(DomainOptions::from_settings(bad), None, "{bad:?}");
+        }
+    }
+
+    /// The domain tag and settings bytes of a policy blob, read from its header by the format's
+    /// layout (`pearl_core::policy`: the magic, the version as a one-byte varint, the domain
+    /// byte, the settings' length as a one-byte varint, the settings), so that blobs with RFF
+    /// splits need no `policy-rff` reader here.
+    fn header(blob: &[u8]) -> (u8, &[u8]) {
+        let magic = pearl_core::policy::MAGIC;
+        assert_eq!(
+            blob.get(..magic.len()),
+            Some(&magic[..]),
+            "not a policy blob"
+        );
+        assert_eq!(
+            blob.get(magic.len()).copied(),
+            Some(pearl_core::policy::VERSION as u8)
+        );
+        let domain = blob[magic.len() + 1];
+        let n = usize::from(blob[magic.len() + 2]);
+        assert!(n < 0x80, "one-byte varint");
+        let start = magic.len() + 3;
+        (domain, &blob[start..start + n])
+    }
+
+    #[test]
+    fn the_committed_firmware_blobs_hold_these_bytes() {
+        let office = DomainOptions::default();
+        for (name, blob, domain) in [
+            (
+                "office.bin",
+                &include_bytes!("../../firmware/policies/office.bin")[..],
+                Domain::Office,
+            ),
+            (
+                "office_rff.bin",
+                &include_bytes!("../../firmware/policies/office_rff.bin")[..],
+                Domain::Office,
+            ),
+            (
+                "pinball.bin",
+                &include_bytes!("../../firmware/policies/pinball.bin")[..],
+                Domain::Pinball,
+            ),
+        ] {
+            let (tag, settings) = header(blob);
+            assert_eq!(tag, domain.tag(), "{name}");
+            assert_eq!(Domain::from_tag(tag), Some(domain), "{name}");
+            assert_eq!(settings, &office.settings_bytes()[..], "{name}");
+            assert_eq!(
+                DomainOptions::from_settings(settings),
+                Some(office),
+                "{name}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_blobs_without_rff_decode_to_the_same_tag_and_settings() {
+        for blob in [
+            &include_bytes!("../../firmware/policies/office.bin")[..],
+            &include_bytes!("../../firmware/policies/pinball.bin")[..],
+        ] {
+            let policy = match pearl_core::policy::Policy::from_bytes(blob) {
+                Ok(p) => p,
+                Err(e) => panic!("a committed firmware blob does not decode: {e}"),
+            };
+            assert_eq!(policy.domain(), header(blob).0);
+            assert_eq!(policy.settings(), header(blob).1);
+        }
     }
 }

@@ -16,6 +16,7 @@ use core::ptr::addr_of;
 
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
+use envs::any::{Domain, DomainOptions};
 use panic_semihosting as _;
 use pearl_core::env::Env;
 use pearl_core::policy::{self, Arith, Policy};
@@ -127,18 +128,17 @@ fn bench(policy: &Policy<'_>, n: u32) -> [u32; 2] {
     [f64_obs, f32_obs]
 }
 
-/// Runs the rollout on the environment the blob names.
+/// Runs the rollout on the environment the blob names (its tag and settings decoded by
+/// `envs::any`, as the host's `pearl rollout` decodes them).
 fn run(policy: &Policy<'_>) -> Result<(), &'static str> {
-    let noise = match policy.settings() {
-        [n, _, _] => *n == 1,
-        _ => return Err("malformed domain settings"),
-    };
-    let _ = noise;
-    let report = match policy.domain() {
+    let opts =
+        DomainOptions::from_settings(policy.settings()).ok_or("malformed domain settings")?;
+    let _ = opts;
+    let report = match Domain::from_tag(policy.domain()) {
         #[cfg(not(feature = "pinball"))]
-        0 => {
+        Some(Domain::Office) => {
             let mut cfg = envs::office::OfficeConfig::default();
-            if !noise {
+            if !opts.noise {
                 cfg.slip_prob = 0.0;
             }
             let mut env = envs::office::Office::new(cfg);
@@ -148,7 +148,7 @@ fn run(policy: &Policy<'_>) -> Result<(), &'static str> {
             policy::rollout_f32(policy, &mut env, EPISODES, SEED, ARITH)
         }
         #[cfg(feature = "pinball")]
-        1 => {
+        Some(Domain::Pinball) => {
             let mut env = envs::pinball::Pinball::new(envs::pinball::PinballConfig::default())
                 .map_err(|_| "pinball configuration")?;
             if !policy.matches(env.observation_space(), env.action_space()) {
@@ -162,8 +162,14 @@ fn run(policy: &Policy<'_>) -> Result<(), &'static str> {
     #[cfg(feature = "bench")]
     {
         let [f64_obs, f32_obs] = bench(policy, 10_000);
-        hprintln!("bench: {} SysTick ticks for 10000 decisions (f64 observations)", f64_obs);
-        hprintln!("bench: {} SysTick ticks for 10000 decisions (f32 observations)", f32_obs);
+        hprintln!(
+            "bench: {} SysTick ticks for 10000 decisions (f64 observations)",
+            f64_obs
+        );
+        hprintln!(
+            "bench: {} SysTick ticks for 10000 decisions (f32 observations)",
+            f32_obs
+        );
     }
     Ok(())
 }

@@ -16,7 +16,6 @@
 use std::collections::VecDeque;
 
 use envs::any::{Domain, DomainOptions};
-use envs::soccer::{KickTo, SoccerVariant};
 use pearl_core::agent::Agent;
 use pearl_core::apt::{ActionId, Sampling};
 use pearl_core::math::{self as pmath, Value};
@@ -25,61 +24,6 @@ use pearl_core::q::Abstraction;
 use pearl_core::space::{ActionSpace, ParamKind, StateSpace, VarKind};
 use pearl_core::tree::{MAX_AXIS_VARS, Node, NodeId};
 use serde::Serialize;
-
-// ------------------------------------------------------------------------------ domain tags
-
-/// The blob's domain tag of `domain` (its index in [`Domain::ALL`]).
-pub fn domain_tag(domain: Domain) -> u8 {
-    match domain {
-        Domain::Office => 0,
-        Domain::Pinball => 1,
-        Domain::Transport => 2,
-        Domain::Soccer => 3,
-    }
-}
-
-/// The blob's settings bytes of `opts`: `[noise, soccer variant, kick-to]`, each 0 or 1
-/// (variant 0 = PEARL, 1 = gym-goal; kick-to 0 = upstream x, 1 = corrected).
-pub fn settings_bytes(opts: &DomainOptions) -> Vec<u8> {
-    vec![
-        u8::from(opts.noise),
-        match opts.soccer_variant {
-            SoccerVariant::Pearl => 0,
-            SoccerVariant::GymGoal => 1,
-        },
-        match opts.kick_to {
-            KickTo::UpstreamX => 0,
-            KickTo::Corrected => 1,
-        },
-    ]
-}
-
-/// The domain and options a blob's tag and settings name (the inverse of [`domain_tag`] and
-/// [`settings_bytes`]); `None` for an unknown tag or malformed settings.
-pub fn decode_domain(tag: u8, settings: &[u8]) -> Option<(Domain, DomainOptions)> {
-    let domain = *Domain::ALL.get(usize::from(tag))?;
-    let &[noise, variant, kick] = settings else {
-        return None;
-    };
-    let opts = DomainOptions {
-        noise: match noise {
-            0 => false,
-            1 => true,
-            _ => return None,
-        },
-        soccer_variant: match variant {
-            0 => SoccerVariant::Pearl,
-            1 => SoccerVariant::GymGoal,
-            _ => return None,
-        },
-        kick_to: match kick {
-            0 => KickTo::UpstreamX,
-            1 => KickTo::Corrected,
-            _ => return None,
-        },
-    };
-    Some((domain, opts))
-}
 
 // ------------------------------------------------------------------------------ the draft
 
@@ -192,9 +136,9 @@ impl DraftRff {
 /// agent by [`PolicyDraft::from_abstraction`] or by hand (tests).
 #[derive(Clone, Debug, PartialEq)]
 pub struct PolicyDraft {
-    /// Opaque domain tag ([`domain_tag`]).
+    /// Opaque domain tag ([`Domain::tag`]).
     pub domain: u8,
-    /// Opaque domain settings ([`settings_bytes`]).
+    /// Opaque domain settings ([`DomainOptions::settings_bytes`]).
     pub settings: Vec<u8>,
     /// Step cap of an episode.
     pub horizon: u32,
@@ -603,8 +547,8 @@ pub fn export_policy<V: Value>(
         agent.abstraction(),
         state,
         actions,
-        domain_tag(domain),
-        settings_bytes(opts),
+        domain.tag(),
+        opts.settings_bytes().to_vec(),
         cfg.horizon,
         cfg.sampling,
     )?
@@ -672,7 +616,9 @@ struct WireClassifier {
 }
 
 /// The configuration of a run directory (`config.toml`); also read by [`crate::resume`].
-pub(crate) fn run_config(run_dir: &std::path::Path) -> Result<crate::config::Config, crate::error::HostError> {
+pub(crate) fn run_config(
+    run_dir: &std::path::Path,
+) -> Result<crate::config::Config, crate::error::HostError> {
     use crate::error::HostError;
     let path = run_dir.join("config.toml");
     let text = std::fs::read_to_string(&path).map_err(|e| HostError::io("read", &path, e))?;

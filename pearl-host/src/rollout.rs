@@ -11,8 +11,6 @@ use pearl_core::policy::{self, Arith, DecodeError, Policy};
 use pearl_core::rng::Pcg32;
 use pearl_core::space::VarKind;
 
-use crate::export::decode_domain;
-
 pub use pearl_core::policy::RolloutReport;
 
 /// Why a blob could not be rolled out.
@@ -59,8 +57,12 @@ impl std::error::Error for RolloutError {
 /// [`RolloutError`].
 pub fn open(bytes: &[u8]) -> Result<(Policy<'_>, AnyEnv, Domain, DomainOptions), RolloutError> {
     let policy = Policy::from_bytes(bytes).map_err(RolloutError::Decode)?;
-    let (domain, opts) = decode_domain(policy.domain(), policy.settings())
-        .ok_or(RolloutError::UnknownDomain(policy.domain()))?;
+    let (Some(domain), Some(opts)) = (
+        Domain::from_tag(policy.domain()),
+        DomainOptions::from_settings(policy.settings()),
+    ) else {
+        return Err(RolloutError::UnknownDomain(policy.domain()));
+    };
     let env = AnyEnv::new(domain, &opts).map_err(|e| RolloutError::Env(e.to_string()))?;
     if !policy.matches(env.observation_space(), env.action_space()) {
         return Err(RolloutError::SpaceMismatch(domain));

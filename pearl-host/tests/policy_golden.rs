@@ -10,6 +10,7 @@
 //! `zlib.crc32` of the bytes before it. The earlier goldens are kept as [`golden_v1`] and
 //! [`golden_v2`]: the reader still takes them, and [`upgrade_policy`] turns them into these.
 
+use envs::any::{Domain, DomainOptions};
 use pearl_core::apt::Sampling;
 use pearl_core::policy::{Arith, Policy};
 use pearl_core::space::{Action, ParamKind, VarKind};
@@ -18,8 +19,10 @@ use pearl_host::export::{DraftClassifier, DraftNode, DraftRff, PolicyDraft, upgr
 /// The hand-built policy: x < 0.5 goes to a 2-class classifier on (flag, x), else label 2.
 pub fn small_policy() -> PolicyDraft {
     PolicyDraft {
-        domain: 0,
-        settings: vec![1, 0, 0],
+        // Office, default options: tag 0, settings [1, 0, 0] (the envs' encoding, pinned by
+        // the golden bytes).
+        domain: Domain::Office.tag(),
+        settings: DomainOptions::default().settings_bytes().to_vec(),
         horizon: 400,
         sampling: Sampling::Midpoint,
         vars: vec![(VarKind::Continuous, 0.0, 1.0), (VarKind::Flag, 0.0, 1.0)],
@@ -148,8 +151,10 @@ fn golden_bytes_decode_and_act() {
 /// `−z` (label 1, box `[0, 0.5)`).
 pub fn small_rff_policy() -> PolicyDraft {
     PolicyDraft {
-        domain: 0,
-        settings: vec![1, 0, 0],
+        // Office, default options: tag 0, settings [1, 0, 0] (the envs' encoding, pinned by
+        // the golden bytes).
+        domain: Domain::Office.tag(),
+        settings: DomainOptions::default().settings_bytes().to_vec(),
         horizon: 10,
         sampling: Sampling::Midpoint,
         vars: vec![(VarKind::Continuous, 0.0, 1.0)],
@@ -257,5 +262,39 @@ fn writer_matches_golden_rff_bytes() {
         let act = |o: &[f64]| p.act_with(o, arith, Sampling::Midpoint, None);
         assert_eq!(act(&[0.2]), Action::new(0));
         assert_eq!(act(&[0.8]), Action::with1(1, 0.25));
+    }
+}
+
+/// The domain tag and settings bytes of the goldens and of the committed firmware blobs read
+/// back through the envs' decoding (`Domain::from_tag`, `DomainOptions::from_settings`) and
+/// re-encoded to the same bytes.
+#[test]
+fn golden_and_firmware_blobs_name_their_domain_through_the_envs_encoding() {
+    let office = DomainOptions::default();
+    for (name, blob, domain) in [
+        ("GOLDEN", GOLDEN, Domain::Office),
+        ("GOLDEN_RFF", GOLDEN_RFF, Domain::Office),
+        (
+            "office.bin",
+            &include_bytes!("../../firmware/policies/office.bin")[..],
+            Domain::Office,
+        ),
+        (
+            "office_rff.bin",
+            &include_bytes!("../../firmware/policies/office_rff.bin")[..],
+            Domain::Office,
+        ),
+        (
+            "pinball.bin",
+            &include_bytes!("../../firmware/policies/pinball.bin")[..],
+            Domain::Pinball,
+        ),
+    ] {
+        let p = Policy::from_bytes(blob).unwrap();
+        assert_eq!(Domain::from_tag(p.domain()), Some(domain), "{name}");
+        assert_eq!(p.domain(), domain.tag(), "{name}");
+        let opts = DomainOptions::from_settings(p.settings());
+        assert_eq!(opts, Some(office), "{name}");
+        assert_eq!(p.settings(), &office.settings_bytes()[..], "{name}");
     }
 }

@@ -13,7 +13,7 @@ use pearl_core::rng::Pcg32;
 use pearl_core::space::{StateSpace, VarKind};
 use pearl_core::svm::LinearClassifier;
 use pearl_core::tree::{Node, NodeId};
-use pearl_host::export::{PolicyDraft, decode_domain, domain_tag, export_policy, settings_bytes};
+use pearl_host::export::{PolicyDraft, export_policy};
 use pearl_host::learner::{Capacity, run_agent};
 
 /// A state drawn uniformly from `space` (integers and flags over their integers), sometimes
@@ -155,10 +155,8 @@ fn trained_policies_round_trip_on_all_domains() {
                 assert_eq!(policy.num_nodes(), abs.tree().len(), "{domain}");
                 assert_eq!(policy.horizon(), cfg.horizon);
                 assert_eq!(policy.sampling(), cfg.sampling);
-                assert_eq!(
-                    decode_domain(policy.domain(), policy.settings()),
-                    Some((domain, opts))
-                );
+                assert_eq!(Domain::from_tag(policy.domain()), Some(domain));
+                assert_eq!(DomainOptions::from_settings(policy.settings()), Some(opts));
                 assert!(policy.matches(&state, &actions));
                 if kernel == Kernel::Rff {
                     assert!(
@@ -300,8 +298,8 @@ fn hand_built_classifier_splits_round_trip() {
         &abs,
         &state,
         &actions,
-        domain_tag(Domain::Office),
-        settings_bytes(&DomainOptions::default()),
+        Domain::Office.tag(),
+        DomainOptions::default().settings_bytes().to_vec(),
         400,
         Sampling::Uniform,
     )
