@@ -857,6 +857,8 @@ fn p_cell(p: f64) -> String {
     }
 }
 
+/// "Paired tests": every two experiments of one domain that differ in one thing, Wilcoxon
+/// signed-rank test per metric ([`comparisons`]).
 fn paired_section(w: &mut String, groups: &[Group]) {
     let _ = writeln!(w, "\n## Paired tests\n");
     let _ = writeln!(
@@ -939,10 +941,23 @@ fn paired_section(w: &mut String, groups: &[Group]) {
 }
 
 /// The Markdown text of the report on `groups`. `figures` says which figures exist
-/// (learning curves, ablation).
+/// (learning curves, ablation). One function per section, in the report's order.
 pub fn markdown(groups: &[Group], figures: (bool, bool)) -> String {
     let mut md = String::new();
     let w = &mut md;
+    intro_section(w);
+    runs_section(w, groups);
+    curves_section(w, groups, figures.0);
+    ablation_section(w, figures.1);
+    sizes_section(w, groups);
+    wall_time_section(w, groups);
+    success_section(w, groups);
+    paired_section(w, groups);
+    md
+}
+
+/// The title and what the report is made from.
+fn intro_section(w: &mut String) {
     let _ = writeln!(w, "# PEARL in Rust: results\n");
     let _ = writeln!(
         w,
@@ -953,7 +968,28 @@ pub fn markdown(groups: &[Group], figures: (bool, bool)) -> String {
          (AAAI 2026, section \"Empirical Results\" and appendix \"Additional Evaluations\") are \
          copied beside ours. Means ± population standard deviations over trials.\n"
     );
-    // Runs.
+}
+
+/// The "git commit" cell of a group: its commits' first 10 characters, "(dirty)" when a
+/// trial ran from a modified tree, "unknown" when none is recorded.
+fn commit_cell(g: &Group) -> String {
+    let (commits, dirty) = &g.commits;
+    let short: Vec<String> = commits
+        .iter()
+        .map(|c| c.chars().take(10).collect())
+        .collect();
+    if short.is_empty() {
+        "unknown".to_string()
+    } else if *dirty {
+        format!("{} (dirty)", short.join(", "))
+    } else {
+        short.join(", ")
+    }
+}
+
+/// "Runs": one row per experiment, then the experiments with fewer trials than the paper's
+/// and the expected settings with no runs.
+fn runs_section(w: &mut String, groups: &[Group]) {
     let _ = writeln!(w, "## Runs\n");
     let labelled = groups.iter().any(|g| !g.key.label.is_empty());
     if labelled {
@@ -971,18 +1007,6 @@ pub fn markdown(groups: &[Group], figures: (bool, bool)) -> String {
     );
     let _ = writeln!(w, "|---|---|---|---:|---:|---:|---|");
     for g in groups {
-        let (commits, dirty) = &g.commits;
-        let short: Vec<String> = commits
-            .iter()
-            .map(|c| c.chars().take(10).collect())
-            .collect();
-        let commit = if short.is_empty() {
-            "unknown".to_string()
-        } else if *dirty {
-            format!("{} (dirty)", short.join(", "))
-        } else {
-            short.join(", ")
-        };
         let _ = writeln!(
             w,
             "| {} | {} | {} | {} | {} | {} | {} |",
@@ -992,7 +1016,7 @@ pub fn markdown(groups: &[Group], figures: (bool, bool)) -> String {
             g.exp.trials.len(),
             g.exp.config.episodes,
             g.exp.unfinished.len(),
-            commit
+            commit_cell(g)
         );
     }
     if groups.is_empty() {
@@ -1022,10 +1046,13 @@ pub fn markdown(groups: &[Group], figures: (bool, bool)) -> String {
             missing.join(", ")
         );
     }
+}
 
-    // Learning curves.
+/// "Learning curves": the figure (when `figure`) and the domains with no flexible or uniform
+/// runs.
+fn curves_section(w: &mut String, groups: &[Group], figure: bool) {
     let _ = writeln!(w, "\n## Learning curves (paper: main results figure)\n");
-    if figures.0 {
+    if figure {
         let _ = writeln!(
             w,
             "Training return (mean of each block of 100 episodes) and greedy success rate, \
@@ -1054,10 +1081,12 @@ pub fn markdown(groups: &[Group], figures: (bool, bool)) -> String {
             no_main.join(", ")
         );
     }
+}
 
-    // Ablation.
+/// "β ablation": the figure, when `figure`.
+fn ablation_section(w: &mut String, figure: bool) {
     let _ = writeln!(w, "\n## β ablation (paper: ablation figure)\n");
-    if figures.1 {
+    if figure {
         let _ = writeln!(
             w,
             "PEARL-flexible with β annealed from TD to V (TD-to-V; the paper's \"TD+V\": β = 1 \
@@ -1072,8 +1101,25 @@ pub fn markdown(groups: &[Group], figures: (bool, bool)) -> String {
     } else {
         let _ = writeln!(w, "No ablation runs (β = TD or V) were given.");
     }
+}
 
-    // Sizes.
+/// The rows of the sizes table: every experiment given, and every PEARL-flexible setting of
+/// the paper's table, in [`GroupKey`] order.
+fn size_rows(groups: &[Group]) -> Vec<GroupKey> {
+    let mut keys: Vec<GroupKey> = groups.iter().map(|g| g.key.clone()).collect();
+    for (domain, _) in PAPER_ABSTRACTION_SIZES {
+        for beta in [BetaMode::TdToV, BetaMode::Td, BetaMode::V] {
+            if !keys.iter().any(|k| k.is(domain, Variant::Flexible, beta)) {
+                keys.push(GroupKey::plain(domain, Variant::Flexible, beta));
+            }
+        }
+    }
+    keys.sort();
+    keys
+}
+
+/// "Final abstraction sizes": ours beside the paper's table.
+fn sizes_section(w: &mut String, groups: &[Group]) {
     let _ = writeln!(
         w,
         "\n## Final abstraction sizes (paper: table \"Abstraction sizes\")\n"
@@ -1089,17 +1135,7 @@ pub fn markdown(groups: &[Group], figures: (bool, bool)) -> String {
         "| domain | variant | β | trials | abstract states | abstract actions | paper |"
     );
     let _ = writeln!(w, "|---|---|---|---:|---:|---:|---:|");
-    // Every experiment given, and every PEARL-flexible setting of the paper's table.
-    let mut keys: Vec<GroupKey> = groups.iter().map(|g| g.key.clone()).collect();
-    for (domain, _) in PAPER_ABSTRACTION_SIZES {
-        for beta in [BetaMode::TdToV, BetaMode::Td, BetaMode::V] {
-            if !keys.iter().any(|k| k.is(domain, Variant::Flexible, beta)) {
-                keys.push(GroupKey::plain(domain, Variant::Flexible, beta));
-            }
-        }
-    }
-    keys.sort();
-    for k in keys {
+    for k in size_rows(groups) {
         let paper = PAPER_ABSTRACTION_SIZES
             .iter()
             .find(|(d, _)| *d == k.domain)
@@ -1121,8 +1157,34 @@ pub fn markdown(groups: &[Group], figures: (bool, bool)) -> String {
             paper
         );
     }
+}
 
-    // Wall time.
+/// The paper's runtime cells for an experiment (PEARL of its variant, MP-DQN, HyAR), "—"
+/// unless the paper has its domain at β = TD-to-V.
+fn paper_runtimes(key: &GroupKey) -> (String, String, String) {
+    let paper = PAPER_RUNTIMES
+        .iter()
+        .find(|r| r.0 == key.domain)
+        .filter(|_| key.beta == BetaMode::TdToV);
+    match paper {
+        Some(r) => (
+            format!(
+                "{:.2}",
+                if key.variant == Variant::Flexible {
+                    r.1
+                } else {
+                    r.2
+                }
+            ),
+            r.3.to_string(),
+            r.4.to_string(),
+        ),
+        None => ("—".into(), "—".into(), "—".into()),
+    }
+}
+
+/// "Wall time per trial": ours beside the paper's runtime table.
+fn wall_time_section(w: &mut String, groups: &[Group]) {
     let _ = writeln!(
         w,
         "\n## Wall time per trial (paper: table \"Runtime comparison\")\n"
@@ -1141,25 +1203,7 @@ pub fn markdown(groups: &[Group], figures: (bool, bool)) -> String {
     );
     let _ = writeln!(w, "|---|---|---|---:|---:|---:|---:|---:|---:|");
     for g in groups {
-        let paper = PAPER_RUNTIMES
-            .iter()
-            .find(|r| r.0 == g.key.domain)
-            .filter(|_| g.key.beta == BetaMode::TdToV);
-        let (p, mp, hy) = match paper {
-            Some(r) => (
-                format!(
-                    "{:.2}",
-                    if g.key.variant == Variant::Flexible {
-                        r.1
-                    } else {
-                        r.2
-                    }
-                ),
-                r.3.to_string(),
-                r.4.to_string(),
-            ),
-            None => ("—".into(), "—".into(), "—".into()),
-        };
+        let (p, mp, hy) = paper_runtimes(&g.key);
         let _ = writeln!(
             w,
             "| {} | {} | {} | {} | {} | {} | {p} | {mp} | {hy} |",
@@ -1171,8 +1215,10 @@ pub fn markdown(groups: &[Group], figures: (bool, bool)) -> String {
             pm(g.wall_s, 2),
         );
     }
+}
 
-    // Success.
+/// "Greedy success": final success and episodes to success 0.5 and 0.9.
+fn success_section(w: &mut String, groups: &[Group]) {
     let _ = writeln!(w, "\n## Greedy success\n");
     let _ = writeln!(
         w,
@@ -1202,9 +1248,6 @@ pub fn markdown(groups: &[Group], figures: (bool, bool)) -> String {
             cells.join(" | ")
         );
     }
-
-    paired_section(w, groups);
-    md
 }
 
 /// Write the report on the runs in `dirs` (run directories or compact copies) into `out`
