@@ -5,9 +5,9 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use pearl_core::abstraction::{Abstraction, Storage};
 use pearl_core::apt::{ActionId, AptNode};
 use pearl_core::math::{Fix, Value};
-use pearl_core::q::{Abstraction, Storage};
 use pearl_core::rng::Pcg32;
 use pearl_core::space::{ActionSpace, ActionSpec, Param, StateSpace, Var};
 use pearl_core::svm::LinearClassifier;

@@ -9,7 +9,7 @@
 //!
 //! All APTs of all states share one caller-lent arena (`&mut [AptNode]`, empty slots are
 //! [`AptNode::EMPTY`]); an [`ActionId`] is an index into it. The Q-table is indexed by the same
-//! id (see [`crate::q`]). Parameter boxes follow the state boxes' rules ([`crate::tree`]): real
+//! id (see [`crate::abstraction`]). Parameter boxes follow the state boxes' rules ([`crate::tree`]): real
 //! boxes are `[lo, hi)`, closed at the parameter's upper bound; integer boxes hold the integers
 //! in them and are cut as `{a..=b}` → `{a..=m}`, `{m+1..=b}`, `m = ⌊(a+b)/2⌋`. Lookup clamps
 //! each parameter to its bounds first (NaN to the lower bound).
@@ -17,7 +17,7 @@
 //! RAM cost (checked by a unit test): one [`AptNode`] is **28 bytes** (plus 4 for its Q value).
 //! The arena holds internal APT nodes and the APTs of states that were split (they stay in
 //! place, owned by the now internal SPA-CAT node) as well as the abstract actions; see
-//! [`crate::q`] for sizing per domain.
+//! [`crate::abstraction`] for sizing per domain.
 
 use crate::rng::Pcg32;
 use crate::space::{Action, ActionSpace, MAX_ACTIONS, MAX_PARAMS, ParamKind};
@@ -160,7 +160,7 @@ fn structure_ok(nodes: &[AptNode], i: u32) -> bool {
 /// child. As for [`crate::tree::check_structure`], the children ranges are then disjoint and the
 /// child relation is the parent relation, which decreases indices: every node is reached once,
 /// from its own root, and every walk down a tree ends. Which SPA-CAT leaf owns which root is
-/// checked by [`crate::q::check_structure`]; the boxes by [`AptForest::from_parts`].
+/// checked by [`crate::abstraction::check_structure`]; the boxes by [`AptForest::from_parts`].
 ///
 /// # Errors
 /// [`RestoreError::TooSmall`]`(Actions)` for more than [`MAX_APT_NODES`] nodes,
@@ -320,7 +320,7 @@ impl<'a> AptForest<'a> {
     /// any other node has a parent of smaller index, with the same owner and label, whose
     /// children range holds it, and its box is exactly the one [`AptForest::bisect`] gives that
     /// child; a split node's children lie after it inside the used part. Owners are checked
-    /// against the SPA-CAT by [`crate::q::Abstraction::from_parts`].
+    /// against the SPA-CAT by [`crate::abstraction::Abstraction::from_parts`].
     ///
     /// # Errors
     /// [`RestoreError::NoActions`], [`RestoreError::TooSmall`]`(Actions)` when `used` exceeds

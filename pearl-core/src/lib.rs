@@ -10,7 +10,8 @@
 //! - [`tree`]: the SPA-CAT, a tree over the state space whose leaves are abstract states (files:
 //!   the arena and lookup in `mod.rs`, `node`, `region`, `split`, `restore`).
 //! - [`apt`]: the action parameter trees each abstract state owns, one per action label.
-//! - [`q`]: the Q-table over (abstract state, abstract action).
+//! - [`abstraction`]: the whole learned abstraction: the SPA-CAT, its APTs and the Q-table over
+//!   (abstract state, abstract action).
 //! - [`td`]: TD(λ) with accumulating traces.
 //! - [`stats`]: the statistics refinement needs, in bounded memory.
 //! - [`refine`]: heterogeneity, selection, uniform refinement.
@@ -48,6 +49,7 @@
 #[cfg(any(test, feature = "clap"))]
 extern crate std;
 
+pub mod abstraction;
 pub mod agent;
 pub mod apt;
 pub mod checksum;
@@ -55,7 +57,6 @@ pub mod cluster;
 pub mod env;
 pub mod math;
 pub mod policy;
-pub mod q;
 pub mod refine;
 pub mod rng;
 pub mod space;

@@ -11,9 +11,9 @@
 //! Everything here reads the statistics of [`crate::stats`] and the abstraction; it writes
 //! nothing but the caller's selection buffers, whose capacity bounds the selection.
 
+use crate::abstraction::Abstraction;
 use crate::apt::ActionId;
 use crate::math::Value;
-use crate::q::Abstraction;
 use crate::stats::{LeafStats, PairStats, Welford};
 use crate::tree::{MAX_AXIS_VARS, NodeId};
 
@@ -344,8 +344,8 @@ pub fn uniform_vars<V: Value>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::abstraction::Storage;
     use crate::apt::AptNode;
-    use crate::q::Storage;
     use crate::space::{ActionSpace, ActionSpec, Param, StateSpace, Var};
     use crate::stats::LeafStat;
     use crate::svm::LinearClassifier;

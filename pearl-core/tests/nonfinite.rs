@@ -6,13 +6,13 @@
 //! The environment is a corridor (x ∈ [0, 1], `move(d)`, −1 a step, +10 at x ≥ 0.9) wrapped in
 //! [`Faulty`], which replaces the reward (or the observation) of chosen steps by a bad value.
 
+use pearl_core::abstraction::Storage;
 use pearl_core::agent::{
     Agent, AgentConfig, AgentStorage, EnvFault, Event, FaultPhase, FaultSource, FlexStorage,
     NonFinite, Streams,
 };
 use pearl_core::apt::AptNode;
 use pearl_core::env::{Env, Info, StartError, Step};
-use pearl_core::q::Storage;
 use pearl_core::refine::{ActionCandidate, StateCandidate};
 use pearl_core::rng::Pcg32;
 use pearl_core::space::{Action, ActionSpace, ActionSpec, Obs, Param, StateSpace, Var, obs_from};

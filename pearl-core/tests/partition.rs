@@ -7,8 +7,8 @@
 //! them, at lower bounds and at the global upper bound (inclusive), on every integer of integer
 //! variables and parameters, and outside the space (clamped).
 
+use pearl_core::abstraction::{Abstraction, Storage};
 use pearl_core::apt::{ActionId, AptNode, ParamBox};
-use pearl_core::q::{Abstraction, Storage};
 use pearl_core::rng::Pcg32;
 use pearl_core::space::{
     Action, ActionSpace, ActionSpec, Param, ParamKind, StateSpace, Var, VarKind,

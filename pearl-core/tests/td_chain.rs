@@ -22,9 +22,9 @@
 //! Practical consequence: with α = 0.05 (Office, Transport, Soccer), Fix ignores TD errors
 //! below 2^-16/0.05 ≈ 3e-4.
 
+use pearl_core::abstraction::{Abstraction, Storage};
 use pearl_core::apt::{ActionId, AptNode};
 use pearl_core::math::{Fix, Value};
-use pearl_core::q::{Abstraction, Storage};
 use pearl_core::rng::Pcg32;
 use pearl_core::space::{ActionSpace, ActionSpec, StateSpace, Var};
 use pearl_core::svm::LinearClassifier;

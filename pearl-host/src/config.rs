@@ -26,12 +26,13 @@ pub use pearl_core::apt::Sampling;
 pub use pearl_core::cluster::NamedSchedule;
 pub use pearl_core::refine::Dispersion;
 
-/// Arena capacities lent to pearl-core, allocated once per trial: pearl-core has no heap, so
-/// every arena has a fixed capacity chosen here. An exhausted arena stops refinement and is
-/// counted, never a crash.
+/// The `[capacity]` table of a configuration: the user's choice of arena capacities, from
+/// which [`crate::trial::capacity`] derives pearl-core's [`pearl_core::agent::Capacity`] (the
+/// arena sizes). pearl-core has no heap, so every arena has a fixed capacity chosen here,
+/// allocated once per trial. An exhausted arena stops refinement and is counted, never a crash.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Capacity {
+pub struct CapacityTable {
     /// SPA-CAT nodes, internal and leaves (at most 65 535: `NodeId` is a `u16`).
     pub state_nodes: u32,
     /// Action-parameter-tree nodes over all abstract states.
@@ -154,7 +155,7 @@ pub struct Config {
     /// Initial action abstraction: bisections of every parameter interval (Soccer: 3).
     pub initial_action_bisections: u32,
     /// Arena capacities.
-    pub capacity: Capacity,
+    pub capacity: CapacityTable,
     /// Reference-compatibility switches.
     pub compat: Compat,
     /// Environment options.
@@ -930,6 +931,9 @@ mod tests {
         }
         for v in Variant::ALL {
             assert_eq!(v.name(), name(v));
+        }
+        for b in BetaMode::ALL {
+            assert_eq!(b.name(), name(b));
         }
     }
 

@@ -16,11 +16,11 @@
 use std::collections::VecDeque;
 
 use envs::any::{Domain, DomainOptions};
+use pearl_core::abstraction::Abstraction;
 use pearl_core::agent::Agent;
 use pearl_core::apt::{ActionId, Sampling};
 use pearl_core::math::{self as pmath, Value};
 use pearl_core::policy::{MAGIC, MAX_SETTINGS, VERSION};
-use pearl_core::q::Abstraction;
 use pearl_core::space::{ActionSpace, ParamKind, StateSpace, VarKind};
 use pearl_core::tree::{MAX_AXIS_VARS, Node, NodeId};
 use serde::Serialize;

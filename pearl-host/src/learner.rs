@@ -5,13 +5,13 @@
 //! length of a trial.
 
 use envs::any::{AnyEnv, Domain};
+use pearl_core::abstraction::Storage;
 use pearl_core::agent::{
     Agent, AgentConfig, AgentError, AgentStorage, EnvFault, Event, FlexStorage,
 };
 use pearl_core::apt::AptNode;
 use pearl_core::cluster::{ClusterScratch, MergeStep};
 use pearl_core::math::Value;
-use pearl_core::q::Storage;
 use pearl_core::refine::{ActionCandidate, StateCandidate};
 use pearl_core::space::MAX_STATE_VARS;
 use pearl_core::stats::{BlockRef, LeafStat, MemoSlot, Sample, StatePoint, Welford};

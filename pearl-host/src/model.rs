@@ -23,7 +23,7 @@
 //! and the version as a postcard varint.
 //!
 //! [`ModelDump::from_bytes`] also checks, before anything walks the model, that the SPA-CAT is
-//! a tree and the APTs a forest owned by its nodes ([`pearl_core::q::check_structure`]: one
+//! a tree and the APTs a forest owned by its nodes ([`pearl_core::abstraction::check_structure`]: one
 //! parent per node, no cycle, every node reached once, ranges in bounds, in linear time), and
 //! that there is one Q value per APT node: `pearl tree`, export and resume read only models that
 //! pass.
@@ -344,7 +344,7 @@ impl ModelDump {
 
     /// Checks, in linear time, what every walk over the model relies on: the SPA-CAT is a tree,
     /// the APTs a forest owned by its nodes, each leaf's APT roots its own
-    /// ([`pearl_core::q::check_structure`]), and one Q value per APT node. A crafted model
+    /// ([`pearl_core::abstraction::check_structure`]), and one Q value per APT node. A crafted model
     /// whose splits share children (a DAG, whose walks take exponential time) is refused here.
     ///
     /// # Errors
@@ -357,7 +357,7 @@ impl ModelDump {
                 self.apt.len()
             ));
         }
-        pearl_core::q::check_structure(&self.nodes, &self.apt, self.action_space.len())
+        pearl_core::abstraction::check_structure(&self.nodes, &self.apt, self.action_space.len())
             .map(|_| ())
             .map_err(|e| {
                 format!(

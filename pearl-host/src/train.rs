@@ -44,7 +44,7 @@ pub fn resolve_config(args: &TrainArgs) -> Result<Config, HostError> {
         });
     }
     if let Some(b) = args.beta {
-        let name = beta_name(b);
+        let name = b.name();
         overrides.push(Override {
             key: "beta_mode".into(),
             value: toml::Value::String(name.into()),
@@ -92,19 +92,10 @@ pub fn config_sources(args: &TrainArgs) -> String {
         parts.push(format!("--episodes {e}"));
     }
     if let Some(b) = args.beta {
-        parts.push(format!("--beta {}", beta_name(b)));
+        parts.push(format!("--beta {}", b.name()));
     }
     parts.extend(args.set.iter().map(|s| format!("--set {s}")));
     parts.join(" + ")
-}
-
-/// The name `--beta` takes for `b`.
-fn beta_name(b: crate::config::BetaMode) -> &'static str {
-    match b {
-        crate::config::BetaMode::TdToV => "td-to-v",
-        crate::config::BetaMode::Td => "td",
-        crate::config::BetaMode::V => "v",
-    }
 }
 
 /// The default run directory, `runs/<domain>__<variant>__<unix_time>`.

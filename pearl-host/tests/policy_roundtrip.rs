@@ -3,12 +3,12 @@
 //! hand-built abstraction with classifier splits.
 
 use envs::any::{AnyEnv, Domain, DomainOptions};
+use pearl_core::abstraction::{Abstraction, Storage};
 use pearl_core::agent::{AgentConfig, Kernel, Variant};
 use pearl_core::apt::{AptNode, Sampling};
 use pearl_core::env::Env;
 use pearl_core::math::Value;
 use pearl_core::policy::{Arith, Policy};
-use pearl_core::q::{Abstraction, Storage};
 use pearl_core::rng::Pcg32;
 use pearl_core::space::{StateSpace, VarKind};
 use pearl_core::svm::LinearClassifier;

@@ -50,6 +50,20 @@ pub enum BetaMode {
     V,
 }
 
+impl BetaMode {
+    /// The three schedules.
+    pub const ALL: [BetaMode; 3] = [BetaMode::TdToV, BetaMode::Td, BetaMode::V];
+
+    /// The name used in files and on the command line (the serde and clap name).
+    pub const fn name(self) -> &'static str {
+        match self {
+            BetaMode::TdToV => "td-to-v",
+            BetaMode::Td => "td",
+            BetaMode::V => "v",
+        }
+    }
+}
+
 /// The discount applied to the bootstrap after a k-step abstract action.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]

@@ -56,10 +56,10 @@ pub use storage::{
     AgentError, AgentStorage, Capacity, FEATURES_PER_SAMPLE, FlexStorage, StorageSizes,
 };
 
+use crate::abstraction::Abstraction;
 use crate::apt::ActionId;
 use crate::env::Env;
 use crate::math::{self, Value};
-use crate::q::Abstraction;
 use crate::refine::{self, ActionCandidate, SelectConfig, StateCandidate};
 use crate::rng::Pcg32;
 use crate::space::MAX_STATE_VARS;
@@ -73,7 +73,7 @@ use crate::tree::{
     Children, MAX_AXIS_VARS, Midpoint, NodeId, RefineError, RestoreError, SplitRule,
 };
 
-pub use crate::q::UsedCounts;
+pub use crate::abstraction::UsedCounts;
 
 /// The PEARL agent over value type `V` (`f32` or [`crate::math::Fix`]).
 pub struct Agent<'a, V: Value> {

@@ -2,8 +2,8 @@
 //! ([`Capacity`], [`StorageSizes`]) and why building an agent over them can fail
 //! ([`AgentError`]).
 
+use crate::abstraction::Storage;
 use crate::cluster::{ClusterScratch, MergeStep};
-use crate::q::Storage;
 use crate::refine::{ActionCandidate, StateCandidate};
 use crate::space::MAX_STATE_VARS;
 use crate::stats::{BlockRef, LeafStat, MemoSlot, Sample, StatePoint, Welford};
@@ -13,7 +13,7 @@ use crate::tree::{NewError, RefineError, RestoreError};
 
 use super::{AgentConfig, ClusterPoints, ConcreteQ, Variant};
 
-/// Every arena the agent borrows. Size each from the domain (see [`crate::q`] for the
+/// Every arena the agent borrows. Size each from the domain (see [`crate::abstraction`] for the
 /// abstraction's, and the field docs here).
 pub struct AgentStorage<'a, V> {
     /// The abstraction's arenas.

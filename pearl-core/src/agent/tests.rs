@@ -1,11 +1,11 @@
 //! Unit tests of the agent: a corridor environment, seeded runs, storage sizes, resume.
 
 use super::*;
+use crate::abstraction::Storage;
 use crate::apt::AptNode;
 use crate::cluster::{ClusterScratch, MergeStep};
 use crate::env::{Info, StartError, Step};
 use crate::math::Fix;
-use crate::q::Storage;
 use crate::space::{Action, ActionSpace, ActionSpec, Obs, Param, StateSpace, Var, obs_from};
 use crate::stats::{BlockRef, LeafStat, StatePoint, Welford};
 use crate::svm::LinearClassifier;

@@ -80,7 +80,7 @@ use crate::svm::{LinearClassifier, RffClassifier};
 use node::children_of;
 
 /// Most variables one axis split can cut at once (`2^4 = 16` children). Larger requests (e.g.
-/// Soccer's initial split of 9 variables) are done by [`crate::q::Abstraction::initial_split`] as
+/// Soccer's initial split of 9 variables) are done by [`crate::abstraction::Abstraction::initial_split`] as
 /// consecutive splits of at most this many variables, which gives the same partition.
 pub const MAX_AXIS_VARS: usize = 4;
 

@@ -24,7 +24,7 @@ impl NodeId {
     }
 }
 
-/// What a leaf records about its action parameter trees (set by [`crate::q::Abstraction`]).
+/// What a leaf records about its action parameter trees (set by [`crate::abstraction::Abstraction`]).
 ///
 /// The APT roots of the leaf's labels are the consecutive ids `first_action + label`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

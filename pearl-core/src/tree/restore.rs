@@ -10,7 +10,7 @@ use crate::space::{MAX_STATE_VARS, StateSpace, VarKind};
 use crate::svm::{LinearClassifier, MAX_CLASSES, RffClassifier};
 
 /// Why saved learning state could not be restored (see [`SpaCat::from_parts`],
-/// [`crate::apt::AptForest::from_parts`], [`crate::q::Abstraction::from_parts`] and
+/// [`crate::apt::AptForest::from_parts`], [`crate::abstraction::Abstraction::from_parts`] and
 /// [`crate::agent::Agent::restore`]). A corrupted or foreign file gives one of these, never a
 /// panic or a tree that differs from the one saved.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -159,7 +159,7 @@ impl<'a> SpaCat<'a> {
     /// distinct variables at exactly the values [`SpaCat::bisect`] computes for the node's box
     /// under `rule` (finite, strictly inside it); classifier splits name a stored, well-formed classifier with as many classes as
     /// children. Leaf records ([`LeafData`]) are checked by
-    /// [`crate::q::Abstraction::from_parts`].
+    /// [`crate::abstraction::Abstraction::from_parts`].
     ///
     /// # Errors
     /// [`RestoreError::TooSmall`] when a count exceeds its arena (or `used_nodes` is 0),
