@@ -360,6 +360,13 @@ pub fn state_key(s: &[f32]) -> u64 {
     crate::rng::splitmix64(h)
 }
 
+/// The home slot of (state key, action) in an open-addressing table of `n` slots (the memo's
+/// and the interval-state table's).
+fn home_slot(key: u64, action: u32, n: usize) -> usize {
+    let h = crate::rng::splitmix64(key ^ u64::from(action).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    (h % n.max(1) as u64) as usize
+}
+
 impl<'a> ConcreteMemo<'a> {
     /// A memo over `slots` (zero slots: every lookup falls back).
     pub fn new(slots: &'a mut [MemoSlot]) -> Self {
@@ -382,8 +389,7 @@ impl<'a> ConcreteMemo<'a> {
     }
 
     fn home(&self, key: u64, action: u32) -> usize {
-        let h = crate::rng::splitmix64(key ^ u64::from(action).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        (h % self.slots.len().max(1) as u64) as usize
+        home_slot(key, action, self.slots.len())
     }
 
     /// Q_c of (state key, abstract action), if held.
@@ -557,8 +563,7 @@ impl<'a> IntervalStates<'a> {
     }
 
     fn home(&self, key: u64, action: u32) -> usize {
-        let h = crate::rng::splitmix64(key ^ u64::from(action).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        (h % self.slots.len().max(1) as u64) as usize
+        home_slot(key, action, self.slots.len())
     }
 
     /// Adds one visit of `state` (key [`state_key`]) under `action` in `leaf`, with its δ̂ and

@@ -51,10 +51,10 @@ pub use report::{
     AgentState, EnvFault, EpisodeStats, EvalStats, Event, FaultPhase, FaultSource, FlexReport,
     InputCounts, PointCounts, RefineReport, Streams,
 };
-use storage::check_stat_sizes;
 pub use storage::{
     AgentError, AgentStorage, Capacity, FEATURES_PER_SAMPLE, FlexStorage, StorageSizes,
 };
+use storage::{check_optional_storage, check_stat_sizes};
 
 use crate::abstraction::Abstraction;
 use crate::apt::ActionId;
@@ -150,15 +150,7 @@ impl<'a, V: Value> Agent<'a, V> {
             action_candidates,
             flex,
         } = storage;
-        if cfg.concrete_q == ConcreteQ::Frozen && memo_frozen.len() != memo.len() {
-            return Err(AgentError::StorageTooSmall("memo_frozen"));
-        }
-        if cfg.cluster_points == ClusterPoints::IntervalStates
-            && cfg.variant == Variant::Flexible
-            && interval_states.is_empty()
-        {
-            return Err(AgentError::StorageTooSmall("interval_states"));
-        }
+        check_optional_storage(&cfg, memo.len(), memo_frozen.len(), interval_states.len())?;
         check_stat_sizes(
             &abstraction,
             snapshot.len(),
@@ -300,15 +292,7 @@ impl<'a, V: Value> Agent<'a, V> {
             action_candidates,
             flex,
         } = storage;
-        if cfg.concrete_q == ConcreteQ::Frozen && memo_frozen.len() != memo.len() {
-            return Err(AgentError::StorageTooSmall("memo_frozen"));
-        }
-        if cfg.cluster_points == ClusterPoints::IntervalStates
-            && cfg.variant == Variant::Flexible
-            && interval_states.is_empty()
-        {
-            return Err(AgentError::StorageTooSmall("interval_states"));
-        }
+        check_optional_storage(&cfg, memo.len(), memo_frozen.len(), interval_states.len())?;
         if !state.at_boundary {
             return Err(AgentError::Restore(RestoreError::NotAtBoundary));
         }

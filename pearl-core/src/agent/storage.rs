@@ -319,6 +319,27 @@ impl core::fmt::Display for AgentError {
 
 impl core::error::Error for AgentError {}
 
+/// The storage that only some configurations need is there when they need it: the frozen memo
+/// as long as the memo ([`ConcreteQ::Frozen`]), and an interval-state table for a flexible
+/// agent with [`ClusterPoints::IntervalStates`].
+pub(super) fn check_optional_storage(
+    cfg: &AgentConfig,
+    memo: usize,
+    memo_frozen: usize,
+    interval_states: usize,
+) -> Result<(), AgentError> {
+    if cfg.concrete_q == ConcreteQ::Frozen && memo_frozen != memo {
+        return Err(AgentError::StorageTooSmall("memo_frozen"));
+    }
+    if cfg.cluster_points == ClusterPoints::IntervalStates
+        && cfg.variant == Variant::Flexible
+        && interval_states == 0
+    {
+        return Err(AgentError::StorageTooSmall("interval_states"));
+    }
+    Ok(())
+}
+
 /// The per-slot buffers are as long as the arenas they shadow: the Q snapshot as the Q values,
 /// the TD statistics as the usable APT slots, the leaf statistics as the SPA-CAT nodes.
 pub(super) fn check_stat_sizes<V>(
