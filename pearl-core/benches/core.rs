@@ -47,6 +47,7 @@ fn build(bufs: &mut Bufs) -> Abstraction<'_, f32> {
         classifiers: &mut bufs.clfs,
         actions: &mut bufs.apt,
         q: &mut bufs.q,
+        rff: &mut [],
     };
     let mut abs = Abstraction::new(&s, &a, storage).unwrap();
     abs.initial_split(&[], 2).unwrap();

@@ -64,7 +64,7 @@ pub struct UsedCounts {
     pub classifiers: usize,
     /// APT nodes (and Q values).
     pub actions: usize,
-    /// RFF classifiers (in [`crate::agent::FlexStorage::rff`]; 0 unless the kernel is
+    /// RFF classifiers ([`Storage::rff`]; 0 unless the kernel is
     /// [`crate::agent::Kernel::Rff`]).
     pub rff: usize,
 }
@@ -80,6 +80,10 @@ pub struct Storage<'a, V> {
     pub actions: &'a mut [AptNode],
     /// Q values, one per APT node (`vec![V::ZERO; n]`).
     pub q: &'a mut [V],
+    /// Classifiers of RFF-kernel splits (`vec![RffClassifier::EMPTY; n]`; empty unless the
+    /// kernel is [`crate::agent::Kernel::Rff`]: without slots, RFF splits report
+    /// [`RefineError::Full`]`(Classifiers)`).
+    pub rff: &'a mut [RffClassifier],
 }
 
 /// The state and action abstraction with its Q-table.
@@ -121,6 +125,7 @@ impl<'a, V: Value> Abstraction<'a, V> {
             classifiers,
             actions,
             q,
+            rff,
         } = storage;
         if q.is_empty() {
             return Err(NewError::TooSmall(Arena::Q));
@@ -128,6 +133,7 @@ impl<'a, V: Value> Abstraction<'a, V> {
         let cap = actions.len().min(q.len());
         let actions = actions.get_mut(..cap).unwrap_or_default();
         let mut tree = SpaCat::with_rule(state_space, nodes, classifiers, rule)?;
+        tree.set_rff_storage(rff);
         let mut apts = AptForest::new(action_space, actions, rule)?;
         let base = apts
             .add_roots(NodeId::ROOT)
@@ -155,41 +161,22 @@ impl<'a, V: Value> Abstraction<'a, V> {
     }
 
     /// An abstraction over pre-filled arenas (restoring saved learning state, e.g. a model
-    /// file): the first `used.nodes` SPA-CAT nodes, `used.classifiers` classifiers and
-    /// `used.actions` APT nodes and Q values of `storage` are the saved abstraction (`used.rff`
-    /// is ignored: there is no RFF arena here), built under
-    /// `rule`. The counters (abstract states, abstract actions) are recomputed and everything is
-    /// validated — the tree by [`SpaCat::from_parts`], the APTs by [`AptForest::from_parts`],
-    /// and here: every APT node's owner is a used SPA-CAT node; each leaf's record names
-    /// `n_labels` consecutive roots owned by it with labels `0, 1, …` in order, and counts
-    /// exactly the APT nodes and leaves of those trees; no two leaves share APTs; every used Q
-    /// value is finite. Slots past the used parts are left as they are.
+    /// file): the first `used.nodes` SPA-CAT nodes, `used.classifiers` classifiers,
+    /// `used.actions` APT nodes and Q values and `used.rff` RFF classifiers of `storage` are the
+    /// saved abstraction, built under `rule`. The counters (abstract states, abstract actions)
+    /// are recomputed and everything is validated — the tree by [`SpaCat::from_parts_with_rff`],
+    /// the APTs by [`AptForest::from_parts`], and here: every APT node's owner is a used
+    /// SPA-CAT node; each leaf's record names `n_labels` consecutive roots owned by it with
+    /// labels `0, 1, …` in order, and counts exactly the APT nodes and leaves of those trees; no
+    /// two leaves share APTs; every used Q value is finite. Slots past the used parts are left
+    /// as they are.
     ///
     /// # Errors
-    /// A [`RestoreError`] naming the first inconsistency; a tree with RFF splits needs
-    /// [`Abstraction::from_parts_with_rff`].
+    /// A [`RestoreError`] naming the first inconsistency.
     pub fn from_parts(
         state_space: &StateSpace,
         action_space: &ActionSpace,
         storage: Storage<'a, V>,
-        used: UsedCounts,
-        rule: SplitRule,
-    ) -> Result<Self, RestoreError> {
-        let used = UsedCounts { rff: 0, ..used };
-        Self::from_parts_with_rff(state_space, action_space, storage, &mut [], used, rule)
-    }
-
-    /// [`Abstraction::from_parts`] for an abstraction whose tree may hold RFF splits: `rff` is
-    /// the RFF classifier arena, whose first `used.rff` slots are the saved classifiers
-    /// (validated by [`SpaCat::from_parts_with_rff`]).
-    ///
-    /// # Errors
-    /// As [`Abstraction::from_parts`].
-    pub fn from_parts_with_rff(
-        state_space: &StateSpace,
-        action_space: &ActionSpace,
-        storage: Storage<'a, V>,
-        rff: &'a mut [RffClassifier],
         used: UsedCounts,
         rule: SplitRule,
     ) -> Result<Self, RestoreError> {
@@ -204,6 +191,7 @@ impl<'a, V: Value> Abstraction<'a, V> {
             classifiers,
             actions,
             q,
+            rff,
         } = storage;
         if q.is_empty() {
             return Err(RestoreError::TooSmall(Arena::Q));
@@ -543,11 +531,6 @@ impl<'a, V: Value> Abstraction<'a, V> {
         self.fill_children(leaf, data, children)
     }
 
-    /// Lends the arena of RFF classifiers (see [`SpaCat::set_rff_storage`]).
-    pub fn set_rff_storage(&mut self, rff: &'a mut [RffClassifier]) {
-        self.tree.set_rff_storage(rff);
-    }
-
     fn check_copies(&self, leaf: NodeId, n: u16) -> Result<LeafData, RefineError> {
         let data = self.tree.leaf_data(leaf).ok_or(RefineError::NotALeaf)?;
         let needed = u64::from(n) * u64::from(data.apt_nodes);
@@ -822,6 +805,7 @@ mod tests {
                 classifiers: &mut self.clfs,
                 actions: &mut self.apt,
                 q: &mut self.q,
+                rff: &mut [],
             }
         }
     }

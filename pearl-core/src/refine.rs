@@ -408,6 +408,7 @@ mod tests {
             classifiers: &mut clfs,
             actions: &mut apt,
             q: &mut q,
+            rff: &mut [],
         };
         let mut abs = Abstraction::new(&ss, &aspace, storage).unwrap();
         abs.initial_split(&[&[0, 1]], 0).unwrap(); // 4 states, 2 actions each
@@ -475,6 +476,7 @@ mod tests {
             classifiers: &mut clfs,
             actions: &mut apt,
             q: &mut q,
+            rff: &mut [],
         };
         let abs = Abstraction::new(&ss, &aspace, storage).unwrap();
         let root = abs.leaves().next().unwrap();

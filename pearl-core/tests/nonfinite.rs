@@ -148,6 +148,7 @@ impl Arenas {
                 classifiers: &mut self.clfs,
                 actions: &mut self.apt,
                 q: &mut self.q,
+                rff: &mut [],
             },
             snapshot: &mut self.snap,
             traces: &mut self.traces,

@@ -90,16 +90,14 @@ impl Bufs {
             q: vec![0.0; apt],
         }
     }
-    fn storage(&mut self) -> (Storage<'_, f32>, &mut [RffClassifier]) {
-        (
-            Storage {
-                nodes: &mut self.nodes,
-                classifiers: &mut self.clfs,
-                actions: &mut self.apt,
-                q: &mut self.q,
-            },
-            &mut self.rff,
-        )
+    fn storage(&mut self) -> Storage<'_, f32> {
+        Storage {
+            nodes: &mut self.nodes,
+            classifiers: &mut self.clfs,
+            actions: &mut self.apt,
+            q: &mut self.q,
+            rff: &mut self.rff,
+        }
     }
 }
 
@@ -537,9 +535,7 @@ fn run(ops: &[Op], nodes: usize, apt: usize, classifiers: bool, seed: u64) {
     let s = state_space();
     let a = action_space();
     let mut bufs = Bufs::new(nodes, if classifiers { 8 } else { 0 }, apt);
-    let (storage, rff) = bufs.storage();
-    let mut abs = Abstraction::new(&s, &a, storage).unwrap();
-    abs.set_rff_storage(rff);
+    let mut abs = Abstraction::new(&s, &a, bufs.storage()).unwrap();
     let mut rng = Pcg32::new(seed, 1);
     for op in ops {
         apply(&mut abs, op, &mut rng);
@@ -592,9 +588,7 @@ fn initial_split_sizes() {
     ])
     .unwrap();
     let mut bufs = Bufs::new(1024, 0, 52 * 1024);
-    let (storage, rff) = bufs.storage();
-    let mut abs = Abstraction::new(&s, &a, storage).unwrap();
-    abs.set_rff_storage(rff);
+    let mut abs = Abstraction::new(&s, &a, bufs.storage()).unwrap();
     let all: Vec<usize> = (0..9).collect();
     abs.initial_split(&[&all], 3).unwrap();
     assert_eq!(abs.num_states(), 512);
@@ -620,9 +614,7 @@ fn initial_split_sizes() {
     ])
     .unwrap();
     let mut bufs = Bufs::new(1024, 0, 4096);
-    let (storage, rff) = bufs.storage();
-    let mut abs = Abstraction::new(&s, &a, storage).unwrap();
-    abs.set_rff_storage(rff);
+    let mut abs = Abstraction::new(&s, &a, bufs.storage()).unwrap();
     abs.initial_split(&[&[0, 1, 2, 3], &[2, 3]], 0).unwrap();
     assert_eq!(abs.num_states(), 4 * 16);
     for leaf in abs.leaves().collect::<Vec<_>>() {

@@ -53,6 +53,7 @@ fn run<V: Value>(
         classifiers: &mut clfs,
         actions: &mut apt,
         q: &mut q,
+        rff: &mut [],
     };
     let mut abs = Abstraction::new(&s, &a, storage).unwrap();
     // {0..4} → {0,1,2} {3,4} → singletons.

@@ -64,7 +64,7 @@ pub struct OwnedStorage<V> {
     flex_steps: Vec<MergeStep>,
     flex_svm: Vec<SvmScratch>,
     flex_features: Vec<f32>,
-    flex_rff: Vec<RffClassifier>,
+    rff: Vec<RffClassifier>,
 }
 
 impl<V: Value> OwnedStorage<V> {
@@ -96,7 +96,7 @@ impl<V: Value> OwnedStorage<V> {
             flex_steps: vec![MergeStep::EMPTY; z.flex_steps],
             flex_svm: vec![SvmScratch::EMPTY; z.flex_svm],
             flex_features: vec![0.0; z.flex_features],
-            flex_rff: vec![RffClassifier::EMPTY; z.rff],
+            rff: vec![RffClassifier::EMPTY; z.rff],
         }
     }
 
@@ -113,6 +113,7 @@ impl<V: Value> OwnedStorage<V> {
                 classifiers: &mut self.classifiers,
                 actions: &mut self.actions,
                 q: &mut self.q,
+                rff: &mut self.rff,
             },
             snapshot: &mut self.snapshot,
             traces: &mut self.traces,
@@ -134,7 +135,6 @@ impl<V: Value> OwnedStorage<V> {
                 steps: &mut self.flex_steps,
                 svm: &mut self.flex_svm,
                 features: &mut self.flex_features,
-                rff: &mut self.flex_rff,
             },
         }
     }
@@ -238,7 +238,7 @@ mod tests {
             flex_steps: st.flex.steps.len(),
             flex_svm: st.flex.svm.len(),
             flex_features: st.flex.features.len(),
-            rff: st.flex.rff.len(),
+            rff: st.abstraction.rff.len(),
         };
         assert_eq!(got, z);
     }

@@ -237,13 +237,13 @@ impl ModelDump {
             self.classifiers.len(),
         )?;
         fill("APT nodes", st.abstraction.actions.len(), self.apt.len())?;
-        fill("RFF classifiers", st.flex.rff.len(), self.rff.len())?;
+        fill("RFF classifiers", st.abstraction.rff.len(), self.rff.len())?;
         fill("Q values", st.abstraction.q.len(), self.q.len())?;
         st.abstraction.nodes[..self.nodes.len()].copy_from_slice(&self.nodes);
         st.abstraction.classifiers[..self.classifiers.len()].clone_from_slice(&self.classifiers);
         st.abstraction.actions[..self.apt.len()].copy_from_slice(&self.apt);
         st.abstraction.q[..self.q.len()].copy_from_slice(&self.q);
-        st.flex.rff[..self.rff.len()].clone_from_slice(&self.rff);
+        st.abstraction.rff[..self.rff.len()].clone_from_slice(&self.rff);
         let mut last = None;
         for &(i, slot) in &self.memo {
             let dst = usize::try_from(i)

@@ -252,6 +252,7 @@ fn hand_built_classifier_splits_round_trip() {
             classifiers: &mut classifiers,
             actions: &mut apt,
             q: &mut q,
+            rff: &mut [],
         },
     )
     .unwrap();

@@ -56,7 +56,7 @@ pub use storage::{
 };
 use storage::{check_optional_storage, check_stat_sizes};
 
-use crate::abstraction::Abstraction;
+use crate::abstraction::{Abstraction, Storage};
 use crate::apt::ActionId;
 use crate::env::Env;
 use crate::math::{self, Value};
@@ -134,63 +134,7 @@ impl<'a, V: Value> Agent<'a, V> {
         action_bisections: u8,
         seed: u64,
     ) -> Result<Self, AgentError> {
-        let AgentStorage {
-            abstraction,
-            snapshot,
-            traces,
-            pair_stats,
-            leaf_stats,
-            samples,
-            sample_refs,
-            samples_per_state,
-            memo,
-            memo_frozen,
-            interval_states,
-            state_candidates,
-            action_candidates,
-            flex,
-        } = storage;
-        check_optional_storage(&cfg, memo.len(), memo_frozen.len(), interval_states.len())?;
-        check_stat_sizes(
-            &abstraction,
-            snapshot.len(),
-            pair_stats.len(),
-            leaf_stats.len(),
-        )?;
-        let rule = SplitRule::new(cfg.min_width as f32, Midpoint::Exact);
-        let mut abs = Abstraction::with_rule(
-            env.observation_space(),
-            env.action_space(),
-            abstraction,
-            rule,
-        )
-        .map_err(AgentError::New)?;
-        let mut flex = flex;
-        abs.set_rff_storage(core::mem::take(&mut flex.rff));
-        abs.initial_split(initial_split, action_bisections)
-            .map_err(AgentError::Initial)?;
-        let traces = Traces::new(traces, V::from_f32(crate::td::F32_THRESHOLD))
-            .map_err(|_| AgentError::StorageTooSmall("traces"))?;
-        let per_leaf = samples_per_state.min(samples.len());
-        let mut agent = Agent {
-            cfg,
-            abs,
-            snapshot,
-            traces,
-            pairs: PairStats::new(pair_stats),
-            leaves: LeafStats::new(leaf_stats),
-            pool: SamplePool::new(samples, sample_refs, per_leaf),
-            memo: ConcreteMemo::new(memo),
-            memo_frozen: ConcreteMemo::new(memo_frozen),
-            points: IntervalStates::new(interval_states),
-            state_sel: state_candidates,
-            action_sel: action_candidates,
-            flex,
-            clf: LinearClassifier::EMPTY,
-            rff_clf: RffClassifier::EMPTY,
-            flex_report: FlexReport::default(),
-            rng: Pcg32::from_seed_stream(seed, 0),
-            stats_rng: Pcg32::from_seed_stream(seed, 2),
+        let start = AgentState {
             epsilon: cfg.epsilon_start,
             beta: match cfg.beta_mode {
                 BetaMode::TdToV => cfg.beta_start,
@@ -200,13 +144,23 @@ impl<'a, V: Value> Agent<'a, V> {
             last_success: 0.0,
             episodes: 0,
             full_events: 0,
+            flex_report: FlexReport::default(),
+            rng: Pcg32::from_seed_stream(seed, 0),
+            stats_rng: Pcg32::from_seed_stream(seed, 2),
             at_boundary: true,
-            inputs: InputCounts::default(),
-            splits_subsampled: 0,
-            points_dropped: 0,
         };
-        agent.take_snapshot();
-        Ok(agent)
+        Self::assemble(cfg, storage, start, false, |abstraction, rule| {
+            let mut abs = Abstraction::with_rule(
+                env.observation_space(),
+                env.action_space(),
+                abstraction,
+                rule,
+            )
+            .map_err(AgentError::New)?;
+            abs.initial_split(initial_split, action_bisections)
+                .map_err(AgentError::Initial)?;
+            Ok(abs)
+        })
     }
 
     /// A trial's start from its one seed: [`Agent::new`] with `seed` (its training-policy and
@@ -276,6 +230,43 @@ impl<'a, V: Value> Agent<'a, V> {
         used: UsedCounts,
         state: &AgentState,
     ) -> Result<Self, AgentError> {
+        if !state.at_boundary {
+            return Err(AgentError::Restore(RestoreError::NotAtBoundary));
+        }
+        let unit = |x: f64| x.is_finite() && (0.0..=1.0).contains(&x);
+        if !state.epsilon.is_finite() {
+            return Err(AgentError::Restore(RestoreError::Value("epsilon")));
+        }
+        if !state.beta.is_finite() {
+            return Err(AgentError::Restore(RestoreError::Value("beta")));
+        }
+        if !unit(state.last_success) {
+            return Err(AgentError::Restore(RestoreError::Value("last_success")));
+        }
+        Self::assemble(cfg, storage, state.clone(), true, |abstraction, rule| {
+            Abstraction::from_parts(
+                env.observation_space(),
+                env.action_space(),
+                abstraction,
+                used,
+                rule,
+            )
+            .map_err(AgentError::Restore)
+        })
+    }
+
+    /// The one place an agent is put together, for [`Agent::new`] and [`Agent::restore`]:
+    /// checks the storage against `cfg`, builds the abstraction with `build` (under the
+    /// configuration's split rule), and starts from `state`'s scalars and generators with
+    /// empty statistics and a fresh Q snapshot. `restored` keeps the memo's saved slots
+    /// (otherwise they are cleared).
+    fn assemble(
+        cfg: AgentConfig,
+        storage: AgentStorage<'a, V>,
+        state: AgentState,
+        restored: bool,
+        build: impl FnOnce(Storage<'a, V>, SplitRule) -> Result<Abstraction<'a, V>, AgentError>,
+    ) -> Result<Self, AgentError> {
         let AgentStorage {
             abstraction,
             snapshot,
@@ -293,19 +284,6 @@ impl<'a, V: Value> Agent<'a, V> {
             flex,
         } = storage;
         check_optional_storage(&cfg, memo.len(), memo_frozen.len(), interval_states.len())?;
-        if !state.at_boundary {
-            return Err(AgentError::Restore(RestoreError::NotAtBoundary));
-        }
-        let unit = |x: f64| x.is_finite() && (0.0..=1.0).contains(&x);
-        if !state.epsilon.is_finite() {
-            return Err(AgentError::Restore(RestoreError::Value("epsilon")));
-        }
-        if !state.beta.is_finite() {
-            return Err(AgentError::Restore(RestoreError::Value("beta")));
-        }
-        if !unit(state.last_success) {
-            return Err(AgentError::Restore(RestoreError::Value("last_success")));
-        }
         check_stat_sizes(
             &abstraction,
             snapshot.len(),
@@ -313,19 +291,21 @@ impl<'a, V: Value> Agent<'a, V> {
             leaf_stats.len(),
         )?;
         let rule = SplitRule::new(cfg.min_width as f32, Midpoint::Exact);
-        let mut flex = flex;
-        let abs = Abstraction::from_parts_with_rff(
-            env.observation_space(),
-            env.action_space(),
-            abstraction,
-            core::mem::take(&mut flex.rff),
-            used,
-            rule,
-        )
-        .map_err(AgentError::Restore)?;
+        let abs = build(abstraction, rule)?;
         let traces = Traces::new(traces, V::from_f32(crate::td::F32_THRESHOLD))
             .map_err(|_| AgentError::StorageTooSmall("traces"))?;
         let per_leaf = samples_per_state.min(samples.len());
+        let AgentState {
+            epsilon,
+            beta,
+            last_success,
+            episodes,
+            full_events,
+            flex_report,
+            rng,
+            stats_rng,
+            at_boundary: _,
+        } = state;
         let mut agent = Agent {
             cfg,
             abs,
@@ -334,7 +314,11 @@ impl<'a, V: Value> Agent<'a, V> {
             pairs: PairStats::new(pair_stats),
             leaves: LeafStats::new(leaf_stats),
             pool: SamplePool::new(samples, sample_refs, per_leaf),
-            memo: ConcreteMemo::from_slots(memo),
+            memo: if restored {
+                ConcreteMemo::from_slots(memo)
+            } else {
+                ConcreteMemo::new(memo)
+            },
             memo_frozen: ConcreteMemo::new(memo_frozen),
             points: IntervalStates::new(interval_states),
             state_sel: state_candidates,
@@ -342,14 +326,14 @@ impl<'a, V: Value> Agent<'a, V> {
             flex,
             clf: LinearClassifier::EMPTY,
             rff_clf: RffClassifier::EMPTY,
-            flex_report: state.flex_report,
-            rng: state.rng.clone(),
-            stats_rng: state.stats_rng.clone(),
-            epsilon: state.epsilon,
-            beta: state.beta,
-            last_success: state.last_success,
-            episodes: state.episodes,
-            full_events: state.full_events,
+            flex_report,
+            rng,
+            stats_rng,
+            epsilon,
+            beta,
+            last_success,
+            episodes,
+            full_events,
             at_boundary: true,
             inputs: InputCounts::default(),
             splits_subsampled: 0,

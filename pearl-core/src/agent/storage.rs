@@ -7,7 +7,7 @@ use crate::cluster::{ClusterScratch, MergeStep};
 use crate::refine::{ActionCandidate, StateCandidate};
 use crate::space::MAX_STATE_VARS;
 use crate::stats::{BlockRef, LeafStat, MemoSlot, Sample, StatePoint, Welford};
-use crate::svm::{MAX_RFF, RffClassifier, SvmScratch};
+use crate::svm::{MAX_RFF, SvmScratch};
 use crate::td::TraceEntry;
 use crate::tree::{NewError, RefineError, RestoreError};
 
@@ -186,7 +186,7 @@ pub struct StorageSizes {
     pub flex_svm: usize,
     /// [`FlexStorage::features`].
     pub flex_features: usize,
-    /// [`FlexStorage::rff`].
+    /// [`Storage::rff`](crate::abstraction::Storage::rff).
     pub rff: usize,
 }
 
@@ -259,8 +259,6 @@ pub struct FlexStorage<'a> {
     pub svm: &'a mut [SvmScratch],
     /// The SVM's features: `samples_per_state ×` [`FEATURES_PER_SAMPLE`] entries.
     pub features: &'a mut [f32],
-    /// The arena of RFF classifiers the tree keeps (used with [`Kernel::Rff`](super::Kernel::Rff) only).
-    pub rff: &'a mut [RffClassifier],
 }
 
 impl FlexStorage<'_> {
@@ -274,7 +272,6 @@ impl FlexStorage<'_> {
             steps: &mut [],
             svm: &mut [],
             features: &mut [],
-            rff: &mut [],
         }
     }
 

@@ -112,6 +112,7 @@ impl<V: Value> Arenas<V> {
                 classifiers: &mut self.clfs,
                 actions: &mut self.apt,
                 q: &mut self.q,
+                rff: &mut [],
             },
             snapshot: &mut self.snap,
             traces: &mut self.traces,
@@ -184,7 +185,6 @@ fn storage_sizes_follow_the_configuration() {
         steps: &mut steps,
         svm: &mut svm,
         features: &mut features,
-        rff: &mut [],
     };
     assert_eq!(flex.capacity(), 8);
     // Interval states replace the pool; the frozen memo doubles the memo.
