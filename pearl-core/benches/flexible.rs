@@ -14,7 +14,9 @@ use pearl_core::cluster::{
     ClusterScratch, MergeStep, ThresholdSchedule, cluster_values, labels_for_clusters, ward_linkage,
 };
 use pearl_core::rng::Pcg32;
-use pearl_core::svm::{LinearClassifier, SvmConfig, SvmScratch, TrainReport, train_linear};
+use pearl_core::svm::{
+    LinearClassifier, SvmConfig, SvmScratch, TrainReport, TrainSet, train_linear,
+};
 
 const N: usize = 2000;
 const VARS: usize = 4;
@@ -89,9 +91,11 @@ fn job(states: &[[f32; VARS]], j: &[f32], b: &mut Buffers) -> (usize, TrainRepor
     .expect("clustering");
     let mut rng = Pcg32::new(7, 2);
     let rep = train_linear(
-        states,
-        VARS,
-        &b.labels,
+        TrainSet {
+            rows: states,
+            n_vars: VARS,
+            labels: &b.labels,
+        },
         &SvmConfig::new(),
         &mut b.ss,
         &mut b.feat,

@@ -180,12 +180,7 @@ impl<'a, V: Value> Abstraction<'a, V> {
         used: UsedCounts,
         rule: SplitRule,
     ) -> Result<Self, RestoreError> {
-        let UsedCounts {
-            nodes: used_nodes,
-            classifiers: used_classifiers,
-            actions: used_actions,
-            rff: used_rff,
-        } = used;
+        let used_actions = used.actions;
         let Storage {
             nodes,
             classifiers,
@@ -201,16 +196,7 @@ impl<'a, V: Value> Abstraction<'a, V> {
             return Err(RestoreError::TooSmall(Arena::Actions));
         }
         let actions = actions.get_mut(..cap).unwrap_or_default();
-        let tree = SpaCat::from_parts_with_rff(
-            state_space,
-            nodes,
-            classifiers,
-            rff,
-            used_nodes,
-            used_classifiers,
-            used_rff,
-            rule,
-        )?;
+        let tree = SpaCat::from_parts_with_rff(state_space, nodes, classifiers, rff, used, rule)?;
         let apts = AptForest::from_parts(action_space, actions, used_actions, rule)?;
         for (i, v) in q.iter().take(used_actions).enumerate() {
             if !v.to_f32().is_finite() {

@@ -49,6 +49,10 @@
 #[cfg(any(test, feature = "clap"))]
 extern crate std;
 
+// alloc only for tests and the `alloc` feature's owned storage (host-side).
+#[cfg(any(test, feature = "alloc"))]
+extern crate alloc;
+
 pub mod abstraction;
 pub mod agent;
 pub mod apt;

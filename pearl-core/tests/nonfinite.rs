@@ -6,20 +6,13 @@
 //! The environment is a corridor (x ∈ [0, 1], `move(d)`, −1 a step, +10 at x ≥ 0.9) wrapped in
 //! [`Faulty`], which replaces the reward (or the observation) of chosen steps by a bad value.
 
-use pearl_core::abstraction::Storage;
 use pearl_core::agent::{
-    Agent, AgentConfig, AgentStorage, EnvFault, Event, FaultPhase, FaultSource, FlexStorage,
-    NonFinite, Streams,
+    Agent, AgentConfig, Capacity, EnvFault, Event, FaultPhase, FaultSource, NonFinite,
+    OwnedStorage, StorageSizes, Streams,
 };
-use pearl_core::apt::AptNode;
 use pearl_core::env::{Env, Info, StartError, Step};
-use pearl_core::refine::{ActionCandidate, StateCandidate};
 use pearl_core::rng::Pcg32;
 use pearl_core::space::{Action, ActionSpace, ActionSpec, Obs, Param, StateSpace, Var, obs_from};
-use pearl_core::stats::{BlockRef, LeafStat, MemoSlot, Welford};
-use pearl_core::svm::LinearClassifier;
-use pearl_core::td::TraceEntry;
-use pearl_core::tree::Node;
 
 /// Which value [`Faulty`] replaces.
 #[derive(Clone, Copy, Debug)]
@@ -109,62 +102,23 @@ impl Env for Faulty {
     }
 }
 
-struct Arenas {
-    nodes: Vec<Node>,
-    clfs: Vec<LinearClassifier>,
-    apt: Vec<AptNode>,
-    q: Vec<f32>,
-    snap: Vec<f32>,
-    traces: Vec<TraceEntry<f32>>,
-    pairs: Vec<Welford>,
-    leaves: Vec<LeafStat>,
-    refs: Vec<BlockRef>,
-    memo: Vec<MemoSlot>,
-    sc: Vec<StateCandidate>,
-    ac: Vec<ActionCandidate>,
-}
-
-impl Arenas {
-    fn new() -> Self {
-        Arenas {
-            nodes: vec![Node::EMPTY; 256],
-            clfs: vec![],
-            apt: vec![AptNode::EMPTY; 4096],
-            q: vec![0.0; 4096],
-            snap: vec![0.0; 4096],
-            traces: vec![TraceEntry::EMPTY; 16],
-            pairs: vec![Welford::EMPTY; 4096],
-            leaves: vec![LeafStat::EMPTY; 256],
-            refs: vec![BlockRef::EMPTY; 256],
-            memo: vec![MemoSlot::EMPTY; 4096],
-            sc: vec![StateCandidate::EMPTY; 64],
-            ac: vec![ActionCandidate::EMPTY; 64],
-        }
-    }
-    fn lend(&mut self) -> AgentStorage<'_, f32> {
-        AgentStorage {
-            abstraction: Storage {
-                nodes: &mut self.nodes,
-                classifiers: &mut self.clfs,
-                actions: &mut self.apt,
-                q: &mut self.q,
-                rff: &mut [],
-            },
-            snapshot: &mut self.snap,
-            traces: &mut self.traces,
-            pair_stats: &mut self.pairs,
-            leaf_stats: &mut self.leaves,
-            samples: &mut [],
-            sample_refs: &mut self.refs,
-            samples_per_state: 0,
-            memo: &mut self.memo,
-            memo_frozen: &mut [],
-            interval_states: &mut [],
-            state_candidates: &mut self.sc,
-            action_candidates: &mut self.ac,
-            flex: FlexStorage::none(),
-        }
-    }
+/// Arenas for a uniform agent: 256 SPA-CAT nodes, 4096 APT nodes (and Q values), 16 traces,
+/// 4096 memo slots, 64 candidates, nothing for flexible splits.
+fn uniform_arenas() -> OwnedStorage<f32> {
+    let cap = Capacity {
+        nodes: 256,
+        classifiers: 0,
+        actions: 4096,
+        traces: 16,
+        memo: 4096,
+        samples_per_state: 0,
+        sample_states: 0,
+        interval_states: 0,
+        candidates: 64,
+    };
+    // Uniform, no frozen memo: only the variant and modes of a configuration decide the sizes.
+    let cfg = AgentConfig::new(0.1, 0.9, 0.0, 0.9);
+    OwnedStorage::new(&StorageSizes::new(&cfg, &cap))
 }
 
 fn config(nonfinite: NonFinite) -> AgentConfig {
@@ -196,7 +150,7 @@ fn run(
     bool,
     Option<u32>,
 ) {
-    let mut arenas = Arenas::new();
+    let mut arenas = uniform_arenas();
     let mut agent = Agent::new(config(nonfinite), env, arenas.lend(), SPLIT, 0, 3).unwrap();
     let mut streams = Streams::new(3);
     let mut steps = Vec::new();

@@ -17,7 +17,8 @@
 
 use pearl_core::rng::Pcg32;
 use pearl_core::svm::{
-    LinearClassifier, SolveOutcome, SvmConfig, SvmError, SvmScratch, TrainReport, train_linear,
+    LinearClassifier, SolveOutcome, SvmConfig, SvmError, SvmScratch, TrainReport, TrainSet,
+    train_linear,
 };
 use smartcore::linalg::basic::matrix::DenseMatrix;
 use smartcore::svm::Kernels;
@@ -54,7 +55,18 @@ fn try_fit_ours(
     let mut feat = vec![0.0f32; n * 2];
     let mut out = LinearClassifier::EMPTY;
     let mut rng = Pcg32::new(42, 3);
-    let rep = train_linear(rows, 2, y, &cfg, &mut sc, &mut feat, &mut rng, &mut out)?;
+    let rep = train_linear(
+        TrainSet {
+            rows,
+            n_vars: 2,
+            labels: y,
+        },
+        &cfg,
+        &mut sc,
+        &mut feat,
+        &mut rng,
+        &mut out,
+    )?;
     Ok((out, rep))
 }
 
@@ -220,9 +232,11 @@ fn three_blobs_agree_with_one_vs_one() {
         let mut clf = LinearClassifier::EMPTY;
         let mut rng = Pcg32::new(seed, 1);
         let rep = train_linear(
-            &train,
-            2,
-            &ytr,
+            TrainSet {
+                rows: &train,
+                n_vars: 2,
+                labels: &ytr,
+            },
             &SvmConfig::new(),
             &mut sc,
             &mut feat,

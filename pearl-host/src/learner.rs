@@ -1,26 +1,16 @@
-//! Heap-allocated arenas for the agent and one trial of learning on the host.
+//! One trial of learning on the host, and the arenas it owns.
 //!
-//! pearl-core borrows every arena; here they are `Vec`s of the lengths pearl-core's
-//! [`StorageSizes`] gives for a configuration and a [`Capacity`], lent to the [`Agent`] for the
-//! length of a trial.
+//! pearl-core borrows every arena; [`OwnedStorage`] (pearl-core's, feature `alloc`, re-exported
+//! here) holds them as `Vec`s of the lengths pearl-core's [`StorageSizes`] gives for a
+//! configuration and a [`Capacity`], lent to the [`Agent`] for the length of a trial.
 
 use envs::any::{AnyEnv, Domain};
-use pearl_core::abstraction::Storage;
-use pearl_core::agent::{
-    Agent, AgentConfig, AgentError, AgentStorage, EnvFault, Event, FlexStorage,
-};
+use pearl_core::agent::{Agent, AgentConfig, AgentError, EnvFault, Event};
 use pearl_core::apt::AptNode;
-use pearl_core::cluster::{ClusterScratch, MergeStep};
 use pearl_core::math::Value;
-use pearl_core::refine::{ActionCandidate, StateCandidate};
-use pearl_core::space::MAX_STATE_VARS;
-use pearl_core::stats::{BlockRef, LeafStat, MemoSlot, Sample, StatePoint, Welford};
-use pearl_core::svm::LinearClassifier;
-use pearl_core::svm::{RffClassifier, SvmScratch};
-use pearl_core::td::TraceEntry;
-use pearl_core::tree::Node;
+use pearl_core::stats::{Sample, Welford};
 
-pub use pearl_core::agent::{Capacity, StorageSizes};
+pub use pearl_core::agent::{Capacity, OwnedStorage, StorageSizes};
 
 /// Bytes one APT slot takes: the node, its Q value and snapshot, its TD statistics.
 pub const BYTES_PER_APT_NODE: usize = core::mem::size_of::<AptNode>()
@@ -36,108 +26,6 @@ pub const BYTES_PER_SAMPLE: usize = core::mem::size_of::<Sample>();
 /// [`crate::trial::capacity`] sizes it).
 pub fn sample_states(nodes: usize) -> usize {
     nodes.min(2_048)
-}
-
-/// Every arena of an [`Agent`], owned.
-pub struct OwnedStorage<V> {
-    sizes: StorageSizes,
-    nodes: Vec<Node>,
-    classifiers: Vec<LinearClassifier>,
-    actions: Vec<AptNode>,
-    q: Vec<V>,
-    snapshot: Vec<V>,
-    traces: Vec<TraceEntry<V>>,
-    pair_stats: Vec<Welford>,
-    leaf_stats: Vec<LeafStat>,
-    samples: Vec<Sample>,
-    sample_refs: Vec<BlockRef>,
-    samples_per_state: usize,
-    memo: Vec<MemoSlot>,
-    memo_frozen: Vec<MemoSlot>,
-    interval_states: Vec<StatePoint>,
-    state_candidates: Vec<StateCandidate>,
-    action_candidates: Vec<ActionCandidate>,
-    flex_rows: Vec<[f32; MAX_STATE_VARS]>,
-    flex_values: Vec<f32>,
-    flex_labels: Vec<u32>,
-    flex_cluster: Vec<ClusterScratch<1>>,
-    flex_steps: Vec<MergeStep>,
-    flex_svm: Vec<SvmScratch>,
-    flex_features: Vec<f32>,
-    rff: Vec<RffClassifier>,
-}
-
-impl<V: Value> OwnedStorage<V> {
-    /// Allocates arenas of the given sizes.
-    pub fn new(sizes: &StorageSizes) -> Self {
-        let z = sizes;
-        OwnedStorage {
-            sizes: *sizes,
-            nodes: vec![Node::EMPTY; z.nodes],
-            classifiers: vec![LinearClassifier::EMPTY; z.classifiers],
-            actions: vec![AptNode::EMPTY; z.actions],
-            q: vec![V::ZERO; z.q],
-            snapshot: vec![V::ZERO; z.snapshot],
-            traces: vec![TraceEntry::EMPTY; z.traces],
-            pair_stats: vec![Welford::EMPTY; z.pair_stats],
-            leaf_stats: vec![LeafStat::EMPTY; z.leaf_stats],
-            samples: vec![Sample::EMPTY; z.samples],
-            sample_refs: vec![BlockRef::EMPTY; z.sample_refs],
-            samples_per_state: z.samples_per_state,
-            memo: vec![MemoSlot::EMPTY; z.memo],
-            memo_frozen: vec![MemoSlot::EMPTY; z.memo_frozen],
-            interval_states: vec![StatePoint::EMPTY; z.interval_states],
-            state_candidates: vec![StateCandidate::EMPTY; z.state_candidates],
-            action_candidates: vec![ActionCandidate::EMPTY; z.action_candidates],
-            flex_rows: vec![[0.0; MAX_STATE_VARS]; z.flex_rows],
-            flex_values: vec![0.0; z.flex_values],
-            flex_labels: vec![0; z.flex_labels],
-            flex_cluster: vec![ClusterScratch::EMPTY; z.flex_cluster],
-            flex_steps: vec![MergeStep::EMPTY; z.flex_steps],
-            flex_svm: vec![SvmScratch::EMPTY; z.flex_svm],
-            flex_features: vec![0.0; z.flex_features],
-            rff: vec![RffClassifier::EMPTY; z.rff],
-        }
-    }
-
-    /// The sizes the arenas were allocated with.
-    pub fn sizes(&self) -> &StorageSizes {
-        &self.sizes
-    }
-
-    /// Lends every arena.
-    pub fn lend(&mut self) -> AgentStorage<'_, V> {
-        AgentStorage {
-            abstraction: Storage {
-                nodes: &mut self.nodes,
-                classifiers: &mut self.classifiers,
-                actions: &mut self.actions,
-                q: &mut self.q,
-                rff: &mut self.rff,
-            },
-            snapshot: &mut self.snapshot,
-            traces: &mut self.traces,
-            pair_stats: &mut self.pair_stats,
-            leaf_stats: &mut self.leaf_stats,
-            samples: &mut self.samples,
-            sample_refs: &mut self.sample_refs,
-            samples_per_state: self.samples_per_state,
-            memo: &mut self.memo,
-            memo_frozen: &mut self.memo_frozen,
-            interval_states: &mut self.interval_states,
-            state_candidates: &mut self.state_candidates,
-            action_candidates: &mut self.action_candidates,
-            flex: FlexStorage {
-                rows: &mut self.flex_rows,
-                values: &mut self.flex_values,
-                labels: &mut self.flex_labels,
-                cluster: &mut self.flex_cluster,
-                steps: &mut self.flex_steps,
-                svm: &mut self.flex_svm,
-                features: &mut self.flex_features,
-            },
-        }
-    }
 }
 
 /// The learner-side facts of a domain that are not hyperparameters (docs/algorithm.md §5): the

@@ -7,7 +7,9 @@ use crate::cluster::{
 };
 use crate::math::Value;
 use crate::refine::StateCandidate;
-use crate::svm::{Gamma, MAX_RFF, RffConfig, SvmConfig, SvmError, train_linear, train_rff};
+use crate::svm::{
+    Gamma, MAX_RFF, RffConfig, SvmConfig, SvmError, TrainSet, train_linear, train_rff,
+};
 use crate::tree::{Children, RefineError};
 
 use super::{Agent, ClusterPoints, ClusterValue, Kernel, PointCounts};
@@ -153,9 +155,11 @@ impl<'a, V: Value> Agent<'a, V> {
         let n_vars = self.abs.tree().n_vars();
         let trained = match self.cfg.kernel {
             Kernel::Linear => train_linear(
-                rows,
-                n_vars,
-                labels,
+                TrainSet {
+                    rows,
+                    n_vars,
+                    labels,
+                },
                 &SvmConfig::new(),
                 self.flex.svm,
                 self.flex.features,
@@ -163,9 +167,11 @@ impl<'a, V: Value> Agent<'a, V> {
                 &mut self.clf,
             ),
             Kernel::Rff => train_rff(
-                rows,
-                n_vars,
-                labels,
+                TrainSet {
+                    rows,
+                    n_vars,
+                    labels,
+                },
                 &SvmConfig::new(),
                 &RffConfig {
                     components: MAX_RFF as u8,

@@ -38,6 +38,8 @@
 
 mod config;
 mod flexible;
+#[cfg(any(test, feature = "alloc"))]
+mod owned;
 mod report;
 mod storage;
 #[cfg(test)]
@@ -47,6 +49,8 @@ pub use config::{
     AgentConfig, BetaMode, Bootstrap, ClusterPoints, ClusterValue, ConcreteQ, Kernel, NonFinite,
     Variant,
 };
+#[cfg(any(test, feature = "alloc"))]
+pub use owned::OwnedStorage;
 pub use report::{
     AgentState, EnvFault, EpisodeStats, EvalStats, Event, FaultPhase, FaultSource, FlexReport,
     InputCounts, PointCounts, RefineReport, Streams,

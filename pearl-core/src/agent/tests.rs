@@ -1,16 +1,12 @@
 //! Unit tests of the agent: a corridor environment, seeded runs, storage sizes, resume.
 
 use super::*;
-use crate::abstraction::Storage;
-use crate::apt::AptNode;
 use crate::cluster::{ClusterScratch, MergeStep};
 use crate::env::{Info, StartError, Step};
 use crate::math::Fix;
 use crate::space::{Action, ActionSpace, ActionSpec, Obs, Param, StateSpace, Var, obs_from};
-use crate::stats::{BlockRef, LeafStat, StatePoint, Welford};
-use crate::svm::LinearClassifier;
+use crate::stats::StatePoint;
 use crate::svm::SvmScratch;
-use crate::td::TraceEntry;
 use crate::tree::Node;
 use std::vec;
 use std::vec::Vec;
@@ -73,62 +69,23 @@ impl Env for Corridor {
 /// Three bisections of x: 8 abstract states to start with.
 const CORRIDOR_SPLIT: &[&[usize]] = &[&[0], &[0], &[0]];
 
-struct Arenas<V> {
-    nodes: Vec<Node>,
-    clfs: Vec<LinearClassifier>,
-    apt: Vec<AptNode>,
-    q: Vec<V>,
-    snap: Vec<V>,
-    traces: Vec<TraceEntry<V>>,
-    pairs: Vec<Welford>,
-    leaves: Vec<LeafStat>,
-    refs: Vec<BlockRef>,
-    memo: Vec<MemoSlot>,
-    sc: Vec<StateCandidate>,
-    ac: Vec<ActionCandidate>,
-}
-
-impl<V: Value> Arenas<V> {
-    fn new(nodes: usize, actions: usize) -> Self {
-        Arenas {
-            nodes: vec![Node::EMPTY; nodes],
-            clfs: vec![],
-            apt: vec![AptNode::EMPTY; actions],
-            q: vec![V::ZERO; actions],
-            snap: vec![V::ZERO; actions],
-            traces: vec![TraceEntry::EMPTY; 16],
-            pairs: vec![Welford::EMPTY; actions],
-            leaves: vec![LeafStat::EMPTY; nodes],
-            refs: vec![BlockRef::EMPTY; nodes],
-            memo: vec![MemoSlot::EMPTY; 4096],
-            sc: vec![StateCandidate::EMPTY; 64],
-            ac: vec![ActionCandidate::EMPTY; 64],
-        }
-    }
-    fn lend(&mut self) -> AgentStorage<'_, V> {
-        AgentStorage {
-            abstraction: Storage {
-                nodes: &mut self.nodes,
-                classifiers: &mut self.clfs,
-                actions: &mut self.apt,
-                q: &mut self.q,
-                rff: &mut [],
-            },
-            snapshot: &mut self.snap,
-            traces: &mut self.traces,
-            pair_stats: &mut self.pairs,
-            leaf_stats: &mut self.leaves,
-            samples: &mut [],
-            sample_refs: &mut self.refs,
-            samples_per_state: 0,
-            memo: &mut self.memo,
-            memo_frozen: &mut [],
-            interval_states: &mut [],
-            state_candidates: &mut self.sc,
-            action_candidates: &mut self.ac,
-            flex: FlexStorage::none(),
-        }
-    }
+/// Arenas for a uniform agent: `nodes` SPA-CAT nodes, `actions` APT nodes (and Q values),
+/// 16 traces, 4096 memo slots, 64 candidates, nothing for flexible splits.
+fn uniform_arenas<V: Value>(nodes: usize, actions: usize) -> OwnedStorage<V> {
+    let cap = Capacity {
+        nodes,
+        classifiers: 0,
+        actions,
+        traces: 16,
+        memo: 4096,
+        samples_per_state: 0,
+        sample_states: 0,
+        interval_states: 0,
+        candidates: 64,
+    };
+    // Uniform, no frozen memo: only the variant and modes of a configuration decide the sizes.
+    let cfg = AgentConfig::new(0.1, 0.9, 0.0, 0.9);
+    OwnedStorage::new(&StorageSizes::new(&cfg, &cap))
 }
 
 #[test]
@@ -213,7 +170,7 @@ fn config() -> AgentConfig {
 /// Runs `episodes` and returns every event's numbers, bit for bit, plus the final sizes.
 fn trace<V: Value>(seed: u64, episodes: u32) -> (Vec<u64>, usize, usize, f64) {
     let mut env = Corridor::new();
-    let mut arenas = Arenas::<V>::new(256, 4096);
+    let mut arenas = uniform_arenas::<V>(256, 4096);
     let mut agent = Agent::new(config(), &env, arenas.lend(), CORRIDOR_SPLIT, 0, seed).unwrap();
     let mut streams = Streams::new(seed);
     let mut log = Vec::new();
@@ -264,7 +221,7 @@ fn same_seed_same_run_other_seed_other_run() {
 fn full_arena_is_reported_not_fatal() {
     let mut env = Corridor::new();
     // Room for the initial 2 states and a few splits only.
-    let mut arenas = Arenas::<f32>::new(20, 80);
+    let mut arenas = uniform_arenas::<f32>(20, 80);
     let mut agent = Agent::new(config(), &env, arenas.lend(), CORRIDOR_SPLIT, 0, 1).unwrap();
     let mut streams = Streams::new(1);
     let mut full = false;
@@ -288,19 +245,19 @@ fn full_arena_is_reported_not_fatal() {
 #[test]
 fn storage_too_small_is_an_error() {
     let env = Corridor::new();
-    let mut arenas = Arenas::<f32>::new(8, 64);
+    let mut arenas = uniform_arenas::<f32>(8, 64);
     arenas.traces.clear();
     assert_eq!(
         Agent::new(config(), &env, arenas.lend(), &[&[0]], 0, 1).err(),
         Some(AgentError::StorageTooSmall("traces"))
     );
-    let mut arenas = Arenas::<f32>::new(8, 64);
-    arenas.snap.truncate(3);
+    let mut arenas = uniform_arenas::<f32>(8, 64);
+    arenas.snapshot.truncate(3);
     assert_eq!(
         Agent::new(config(), &env, arenas.lend(), &[&[0]], 0, 1).err(),
         Some(AgentError::StorageTooSmall("snapshot"))
     );
-    let mut arenas = Arenas::<f32>::new(0, 64);
+    let mut arenas = uniform_arenas::<f32>(0, 64);
     assert!(matches!(
         Agent::new(config(), &env, arenas.lend(), &[&[0]], 0, 1),
         Err(AgentError::New(_))
@@ -323,7 +280,7 @@ fn restore_at_a_boundary_resumes_exactly() {
     }
     let (seed, total) = (5, 100);
     let mut env = Corridor::new();
-    let mut full_arenas = Arenas::<f32>::new(256, 4096);
+    let mut full_arenas = uniform_arenas::<f32>(256, 4096);
     let mut full_log = Vec::new();
     let mut agent =
         Agent::new(config(), &env, full_arenas.lend(), CORRIDOR_SPLIT, 0, seed).unwrap();
@@ -336,7 +293,7 @@ fn restore_at_a_boundary_resumes_exactly() {
     let full_q = agent.abstraction().q_values().to_vec();
     let full_state = agent.state();
 
-    let mut a1 = Arenas::<f32>::new(256, 4096);
+    let mut a1 = uniform_arenas::<f32>(256, 4096);
     let mut log = Vec::new();
     let mut agent = Agent::new(config(), &env, a1.lend(), CORRIDOR_SPLIT, 0, seed).unwrap();
     let mut streams = Streams::new(seed);
@@ -355,9 +312,9 @@ fn restore_at_a_boundary_resumes_exactly() {
     };
     let states_then = agent.abstraction().num_states();
 
-    let mut a2 = Arenas::<f32>::new(256, 4096);
+    let mut a2 = uniform_arenas::<f32>(256, 4096);
     a2.nodes[..used.nodes].copy_from_slice(&a1.nodes[..used.nodes]);
-    a2.apt[..used.actions].copy_from_slice(&a1.apt[..used.actions]);
+    a2.actions[..used.actions].copy_from_slice(&a1.actions[..used.actions]);
     a2.q[..used.actions].copy_from_slice(&a1.q[..used.actions]);
     a2.memo.copy_from_slice(&a1.memo);
     assert!(a2.memo.iter().any(|m| *m != MemoSlot::EMPTY));
@@ -373,7 +330,7 @@ fn restore_at_a_boundary_resumes_exactly() {
     assert_eq!(agent.state(), full_state);
 
     // Not at a boundary: refused.
-    let mut a3 = Arenas::<f32>::new(256, 4096);
+    let mut a3 = uniform_arenas::<f32>(256, 4096);
     let mut bad = state.clone();
     bad.at_boundary = false;
     assert_eq!(
@@ -381,9 +338,9 @@ fn restore_at_a_boundary_resumes_exactly() {
         Some(AgentError::Restore(RestoreError::NotAtBoundary))
     );
     // A corrupted node: an error, not a wrong tree.
-    let mut a4 = Arenas::<f32>::new(256, 4096);
+    let mut a4 = uniform_arenas::<f32>(256, 4096);
     a4.nodes[..used.nodes].copy_from_slice(&a1.nodes[..used.nodes]);
-    a4.apt[..used.actions].copy_from_slice(&a1.apt[..used.actions]);
+    a4.actions[..used.actions].copy_from_slice(&a1.actions[..used.actions]);
     a4.nodes[1] = Node::Leaf {
         parent: NodeId(1),
         data: crate::tree::LeafData::EMPTY,
@@ -405,7 +362,7 @@ fn beta_follows_its_schedule_in_each_mode() {
         (BetaMode::V, Some(0.0)),
     ] {
         let env = Corridor::new();
-        let mut arenas = Arenas::<f32>::new(256, 4096);
+        let mut arenas = uniform_arenas::<f32>(256, 4096);
         let mut cfg = config();
         cfg.beta_mode = mode;
         cfg.beta_start = 0.5;
@@ -438,7 +395,7 @@ fn beta_follows_its_schedule_in_each_mode() {
 #[test]
 fn frozen_concrete_q_needs_its_storage() {
     let env = Corridor::new();
-    let mut arenas = Arenas::<f32>::new(256, 4096);
+    let mut arenas = uniform_arenas::<f32>(256, 4096);
     let mut cfg = config();
     cfg.concrete_q = ConcreteQ::Frozen;
     assert_eq!(
@@ -458,7 +415,7 @@ fn frozen_concrete_q_needs_its_storage() {
 #[test]
 fn interval_state_points_need_their_storage_when_flexible() {
     let env = Corridor::new();
-    let mut arenas = Arenas::<f32>::new(256, 4096);
+    let mut arenas = uniform_arenas::<f32>(256, 4096);
     let mut cfg = config();
     cfg.cluster_points = ClusterPoints::IntervalStates;
     // Uniform refinement never clusters: no table needed.
@@ -477,7 +434,7 @@ fn interval_state_points_need_their_storage_when_flexible() {
 #[test]
 fn evaluation_does_not_learn() {
     let mut env = Corridor::new();
-    let mut arenas = Arenas::<f32>::new(64, 512);
+    let mut arenas = uniform_arenas::<f32>(64, 512);
     let mut agent = Agent::new(config(), &env, arenas.lend(), &[&[0]], 0, 2).unwrap();
     let mut streams = Streams::new(2);
     for _ in 0..30 {

@@ -87,7 +87,7 @@ pub use error::SvmError;
 pub use model::{LinearClassifier, MAX_RFF, RffClassifier};
 pub use rff::{Gamma, RffConfig, train_rff};
 pub use solver::{SolveOutcome, SvmScratch};
-pub use train::{TrainReport, train_linear};
+pub use train::{TrainReport, TrainSet, train_linear};
 
 #[cfg(doc)]
 use crate::rng::Pcg32;

@@ -4,7 +4,7 @@
 use core::f64::consts::PI;
 
 use super::model::normalise;
-use super::train::{Inputs, fit_normalisation, fit_on_features, prepare};
+use super::train::{Inputs, TrainSet, fit_normalisation, fit_on_features, prepare};
 #[cfg(doc)]
 use super::train_linear;
 use super::{MAX_RFF, RffClassifier, SvmConfig, SvmError, SvmScratch, TrainReport};
@@ -52,11 +52,8 @@ pub(super) fn normal(rng: &mut Pcg32) -> f64 {
 ///
 /// As [`train_linear`]; [`SvmError::InvalidConfig`] for `components` outside `1..=MAX_RFF` or
 /// a fixed `γ ≤ 0`. On error `out` is [`RffClassifier::EMPTY`].
-#[allow(clippy::too_many_arguments)]
 pub fn train_rff<S: AsRef<[f32]>>(
-    rows: &[S],
-    n_vars: usize,
-    labels: &[u32],
+    set: TrainSet<'_, S>,
     cfg: &SvmConfig,
     rff: &RffConfig,
     scratch: &mut [SvmScratch],
@@ -65,12 +62,7 @@ pub fn train_rff<S: AsRef<[f32]>>(
     out: &mut RffClassifier,
 ) -> Result<TrainReport, SvmError> {
     *out = RffClassifier::EMPTY;
-    let inputs = Inputs {
-        rows,
-        n_vars,
-        labels,
-        cfg,
-    };
+    let inputs = Inputs::new(set, cfg);
     let result = train_rff_inner(&inputs, rff, scratch, features, rng, out);
     if result.is_err() {
         *out = RffClassifier::EMPTY;

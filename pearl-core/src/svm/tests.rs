@@ -22,7 +22,18 @@ fn train(
     let mut feat = vec![0.0f32; n * 2];
     let mut out = LinearClassifier::EMPTY;
     let mut rng = Pcg32::new(7, 11);
-    let r = train_linear(rows, 2, labels, cfg, &mut sc, &mut feat, &mut rng, &mut out)?;
+    let r = train_linear(
+        TrainSet {
+            rows,
+            n_vars: 2,
+            labels,
+        },
+        cfg,
+        &mut sc,
+        &mut feat,
+        &mut rng,
+        &mut out,
+    )?;
     Ok((out, r))
 }
 
@@ -263,9 +274,11 @@ fn errors_and_skips() {
     let rows = [[0.0f32, 0.0], [1.0, 1.0]];
     assert_eq!(
         train_linear(
-            &rows,
-            2,
-            &[0, 1],
+            TrainSet {
+                rows: &rows,
+                n_vars: 2,
+                labels: &[0, 1]
+            },
             &cfg,
             &mut [],
             &mut [0.0; 4],
@@ -276,9 +289,11 @@ fn errors_and_skips() {
     );
     assert_eq!(
         train_linear(
-            &rows,
-            2,
-            &[0, 1],
+            TrainSet {
+                rows: &rows,
+                n_vars: 2,
+                labels: &[0, 1]
+            },
             &cfg,
             &mut [SvmScratch::EMPTY; 2],
             &mut [],
@@ -318,9 +333,11 @@ fn errors_and_skips() {
     let mut sc = [SvmScratch::EMPTY; 4];
     let mut feat = [0.0f32; 8];
     let r = train_linear(
-        &rows2,
-        2,
-        &[0, 0, 0, 1],
+        TrainSet {
+            rows: &rows2,
+            n_vars: 2,
+            labels: &[0, 0, 0, 1],
+        },
         &c2,
         &mut sc,
         &mut feat,
@@ -375,7 +392,17 @@ fn rff_learns_a_ring() {
     let mut out = RffClassifier::EMPTY;
     let mut rng = Pcg32::new(1, 1);
     let rep = train_rff(
-        &rows, 2, &y, &cfg, &rff, &mut sc, &mut feat, &mut rng, &mut out,
+        TrainSet {
+            rows: &rows,
+            n_vars: 2,
+            labels: &y,
+        },
+        &cfg,
+        &rff,
+        &mut sc,
+        &mut feat,
+        &mut rng,
+        &mut out,
     )
     .unwrap();
     assert!(rep.train_accuracy > 0.95, "{rep:?}");
@@ -387,7 +414,17 @@ fn rff_learns_a_ring() {
     let mut out2 = RffClassifier::EMPTY;
     let mut rng2 = Pcg32::new(1, 1);
     train_rff(
-        &rows, 2, &y, &cfg, &rff, &mut sc, &mut feat, &mut rng2, &mut out2,
+        TrainSet {
+            rows: &rows,
+            n_vars: 2,
+            labels: &y,
+        },
+        &cfg,
+        &rff,
+        &mut sc,
+        &mut feat,
+        &mut rng2,
+        &mut out2,
     )
     .unwrap();
     assert_eq!(out, out2);
@@ -397,7 +434,17 @@ fn rff_learns_a_ring() {
     };
     assert_eq!(
         train_rff(
-            &rows, 2, &y, &cfg, &bad, &mut sc, &mut feat, &mut rng, &mut out
+            TrainSet {
+                rows: &rows,
+                n_vars: 2,
+                labels: &y
+            },
+            &cfg,
+            &bad,
+            &mut sc,
+            &mut feat,
+            &mut rng,
+            &mut out
         ),
         Err(SvmError::InvalidConfig)
     );

@@ -193,11 +193,8 @@ pub(super) fn accuracy<S: AsRef<[f32]>>(
 ///
 /// Input and storage problems as [`SvmError`] describes; [`SvmError::OneClassPredicted`] when the
 /// split should be skipped. On error `out` is [`LinearClassifier::EMPTY`].
-#[allow(clippy::too_many_arguments)]
 pub fn train_linear<S: AsRef<[f32]>>(
-    rows: &[S],
-    n_vars: usize,
-    labels: &[u32],
+    set: TrainSet<'_, S>,
     cfg: &SvmConfig,
     scratch: &mut [SvmScratch],
     features: &mut [f32],
@@ -205,12 +202,7 @@ pub fn train_linear<S: AsRef<[f32]>>(
     out: &mut LinearClassifier,
 ) -> Result<TrainReport, SvmError> {
     *out = LinearClassifier::EMPTY;
-    let inputs = Inputs {
-        rows,
-        n_vars,
-        labels,
-        cfg,
-    };
+    let inputs = Inputs::new(set, cfg);
     let result = train_linear_inner(&inputs, scratch, features, rng, out);
     if result.is_err() {
         *out = LinearClassifier::EMPTY;
@@ -218,7 +210,43 @@ pub fn train_linear<S: AsRef<[f32]>>(
     result
 }
 
-/// The training inputs both trainers take (the public functions' first arguments, together).
+/// The samples a classifier is trained on ([`train_linear`], [`super::train_rff`]).
+#[derive(Debug)]
+pub struct TrainSet<'a, S> {
+    /// The states (each at least `n_vars` long).
+    pub rows: &'a [S],
+    /// Variables `0..n_vars` of each state are candidate features.
+    pub n_vars: usize,
+    /// One label per state.
+    pub labels: &'a [u32],
+}
+
+impl<S> Clone for TrainSet<'_, S> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<S> Copy for TrainSet<'_, S> {}
+
+impl<'a, S> Inputs<'a, S> {
+    /// The set with its configuration.
+    pub(super) fn new(set: TrainSet<'a, S>, cfg: &'a SvmConfig) -> Self {
+        let TrainSet {
+            rows,
+            n_vars,
+            labels,
+        } = set;
+        Inputs {
+            rows,
+            n_vars,
+            labels,
+            cfg,
+        }
+    }
+}
+
+/// The training inputs both trainers take (a [`TrainSet`] and its configuration).
 pub(super) struct Inputs<'a, S> {
     /// The states.
     pub(super) rows: &'a [S],

@@ -6,6 +6,7 @@
 use super::LeafData;
 use super::node::children_of;
 use super::{Arena, MAX_AXIS_VARS, MAX_NODES, Node, NodeId, SpaCat, SplitRule};
+use crate::abstraction::UsedCounts;
 use crate::space::{MAX_STATE_VARS, StateSpace, VarKind};
 use crate::svm::{LinearClassifier, MAX_CLASSES, RffClassifier};
 
@@ -173,19 +174,17 @@ impl<'a> SpaCat<'a> {
         used_classifiers: usize,
         rule: SplitRule,
     ) -> Result<Self, RestoreError> {
-        Self::from_parts_with_rff(
-            space,
-            nodes,
-            classifiers,
-            &mut [],
-            used_nodes,
-            used_classifiers,
-            0,
-            rule,
-        )
+        let used = UsedCounts {
+            nodes: used_nodes,
+            classifiers: used_classifiers,
+            actions: 0,
+            rff: 0,
+        };
+        Self::from_parts_with_rff(space, nodes, classifiers, &mut [], used, rule)
     }
 
-    /// [`SpaCat::from_parts`] for a tree that may hold RFF splits: the first `used_rff` slots
+    /// [`SpaCat::from_parts`] for a tree that may hold RFF splits, with the counts in `used`
+    /// (its `actions` is not the tree's and is ignored): the first `used.rff` slots
     /// of `rff` are its saved RFF classifiers (the arena of [`SpaCat::set_rff_storage`]). Each
     /// must be well-formed (1..=[`crate::svm::MAX_RFF`] random features, 2..=[`MAX_CLASSES`]
     /// classes, features on existing variables, every number finite), and every RFF node must
@@ -193,17 +192,20 @@ impl<'a> SpaCat<'a> {
     ///
     /// # Errors
     /// Those of [`SpaCat::from_parts`], and [`RestoreError::RffClassifier`].
-    #[allow(clippy::too_many_arguments)]
     pub fn from_parts_with_rff(
         space: &StateSpace,
         nodes: &'a mut [Node],
         classifiers: &'a mut [LinearClassifier],
         rff: &'a mut [RffClassifier],
-        used_nodes: usize,
-        used_classifiers: usize,
-        used_rff: usize,
+        used: UsedCounts,
         rule: SplitRule,
     ) -> Result<Self, RestoreError> {
+        let UsedCounts {
+            nodes: used_nodes,
+            classifiers: used_classifiers,
+            rff: used_rff,
+            actions: _,
+        } = used;
         let cap = nodes.len().min(MAX_NODES);
         if used_nodes == 0 || used_nodes > cap {
             return Err(RestoreError::TooSmall(Arena::Nodes));

@@ -277,7 +277,7 @@ fn classifier_split() {
 #[test]
 fn rff_split_routes_every_state_to_one_child() {
     use crate::rng::Pcg32;
-    use crate::svm::{Gamma, RffConfig, SvmConfig, SvmScratch, train_rff};
+    use crate::svm::{Gamma, RffConfig, SvmConfig, SvmScratch, TrainSet, train_rff};
     let s = space();
     let mut nodes = vec![Node::EMPTY; 16];
     let mut clfs: [LinearClassifier; 0] = [];
@@ -300,9 +300,11 @@ fn rff_split_routes_every_state_to_one_child() {
         gamma: Gamma::Value(20.0),
     };
     train_rff(
-        &rows,
-        3,
-        &labels,
+        TrainSet {
+            rows: &rows,
+            n_vars: 3,
+            labels: &labels,
+        },
         &SvmConfig::new(),
         &cfg,
         &mut scratch,
