@@ -49,6 +49,24 @@ step "crates.io packages (pearl-core, pearl-envs, pearl-host), each built from i
 # (--locked); everything is written under the target directory (target/package), nothing into
 # the source tree. --allow-dirty only lets a checkout with uncommitted edits run the check.
 cargo package -p pearl-core -p pearl-envs -p pearl-host --offline --locked --allow-dirty
+# And each package's tests, examples and benches build from what the .crate holds (a test that
+# include_bytes! a file of the repository outside the crate fails here). The unpacked packages
+# find each other through a [patch] (they are not on crates.io yet); pearl-core's integration
+# tests need its `alloc` feature from a package (the repository's self dev-dependency is
+# path-only and not published).
+TARGET="${CARGO_TARGET_DIR:-$PWD/target}"
+PKG_DIR="$TARGET/package"
+for crate in pearl-core pearl-envs pearl-host; do
+    (
+        cd "$PKG_DIR/$crate-0.1.0"
+        features=()
+        [ "$crate" = pearl-core ] && features=(--features alloc,policy-rff)
+        cargo test --offline --no-run --all-targets "${features[@]}" \
+            --config "patch.crates-io.pearl-core.path=\"$PKG_DIR/pearl-core-0.1.0\"" \
+            --config "patch.crates-io.pearl-envs.path=\"$PKG_DIR/pearl-envs-0.1.0\"" \
+            --target-dir "$TARGET/package-tests" -q
+    )
+done
 
 echo
 echo "all checks passed"

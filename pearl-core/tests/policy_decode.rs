@@ -15,7 +15,7 @@ use pearl_core::rng::Pcg32;
 use pearl_core::space::Action;
 use proptest::prelude::*;
 
-/// Format version 1, the same bytes as pearl-host's `tests/policy_golden.rs` `golden_v1()` (the
+/// Format version 1, the same bytes as the repository's `tests/tests/policy_golden.rs` `golden_v1()` (the
 /// postcard encoder's output before version 3; [`as_v3`] of it is that file's `GOLDEN`): x < 0.5
 /// goes to a 2-class classifier on (flag, x), else label 2.
 #[rustfmt::skip]
@@ -526,7 +526,7 @@ fn policy_view_is_small() {
     assert!(n <= 640, "{n}");
 }
 
-/// Format version 2, the same bytes as pearl-host's `tests/policy_golden.rs` `golden_v2()`
+/// Format version 2, the same bytes as the repository's `tests/tests/policy_golden.rs` `golden_v2()`
 /// ([`as_v3`] of it is that file's `GOLDEN_RFF`): one RFF split on x
 /// (`z = √2·cos(π·x)`, class 0 scores `z`, class 1 `−z`), label 0 below 0.5, label 1 with the
 /// box `[0, 0.5)` above.

@@ -215,6 +215,15 @@ impl<'a> Policy<'a> {
     pub fn n_vars(&self) -> usize {
         usize::from(self.n_vars)
     }
+    /// The bounds `(low, high)` of state variable `v` as the blob stores them (`None` past
+    /// [`Policy::n_vars`]).
+    pub fn var_bounds(&self, v: usize) -> Option<(f32, f32)> {
+        if v < self.n_vars() {
+            self.vars.get(v).map(|r| (r.lo, r.hi))
+        } else {
+            None
+        }
+    }
     /// Number of action labels.
     pub fn n_labels(&self) -> usize {
         usize::from(self.n_labels)

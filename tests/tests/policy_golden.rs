@@ -265,8 +265,30 @@ fn writer_matches_golden_rff_bytes() {
     }
 }
 
-/// The domain tag and settings bytes of the goldens and of the committed firmware blobs read
-/// back through the envs' decoding (`Domain::from_tag`, `DomainOptions::from_settings`) and
+/// The domain tag and settings bytes of a policy blob, read from its header by the format's
+/// layout (`pearl_core::policy`: the magic, the version as a one-byte varint, the domain
+/// byte, the settings' length as a one-byte varint, the settings), independently of the
+/// reader.
+fn header(blob: &[u8]) -> (u8, &[u8]) {
+    let magic = pearl_core::policy::MAGIC;
+    assert_eq!(
+        blob.get(..magic.len()),
+        Some(&magic[..]),
+        "not a policy blob"
+    );
+    assert_eq!(
+        blob.get(magic.len()).copied(),
+        Some(pearl_core::policy::VERSION as u8)
+    );
+    let domain = blob[magic.len() + 1];
+    let n = usize::from(blob[magic.len() + 2]);
+    assert!(n < 0x80, "one-byte varint");
+    let start = magic.len() + 3;
+    (domain, &blob[start..start + n])
+}
+
+/// The domain tag and settings bytes of the goldens and of the committed firmware blobs, as
+/// the header holds them and as the reader returns them, read back through the envs' decoding (`Domain::from_tag`, `DomainOptions::from_settings`) and
 /// re-encoded to the same bytes.
 #[test]
 fn golden_and_firmware_blobs_name_their_domain_through_the_envs_encoding() {
@@ -291,6 +313,7 @@ fn golden_and_firmware_blobs_name_their_domain_through_the_envs_encoding() {
         ),
     ] {
         let p = Policy::from_bytes(blob).unwrap();
+        assert_eq!(header(blob), (p.domain(), p.settings()), "{name}");
         assert_eq!(Domain::from_tag(p.domain()), Some(domain), "{name}");
         assert_eq!(p.domain(), domain.tag(), "{name}");
         let opts = DomainOptions::from_settings(p.settings());
