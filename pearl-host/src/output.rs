@@ -326,6 +326,13 @@ pub struct DoneRecord {
     pub final_success: Option<f64>,
     /// Mean greedy return of the last evaluation.
     pub final_return: Option<f64>,
+    /// Greedy success rate of the best evaluation (the one `policy_best.bin` holds); written
+    /// when the trial had an evaluation (absent from records of earlier versions).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub best_success: Option<f64>,
+    /// The training episode after which the best evaluation ran.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub best_episode: Option<u32>,
     /// Abstract states at the end.
     pub abstract_states: u32,
     /// Abstract actions at the end.
@@ -373,6 +380,8 @@ impl DoneRecord {
             episodes: u32::try_from(out.episodes.len()).unwrap_or(u32::MAX),
             final_success: last.map(|e| e.success_rate),
             final_return: last.map(|e| e.mean_return),
+            best_success: out.best.map(|e| e.success_rate),
+            best_episode: out.best.map(|e| e.episode),
             abstract_states: out.abstract_states,
             abstract_actions: out.abstract_actions,
             refine_full: out.refine_full,
@@ -432,6 +441,12 @@ pub struct Summary {
     pub final_return_mean: Option<f64>,
     /// Standard deviation over trials of the final greedy return.
     pub final_return_std: Option<f64>,
+    /// Mean over trials of the best evaluation's greedy success (trials that record it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub best_success_mean: Option<f64>,
+    /// Standard deviation (population) over trials of the best evaluation's greedy success.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub best_success_std: Option<f64>,
     /// Mean over trials of the final number of abstract states.
     pub abstract_states_mean: Option<f64>,
     /// Mean over trials of the final number of abstract actions.
@@ -464,6 +479,7 @@ impl Summary {
         };
         let success = stat(|t| t.final_success);
         let ret = stat(|t| t.final_return);
+        let best = stat(|t| t.best_success);
         Summary {
             domain: config.domain,
             variant: config.variant,
@@ -472,6 +488,8 @@ impl Summary {
             final_success_std: success.map(|s| s.1),
             final_return_mean: ret.map(|s| s.0),
             final_return_std: ret.map(|s| s.1),
+            best_success_mean: best.map(|s| s.0),
+            best_success_std: best.map(|s| s.1),
             abstract_states_mean: stat(|t| Some(f64::from(t.abstract_states))).map(|s| s.0),
             abstract_actions_mean: stat(|t| Some(f64::from(t.abstract_actions))).map(|s| s.0),
             wall_s_mean: stat(|t| Some(t.wall_s)).map(|s| s.0),
@@ -487,13 +505,17 @@ impl Summary {
         let f = |x: Option<f64>| x.map_or_else(|| "-".into(), |x| format!("{x:.3}"));
         let list: Vec<String> = self.trials.iter().map(|t| t.trial.to_string()).collect();
         format!(
-            "{} {}: {} trial(s) [{}]\n  final greedy success {} ± {}\n  final greedy return  {} ± {}\n  abstract states {}, abstract actions {}, wall {} s per trial\n  git {}{}",
+            "{} {}: {} trial(s) [{}]\n  final greedy success {} ± {}{}\n  final greedy return  {} ± {}\n  abstract states {}, abstract actions {}, wall {} s per trial\n  git {}{}",
             self.domain,
             self.variant,
             self.n_trials,
             list.join(" "),
             f(self.final_success_mean),
             f(self.final_success_std),
+            match (self.best_success_mean, self.best_success_std) {
+                (Some(m), Some(sd)) => format!(" (best evaluation {m:.3} ± {sd:.3})"),
+                _ => String::new(),
+            },
             f(self.final_return_mean),
             f(self.final_return_std),
             f(self.abstract_states_mean),
@@ -788,6 +810,8 @@ mod tests {
             episodes: 10,
             final_success: Some(0.1 + 0.2),
             final_return: Some(-1.0 / 3.0),
+            best_success: Some(0.7),
+            best_episode: Some(200),
             abstract_states: 5,
             abstract_actions: 9,
             refine_full: 1,

@@ -69,8 +69,12 @@ pub struct TrialOutput {
     pub splits_subsampled: u64,
     /// Visits the interval-state table had no room for.
     pub interval_states_dropped: u64,
+    /// The evaluation of highest greedy success in this part of the trial (the first of equal
+    /// ones), whose policy is the `policy_best.bin` artifact; `None` without an evaluation.
+    pub best: Option<EvalRecord>,
     /// Files to write into the trial's directory beside the CSVs (name, bytes): the learned
-    /// model (`model.bin`) and the deployable policy (`policy.bin`).
+    /// model (`model.bin`), the deployable policy (`policy.bin`) and the policy as it was at
+    /// the best evaluation (`policy_best.bin`, when there was one).
     pub artifacts: Vec<(String, Vec<u8>)>,
 }
 
@@ -339,8 +343,14 @@ fn drive(
         inputs: InputCounts::default(),
         splits_subsampled: 0,
         interval_states_dropped: 0,
+        best: None,
         artifacts: Vec::new(),
     };
+    let (state, actions) = (env.observation_space().clone(), env.action_space().clone());
+    let opts = domain_options(cfg);
+    // The policy at the best evaluation so far (exported when an evaluation beats it: a
+    // greedy evaluation reads the abstraction as it is, so its policy is this export).
+    let mut best_policy: Option<Result<Vec<u8>, String>> = None;
     // ε used during an episode: the agent decays it at the episode's end.
     let mut epsilon = agent.epsilon();
     let result = agent.run_from(
@@ -372,6 +382,16 @@ fn drive(
                     mean_return: e.mean_return,
                 };
                 out.evals.push(record);
+                if out
+                    .best
+                    .is_none_or(|b| record.success_rate > b.success_rate)
+                {
+                    out.best = Some(record);
+                    best_policy = Some(
+                        export_policy(agent, cfg.domain, &opts, &state, &actions)
+                            .map_err(|e| e.to_string()),
+                    );
+                }
                 progress(Progress::Eval(record));
             }
             Event::Refine(..) => {}
@@ -392,14 +412,17 @@ fn drive(
         message: e.to_string(),
     })?;
     out.artifacts.push((MODEL_FILE.to_string(), model));
-    let (state, actions) = (env.observation_space().clone(), env.action_space().clone());
     let policy =
-        export_policy(agent, cfg.domain, &domain_options(cfg), &state, &actions).map_err(|e| {
-            TrialError {
-                message: format!("trial {trial}: policy export: {e}"),
-            }
+        export_policy(agent, cfg.domain, &opts, &state, &actions).map_err(|e| TrialError {
+            message: format!("trial {trial}: policy export: {e}"),
         })?;
     out.artifacts.push((POLICY_FILE.to_string(), policy));
+    if let Some(best) = best_policy {
+        let best = best.map_err(|e| TrialError {
+            message: format!("trial {trial}: policy export (best evaluation): {e}"),
+        })?;
+        out.artifacts.push((POLICY_BEST_FILE.to_string(), best));
+    }
     Ok(out)
 }
 
@@ -407,3 +430,7 @@ fn drive(
 pub const MODEL_FILE: &str = "model.bin";
 /// The file of a trial's deployable policy ([`crate::export`]).
 pub const POLICY_FILE: &str = "policy.bin";
+/// The file of a trial's policy as it was at its best greedy evaluation (the first of equal
+/// success), the habit of Stable-Baselines3's evaluation callback; same format as
+/// [`POLICY_FILE`].
+pub const POLICY_BEST_FILE: &str = "policy_best.bin";
