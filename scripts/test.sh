@@ -38,6 +38,25 @@ step "fuzz targets build (cargo-fuzz itself needs nightly; this checks they comp
 RUSTFLAGS="-D warnings" cargo check --locked --manifest-path fuzz/Cargo.toml \
     --target-dir "${CARGO_TARGET_DIR:-target}/fuzz-check"
 
+step "Python bindings (python/, not a workspace member): clippy, wheel by maturin, pytest in a fresh venv"
+# The venv and the build live under the target directory; nothing is written into python/.
+# The tests compare with the `pearl` binary the workspace tests built (target/release/pearl).
+(
+    T="${CARGO_TARGET_DIR:-$PWD/target}"
+    export CARGO_TARGET_DIR="$T" PYTHONDONTWRITEBYTECODE=1 PEARL_BIN="$T/release/pearl"
+    cargo clippy --locked --manifest-path python/Cargo.toml --all-targets -- -D warnings
+    cargo build --release -p pearl-host --bin pearl
+    rm -rf "$T/python-venv" "$T/python-wheels"
+    python3 -m venv "$T/python-venv"
+    "$T/python-venv/bin/pip" install -q maturin gymnasium numpy pytest
+    "$T/python-venv/bin/maturin" build --locked --release -q -m python/Cargo.toml \
+        -i "$T/python-venv/bin/python" -o "$T/python-wheels"
+    "$T/python-venv/bin/pip" install -q "$T"/python-wheels/pearl_rs-*.whl
+    # Run from outside python/ so that the installed package is tested, not the source folder;
+    # pytest's exit 5 (no tests collected) fails the step like any other non-zero exit.
+    cd "$T" && "$T/python-venv/bin/pytest" -q -p no:cacheprovider "$OLDPWD/python/tests"
+)
+
 step "docs without warnings"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
 
