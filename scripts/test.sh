@@ -44,6 +44,7 @@ step "Python bindings (python/, not a workspace member): clippy, wheel by maturi
 (
     T="${CARGO_TARGET_DIR:-$PWD/target}"
     export CARGO_TARGET_DIR="$T" PYTHONDONTWRITEBYTECODE=1 PEARL_BIN="$T/release/pearl"
+    cargo fmt --manifest-path python/Cargo.toml -- --check
     cargo clippy --locked --manifest-path python/Cargo.toml --all-targets -- -D warnings
     cargo build --release -p pearl-host --bin pearl
     rm -rf "$T/python-venv" "$T/python-wheels"

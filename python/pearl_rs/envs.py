@@ -161,47 +161,56 @@ class PearlEnv(gym.Env):
             obs = self._core.reset_from(values)
         return np.asarray(obs, dtype=np.float64), {}
 
-    def _split(self, action: Any) -> tuple[int, Any]:
-        """The label and its parameters of a Tuple action (flat or nested form)."""
+    def _label(self, label: Any) -> int:
+        """``action[0]`` as an int (numpy integers and 0-d integer arrays included)."""
+        if isinstance(label, (bool, np.bool_)):
+            raise TypeError("action: the label (action[0]) must be an int, got bool")
+        if isinstance(label, (int, np.integer)):
+            return int(label)
+        if isinstance(label, np.ndarray) and label.shape == () and np.issubdtype(label.dtype, np.integer):
+            return int(label)
+        raise TypeError(f"action: the label (action[0]) must be an int, got {type(label).__name__}")
+
+    def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
+        """One action; ``(obs, reward, terminated, truncated, {"success": bool})``."""
         try:
             label = action[0]
+            entries = len(action)
         except (TypeError, IndexError, KeyError):
             raise TypeError(
                 "action: expected a tuple (label, params_0, …, params_{n-1}), "
                 f"got {type(action).__name__}"
             ) from None
-        if isinstance(label, (bool, np.bool_)) or not isinstance(label, (int, np.integer)):
-            if isinstance(label, np.ndarray) and label.shape == () and np.issubdtype(label.dtype, np.integer):
-                label = int(label)
-            else:
-                raise TypeError(f"action: the label (action[0]) must be an int, got {type(label).__name__}")
-        label = int(label)
+        if type(label) is not int:
+            label = self._label(label)
         n = len(self._n_params)
         if not 0 <= label < n:
             raise ValueError(f"action: label {label} is not an action of {self._core.id} (labels 0..{n})")
-        if len(action) == 2 and n > 1:
-            params = action[1][label]  # nested: (label, (params_0, …))
-        elif len(action) == n + 1:
+        if entries == n + 1:
             params = action[1 + label]
+        elif entries == 2 and n > 1:
+            params = action[1][label]  # nested: (label, (params_0, …))
         else:
             raise ValueError(
                 f"action: expected {n + 1} entries (label, params_0, …, params_{n - 1}) or "
-                f"(label, params), got {len(action)}"
+                f"(label, params), got {entries}"
             )
-        return label, params
-
-    def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
-        """One action; ``(obs, reward, terminated, truncated, {"success": bool})``."""
-        label, params = self._split(action)
         k = self._n_params[label]
-        if k:
-            p = np.asarray(params, dtype=np.float64).reshape(-1)
-            if p.shape[0] != k:
-                raise ValueError(f"action: action {label} takes {k} parameter(s), got {p.shape[0]}")
-            obs, reward, terminated, truncated, success = self._core.step(label, *p.tolist())
+        if k == 0:
+            r = self._core.step(label)
         else:
-            obs, reward, terminated, truncated, success = self._core.step(label)
-        return np.asarray(obs, dtype=np.float64), reward, terminated, truncated, {"success": success}
+            if not (isinstance(params, np.ndarray) and params.ndim == 1) and not isinstance(params, (list, tuple)):
+                params = np.asarray(params, dtype=np.float64).reshape(-1)
+            if len(params) != k:
+                raise ValueError(f"action: action {label} takes {k} parameter(s), got {len(params)}")
+            try:
+                if k == 1:
+                    r = self._core.step(label, float(params[0]))
+                else:
+                    r = self._core.step(label, float(params[0]), float(params[1]))
+            except TypeError:
+                raise TypeError(f"action: the parameters of action {label} must be numbers") from None
+        return np.array(r[0]), r[1], r[2], r[3], {"success": r[4]}
 
     def render(self) -> Optional[np.ndarray]:
         """With ``render_mode="rgb_array"``: the map and the agent as an ``(h, w, 3)`` uint8

@@ -172,13 +172,22 @@ impl CoreEnv {
     /// not take are ignored; values outside the bounds are clipped by the domain):
     /// `(obs, reward, terminated, truncated, success)`.
     #[pyo3(signature = (label, p0 = 0.0, p1 = 0.0))]
-    fn step(&mut self, label: i64, p0: f64, p1: f64) -> PyResult<(Vec<f64>, f64, bool, bool, bool)> {
+    fn step(
+        &mut self,
+        label: i64,
+        p0: f64,
+        p1: f64,
+    ) -> PyResult<(Vec<f64>, f64, bool, bool, bool)> {
         let label = self.check_label(label)?;
         let n = self.env.action_space().actions()[usize::from(label)]
             .params
             .len();
         let params = [p0, p1];
-        if let Some(j) = params.iter().take(n.min(MAX_PARAMS)).position(|p| !p.is_finite()) {
+        if let Some(j) = params
+            .iter()
+            .take(n.min(MAX_PARAMS))
+            .position(|p| !p.is_finite())
+        {
             return Err(PyValueError::new_err(format!(
                 "action: parameter {j} of action {label} is {}, not a finite number",
                 params[j]
@@ -226,8 +235,8 @@ impl CoreEnv {
                 "width, height: must be in 16..=2048, got {width} × {height}"
             )));
         }
-        let pixels = render::draw(&self.env, &self.obs, width, height)
-            .map_err(PyValueError::new_err)?;
+        let pixels =
+            render::draw(&self.env, &self.obs, width, height).map_err(PyValueError::new_err)?;
         Ok(PyBytes::new(py, &pixels))
     }
 }

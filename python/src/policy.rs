@@ -45,8 +45,9 @@ impl Policy {
     /// Reads and validates a policy blob file (a trial's `policy.bin` or `pearl export`'s).
     #[staticmethod]
     fn load(path: std::path::PathBuf) -> PyResult<Self> {
-        let bytes = std::fs::read(&path)
-            .map_err(|e| PyOSError::new_err(format!("path: cannot read {}: {e}", path.display())))?;
+        let bytes = std::fs::read(&path).map_err(|e| {
+            PyOSError::new_err(format!("path: cannot read {}: {e}", path.display()))
+        })?;
         Self::decode(bytes, &path.display().to_string())
     }
 

@@ -219,8 +219,8 @@ pub fn train_env<'py>(
             )));
         }
     };
-    let family = presets::parse_family(preset)
-        .map_err(|e| PyValueError::new_err(format!("preset: {e}")))?;
+    let family =
+        presets::parse_family(preset).map_err(|e| PyValueError::new_err(format!("preset: {e}")))?;
     let base = presets::find(family, envs::any::Domain::Office, variant).ok_or_else(|| {
         PyValueError::new_err(format!("preset: there is no {preset} preset of {variant}"))
     })?;
@@ -272,19 +272,24 @@ pub fn train_env<'py>(
         .map_err(|e| PyValueError::new_err(format!("trial {seed}: {e}")))?;
         let (mut ev_e, mut ev_s, mut ev_r) = (Vec::new(), Vec::new(), Vec::new());
         let (mut e_r, mut e_s, mut e_n) = (Vec::new(), Vec::new(), Vec::new());
-        let result = agent.run(&mut env, &mut streams, cfg.episodes, |event, _| match event {
-            Event::Episode(_, s) => {
-                e_r.push(s.ret);
-                e_s.push(s.success);
-                e_n.push(s.steps);
-            }
-            Event::Eval(ep, e) => {
-                ev_e.push(ep);
-                ev_s.push(e.success_rate);
-                ev_r.push(e.mean_return);
-            }
-            Event::Refine(..) => {}
-        });
+        let result = agent.run(
+            &mut env,
+            &mut streams,
+            cfg.episodes,
+            |event, _| match event {
+                Event::Episode(_, s) => {
+                    e_r.push(s.ret);
+                    e_s.push(s.success);
+                    e_n.push(s.steps);
+                }
+                Event::Eval(ep, e) => {
+                    ev_e.push(ep);
+                    ev_s.push(e.success_rate);
+                    ev_r.push(e.mean_return);
+                }
+                Event::Refine(..) => {}
+            },
+        );
         if let Some(e) = env.error.take() {
             return Err(e);
         }

@@ -51,8 +51,11 @@ pub fn draw(env: &AnyEnv, obs: &[f64], width: u32, height: u32) -> Result<Vec<u8
             _ => &[],
         };
         for r in walls {
-            root.draw(&Rectangle::new([px(r.x0, r.y0), px(r.x1, r.y1)], BLACK.filled()))
-                .map_err(e)?;
+            root.draw(&Rectangle::new(
+                [px(r.x0, r.y0), px(r.x1, r.y1)],
+                BLACK.filled(),
+            ))
+            .map_err(e)?;
         }
         let mut objects: Vec<([f64; 2], RGBColor)> = Vec::new();
         let mut agent_radius = 6;
