@@ -25,7 +25,8 @@ class TrainResult:
     (NaN without one). The curves are 2-D numpy arrays, one row per trial:
     ``eval_episode`` / ``eval_success`` / ``eval_return`` (one column per evaluation) and
     ``episode_return`` / ``episode_success`` / ``episode_steps`` (one column per training
-    episode). ``out`` is the run directory (``None`` for :func:`train_env`, which writes none).
+    episode); trials of different lengths give float64 rows padded with NaN. ``out`` is the
+    run directory (``None`` for :func:`train_env`, which writes none).
     """
 
     trials: np.ndarray
@@ -52,9 +53,9 @@ class TrainResult:
                 return np.zeros((0, 0), dtype=dtype)
             width = max(len(r) for r in vals)
             if any(len(r) != width for r in vals):
-                # Trials of different lengths (a resumed run): pad with NaN / -1.
-                fill = np.nan if np.issubdtype(np.dtype(dtype), np.floating) else -1
-                out = np.full((len(vals), width), fill, dtype=np.float64 if fill is np.nan else dtype)
+                # Trials of different lengths (e.g. a directory resumed with other episodes):
+                # float64 rows padded with NaN.
+                out = np.full((len(vals), width), np.nan, dtype=np.float64)
                 for i, r in enumerate(vals):
                     out[i, : len(r)] = r
                 return out
@@ -89,7 +90,7 @@ class TrainResult:
         for i, t in enumerate(self.trials):
             for j in range(self.eval_episode.shape[1]):
                 ep = self.eval_episode[i, j]
-                if ep < 0:
+                if not np.isfinite(ep):
                     continue
                 recs.append((int(t), int(ep), float(self.eval_success[i, j]), float(self.eval_return[i, j])))
         return pd.DataFrame(recs, columns=["trial", "episode", "success_rate", "mean_return"])
