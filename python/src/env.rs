@@ -12,6 +12,7 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 
+use crate::args::int_arg;
 use crate::render;
 
 /// The kebab-case name of a state variable's kind.
@@ -141,11 +142,16 @@ impl CoreEnv {
     /// Sets the generator: `Pcg32::new(seed, 0)` without `stream` (as `pearl replay --seed`),
     /// `Pcg32::from_seed_stream(seed, stream)` with one.
     #[pyo3(signature = (seed, stream = None))]
-    fn seed(&mut self, seed: u64, stream: Option<u64>) {
+    fn seed(&mut self, seed: &Bound<'_, PyAny>, stream: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+        let seed: u64 = int_arg(seed, "seed", "0..2**64")?;
+        let stream: Option<u64> = stream
+            .map(|k| int_arg(k, "stream", "0..2**64"))
+            .transpose()?;
         self.rng = match stream {
             None => Pcg32::new(seed, 0),
             Some(k) => Pcg32::from_seed_stream(seed, k),
         };
+        Ok(())
     }
 
     /// Starts an episode from the domain's own start distribution; the first observation.

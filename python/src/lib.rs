@@ -17,6 +17,7 @@
 
 use pyo3::prelude::*;
 
+pub mod args;
 pub mod env;
 pub mod policy;
 pub mod pyenv;

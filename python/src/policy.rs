@@ -9,6 +9,8 @@ use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 
+use crate::args::int_arg;
+
 self_cell::self_cell!(
     /// The blob's bytes and the zero-copy view that borrows them.
     struct Blob {
@@ -113,8 +115,10 @@ impl Policy {
     }
 
     /// Seeds the parameter draws as `pearl rollout --seed SEED` does.
-    fn seed(&mut self, seed: u64) {
+    fn seed(&mut self, seed: &Bound<'_, PyAny>) -> PyResult<()> {
+        let seed: u64 = int_arg(seed, "seed", "0..2**64")?;
         self.rng = Pcg32::from_seed_stream(seed, 3);
+        Ok(())
     }
 
     /// The greedy action for `obs`: `(label, params)`, `params` as many as the label takes.
@@ -145,8 +149,16 @@ impl Policy {
 
     /// `pearl rollout POLICY --episodes N --seed S [--fixed]`: `(episodes, successes, steps,
     /// checksum)`, the numbers of its printed line (the checksum as an integer).
-    #[pyo3(signature = (episodes = 100, seed = 1, fixed = false))]
-    fn rollout(&self, episodes: u32, seed: u64, fixed: bool) -> PyResult<(u32, u32, u64, u64)> {
+    /// `episodes` defaults to 100 and `seed` to 1, as the CLI's.
+    #[pyo3(signature = (episodes = None, seed = None, fixed = false))]
+    fn rollout(
+        &self,
+        episodes: Option<&Bound<'_, PyAny>>,
+        seed: Option<&Bound<'_, PyAny>>,
+        fixed: bool,
+    ) -> PyResult<(u32, u32, u64, u64)> {
+        let episodes: u32 = episodes.map_or(Ok(100), |e| int_arg(e, "episodes", "1..2**32"))?;
+        let seed: u64 = seed.map_or(Ok(1), |s| int_arg(s, "seed", "0..2**64"))?;
         if episodes == 0 {
             return Err(PyValueError::new_err(
                 "episodes: a rollout needs at least 1 episode",

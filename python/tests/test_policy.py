@@ -98,3 +98,13 @@ def test_policy_round_trips_and_refuses_bad_input(trained, tmp_path):
         p.act("abcd")
     with pytest.raises(ValueError, match="episodes"):
         p.rollout(0)
+    with pytest.raises(ValueError, match="episodes"):
+        p.rollout(-3)
+    with pytest.raises(TypeError, match="episodes"):
+        p.rollout("ten")
+    with pytest.raises(ValueError, match="seed"):
+        p.seed(-1)
+    with pytest.raises(TypeError, match="seed"):
+        p.seed(1.5)
+    with pytest.raises(ValueError, match="seed"):
+        p.rollout(5, 2**64)
