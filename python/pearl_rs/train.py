@@ -207,6 +207,8 @@ def train(
     for name, flag in (("resume", resume), ("no_plot", no_plot), ("quiet", quiet)):
         if not isinstance(flag, (bool, np.bool_)):
             raise TypeError(f"{name}: expected a bool, got {type(flag).__name__}")
+    if resume and out is None:
+        raise ValueError("out: resume=True needs out=, the run directory to continue")
     d = _core.train(
         _str("domain", domain),
         _str("variant", variant, allow_none=True),

@@ -88,7 +88,7 @@ pub fn train<'py>(
     };
     // The run directory is decided before the run (the CLI's default uses the clock).
     let mut args = args;
-    if args.out.is_none() {
+    if args.out.is_none() && !args.resume {
         let cfg = pearl_host::train::resolve_config(&args).map_err(host_err)?;
         args.out = Some(pearl_host::train::default_out(&cfg));
     }

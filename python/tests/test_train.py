@@ -113,6 +113,8 @@ def test_bad_arguments_raise_naming_them(tmp_path):
         pearl_rs.train(**{**kw, "out": 3})
     with pytest.raises(ValueError, match="beta"):
         pearl_rs.train(beta="gamma", **kw)
+    with pytest.raises(ValueError, match="out"):
+        pearl_rs.train(resume=True, **{k: v for k, v in kw.items() if k != "out"})
     with pytest.raises(OSError):
         pearl_rs.train(config=tmp_path / "missing.toml", **kw)
     # A trial already in the directory (the CLI's refusal), then resume keeps it.
