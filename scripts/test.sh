@@ -49,7 +49,7 @@ step "Python bindings (python/, not a workspace member): clippy, wheel by maturi
     cargo build --release -p pearl-host --bin pearl
     rm -rf "$T/python-venv" "$T/python-wheels"
     python3 -m venv "$T/python-venv"
-    "$T/python-venv/bin/pip" install -q maturin gymnasium numpy pytest
+    "$T/python-venv/bin/pip" install -q maturin gymnasium numpy pandas pytest
     "$T/python-venv/bin/maturin" build --locked --release -q -m python/Cargo.toml \
         -i "$T/python-venv/bin/python" -o "$T/python-wheels"
     "$T/python-venv/bin/pip" install -q "$T"/python-wheels/pearl_rs-*.whl

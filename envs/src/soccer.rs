@@ -256,6 +256,7 @@ const BALL: Kind = Kind {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum SoccerVariant {
     /// PEARL's vendored gym-goal: goal reward 200, shoot-left `y ∈ [−7.01, 0]`, shoot-right
     /// `y ∈ [0, 7.01]`, the 14 state values clipped and written back after every macro-step and
@@ -271,6 +272,7 @@ pub enum SoccerVariant {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum KickTo {
     /// The reference's bug: the target is `(x, x)` (numpy broadcasts the scalar `x`), `y` is
     /// ignored.

@@ -160,6 +160,12 @@ pub struct ReplayArgs {
     /// Switch the domain's noise off (slip probability 0; Soccer noise 0).
     #[arg(long)]
     pub no_noise: bool,
+    /// Soccer only: PEARL's rules or upstream gym-goal's (`env.soccer_variant`).
+    #[arg(long, value_enum, default_value = "pearl")]
+    pub soccer_variant: envs::soccer::SoccerVariant,
+    /// Soccer only: where kick-to aims (`env.kick_to`).
+    #[arg(long, value_enum, default_value = "upstream-x")]
+    pub kick_to: envs::soccer::KickTo,
     /// Seed of the environment's random stream.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,

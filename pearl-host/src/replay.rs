@@ -184,12 +184,17 @@ pub fn replay(
     no_noise: bool,
     seed: u64,
 ) -> Result<String, ReplayError> {
-    replay_with(domain, actions_text, start, no_noise, seed, false).map(|(csv, _)| csv)
+    let opts = DomainOptions {
+        noise: !no_noise,
+        ..DomainOptions::default()
+    };
+    replay_with(domain, actions_text, start, &opts, seed, false).map(|(csv, _)| csv)
 }
 
-/// [`replay`], where `clip` lets parameters outside an action's bounds through (the domain
-/// clips them, [`pearl_core::space::ActionSpace::clip`]) instead of refusing the file; returns
-/// the CSV text and how many parameters were outside their bounds.
+/// [`replay`] with every domain option (`opts`: noise, Soccer's rules and kick-to), where
+/// `clip` lets parameters outside an action's bounds through (the domain clips them,
+/// [`pearl_core::space::ActionSpace::clip`]) instead of refusing the file; returns the CSV text
+/// and how many parameters were outside their bounds.
 ///
 /// # Errors
 /// As [`replay`]; without `clip` also a parameter outside its bounds (naming the line, the
@@ -198,17 +203,13 @@ pub fn replay_with(
     domain: Domain,
     actions_text: &str,
     start: Option<&str>,
-    no_noise: bool,
+    opts: &DomainOptions,
     seed: u64,
     clip: bool,
 ) -> Result<(String, usize), ReplayError> {
     let mut outside = 0usize;
     let rows = parse_rows(actions_text)?;
-    let opts = DomainOptions {
-        noise: !no_noise,
-        ..DomainOptions::default()
-    };
-    let mut env = AnyEnv::new(domain, &opts).map_err(|e| ReplayError::Domain(e.to_string()))?;
+    let mut env = AnyEnv::new(domain, opts).map_err(|e| ReplayError::Domain(e.to_string()))?;
     let n_labels = env.action_space().len();
     for r in &rows {
         let a = &r.action;
@@ -307,11 +308,16 @@ pub fn replay_with(
 pub fn run(args: &crate::cli::ReplayArgs) -> Result<(), HostError> {
     let text = std::fs::read_to_string(&args.actions)
         .map_err(|e| HostError::io("read", &args.actions, e))?;
+    let opts = DomainOptions {
+        noise: !args.no_noise,
+        soccer_variant: args.soccer_variant,
+        kick_to: args.kick_to,
+    };
     let (csv, outside) = replay_with(
         args.domain,
         &text,
         args.start.as_deref(),
-        args.no_noise,
+        &opts,
         args.seed,
         args.clip,
     )

@@ -112,6 +112,22 @@ def test_trajectory_equals_pearl_replay(pearl_bin, tmp_path, domain, seed, noise
     assert_same(ours, theirs)
 
 
+@pytest.mark.parametrize("seed,noise", [(0, True), (3, False)])
+def test_goal_trajectory_equals_pearl_replay_with_gym_goal_rules(pearl_bin, tmp_path, seed, noise):
+    env = gym.make("pearl_rs/Goal-v0", noise=noise)
+    actions = random_actions(env, np.random.default_rng(seed), 120)
+    f = tmp_path / "actions.csv"
+    f.write_text(actions_csv(actions))
+    args = ["replay", "--domain", "soccer", "--soccer-variant", "gym-goal", "--actions", str(f),
+            "--seed", str(seed)]
+    if not noise:
+        args.append("--no-noise")
+    theirs = parse_replay(run_pearl(pearl_bin, *args))
+    ours = trajectory(env, actions, seed)
+    assert len(ours) > 1
+    assert_same(ours, theirs)
+
+
 def test_trajectory_from_a_start_equals_pearl_replay(pearl_bin, tmp_path):
     env = gym.make("pearl_rs/Office-v0")
     actions = random_actions(env, np.random.default_rng(1), 50)
