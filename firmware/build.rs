@@ -16,6 +16,11 @@ fn main() {
     if env::var_os("CARGO_FEATURE_RFF").is_some() {
         memory = memory.replace("LENGTH = 256K", "LENGTH = 1024K");
     }
+    // The learner's arenas (about 1 MB at the default capacity, firmware/README.md): the
+    // `learn` build links against 4 MiB of RAM, all that mps2-an386 has at 0x2000_0000.
+    if env::var_os("CARGO_FEATURE_LEARN").is_some() {
+        memory = memory.replace("LENGTH = 16K", "LENGTH = 4096K");
+    }
     fs::write(out.join("memory.x"), memory).expect("write memory.x");
     println!("cargo:rustc-link-search={}", out.display());
     println!("cargo:rerun-if-changed=ld/memory.x");
@@ -24,5 +29,8 @@ fn main() {
     println!("cargo:rerun-if-changed=policies/office_rff.bin");
     println!("cargo:rerun-if-env-changed=PEARL_EPISODES");
     println!("cargo:rerun-if-env-changed=PEARL_SEED");
+    for v in ["NODES", "ACTIONS", "MEMO", "TRACES", "CANDIDATES"] {
+        println!("cargo:rerun-if-env-changed=PEARL_LEARN_{v}");
+    }
     println!("cargo:rustc-link-arg=-Tlink.x");
 }

@@ -7,6 +7,7 @@
 //! - [`transport`]: Multi-city Transport (three cities, airports, `fly(city)`).
 //! - [`soccer`]: Robot Soccer Goal (gym-goal) with PEARL's changes.
 //! - [`check`]: a port of Gymnasium's environment checker.
+//! - [`learn`]: the Office PEARL-uniform run a device learns, shared with the host.
 //!
 //! Every domain simulates in `f64`, as the Python reference does, so that trajectories match it
 //! over hundreds of steps.
@@ -19,6 +20,7 @@ extern crate std;
 pub mod any;
 pub mod check;
 pub mod geom;
+pub mod learn;
 pub mod office;
 pub mod pinball;
 pub mod soccer;

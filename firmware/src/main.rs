@@ -9,6 +9,10 @@
 //! Arithmetic: `f32` on the hard-float Cortex-M4F build, Q16.16 on the Cortex-M0 build (or
 //! with the `fixed` feature). Episodes and seed come from `PEARL_EPISODES` / `PEARL_SEED` at
 //! build time (default 100 and 1).
+//!
+//! With the `learn` feature the firmware learns instead (module `learn`): PEARL-uniform on
+//! Office from scratch, the host twin's lines, the learned policy and model written to the
+//! host over semihosting.
 #![no_std]
 #![no_main]
 
@@ -16,19 +20,32 @@ use core::ptr::addr_of;
 
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
+#[cfg(not(feature = "learn"))]
 use envs::any::{Domain, DomainOptions};
 use panic_semihosting as _;
+#[cfg(not(feature = "learn"))]
 use pearl_core::env::Env;
+#[cfg(not(feature = "learn"))]
 use pearl_core::policy::{self, Arith, Policy};
+
+#[cfg(feature = "learn")]
+mod learn;
 
 #[cfg(all(feature = "pinball", feature = "rff"))]
 compile_error!("features `pinball` and `rff` select different blobs: choose one");
-#[cfg(not(any(feature = "pinball", feature = "rff")))]
+#[cfg(all(
+    feature = "learn",
+    any(feature = "pinball", feature = "rff", feature = "fixed")
+))]
+compile_error!("the `learn` build learns Office in f32: no `pinball`, `rff` or `fixed`");
+#[cfg(all(feature = "learn", not(target_abi = "eabihf")))]
+compile_error!("the `learn` build runs on the Cortex-M4F (thumbv7em-none-eabihf) only");
+#[cfg(not(any(feature = "pinball", feature = "rff", feature = "learn")))]
 static BLOB: &[u8] = include_bytes!("../policies/office.bin");
-#[cfg(feature = "pinball")]
+#[cfg(all(feature = "pinball", not(feature = "learn")))]
 static BLOB: &[u8] = include_bytes!("../policies/pinball.bin");
 /// Office PEARL-flexible with RFF splits (format version 3, as every committed blob).
-#[cfg(all(feature = "rff", not(feature = "pinball")))]
+#[cfg(all(feature = "rff", not(any(feature = "pinball", feature = "learn"))))]
 static BLOB: &[u8] = include_bytes!("../policies/office_rff.bin");
 
 /// A decimal `u32` from a build-time variable, or `default`.
@@ -48,8 +65,11 @@ const fn parse_u32(s: Option<&str>, default: u32) -> u32 {
     v
 }
 
+#[cfg(not(feature = "learn"))]
 const EPISODES: u32 = parse_u32(option_env!("PEARL_EPISODES"), 100);
+#[cfg(not(feature = "learn"))]
 const SEED: u64 = parse_u32(option_env!("PEARL_SEED"), 1) as u64;
+#[cfg(not(feature = "learn"))]
 const ARITH: Arith = if cfg!(any(feature = "fixed", not(target_abi = "eabihf"))) {
     Arith::Fixed
 } else {
@@ -84,7 +104,7 @@ fn stack_high_water() -> u32 {
 /// are the same draws rounded to `f32`, rounded in both the timed and the baseline loop). Under
 /// `-icount shift=0` one instruction is one nanosecond of virtual time, and SysTick runs at the
 /// core clock (25 MHz on mps2-an386, 16 MHz on microbit), so instructions = ticks · 10⁹ / f.
-#[cfg(feature = "bench")]
+#[cfg(all(feature = "bench", not(feature = "learn")))]
 fn bench(policy: &Policy<'_>, n: u32) -> [u32; 2] {
     use cortex_m::peripheral::syst::SystClkSource;
     use pearl_core::apt::Sampling;
@@ -130,6 +150,7 @@ fn bench(policy: &Policy<'_>, n: u32) -> [u32; 2] {
 
 /// Runs the rollout on the environment the blob names (its tag and settings decoded by
 /// `envs::any`, as the host's `pearl rollout` decodes them).
+#[cfg(not(feature = "learn"))]
 fn run(policy: &Policy<'_>) -> Result<(), &'static str> {
     let opts =
         DomainOptions::from_settings(policy.settings()).ok_or("malformed domain settings")?;
@@ -174,6 +195,24 @@ fn run(policy: &Policy<'_>) -> Result<(), &'static str> {
     Ok(())
 }
 
+#[cfg(feature = "learn")]
+#[entry]
+fn main() -> ! {
+    let code = match learn::run() {
+        Ok(()) => debug::EXIT_SUCCESS,
+        Err(e) => {
+            hprintln!("error: {}", e);
+            debug::EXIT_FAILURE
+        }
+    };
+    hprintln!("stack high-water mark: {} bytes", stack_high_water());
+    debug::exit(code);
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
+
+#[cfg(not(feature = "learn"))]
 #[entry]
 fn main() -> ! {
     hprintln!(

@@ -25,6 +25,36 @@ pub fn crc32(bytes: &[u8]) -> u32 {
     CRC32.checksum(bytes)
 }
 
+/// [`crc32`] computed piece by piece, for a blob written as a stream (a device writing a file
+/// over semihosting, say): `update` with every byte of the body in order, then `finish`.
+#[derive(Clone)]
+pub struct Crc32Stream(crc::Digest<'static, u32, crc::NoTable>);
+
+static CRC32_STREAM: crc::Crc<u32, crc::NoTable> = CRC32;
+
+impl Crc32Stream {
+    /// Nothing hashed yet.
+    pub fn new() -> Self {
+        Crc32Stream(CRC32_STREAM.digest())
+    }
+
+    /// Hashes the next `bytes`.
+    pub fn update(&mut self, bytes: &[u8]) {
+        self.0.update(bytes);
+    }
+
+    /// The [`crc32`] of every byte given to [`Crc32Stream::update`].
+    pub fn finish(self) -> u32 {
+        self.0.finalize()
+    }
+}
+
+impl Default for Crc32Stream {
+    fn default() -> Self {
+        Crc32Stream::new()
+    }
+}
+
 /// The trailer to append to `body`: its [`crc32`], little-endian.
 #[inline]
 pub fn trailer(body: &[u8]) -> [u8; CRC_BYTES] {
@@ -78,6 +108,18 @@ mod tests {
         // CRC-32/ISO-HDLC's check value (the CRC of the ASCII digits 1..9).
         assert_eq!(crc32(b"123456789"), 0xCBF4_3926);
         assert_eq!(crc32(b""), 0);
+    }
+
+    #[test]
+    fn the_stream_gives_the_crc_of_the_whole_in_any_pieces() {
+        let bytes = b"123456789 and some more bytes of a streamed blob";
+        for cut in 0..=bytes.len() {
+            let mut s = Crc32Stream::new();
+            s.update(&bytes[..cut]);
+            s.update(&bytes[cut..]);
+            assert_eq!(s.finish(), crc32(bytes), "cut at {cut}");
+        }
+        assert_eq!(Crc32Stream::default().finish(), 0);
     }
 
     #[test]

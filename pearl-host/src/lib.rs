@@ -10,6 +10,8 @@
 //! - [`trial`]: one trial, `run_trial(cfg, trial, progress)`, and the configuration's
 //!   [`pearl_core::agent::StorageSizes`]; [`learner`]: the heap-owned arenas lent to the agent.
 //! - [`runner`]: trials in parallel (rayon), the progress bar, resume, shards.
+//! - [`device_learn`]: the host twin of the firmware's `learn` build (Office uniform with the
+//!   device's capacities, the device's lines and files).
 //!
 //! **The files of a run directory**
 //! - [`output`]: `config.toml`, `episodes.csv`, `eval.csv`, `done.json`, the summary, merging
@@ -40,6 +42,7 @@ pub mod bench;
 pub mod cli;
 pub mod compact;
 pub mod config;
+pub mod device_learn;
 pub mod error;
 pub mod export;
 pub mod learner;

@@ -129,6 +129,9 @@
 //!   [`crate::math::Value`] (`f32` or Q16.16), with the fixed-point cosine.
 //! - `act`: the walk to a leaf, the concrete action ([`Policy::act`] and its `f32`
 //!   observation twin [`Policy::act_f32`]) and the greedy [`rollout`].
+//! - `write`: [`write_policy`], the blob of a learned abstraction with axis splits written
+//!   without allocation (a device that learned its own policy; the host's export writes the
+//!   same bytes).
 
 mod act;
 mod arith;
@@ -136,6 +139,7 @@ mod decode;
 mod format;
 #[cfg(test)]
 mod tests;
+mod write;
 
 pub use crate::rng::FNV_OFFSET;
 pub use act::{RolloutReport, checksum_action, rollout, rollout_f32};
@@ -147,6 +151,7 @@ pub use format::{
     CHECKSUM_VERSION, CLASSIFIER_BYTES, DecodeError, MAGIC, MAX_DEPTH, MAX_SETTINGS, MIN_VERSION,
     NODE_BYTES, RFF_BYTES, SPLIT_BYTES, Section, VERSION,
 };
+pub use write::{BlobHeader, WriteError, write_policy};
 
 use crate::apt::Sampling;
 use crate::space::{ActionSpace, MAX_ACTIONS, MAX_PARAMS, MAX_STATE_VARS, StateSpace};
