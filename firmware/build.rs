@@ -16,10 +16,15 @@ fn main() {
     if env::var_os("CARGO_FEATURE_RFF").is_some() {
         memory = memory.replace("LENGTH = 256K", "LENGTH = 1024K");
     }
-    // The learner's arenas (about 1 MB at the default capacity, firmware/README.md): the
-    // `learn` build links against 4 MiB of RAM, all that mps2-an386 has at 0x2000_0000.
+    // The learner's arenas and stack: the `learn` build links against PEARL_LEARN_RAM_K KiB of
+    // RAM, 256 by default (an nRF52840's; the default capacity fits it), up to the 4096 that
+    // mps2-an386 has at 0x2000_0000. A capacity that does not fit fails the link
+    // ("region `RAM' overflowed").
     if env::var_os("CARGO_FEATURE_LEARN").is_some() {
-        memory = memory.replace("LENGTH = 16K", "LENGTH = 4096K");
+        let k = env::var("PEARL_LEARN_RAM_K").unwrap_or_else(|_| "256".into());
+        let k: u32 = k.parse().expect("PEARL_LEARN_RAM_K must be a decimal number of KiB");
+        assert!((16..=4096).contains(&k), "PEARL_LEARN_RAM_K must be 16 ..= 4096");
+        memory = memory.replace("LENGTH = 16K", &format!("LENGTH = {k}K"));
     }
     fs::write(out.join("memory.x"), memory).expect("write memory.x");
     println!("cargo:rustc-link-search={}", out.display());
@@ -29,7 +34,7 @@ fn main() {
     println!("cargo:rerun-if-changed=policies/office_rff.bin");
     println!("cargo:rerun-if-env-changed=PEARL_EPISODES");
     println!("cargo:rerun-if-env-changed=PEARL_SEED");
-    for v in ["NODES", "ACTIONS", "MEMO", "TRACES", "CANDIDATES"] {
+    for v in ["NODES", "ACTIONS", "MEMO", "TRACES", "CANDIDATES", "RAM_K"] {
         println!("cargo:rerun-if-env-changed=PEARL_LEARN_{v}");
     }
     println!("cargo:rustc-link-arg=-Tlink.x");

@@ -5,8 +5,11 @@
 # fails unless the report lines (success rate and action checksum) are identical.
 #
 #   scripts/firmware.sh            # Office on both targets; Pinball and Office RFF (f32 and
-#                                  # Q16.16) on the M4F
+#                                  # Q16.16) on the M4F; then Office learned on the M4F
 #   EPISODES=50 SEED=3 scripts/firmware.sh
+#   LEARN_EPISODES=1000 LEARN_SEED=1 scripts/firmware.sh   # the learning run's budget and seed
+#   FIRMWARE_NO_LEARN=1 scripts/firmware.sh                # without the learning run
+#   FIRMWARE_ONLY_LEARN=1 scripts/firmware.sh              # the learning run alone
 #
 # Needs qemu-system-arm and the two rustup targets. A missing qemu-system-arm is installed with
 # apt-get, the least that runs these tests: no recommended packages (no GUI), and never removing
@@ -26,6 +29,9 @@ EPISODES=${EPISODES:-100}
 PINBALL_EPISODES=${PINBALL_EPISODES:-20}
 SEED=${SEED:-1}
 QEMU_TIMEOUT=${QEMU_TIMEOUT:-300}
+LEARN_EPISODES=${LEARN_EPISODES:-1500}
+LEARN_SEED=${LEARN_SEED:-4}
+LEARN_TIMEOUT=${LEARN_TIMEOUT:-900}
 FIRMWARE_TARGET_DIR=$ROOT/target/firmware
 
 APT_UPDATE=(apt-get update -qq)
@@ -84,7 +90,7 @@ done
 
 # The host side: `pearl rollout` once the CLI has it, else the example's rollout mode.
 export CARGO_TARGET_DIR=${HOST_TARGET_DIR:-$ROOT/target/firmware-host}
-cargo build -q --release -p pearl-host --bin pearl --example train_and_export
+cargo build -q --release -p pearl-host --bin pearl --example train_and_export --example learn_device
 if "$CARGO_TARGET_DIR/release/pearl" rollout --help >/dev/null 2>&1; then
     HOST=("$CARGO_TARGET_DIR/release/pearl" rollout)
 else
@@ -95,7 +101,8 @@ M4=(qemu-system-arm -cpu cortex-m4 -machine mps2-an386 -nographic
     -semihosting-config enable=on,target=native -kernel)
 M0=(qemu-system-arm -cpu cortex-m0 -machine microbit -nographic
     -semihosting-config enable=on,target=native -kernel)
-SIZE=$(ls ~/.rustup/toolchains/*/lib/rustlib/x86_64-unknown-linux-gnu/bin/llvm-size 2>/dev/null | head -1 || true)
+SIZE=$(ls ~/.rustup/toolchains/*/lib/rustlib/x86_64-unknown-linux-gnu/bin/llvm-size \
+    /usr/lib/llvm-*/bin/llvm-size 2>/dev/null | head -1 || true)
 
 fail=0
 # run NAME TARGET FEATURES EPISODES FIXED QEMU...
@@ -108,7 +115,7 @@ run() {
     (cd firmware && CARGO_TARGET_DIR=$tdir PEARL_EPISODES=$episodes PEARL_SEED=$SEED \
         cargo build -q --release --target "$target" ${features:+--features "$features"})
     local elf=$tdir/$target/release/pearl-firmware
-    [ -n "$SIZE" ] && "$SIZE" "$elf" | tail -1
+    [ -n "$SIZE" ] && "$SIZE" "$elf" | tail -1 || true
     local out
     out=$(timeout "$QEMU_TIMEOUT" "$@" "$elf") || { echo "$out"; echo "FAIL: $name: QEMU exited $?"; fail=1; return; }
     echo "$out"
@@ -124,9 +131,73 @@ run() {
     fi
 }
 
+# learn: PEARL-uniform learns Office on the M4F from scratch (firmware feature `learn`); the
+# host twin (`learn_device` example, the same envs::learn::run) must print the same lines and
+# write the same policy.bin and model.bin, which `pearl rollout` and `pearl tree` then read.
+# A capacity too small for the initial abstraction must fail the build, naming the arena.
+run_learn() {
+    local name=learn-m4 target=thumbv7em-none-eabihf
+    local tdir=$FIRMWARE_TARGET_DIR/$name
+    local dev_dir=$tdir/dump host_dir=$tdir/host
+    echo "== $name ($target, features learn, $LEARN_EPISODES episodes, seed $LEARN_SEED)"
+    local err
+    if err=$(cd firmware && CARGO_TARGET_DIR=$tdir PEARL_LEARN_NODES=20 \
+        cargo build -q --release --target "$target" --features learn 2>&1); then
+        echo "FAIL: $name: a build with 20 SPA-CAT nodes was not refused"
+        fail=1
+    elif grep -q 'capacity `nodes` is below the 21 SPA-CAT nodes' <<<"$err"; then
+        echo "OK: $name: a capacity of 20 nodes is refused at build time, naming the shortfall"
+    else
+        echo "$err" | tail -20
+        echo "FAIL: $name: the build with 20 nodes failed without naming the shortfall"
+        fail=1
+    fi
+    (cd firmware && CARGO_TARGET_DIR=$tdir PEARL_EPISODES=$LEARN_EPISODES PEARL_SEED=$LEARN_SEED \
+        cargo build -q --release --target "$target" --features learn)
+    local elf=$tdir/$target/release/pearl-firmware
+    [ -n "$SIZE" ] && "$SIZE" "$elf" | tail -1 || true
+    rm -rf "$dev_dir" "$host_dir"
+    mkdir -p "$dev_dir/trial_$LEARN_SEED"
+    local out start=$SECONDS
+    # Semihosting opens the files relative to QEMU's working directory.
+    out=$(cd "$dev_dir/trial_$LEARN_SEED" && timeout "$LEARN_TIMEOUT" "${M4[@]}" "$elf") ||
+        { echo "$out"; echo "FAIL: $name: QEMU exited $?"; fail=1; return; }
+    echo "$out"
+    echo "QEMU wall time: $((SECONDS - start)) s"
+    local dev host
+    dev=$(grep -E '^(eval|learned|dump) ' <<<"$out" || true)
+    host=$("$CARGO_TARGET_DIR/release/examples/learn_device" --episodes "$LEARN_EPISODES" \
+        --seed "$LEARN_SEED" --out "$host_dir" | grep -E '^(eval|learned|dump) ' || true)
+    if [ -n "$dev" ] && [ "$dev" = "$host" ]; then
+        echo "OK: $name: the device's $(wc -l <<<"$dev") lines equal the host twin's"
+    else
+        diff <(echo "$dev") <(echo "$host") | head -20
+        echo "FAIL: $name: device and host lines differ"
+        fail=1
+    fi
+    local f
+    for f in policy.bin model.bin; do
+        if cmp "$dev_dir/trial_$LEARN_SEED/$f" "$host_dir/trial_$LEARN_SEED/$f"; then
+            echo "OK: $name: the device's $f is the host twin's, byte for byte"
+        else
+            echo "FAIL: $name: the device's $f differs from the host twin's"
+            fail=1
+        fi
+    done
+    "$CARGO_TARGET_DIR/release/pearl" rollout "$dev_dir/trial_$LEARN_SEED/policy.bin" \
+        --episodes "$EPISODES" --seed "$SEED" || { echo "FAIL: $name: pearl rollout"; fail=1; }
+    "$CARGO_TARGET_DIR/release/pearl" tree "$dev_dir" --trial "$LEARN_SEED" \
+        --out "$dev_dir/tree.dot" || { echo "FAIL: $name: pearl tree"; fail=1; }
+}
+
+if [ -n "${FIRMWARE_ONLY_LEARN:-}" ]; then
+    run_learn
+    exit $fail
+fi
 run office-m4 thumbv7em-none-eabihf "" "$EPISODES" "" "${M4[@]}"
 run office-m0 thumbv6m-none-eabi "" "$EPISODES" --fixed "${M0[@]}"
 run pinball-m4 thumbv7em-none-eabihf pinball "$PINBALL_EPISODES" "" "${M4[@]}"
 run office_rff-m4 thumbv7em-none-eabihf rff "$EPISODES" "" "${M4[@]}"
 run office_rff-m4-fixed thumbv7em-none-eabihf "rff fixed" "$EPISODES" --fixed "${M4[@]}"
+[ -z "${FIRMWARE_NO_LEARN:-}" ] && run_learn
 exit $fail

@@ -91,18 +91,26 @@ pub const OFFICE_INITIAL_NODES: usize = 1 + 4 + 16;
 /// initial split made (a split state's children start from copies of its roots).
 pub const OFFICE_INITIAL_ACTIONS: usize = OFFICE_INITIAL_NODES * OFFICE_LABELS;
 
-/// The capacity the firmware's `learn` build uses by default, and with which Office learns to
-/// a greedy success of 0.9 and more (firmware/README.md, "Learning on the device").
+/// The capacity the firmware's `learn` build uses by default: 192 SPA-CAT nodes, 2 048 APT
+/// nodes, no concrete-Q memo, 16 traces, 16 selection candidates, about 228 KB of arenas in
+/// `f32`, so that the learner fits the 256 KiB of RAM of an nRF52840 with its stack.
+/// With it Office learns to a greedy success of 0.9 and more on 6 of seeds 1–8 within 5 000
+/// episodes (firmware/README.md, "Learning on the device").
+///
+/// The memo is empty because Office's states are continuous: the memo keys a state by its
+/// values rounded to 5 decimals, which a trial practically never revisits, and runs with 0,
+/// 256, 1 024 and 4 096 memo slots are the same bit for bit (seeds 1–8, 5 000 episodes);
+/// the selection buffers only need `k_cap` entries, and 16, 64 and 256 give the same runs.
 pub const DEVICE_CAPACITY: Capacity = Capacity {
-    nodes: 1_024,
+    nodes: 192,
     classifiers: 0,
-    actions: 8_192,
+    actions: 2_048,
     traces: 16,
-    memo: 4_096,
+    memo: 0,
     samples_per_state: 0,
     sample_states: 0,
     interval_states: 0,
-    candidates: 256,
+    candidates: 16,
 };
 
 /// An arena of a [`Capacity`] too small for the device learner: which, how many slots it

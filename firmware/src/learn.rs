@@ -1,4 +1,5 @@
-//! The `learn` build: PEARL-uniform learns Office from scratch on the device, in `f32`, with
+//! The `learn` build: PEARL-uniform learns Office from scratch on the device, in `f32` (Q16.16
+//! with the `fixed` feature), with
 //! every arena a `static` sized by pearl-core's `StorageSizes::new` for the capacity chosen at
 //! build time, the environment simulated on the device. The learning loop is `envs::learn::run`
 //! (pearl-core's `Agent::run`), the same function the host twin calls
@@ -30,6 +31,7 @@ use pearl_core::apt::AptNode;
 use pearl_core::checksum::Crc32Stream;
 use pearl_core::cluster::{ClusterScratch, MergeStep};
 use pearl_core::env::Env;
+use pearl_core::math::Value;
 use pearl_core::policy::{BlobHeader, write_policy};
 use pearl_core::refine::{ActionCandidate, StateCandidate};
 use pearl_core::space::{ActionSpace, MAX_STATE_VARS, StateSpace};
@@ -40,6 +42,20 @@ use pearl_core::tree::{Node, NodeId};
 use serde::Serialize;
 
 use crate::parse_u32;
+
+/// The learner's value type: `f32` on the Cortex-M4F; Q16.16 with the `fixed` feature or on
+/// the soft-float Cortex-M0 (whose RAM does not hold the learner: firmware/README.md).
+#[cfg(not(any(feature = "fixed", not(target_abi = "eabihf"))))]
+type V = f32;
+/// The learner's value type: Q16.16.
+#[cfg(any(feature = "fixed", not(target_abi = "eabihf")))]
+type V = pearl_core::math::Fix;
+/// The name of [`V`] in the first line.
+const VALUE_NAME: &str = if cfg!(any(feature = "fixed", not(target_abi = "eabihf"))) {
+    "fixed"
+} else {
+    "f32"
+};
 
 /// Training episodes (`PEARL_EPISODES`, default 1 000) and the seed (`PEARL_SEED`, default 1).
 const EPISODES: u32 = parse_u32(option_env!("PEARL_EPISODES"), 1_000);
@@ -82,8 +98,8 @@ pub const ARENA_BYTES: usize = {
     Z.nodes * size_of::<Node>()
         + Z.classifiers * size_of::<LinearClassifier>()
         + Z.actions * size_of::<AptNode>()
-        + (Z.q + Z.snapshot) * size_of::<f32>()
-        + Z.traces * size_of::<TraceEntry<f32>>()
+        + (Z.q + Z.snapshot) * size_of::<V>()
+        + Z.traces * size_of::<TraceEntry<V>>()
         + Z.pair_stats * size_of::<Welford>()
         + Z.leaf_stats * size_of::<LeafStat>()
         + Z.samples * size_of::<Sample>()
@@ -123,17 +139,17 @@ macro_rules! arena {
 
 /// Every arena, lent to the agent, and the scratch of the policy writer. Runs once (guarded
 /// by `cortex_m::singleton!`); `None` on a second call.
-fn take() -> Option<(AgentStorage<'static, f32>, &'static mut [NodeId])> {
+fn take() -> Option<(AgentStorage<'static, V>, &'static mut [NodeId])> {
     cortex_m::singleton!(: bool = false)?;
     let storage = AgentStorage {
         abstraction: Storage {
             nodes: arena!(Node, Z.nodes, Node::EMPTY),
             classifiers: arena!(LinearClassifier, Z.classifiers, LinearClassifier::EMPTY),
             actions: arena!(AptNode, Z.actions, AptNode::EMPTY),
-            q: arena!(f32, Z.q, 0.0),
+            q: arena!(V, Z.q, V::ZERO),
         },
-        snapshot: arena!(f32, Z.snapshot, 0.0),
-        traces: arena!(TraceEntry<f32>, Z.traces, TraceEntry::EMPTY),
+        snapshot: arena!(V, Z.snapshot, V::ZERO),
+        traces: arena!(TraceEntry<V>, Z.traces, TraceEntry::EMPTY),
         pair_stats: arena!(Welford, Z.pair_stats, Welford::EMPTY),
         leaf_stats: arena!(LeafStat, Z.leaf_stats, LeafStat::EMPTY),
         samples: arena!(Sample, Z.samples, Sample::EMPTY),
@@ -288,7 +304,7 @@ struct ModelWire<'a> {
     nodes: &'a [Node],
     classifiers: &'a [LinearClassifier],
     apt: &'a [AptNode],
-    q: &'a [f32],
+    q: QValues<'a>,
     config_fingerprint: u64,
     arenas: ArenaSizes,
     agent: AgentState,
@@ -296,12 +312,27 @@ struct ModelWire<'a> {
     memo: &'a [(u64, MemoSlot)],
 }
 
+/// The Q values as the model file holds them, `f32` (Q16.16 values through `Value::to_f32`, as
+/// the host twin converts them): a sequence, as postcard encodes a `Vec<f32>`.
+struct QValues<'a>(&'a [V]);
+
+impl Serialize for QValues<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeSeq;
+        let mut seq = s.serialize_seq(Some(self.0.len()))?;
+        for v in self.0 {
+            seq.serialize_element(&v.to_f32())?;
+        }
+        seq.end()
+    }
+}
+
 /// pearl-host's `model::MODEL_MAGIC` and `MODEL_VERSION`, and its `device_learn::DEVICE_FINGERPRINT`.
 const MODEL_MAGIC: [u8; 4] = *b"PRLM";
 const MODEL_VERSION: u16 = 4;
 const DEVICE_FINGERPRINT: u64 = 0;
 
-fn write_model(agent: &Agent<'_, f32>, streams: &Streams, env: &Office) -> Option<(usize, u32)> {
+fn write_model(agent: &Agent<'_, V>, streams: &Streams, env: &Office) -> Option<(usize, u32)> {
     let abs = agent.abstraction();
     let wire = ModelWire {
         magic: MODEL_MAGIC,
@@ -315,7 +346,7 @@ fn write_model(agent: &Agent<'_, f32>, streams: &Streams, env: &Office) -> Optio
         nodes: abs.tree().nodes(),
         classifiers: abs.tree().classifiers(),
         apt: abs.apts().nodes(),
-        q: abs.q_values(),
+        q: QValues(abs.q_values()),
         config_fingerprint: DEVICE_FINGERPRINT,
         arenas: ArenaSizes {
             nodes: Z.nodes as u64,
@@ -336,7 +367,7 @@ fn write_model(agent: &Agent<'_, f32>, streams: &Streams, env: &Office) -> Optio
 }
 
 fn write_policy_file(
-    agent: &Agent<'_, f32>,
+    agent: &Agent<'_, V>,
     env: &Office,
     order: &mut [NodeId],
 ) -> Result<(usize, u32), &'static str> {
@@ -428,8 +459,9 @@ struct Phases {
 /// Learns, prints the lines, writes the two files.
 pub fn run() -> Result<(), &'static str> {
     hprintln!(
-        "pearl-firmware learn: office uniform f32, seed {}, {} episodes, capacity nodes={} \
+        "pearl-firmware learn: office uniform {}, seed {}, {} episodes, capacity nodes={} \
          actions={} memo={} traces={} candidates={}, arenas {} bytes",
+        VALUE_NAME,
         SEED,
         EPISODES,
         CAPACITY.nodes,

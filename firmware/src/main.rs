@@ -33,13 +33,8 @@ mod learn;
 
 #[cfg(all(feature = "pinball", feature = "rff"))]
 compile_error!("features `pinball` and `rff` select different blobs: choose one");
-#[cfg(all(
-    feature = "learn",
-    any(feature = "pinball", feature = "rff", feature = "fixed")
-))]
-compile_error!("the `learn` build learns Office in f32: no `pinball`, `rff` or `fixed`");
-#[cfg(all(feature = "learn", not(target_abi = "eabihf")))]
-compile_error!("the `learn` build runs on the Cortex-M4F (thumbv7em-none-eabihf) only");
+#[cfg(all(feature = "learn", any(feature = "pinball", feature = "rff")))]
+compile_error!("the `learn` build learns Office: no `pinball` or `rff`");
 #[cfg(not(any(feature = "pinball", feature = "rff", feature = "learn")))]
 static BLOB: &[u8] = include_bytes!("../policies/office.bin");
 #[cfg(all(feature = "pinball", not(feature = "learn")))]
@@ -205,7 +200,12 @@ fn main() -> ! {
             debug::EXIT_FAILURE
         }
     };
-    hprintln!("stack high-water mark: {} bytes", stack_high_water());
+    let room = addr_of!(_stack_start) as usize - addr_of!(_stack_end) as usize;
+    hprintln!(
+        "stack high-water mark: {} bytes of the {} bytes of RAM left for the stack",
+        stack_high_water(),
+        room
+    );
     debug::exit(code);
     loop {
         cortex_m::asm::wfi();

@@ -9,6 +9,7 @@
 //! prints one `eval …` line per greedy evaluation, the `learned …` summary and a `dump …` line
 //! (sizes and CRC-32 of the two files), and writes `DIR/trial_<seed>/policy.bin` (read by
 //! `pearl rollout`) and `DIR/trial_<seed>/model.bin` (read by `pearl tree DIR --trial <seed>`).
+//! `--fixed` learns in Q16.16 (the firmware's `learn fixed` build).
 //! `--nodes`, `--actions`, `--memo`, `--traces` and `--candidates` change the capacity
 //! (default `envs::learn::DEVICE_CAPACITY`, as the firmware's `PEARL_LEARN_*` build variables
 //! do); `--out` is optional.
@@ -17,7 +18,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use envs::learn::DEVICE_CAPACITY;
-use pearl_host::device_learn::learn;
+use pearl_host::device_learn::{learn, learn_with};
 
 fn main() -> ExitCode {
     match run() {
@@ -34,8 +35,13 @@ fn run() -> Result<(), String> {
     let mut seed = 1u64;
     let mut cap = DEVICE_CAPACITY;
     let mut out: Option<PathBuf> = None;
+    let mut fixed = false;
     let mut args = std::env::args().skip(1);
     while let Some(flag) = args.next() {
+        if flag == "--fixed" {
+            fixed = true;
+            continue;
+        }
         let value = args.next().ok_or_else(|| format!("{flag} needs a value"))?;
         let num = |v: &str| {
             v.parse::<u64>()
@@ -56,12 +62,16 @@ fn run() -> Result<(), String> {
             other => {
                 return Err(format!(
                     "unknown argument `{other}` (flags: --episodes --seed --nodes --actions \
-                     --memo --traces --candidates --out)"
+                     --memo --traces --candidates --out --fixed)"
                 ));
             }
         }
     }
-    let run = learn(episodes, seed, &cap)?;
+    let run = if fixed {
+        learn_with::<pearl_core::math::Fix>(episodes, seed, &cap)?
+    } else {
+        learn(episodes, seed, &cap)?
+    };
     for line in &run.lines {
         println!("{line}");
     }

@@ -15,6 +15,7 @@ use envs::learn::{
 use envs::office::{Office, OfficeConfig};
 use pearl_core::agent::{Agent, Capacity, StorageSizes};
 use pearl_core::env::Env;
+use pearl_core::math::Value;
 
 use crate::export::export_policy;
 use crate::learner::OwnedStorage;
@@ -39,17 +40,27 @@ pub struct DeviceRun {
     pub model: Vec<u8>,
 }
 
-/// Learns Office for `episodes` training episodes with seed `seed` over arenas of `cap`, as
-/// the firmware's `learn` build does.
+/// Learns Office for `episodes` training episodes with seed `seed` over arenas of `cap`, in
+/// `f32`, as the firmware's `learn` build does on the Cortex-M4F.
 ///
 /// # Errors
 /// A message naming the shortfall when `cap` is too small for the learner
 /// ([`envs::learn::check_capacity`]), the agent's error when it cannot be built, the fault of
 /// a non-finite environment value, or an export failure.
 pub fn learn(episodes: u32, seed: u64, cap: &Capacity) -> Result<DeviceRun, String> {
+    learn_with::<f32>(episodes, seed, cap)
+}
+
+/// [`learn`] with value type `V`: `f32`, or Q16.16 ([`pearl_core::math::Fix`]) as the
+/// firmware's `learn fixed` build. The model file holds the Q values as `f32`
+/// ([`Value::to_f32`]).
+///
+/// # Errors
+/// As [`learn`].
+pub fn learn_with<V: Value>(episodes: u32, seed: u64, cap: &Capacity) -> Result<DeviceRun, String> {
     learn::check_capacity(cap).map_err(|s| s.to_string())?;
     let sizes = StorageSizes::new(&OFFICE_UNIFORM, cap);
-    let mut storage = OwnedStorage::<f32>::new(&sizes);
+    let mut storage = OwnedStorage::<V>::new(&sizes);
     let mut env = Office::new(OfficeConfig::default());
     let (mut agent, mut streams) = Agent::new_trial(
         OFFICE_UNIFORM,
@@ -86,7 +97,7 @@ pub fn learn(episodes: u32, seed: u64, cap: &Capacity) -> Result<DeviceRun, Stri
         nodes: abs.tree().nodes().to_vec(),
         classifiers: abs.tree().classifiers().to_vec(),
         apt: abs.apts().nodes().to_vec(),
-        q: abs.q_values().to_vec(),
+        q: abs.q_values().iter().map(|v| v.to_f32()).collect(),
         config_fingerprint: DEVICE_FINGERPRINT,
         arenas: ArenaSizes::of(&sizes),
         agent: agent.state(),
