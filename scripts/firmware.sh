@@ -8,6 +8,7 @@
 #                                  # Q16.16) on the M4F; then Office learned on the M4F
 #   EPISODES=50 SEED=3 scripts/firmware.sh
 #   LEARN_EPISODES=1000 LEARN_SEED=1 scripts/firmware.sh   # the learning run's budget and seed
+#                                  # (LEARN_FIXED_EPISODES: the Q16.16 run's, default 600)
 #   FIRMWARE_NO_LEARN=1 scripts/firmware.sh                # without the learning run
 #   FIRMWARE_ONLY_LEARN=1 scripts/firmware.sh              # the learning run alone
 #
@@ -30,6 +31,7 @@ PINBALL_EPISODES=${PINBALL_EPISODES:-20}
 SEED=${SEED:-1}
 QEMU_TIMEOUT=${QEMU_TIMEOUT:-300}
 LEARN_EPISODES=${LEARN_EPISODES:-1500}
+LEARN_FIXED_EPISODES=${LEARN_FIXED_EPISODES:-600}
 LEARN_SEED=${LEARN_SEED:-4}
 LEARN_TIMEOUT=${LEARN_TIMEOUT:-900}
 FIRMWARE_TARGET_DIR=$ROOT/target/firmware
@@ -131,18 +133,17 @@ run() {
     fi
 }
 
-# learn: PEARL-uniform learns Office on the M4F from scratch (firmware feature `learn`); the
-# host twin (`learn_device` example, the same envs::learn::run) must print the same lines and
-# write the same policy.bin and model.bin, which `pearl rollout` and `pearl tree` then read.
-# A capacity too small for the initial abstraction must fail the build, naming the arena.
-run_learn() {
-    local name=learn-m4 target=thumbv7em-none-eabihf
-    local tdir=$FIRMWARE_TARGET_DIR/$name
-    local dev_dir=$tdir/dump host_dir=$tdir/host
-    echo "== $name ($target, features learn, $LEARN_EPISODES episodes, seed $LEARN_SEED)"
-    local err
+# learn: PEARL-uniform learns Office on the M4F from scratch (firmware feature `learn`, f32;
+# then `learn fixed`, Q16.16, at a smaller budget); the host twin (`learn_device` example, the
+# same envs::learn::run) must print the same lines and write the same policy.bin and
+# model.bin, which `pearl rollout` and `pearl tree` then read. A capacity too small for the
+# initial abstraction must fail the build, naming the arena (checked once, on the f32 build).
+# check_refused NAME TARGET_DIR TARGET FEATURES: a build with 20 SPA-CAT nodes (the initial
+# Office abstraction has 21) must fail, naming the shortfall.
+check_refused() {
+    local name=$1 tdir=$2 target=$3 features=$4 err
     if err=$(cd firmware && CARGO_TARGET_DIR=$tdir PEARL_LEARN_NODES=20 \
-        cargo build -q --release --target "$target" --features learn 2>&1); then
+        cargo build -q --release --target "$target" --features "$features" 2>&1); then
         echo "FAIL: $name: a build with 20 SPA-CAT nodes was not refused"
         fail=1
     elif grep -q 'capacity `nodes` is below the 21 SPA-CAT nodes' <<<"$err"; then
@@ -152,8 +153,17 @@ run_learn() {
         echo "FAIL: $name: the build with 20 nodes failed without naming the shortfall"
         fail=1
     fi
-    (cd firmware && CARGO_TARGET_DIR=$tdir PEARL_EPISODES=$LEARN_EPISODES PEARL_SEED=$LEARN_SEED \
-        cargo build -q --release --target "$target" --features learn)
+}
+
+# run_learn NAME FEATURES EPISODES [--fixed]
+run_learn() {
+    local name=$1 features=$2 episodes=$3 fixed=${4:-} target=thumbv7em-none-eabihf
+    local tdir=$FIRMWARE_TARGET_DIR/$name
+    local dev_dir=$tdir/dump host_dir=$tdir/host
+    echo "== $name ($target, features $features, $episodes episodes, seed $LEARN_SEED)"
+    [ -z "$fixed" ] && check_refused "$name" "$tdir" "$target" "$features"
+    (cd firmware && CARGO_TARGET_DIR=$tdir PEARL_EPISODES=$episodes PEARL_SEED=$LEARN_SEED \
+        cargo build -q --release --target "$target" --features "$features")
     local elf=$tdir/$target/release/pearl-firmware
     [ -n "$SIZE" ] && "$SIZE" "$elf" | tail -1 || true
     rm -rf "$dev_dir" "$host_dir"
@@ -166,8 +176,8 @@ run_learn() {
     echo "QEMU wall time: $((SECONDS - start)) s"
     local dev host
     dev=$(grep -E '^(eval|learned|dump) ' <<<"$out" || true)
-    host=$("$CARGO_TARGET_DIR/release/examples/learn_device" --episodes "$LEARN_EPISODES" \
-        --seed "$LEARN_SEED" --out "$host_dir" | grep -E '^(eval|learned|dump) ' || true)
+    host=$("$CARGO_TARGET_DIR/release/examples/learn_device" --episodes "$episodes" \
+        --seed "$LEARN_SEED" --out "$host_dir" $fixed | grep -E '^(eval|learned|dump) ' || true)
     if [ -n "$dev" ] && [ "$dev" = "$host" ]; then
         echo "OK: $name: the device's $(wc -l <<<"$dev") lines equal the host twin's"
     else
@@ -185,13 +195,17 @@ run_learn() {
         fi
     done
     "$CARGO_TARGET_DIR/release/pearl" rollout "$dev_dir/trial_$LEARN_SEED/policy.bin" \
-        --episodes "$EPISODES" --seed "$SEED" || { echo "FAIL: $name: pearl rollout"; fail=1; }
+        --episodes "$EPISODES" --seed "$SEED" $fixed || { echo "FAIL: $name: pearl rollout"; fail=1; }
     "$CARGO_TARGET_DIR/release/pearl" tree "$dev_dir" --trial "$LEARN_SEED" \
         --out "$dev_dir/tree.dot" || { echo "FAIL: $name: pearl tree"; fail=1; }
 }
 
+learn_runs() {
+    run_learn learn-m4 learn "$LEARN_EPISODES"
+    run_learn learn-m4-fixed "learn fixed" "$LEARN_FIXED_EPISODES" --fixed
+}
 if [ -n "${FIRMWARE_ONLY_LEARN:-}" ]; then
-    run_learn
+    learn_runs
     exit $fail
 fi
 run office-m4 thumbv7em-none-eabihf "" "$EPISODES" "" "${M4[@]}"
@@ -199,5 +213,7 @@ run office-m0 thumbv6m-none-eabi "" "$EPISODES" --fixed "${M0[@]}"
 run pinball-m4 thumbv7em-none-eabihf pinball "$PINBALL_EPISODES" "" "${M4[@]}"
 run office_rff-m4 thumbv7em-none-eabihf rff "$EPISODES" "" "${M4[@]}"
 run office_rff-m4-fixed thumbv7em-none-eabihf "rff fixed" "$EPISODES" --fixed "${M4[@]}"
-[ -z "${FIRMWARE_NO_LEARN:-}" ] && run_learn
+if [ -z "${FIRMWARE_NO_LEARN:-}" ]; then
+    learn_runs
+fi
 exit $fail

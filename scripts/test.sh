@@ -31,7 +31,7 @@ cargo build -p pearl-core --features policy-rff --target thumbv6m-none-eabi
 cargo test -p pearl-core --release --test policy_decode
 cargo build -p pearl-envs --target thumbv6m-none-eabi
 
-step "firmware under QEMU (Cortex-M4F f32 and Q16.16, Cortex-M0 Q16.16): checksums equal to the host's"
+step "firmware under QEMU (Cortex-M4F f32 and Q16.16, Cortex-M0 Q16.16): checksums equal to the host's; Office learned on the Cortex-M4F (f32 and Q16.16): lines and files equal to the host twin's"
 HOST_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}" bash scripts/firmware.sh
 
 step "fuzz targets build (cargo-fuzz itself needs nightly; this checks they compile, warnings denied)"
