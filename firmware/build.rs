@@ -22,8 +22,13 @@ fn main() {
     // ("region `RAM' overflowed").
     if env::var_os("CARGO_FEATURE_LEARN").is_some() {
         let k = env::var("PEARL_LEARN_RAM_K").unwrap_or_else(|_| "256".into());
-        let k: u32 = k.parse().expect("PEARL_LEARN_RAM_K must be a decimal number of KiB");
-        assert!((16..=4096).contains(&k), "PEARL_LEARN_RAM_K must be 16 ..= 4096");
+        let k: u32 = k
+            .parse()
+            .expect("PEARL_LEARN_RAM_K must be a decimal number of KiB");
+        assert!(
+            (16..=4096).contains(&k),
+            "PEARL_LEARN_RAM_K must be 16 ..= 4096"
+        );
         memory = memory.replace("LENGTH = 16K", &format!("LENGTH = {k}K"));
     }
     fs::write(out.join("memory.x"), memory).expect("write memory.x");

@@ -3,7 +3,7 @@
 //!
 //! Both sides call the same code: [`OFFICE_UNIFORM`] (the reference preset
 //! `reference/office_uniform` as pearl-core's [`AgentConfig`]), an [`Agent`] built by
-//! [`Agent::new_trial`] over arenas of [`StorageSizes::new`]`(&OFFICE_UNIFORM, &capacity)`
+//! [`Agent::new_trial`] over arenas of [`StorageSizes::new`](pearl_core::agent::StorageSizes::new)`(&OFFICE_UNIFORM, &capacity)`
 //! (`static` arrays on the device, `Vec`s on the host), and [`run`], which drives
 //! [`Agent::run`] and hands every report line to the caller. The device prints the lines over
 //! semihosting, the host on stdout; `scripts/firmware.sh` checks that they are equal.

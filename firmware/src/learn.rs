@@ -125,15 +125,15 @@ macro_rules! arena {
     ($t:ty, $n:expr, $empty:expr) => {{
         #[unsafe(link_section = ".uninit.pearl")]
         static mut A: MaybeUninit<[$t; $n]> = MaybeUninit::uninit();
-        let p = core::ptr::addr_of_mut!(A).cast::<$t>();
-        for i in 0..$n {
-            // SAFETY: `i < $n`, inside the array; `take` runs once, so nothing else refers
-            // to it.
-            unsafe { p.add(i).write($empty) };
+        let p = core::ptr::addr_of_mut!(A).cast::<MaybeUninit<$t>>();
+        // SAFETY: the `$n` elements of the static array, each a `MaybeUninit`; `take` runs
+        // once, so this is the only reference to the static for the rest of the program.
+        let slots = unsafe { core::slice::from_raw_parts_mut(p, $n) };
+        for slot in slots.iter_mut() {
+            slot.write($empty);
         }
-        // SAFETY: every element was just initialised; the slice is the only reference to the
-        // static for the rest of the program (`take` runs once).
-        unsafe { core::slice::from_raw_parts_mut(p, $n) }
+        // SAFETY: every element was just initialised.
+        unsafe { &mut *(core::ptr::from_mut(slots) as *mut [$t]) }
     }};
 }
 

@@ -9,8 +9,7 @@
 
 use envs::any::Domain;
 use envs::learn::{
-    self, Line, OFFICE_ACTION_BISECTIONS, OFFICE_INITIAL_SPLIT, OFFICE_OPTIONS, OFFICE_UNIFORM,
-    Summary,
+    Line, OFFICE_ACTION_BISECTIONS, OFFICE_INITIAL_SPLIT, OFFICE_OPTIONS, OFFICE_UNIFORM, Summary,
 };
 use envs::office::{Office, OfficeConfig};
 use pearl_core::agent::{Agent, Capacity, StorageSizes};
@@ -58,7 +57,7 @@ pub fn learn(episodes: u32, seed: u64, cap: &Capacity) -> Result<DeviceRun, Stri
 /// # Errors
 /// As [`learn`].
 pub fn learn_with<V: Value>(episodes: u32, seed: u64, cap: &Capacity) -> Result<DeviceRun, String> {
-    learn::check_capacity(cap).map_err(|s| s.to_string())?;
+    envs::learn::check_capacity(cap).map_err(|s| s.to_string())?;
     let sizes = StorageSizes::new(&OFFICE_UNIFORM, cap);
     let mut storage = OwnedStorage::<V>::new(&sizes);
     let mut env = Office::new(OfficeConfig::default());
@@ -72,7 +71,7 @@ pub fn learn_with<V: Value>(episodes: u32, seed: u64, cap: &Capacity) -> Result<
     )
     .map_err(|e| format!("device learner: {e}"))?;
     let mut lines = Vec::new();
-    let summary = learn::run(
+    let summary = envs::learn::run(
         &mut agent,
         &mut env,
         &mut streams,

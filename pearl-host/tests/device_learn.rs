@@ -172,12 +172,14 @@ fn the_checked_minimum_is_the_agents() {
         build(OFFICE_INITIAL_NODES, OFFICE_INITIAL_ACTIONS),
         Ok((OFFICE_INITIAL_NODES, OFFICE_INITIAL_ACTIONS))
     );
-    assert!(learn::check_capacity(&Capacity {
-        nodes: OFFICE_INITIAL_NODES,
-        actions: OFFICE_INITIAL_ACTIONS,
-        ..DEVICE_CAPACITY
-    })
-    .is_ok());
+    assert!(
+        learn::check_capacity(&Capacity {
+            nodes: OFFICE_INITIAL_NODES,
+            actions: OFFICE_INITIAL_ACTIONS,
+            ..DEVICE_CAPACITY
+        })
+        .is_ok()
+    );
     let nodes_short = build(OFFICE_INITIAL_NODES - 1, OFFICE_INITIAL_ACTIONS).unwrap_err();
     assert_eq!(
         nodes_short,
@@ -273,4 +275,57 @@ fn soccer() -> AgentConfig {
     cfg.horizon = 100;
     cfg.n_refine = 20;
     cfg
+}
+
+/// A tree with classifier splits (flexible refinement) is refused before a byte is written.
+#[test]
+fn the_allocation_free_writer_refuses_classifier_splits() {
+    let opts = DomainOptions::default();
+    let mut env = AnyEnv::new(Domain::Office, &opts).unwrap();
+    let (state, actions) = (env.observation_space().clone(), env.action_space().clone());
+    let mut cfg = OFFICE_UNIFORM;
+    cfg.variant = pearl_core::agent::Variant::Flexible;
+    cfg.n_refine = 20;
+    let cap = Capacity {
+        nodes: 2_048,
+        classifiers: 512,
+        actions: 16_384,
+        samples_per_state: 128,
+        sample_states: 512,
+        ..Capacity::DEFAULT
+    };
+    let (result, written, classifiers) = run_agent::<f32, _>(
+        &mut env,
+        cfg,
+        &cap,
+        1,
+        200,
+        |_, _| {},
+        |agent| {
+            let abs = agent.abstraction();
+            let settings = opts.settings_bytes();
+            let header = BlobHeader {
+                domain: Domain::Office.tag(),
+                settings: &settings,
+                horizon: cfg.horizon,
+                sampling: cfg.sampling,
+            };
+            let mut order = vec![NodeId::NONE; abs.tree().len()];
+            let mut written = 0usize;
+            let r = write_policy(abs, &state, &actions, &header, &mut order, &mut |b| {
+                written += b.len()
+            });
+            (r, written, abs.tree().classifiers_used().0)
+        },
+    )
+    .unwrap();
+    assert!(
+        classifiers > 0,
+        "the flexible agent made no classifier split"
+    );
+    assert!(
+        matches!(result, Err(WriteError::ClassifierSplit(_))),
+        "{result:?}"
+    );
+    assert_eq!(written, 0);
 }

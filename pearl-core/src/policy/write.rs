@@ -146,11 +146,8 @@ pub fn write_policy<V: Value>(
     while head < tail {
         let id = order.get(head).copied().unwrap_or(NodeId::NONE);
         head += 1;
-        match tree.node(id) {
-            Some(Node::Classifier { .. } | Node::Rff { .. }) => {
-                return Err(WriteError::ClassifierSplit(id.0));
-            }
-            _ => {}
+        if let Some(Node::Classifier { .. } | Node::Rff { .. }) = tree.node(id) {
+            return Err(WriteError::ClassifierSplit(id.0));
         }
         if let Some(ch) = tree.children(id) {
             for c in ch.iter() {
