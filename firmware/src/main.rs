@@ -52,7 +52,7 @@ const fn parse_u32(s: Option<&str>, default: u32) -> u32 {
     while i < b.len() {
         assert!(
             b[i].is_ascii_digit(),
-            "PEARL_EPISODES / PEARL_SEED must be decimal"
+            "PEARL_EPISODES, PEARL_SEED and PEARL_LEARN_* must be decimal"
         );
         v = v * 10 + (b[i] - b'0') as u32;
         i += 1;
