@@ -460,7 +460,7 @@ struct Phases {
 pub fn run() -> Result<(), &'static str> {
     hprintln!(
         "pearl-firmware learn: office uniform {}, seed {}, {} episodes, capacity nodes={} \
-         actions={} memo={} traces={} candidates={}, arenas {} bytes",
+         actions={} memo={} traces={} candidates={}, arenas {} bytes, agent {} bytes",
         VALUE_NAME,
         SEED,
         EPISODES,
@@ -469,7 +469,8 @@ pub fn run() -> Result<(), &'static str> {
         CAPACITY.memo,
         CAPACITY.traces,
         CAPACITY.candidates,
-        ARENA_BYTES
+        ARENA_BYTES,
+        core::mem::size_of::<Agent<'static, V>>()
     );
     let (storage, order) = take().ok_or("the arenas were taken twice")?;
     let mut env = Office::new(OfficeConfig::default());
