@@ -1,0 +1,462 @@
+//! Small fixed-architecture multilayer perceptrons with explicit backpropagation, Adam, gradient
+//! norm clipping and Polyak averaging: the numeric layer of the baselines.
+//!
+//! Why hand-written: the baselines' networks are one or two hidden layers of 128–256 units, run
+//! on batches of a few hundred rows, so a general tensor library spends its time allocating and
+//! dispatching (see the crate README for the measurements). Here a network is a list of layer
+//! sizes and one flat `f32` parameter vector; a [`Tape`] holds every buffer a forward and a
+//! backward pass need, allocated once for a maximum batch; the products go through
+//! [`crate::gemm`]. Nothing allocates after construction.
+//!
+//! Layout of [`Mlp::params`]: layer by layer, the weight matrix `W` (`out × in`, row-major, as
+//! PyTorch's `nn.Linear.weight`) then the bias `b` (`out`). A layer computes `y = act(x·Wᵀ + b)`
+//! over a batch of row vectors; hidden layers use the network's hidden activation, the last
+//! layer its output activation. The same shapes serve MP-DQN (ReLU hidden, linear output) and
+//! HyAR's TD3 and VAE (ReLU hidden, `tanh` heads).
+//!
+//! `f32` throughout: the authors' PyTorch code runs in `float32`, and the products' speed halves
+//! in `f64`. Gradient checks are run in `f32` with central differences (see the tests).
+
+use pearl_core::rng::Pcg32;
+
+use crate::gemm::{Mat, gemm};
+
+/// An activation function.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Activation {
+    /// `max(0, x)` (PyTorch's `F.relu`; its derivative at 0 is taken as 0, as PyTorch does).
+    Relu,
+    /// `tanh(x)`.
+    Tanh,
+    /// The identity.
+    Identity,
+}
+
+impl Activation {
+    fn apply(self, v: &mut [f32]) {
+        match self {
+            Activation::Relu => v.iter_mut().for_each(|x| *x = x.max(0.0)),
+            Activation::Tanh => v.iter_mut().for_each(|x| *x = x.tanh()),
+            Activation::Identity => {}
+        }
+    }
+    /// `d ← d ⊙ act'(·)`, written from the activation's output `y`.
+    fn backprop(self, y: &[f32], d: &mut [f32]) {
+        match self {
+            Activation::Relu => d.iter_mut().zip(y).for_each(|(d, &y)| {
+                if y <= 0.0 {
+                    *d = 0.0;
+                }
+            }),
+            Activation::Tanh => d.iter_mut().zip(y).for_each(|(d, &y)| *d *= 1.0 - y * y),
+            Activation::Identity => {}
+        }
+    }
+}
+
+/// How a layer's weights are drawn by [`Mlp::init`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Init {
+    /// `nn.init.kaiming_normal_` (fan-in, ReLU gain): `N(0, 2/in)`; bias 0.
+    KaimingNormal,
+    /// `N(0, std²)`; bias 0.
+    Normal(f32),
+    /// All zero, bias 0.
+    Zero,
+    /// PyTorch's default `nn.Linear` initialisation: weight and bias `U(−1/√in, 1/√in)`.
+    TorchDefault,
+}
+
+/// One standard normal draw (Box–Muller on two uniforms of `rng`).
+pub fn normal(rng: &mut Pcg32) -> f64 {
+    // 1 − u lies in (0, 1], so the logarithm is finite.
+    let u1 = 1.0 - rng.next_f64();
+    let u2 = rng.next_f64();
+    (-2.0 * u1.ln()).sqrt() * (core::f64::consts::TAU * u2).cos()
+}
+
+/// A multilayer perceptron: its sizes, activations and parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mlp {
+    sizes: Vec<usize>,
+    hidden: Activation,
+    output: Activation,
+    /// Offsets of each layer's `W` in [`Mlp::params`] (its `b` follows `W`).
+    offsets: Vec<usize>,
+    /// Every parameter, layer by layer: `W` (`out × in`, row-major) then `b`.
+    pub params: Vec<f32>,
+}
+
+impl Mlp {
+    /// A network with layer sizes `sizes` (input, hidden…, output; at least two entries, none
+    /// zero) and all parameters zero.
+    ///
+    /// # Panics
+    /// Fewer than two sizes or a zero size (a programmer error; configurations are checked
+    /// before this).
+    pub fn new(sizes: &[usize], hidden: Activation, output: Activation) -> Self {
+        assert!(
+            sizes.len() >= 2 && sizes.iter().all(|&s| s > 0),
+            "bad MLP sizes {sizes:?}"
+        );
+        let mut offsets = Vec::with_capacity(sizes.len() - 1);
+        let mut n = 0;
+        for w in sizes.windows(2) {
+            offsets.push(n);
+            n += w[1] * w[0] + w[1];
+        }
+        Mlp {
+            sizes: sizes.to_vec(),
+            hidden,
+            output,
+            offsets,
+            params: vec![0.0; n],
+        }
+    }
+
+    /// The layer sizes.
+    pub fn sizes(&self) -> &[usize] {
+        &self.sizes
+    }
+    /// Input width.
+    pub fn input(&self) -> usize {
+        self.sizes[0]
+    }
+    /// Output width.
+    pub fn output(&self) -> usize {
+        self.sizes[self.sizes.len() - 1]
+    }
+    /// Number of layers (weight matrices).
+    pub fn layers(&self) -> usize {
+        self.sizes.len() - 1
+    }
+    /// Number of parameters.
+    pub fn len(&self) -> usize {
+        self.params.len()
+    }
+    /// `true` for a network without parameters (never: every layer has a bias).
+    pub fn is_empty(&self) -> bool {
+        self.params.is_empty()
+    }
+    /// The range of layer `l`'s weight matrix in [`Mlp::params`].
+    pub fn weight_range(&self, l: usize) -> core::ops::Range<usize> {
+        let o = self.offsets[l];
+        o..o + self.sizes[l + 1] * self.sizes[l]
+    }
+    /// The range of layer `l`'s bias in [`Mlp::params`].
+    pub fn bias_range(&self, l: usize) -> core::ops::Range<usize> {
+        let o = self.offsets[l] + self.sizes[l + 1] * self.sizes[l];
+        o..o + self.sizes[l + 1]
+    }
+
+    /// Draws layer `l`'s weights and bias by `init`, in row-major order from `rng`.
+    pub fn init_layer(&mut self, l: usize, init: Init, rng: &mut Pcg32) {
+        let fan_in = self.sizes[l] as f64;
+        let (w, b) = (self.weight_range(l), self.bias_range(l));
+        match init {
+            Init::KaimingNormal | Init::Normal(_) => {
+                let std = match init {
+                    Init::Normal(s) => f64::from(s),
+                    _ => (2.0 / fan_in).sqrt(),
+                };
+                for p in &mut self.params[w] {
+                    *p = (std * normal(rng)) as f32;
+                }
+                self.params[b].fill(0.0);
+            }
+            Init::Zero => {
+                self.params[w].fill(0.0);
+                self.params[b].fill(0.0);
+            }
+            Init::TorchDefault => {
+                let bound = 1.0 / fan_in.sqrt();
+                for p in &mut self.params[w] {
+                    *p = rng.uniform(-bound, bound) as f32;
+                }
+                for p in &mut self.params[b] {
+                    *p = rng.uniform(-bound, bound) as f32;
+                }
+            }
+        }
+    }
+
+    /// The authors' usual initialisation: hidden layers [`Init::KaimingNormal`], the output
+    /// layer `N(0, out_std²)` (or zero weights when `out_std` is `None`), every bias 0.
+    pub fn init(&mut self, out_std: Option<f32>, rng: &mut Pcg32) {
+        let last = self.layers() - 1;
+        for l in 0..last {
+            self.init_layer(l, Init::KaimingNormal, rng);
+        }
+        self.init_layer(last, out_std.map_or(Init::Zero, Init::Normal), rng);
+    }
+
+    /// A tape for batches of at most `max_batch` rows.
+    pub fn tape(&self, max_batch: usize) -> Tape {
+        Tape {
+            max_batch,
+            batch: 0,
+            acts: self
+                .sizes
+                .iter()
+                .map(|&s| vec![0.0; s * max_batch])
+                .collect(),
+            deltas: self
+                .sizes
+                .iter()
+                .map(|&s| vec![0.0; s * max_batch])
+                .collect(),
+        }
+    }
+
+    /// Forward pass over `batch` rows of `x` (`batch × input`, row-major), recorded in `tape`;
+    /// returns the output (`batch × output`).
+    ///
+    /// # Panics
+    /// `batch` above the tape's maximum, or `x` of the wrong length.
+    pub fn forward<'t>(&self, x: &[f32], batch: usize, tape: &'t mut Tape) -> &'t [f32] {
+        assert!(
+            batch <= tape.max_batch && x.len() == batch * self.input(),
+            "forward: bad batch"
+        );
+        tape.batch = batch;
+        tape.acts[0][..x.len()].copy_from_slice(x);
+        for l in 0..self.layers() {
+            let (i, o) = (self.sizes[l], self.sizes[l + 1]);
+            let (before, after) = tape.acts.split_at_mut(l + 1);
+            let input = &before[l][..batch * i];
+            let out = &mut after[0][..batch * o];
+            let b = &self.params[self.bias_range(l)];
+            for row in out.chunks_exact_mut(o) {
+                row.copy_from_slice(b);
+            }
+            let w = &self.params[self.weight_range(l)];
+            gemm(batch, i, o, 1.0, Mat::N(input), Mat::T(w), 1.0, out);
+            let act = if l + 1 == self.layers() {
+                self.output
+            } else {
+                self.hidden
+            };
+            act.apply(out);
+        }
+        &tape.acts[self.layers()][..batch * self.output()]
+    }
+
+    /// The output of the last [`Mlp::forward`] recorded in `tape`.
+    pub fn last_output<'t>(&self, tape: &'t Tape) -> &'t [f32] {
+        &tape.acts[self.layers()][..tape.batch * self.output()]
+    }
+
+    /// Backward pass of the last forward recorded in `tape`, for the loss gradient `dout`
+    /// (`batch × output`, with respect to the network's output). Adds the parameter gradient
+    /// to `grads` (same layout as [`Mlp::params`]) when given, and writes the input gradient
+    /// (`batch × input`) to `dinput` when given.
+    ///
+    /// # Panics
+    /// Slices of the wrong length.
+    pub fn backward(
+        &self,
+        tape: &mut Tape,
+        dout: &[f32],
+        mut grads: Option<&mut [f32]>,
+        dinput: Option<&mut [f32]>,
+    ) {
+        let batch = tape.batch;
+        let last = self.layers();
+        assert!(dout.len() == batch * self.output(), "backward: bad dout");
+        if let Some(g) = grads.as_deref() {
+            assert!(g.len() == self.params.len(), "backward: bad grads");
+        }
+        tape.deltas[last][..dout.len()].copy_from_slice(dout);
+        for l in (0..last).rev() {
+            let (i, o) = (self.sizes[l], self.sizes[l + 1]);
+            let act = if l + 1 == last {
+                self.output
+            } else {
+                self.hidden
+            };
+            // delta of this layer's pre-activation
+            let (dlo, dhi) = tape.deltas.split_at_mut(l + 1);
+            let d = &mut dhi[0][..batch * o];
+            act.backprop(&tape.acts[l + 1][..batch * o], d);
+            let x = &tape.acts[l][..batch * i];
+            if let Some(g) = grads.as_deref_mut() {
+                let (wr, br) = (self.weight_range(l), self.bias_range(l));
+                // dW (o × i) += dᵀ (o × batch) · x (batch × i)
+                gemm(o, batch, i, 1.0, Mat::T(d), Mat::N(x), 1.0, &mut g[wr]);
+                let gb = &mut g[br];
+                for row in d.chunks_exact(o) {
+                    for (g, &v) in gb.iter_mut().zip(row) {
+                        *g += v;
+                    }
+                }
+            }
+            let w = &self.params[self.weight_range(l)];
+            if l > 0 {
+                // dx (batch × i) = d (batch × o) · W (o × i)
+                gemm(
+                    batch,
+                    o,
+                    i,
+                    1.0,
+                    Mat::N(d),
+                    Mat::N(w),
+                    0.0,
+                    &mut dlo[l][..batch * i],
+                );
+            } else if let Some(dx) = dinput {
+                assert!(dx.len() == batch * i, "backward: bad dinput");
+                gemm(batch, o, i, 1.0, Mat::N(d), Mat::N(w), 0.0, dx);
+                return;
+            }
+        }
+    }
+
+    /// Polyak averaging towards `source`: `θ ← τ·θ_source + (1 − τ)·θ` (the authors'
+    /// `soft_update_target_network`, in that arithmetic order).
+    pub fn soft_update(&mut self, source: &Mlp, tau: f32) {
+        for (t, &s) in self.params.iter_mut().zip(&source.params) {
+            *t = tau * s + (1.0 - tau) * *t;
+        }
+    }
+}
+
+/// The buffers of one forward and backward pass of an [`Mlp`], for batches up to a maximum.
+#[derive(Clone, Debug)]
+pub struct Tape {
+    max_batch: usize,
+    batch: usize,
+    /// `acts[0]` is the input, `acts[l + 1]` layer `l`'s output after its activation.
+    acts: Vec<Vec<f32>>,
+    /// Scratch for the backward pass, same shapes as `acts`.
+    deltas: Vec<Vec<f32>>,
+}
+
+impl Tape {
+    /// The largest batch the tape holds.
+    pub fn max_batch(&self) -> usize {
+        self.max_batch
+    }
+}
+
+/// `torch.nn.utils.clip_grad_norm_`: when the gradient's 2-norm exceeds `max_norm`, scales it by
+/// `max_norm / (norm + 1e−6)`. Returns the norm before clipping. `max_norm <= 0` does nothing
+/// (the authors skip the call then).
+pub fn clip_grad_norm(grads: &mut [f32], max_norm: f32) -> f32 {
+    let norm = grads.iter().map(|&g| g * g).sum::<f32>().sqrt();
+    if max_norm > 0.0 {
+        let coef = max_norm / (norm + 1e-6);
+        if coef < 1.0 {
+            grads.iter_mut().for_each(|g| *g *= coef);
+        }
+    }
+    norm
+}
+
+/// Adam (Kingma and Ba 2015) as `torch.optim.Adam` computes it with its defaults
+/// (`β = (0.9, 0.999)`, `ε = 1e−8`, no weight decay, no AMSGrad).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Adam {
+    /// Step size.
+    pub lr: f32,
+    /// First-moment decay.
+    pub beta1: f32,
+    /// Second-moment decay.
+    pub beta2: f32,
+    /// Denominator offset.
+    pub eps: f32,
+    t: i32,
+    m: Vec<f32>,
+    v: Vec<f32>,
+}
+
+impl Adam {
+    /// An optimiser for `n` parameters with step size `lr` and PyTorch's other defaults.
+    pub fn new(n: usize, lr: f32) -> Self {
+        Adam {
+            lr,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+            t: 0,
+            m: vec![0.0; n],
+            v: vec![0.0; n],
+        }
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> i32 {
+        self.t
+    }
+
+    /// One step: `params ← params − lr/(1−β₁ᵗ) · m / (√v / √(1−β₂ᵗ) + ε)`.
+    pub fn step(&mut self, params: &mut [f32], grads: &[f32]) {
+        self.t = self.t.saturating_add(1);
+        let bc1 = 1.0 - self.beta1.powi(self.t);
+        let bc2 = 1.0 - self.beta2.powi(self.t);
+        let step = self.lr / bc1;
+        let bc2s = bc2.sqrt();
+        let (b1, b2, eps) = (self.beta1, self.beta2, self.eps);
+        for (((p, &g), m), v) in params
+            .iter_mut()
+            .zip(grads)
+            .zip(self.m.iter_mut())
+            .zip(self.v.iter_mut())
+        {
+            *m = b1 * *m + (1.0 - b1) * g;
+            *v = b2 * *v + (1.0 - b2) * g * g;
+            *p -= step * *m / (v.sqrt() / bc2s + eps);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn adam_first_step_moves_each_parameter_by_lr() {
+        // With bias correction the first Adam step is lr · g/(|g| + ε/√(1−β₂)·…) ≈ lr·sign(g).
+        let mut p = vec![1.0, -2.0, 0.5];
+        let mut adam = Adam::new(3, 0.01);
+        adam.step(&mut p, &[3.0, -0.5, 0.0]);
+        assert!((p[0] - 0.99).abs() < 1e-6);
+        assert!((p[1] + 1.99).abs() < 1e-6);
+        assert_eq!(p[2], 0.5);
+        assert_eq!(adam.steps(), 1);
+    }
+
+    #[test]
+    fn clipping_scales_to_the_limit_and_only_above_it() {
+        let mut g = vec![3.0, 4.0];
+        assert_eq!(clip_grad_norm(&mut g, 10.0), 5.0);
+        assert_eq!(g, vec![3.0, 4.0]);
+        clip_grad_norm(&mut g, 1.0);
+        let n = (g[0] * g[0] + g[1] * g[1]).sqrt();
+        assert!((n - 1.0).abs() < 1e-5 && (g[0] / g[1] - 0.75).abs() < 1e-6);
+    }
+
+    #[test]
+    fn kaiming_init_has_the_right_spread_and_zero_bias() {
+        let mut net = Mlp::new(&[64, 256, 3], Activation::Relu, Activation::Identity);
+        net.init(Some(1e-5), &mut Pcg32::new(1, 2));
+        let w = &net.params[net.weight_range(0)];
+        let var = w.iter().map(|&x| f64::from(x) * f64::from(x)).sum::<f64>() / w.len() as f64;
+        assert!(
+            (var - 2.0 / 64.0).abs() < 0.1 * 2.0 / 64.0,
+            "variance {var}"
+        );
+        assert!(net.params[net.bias_range(0)].iter().all(|&b| b == 0.0));
+        let out = &net.params[net.weight_range(1)];
+        assert!(out.iter().all(|&x| x.abs() < 1e-4) && out.iter().any(|&x| x != 0.0));
+    }
+
+    #[test]
+    fn soft_update_is_polyak_averaging() {
+        let mut a = Mlp::new(&[1, 1], Activation::Relu, Activation::Identity);
+        let mut b = a.clone();
+        a.params = vec![1.0, 2.0];
+        b.params = vec![3.0, 6.0];
+        a.soft_update(&b, 0.25);
+        assert_eq!(a.params, vec![1.5, 3.0]);
+    }
+}
