@@ -1,1 +1,64 @@
-fn main() {}
+//! MP-DQN's cost on gym-goal's shapes (17 observation values, actions with 2, 1, 1
+//! parameters, hidden 256, batch 128: the Q-network sees a 384 × 21 multi-pass batch):
+//! * `mpdqn/update`: one update (TD targets, the Q step, the parameter step through Q with
+//!   inverted gradients, both soft updates);
+//! * `pdqn/update`: the same with `multipass = false` (a 128 × 21 batch);
+//! * `mpdqn/decision`: one decision with its update (the act on the next state, the store, the
+//!   update), the unit of the authors' 6.4 ms.
+//!
+//! `cargo bench -p pearl-baselines --bench mpdqn`
+
+use baselines::config::MpdqnConfig;
+use baselines::mpdqn::Mpdqn;
+use baselines::replay::Batch;
+use criterion::{Criterion, criterion_group, criterion_main};
+use pearl_core::rng::Pcg32;
+
+fn filled_agent(multipass: bool) -> (Mpdqn, Batch, Vec<f32>) {
+    let mut cfg = MpdqnConfig::goal();
+    cfg.multipass = multipass;
+    let mut agent = Mpdqn::new(&cfg, 17, &[2, 1, 1], true, 0).unwrap();
+    let mut rng = Pcg32::new(1, 1);
+    let mut r = |n: usize| -> Vec<f32> { (0..n).map(|_| rng.uniform(-1.0, 1.0) as f32).collect() };
+    let states = r(400 * 17);
+    let params = r(400 * 4);
+    for i in 0..300 {
+        agent.observe(
+            &states[i * 17..(i + 1) * 17],
+            (i % 3) as u8,
+            &params[i * 4..(i + 1) * 4],
+            0.0,
+            &states[(i + 1) * 17..(i + 2) * 17],
+            i % 7 == 0,
+        );
+    }
+    let mut batch = Batch::new(128, 17, 4);
+    batch.states = r(128 * 17);
+    batch.next_states = r(128 * 17);
+    batch.params = r(128 * 4);
+    batch.rewards = r(128);
+    batch.actions = (0..128).map(|i| (i % 3) as u8).collect();
+    (agent, batch, states)
+}
+
+fn bench(c: &mut Criterion) {
+    for (name, mp) in [("mpdqn/update", true), ("pdqn/update", false)] {
+        let (mut agent, batch, _) = filled_agent(mp);
+        c.bench_function(name, |b| b.iter(|| agent.update_on(&batch)));
+    }
+    let (mut agent, _, states) = filled_agent(true);
+    let mut i = 0usize;
+    c.bench_function("mpdqn/decision", |b| {
+        b.iter(|| {
+            let s = &states[(i % 300) * 17..(i % 300 + 1) * 17];
+            let s2 = &states[(i % 300 + 1) * 17..(i % 300 + 2) * 17];
+            let a = agent.act(s2, true);
+            let p = [agent.action_params()[0], 0.0, 0.0, 0.0];
+            agent.observe(s, a, &p, 0.0, s2, false);
+            i += 1;
+        })
+    });
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

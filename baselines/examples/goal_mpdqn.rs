@@ -23,6 +23,14 @@ fn arg(i: usize, default: u64) -> u64 {
     }
 }
 
+/// This thread's time on a CPU so far, from Linux's `/proc/thread-self/schedstat` (its first
+/// field, in ns); `None` elsewhere. Wall time on a shared machine counts the other processes too.
+fn cpu_seconds() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
+    Some(ns * 1e-9)
+}
+
 fn main() {
     let seed = arg(1, 0);
     let preset = Preset::from_toml(GYM_GOAL_PRESET).unwrap_or_else(|e| {
@@ -41,6 +49,7 @@ fn main() {
     let mut runner = Runner::new(env.obs_dim(), agent.param_dim());
     let mut rng = Pcg32::from_seed_stream(seed, streams::ENV);
     let start = Instant::now();
+    let cpu0 = cpu_seconds();
     let (mut total, mut goals, mut decisions) = (0.0, 0u64, 0u64);
     for i in 0..cfg.episodes {
         let ep = runner.train_episode(&mut agent, &mut env, &mut rng);
@@ -63,6 +72,13 @@ fn main() {
         agent.updates(),
         1e3 * secs / decisions.max(1) as f64
     );
+    if let (Some(a), Some(b)) = (cpu0, cpu_seconds()) {
+        println!(
+            "CPU time {:.2} s: {:.3} ms per decision (environment included)",
+            b - a,
+            1e3 * (b - a) / decisions.max(1) as f64
+        );
+    }
     let mut eval_rng = Pcg32::from_seed_stream(seed, streams::EVAL);
     let (mut ret, mut ok) = (0.0, 0u64);
     for _ in 0..cfg.eval_episodes {

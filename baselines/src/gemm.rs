@@ -13,12 +13,30 @@ pub enum Mat<'a> {
     N(&'a [f32]),
     /// Stored transposed: `op(X) = Xᵀ`, so the slice holds `cols × rows` of the product's shape.
     T(&'a [f32]),
+    /// A block of columns of a wider row-major matrix: `op(X)` is `X[:, offset..offset + cols]`
+    /// of a matrix whose rows are `ld` long.
+    Cols(&'a [f32], usize, usize),
 }
 
 impl Mat<'_> {
     fn slice(&self) -> &[f32] {
         match self {
-            Mat::N(s) | Mat::T(s) => s,
+            Mat::N(s) | Mat::T(s) | Mat::Cols(s, _, _) => s,
+        }
+    }
+    /// Whether a `rows × cols` operand fits the slice; the offset of its first element.
+    fn fits(&self, rows: usize, cols: usize) -> Option<usize> {
+        match *self {
+            Mat::N(s) | Mat::T(s) => rows.checked_mul(cols).filter(|&x| x <= s.len()).map(|_| 0),
+            Mat::Cols(s, ld, off) => {
+                // The last element read is (rows − 1)·ld + off + cols − 1.
+                let end = rows
+                    .checked_sub(1)?
+                    .checked_mul(ld)?
+                    .checked_add(off)?
+                    .checked_add(cols)?;
+                (off.checked_add(cols)? <= ld && end <= s.len()).then_some(off)
+            }
         }
     }
     /// Row and column strides of `op(X)` for a product shape `rows × cols`.
@@ -27,6 +45,7 @@ impl Mat<'_> {
         match self {
             Mat::N(_) => (cols as isize, 1),
             Mat::T(_) => (1, rows as isize),
+            Mat::Cols(_, ld, _) => (*ld as isize, 1),
         }
     }
 }
@@ -49,18 +68,17 @@ pub fn gemm(
     c: &mut [f32],
 ) {
     let (asl, bsl) = (a.slice(), b.slice());
+    if m == 0 || n == 0 {
+        return;
+    }
+    let (aoff, boff) = (a.fits(m, k.max(1)), b.fits(k.max(1), n));
     assert!(
-        m.checked_mul(k).is_some_and(|x| x <= asl.len())
-            && k.checked_mul(n).is_some_and(|x| x <= bsl.len())
-            && m.checked_mul(n) == Some(c.len()),
+        aoff.is_some() && boff.is_some() && m.checked_mul(n) == Some(c.len()),
         "gemm: shapes {m}x{k}x{n} do not fit slices of {}, {}, {}",
         asl.len(),
         bsl.len(),
         c.len()
     );
-    if m == 0 || n == 0 {
-        return;
-    }
     if k == 0 {
         for v in c.iter_mut() {
             *v = if beta == 0.0 { 0.0 } else { beta * *v };
@@ -69,10 +87,13 @@ pub fn gemm(
     }
     let (rsa, csa) = a.strides(m, k);
     let (rsb, csb) = b.strides(k, n);
-    // SAFETY: the assert above guarantees that `a` holds at least m·k values, `b` at least k·n
-    // and `c` exactly m·n. With the strides chosen by `Mat::strides` the largest offset read in
-    // `a` is (m−1)·rsa + (k−1)·csa = m·k − 1 in both layouts (likewise for `b`), and the largest
-    // written in `c` is (m−1)·n + n − 1 = m·n − 1, so every access is in bounds. `c` is a unique
+    let (aoff, boff) = (aoff.unwrap_or(0), boff.unwrap_or(0));
+    // SAFETY: the assert above (through `Mat::fits`) guarantees for `N` and `T` operands that
+    // the slice holds at least rows·cols values; with the strides of `Mat::strides` the largest
+    // offset read is (rows−1)·rs + (cols−1)·cs = rows·cols − 1 in both layouts. For a `Cols`
+    // operand it guarantees offset + cols <= ld and (rows−1)·ld + offset + cols <= len, the
+    // largest offset read from the block's start being (rows−1)·ld + cols − 1. `c` holds
+    // exactly m·n values, the largest written offset being (m−1)·n + n − 1. `c` is a unique
     // borrow, so it aliases neither `a` nor `b`.
     #[allow(unsafe_code)]
     unsafe {
@@ -81,10 +102,10 @@ pub fn gemm(
             k,
             n,
             alpha,
-            asl.as_ptr(),
+            asl[aoff..].as_ptr(),
             rsa,
             csa,
-            bsl.as_ptr(),
+            bsl[boff..].as_ptr(),
             rsb,
             csb,
             beta,
@@ -135,6 +156,38 @@ mod tests {
                 assert!((x - 2.0 * y).abs() < 1e-5);
             }
         }
+    }
+
+    #[test]
+    fn a_column_block_is_the_product_with_those_columns() {
+        // b is 3 × 5; use columns 1..4.
+        let a: Vec<f32> = (0..6).map(|i| i as f32 - 2.0).collect(); // 2 × 3
+        let b: Vec<f32> = (0..15).map(|i| (i as f32 * 0.3).sin()).collect();
+        let sub: Vec<f32> = (0..3)
+            .flat_map(|r| b[r * 5 + 1..r * 5 + 4].to_vec())
+            .collect();
+        let want = naive(2, 3, 3, &a, false, &sub, false);
+        let mut c = vec![0.0; 6];
+        gemm(2, 3, 3, 1.0, Mat::N(&a), Mat::Cols(&b, 5, 1), 0.0, &mut c);
+        for (x, y) in c.iter().zip(&want) {
+            assert!((x - y).abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    #[should_panic(expected = "do not fit")]
+    fn a_column_block_past_the_row_panics() {
+        let mut c = vec![0.0; 6];
+        gemm(
+            2,
+            3,
+            3,
+            1.0,
+            Mat::N(&[0.0; 6]),
+            Mat::Cols(&[0.0; 15], 5, 3),
+            0.0,
+            &mut c,
+        );
     }
 
     #[test]

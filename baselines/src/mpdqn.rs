@@ -267,7 +267,7 @@ impl Mpdqn {
             q_in: vec![0.0; kb * qin_w],
             xs: vec![0.0; b * param_dim],
             dq: vec![0.0; kb * k],
-            dq_in: vec![0.0; kb * qin_w],
+            dq_in: vec![0.0; kb * param_dim],
             dx: vec![0.0; b * param_dim.max(1)],
             targets: vec![0.0; b],
             act_params: vec![0.0; param_dim],
@@ -577,11 +577,12 @@ impl Mpdqn {
                 dq[i] = 1.0 / n as f32;
             }
         }
-        self.q.backward(
+        // Only the parameter columns of Q's input gradient are needed.
+        self.q.backward_cols(
             &mut self.q_tape,
             &self.dq[..rows * k],
             None,
-            Some(&mut self.dq_in[..rows * w]),
+            Some((&mut self.dq_in[..rows * p], o..w)),
         );
         // δ: each action's parameters get the gradient of the rows that carry them.
         let dxw = self.x.output();
@@ -592,7 +593,7 @@ impl Mpdqn {
             for b in 0..n {
                 let row = if self.cfg.multipass { a * n + b } else { b };
                 for j in r.clone() {
-                    let g = self.dq_in[row * w + o + j];
+                    let g = self.dq_in[row * p + j];
                     let v = xs[b * p + j];
                     // _invert_gradients over [−1, 1]: range 2.
                     let g = if g > 0.0 {

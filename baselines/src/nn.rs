@@ -43,11 +43,11 @@ impl Activation {
     /// `d ← d ⊙ act'(·)`, written from the activation's output `y`.
     fn backprop(self, y: &[f32], d: &mut [f32]) {
         match self {
-            Activation::Relu => d.iter_mut().zip(y).for_each(|(d, &y)| {
-                if y <= 0.0 {
-                    *d = 0.0;
-                }
-            }),
+            // Always a store (a select, not a branch), so that it vectorises.
+            Activation::Relu => d
+                .iter_mut()
+                .zip(y)
+                .for_each(|(d, &y)| *d = if y <= 0.0 { 0.0 } else { *d }),
             Activation::Tanh => d.iter_mut().zip(y).for_each(|(d, &y)| *d *= 1.0 - y * y),
             Activation::Identity => {}
         }
@@ -257,8 +257,24 @@ impl Mlp {
         &self,
         tape: &mut Tape,
         dout: &[f32],
-        mut grads: Option<&mut [f32]>,
+        grads: Option<&mut [f32]>,
         dinput: Option<&mut [f32]>,
+    ) {
+        let cols = 0..self.input();
+        self.backward_cols(tape, dout, grads, dinput.map(|d| (d, cols)));
+    }
+
+    /// [`Mlp::backward`] writing only the input gradient's columns `cols` (`batch × cols.len()`
+    /// values), e.g. the action parameters of a Q-network's input and not its state.
+    ///
+    /// # Panics
+    /// Slices of the wrong length, or `cols` outside the input.
+    pub fn backward_cols(
+        &self,
+        tape: &mut Tape,
+        dout: &[f32],
+        mut grads: Option<&mut [f32]>,
+        dinput: Option<(&mut [f32], core::ops::Range<usize>)>,
     ) {
         let batch = tape.batch;
         let last = self.layers();
@@ -303,9 +319,22 @@ impl Mlp {
                     0.0,
                     &mut dlo[l][..batch * i],
                 );
-            } else if let Some(dx) = dinput {
-                assert!(dx.len() == batch * i, "backward: bad dinput");
-                gemm(batch, o, i, 1.0, Mat::N(d), Mat::N(w), 0.0, dx);
+            } else if let Some((dx, cols)) = dinput {
+                let c = cols.len();
+                assert!(
+                    cols.end <= i && dx.len() == batch * c,
+                    "backward: bad dinput"
+                );
+                gemm(
+                    batch,
+                    o,
+                    c,
+                    1.0,
+                    Mat::N(d),
+                    Mat::Cols(w, i, cols.start),
+                    0.0,
+                    dx,
+                );
                 return;
             }
         }
@@ -448,6 +477,22 @@ mod tests {
         assert!(net.params[net.bias_range(0)].iter().all(|&b| b == 0.0));
         let out = &net.params[net.weight_range(1)];
         assert!(out.iter().all(|&x| x.abs() < 1e-4) && out.iter().any(|&x| x != 0.0));
+    }
+
+    #[test]
+    fn backward_cols_gives_those_columns_of_the_input_gradient() {
+        let mut net = Mlp::new(&[6, 8, 3], Activation::Relu, Activation::Identity);
+        net.init(Some(0.5), &mut Pcg32::new(3, 3));
+        let x: Vec<f32> = (0..12).map(|i| (i as f32 * 0.7).sin()).collect();
+        let dout = [0.3, -0.2, 0.5, 1.0, 0.1, -0.4];
+        let mut tape = net.tape(2);
+        net.forward(&x, 2, &mut tape);
+        let mut full = vec![0.0; 12];
+        net.backward(&mut tape, &dout, None, Some(&mut full));
+        let mut part = vec![0.0; 4];
+        net.backward_cols(&mut tape, &dout, None, Some((&mut part, 4..6)));
+        assert_eq!(part, vec![full[4], full[5], full[10], full[11]]);
+        assert!(part.iter().any(|&v| v != 0.0));
     }
 
     #[test]
