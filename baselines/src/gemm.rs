@@ -16,12 +16,15 @@ pub enum Mat<'a> {
     /// A block of columns of a wider row-major matrix: `op(X)` is `X[:, offset..offset + cols]`
     /// of a matrix whose rows are `ld` long.
     Cols(&'a [f32], usize, usize),
+    /// The transpose of a block of columns: `op(X)` is `X[:, offset..offset + rows]ᵀ` of a
+    /// row-major matrix whose rows are `ld` long (`rows` being the product's shape).
+    TCols(&'a [f32], usize, usize),
 }
 
 impl Mat<'_> {
     fn slice(&self) -> &[f32] {
         match self {
-            Mat::N(s) | Mat::T(s) | Mat::Cols(s, _, _) => s,
+            Mat::N(s) | Mat::T(s) | Mat::Cols(s, _, _) | Mat::TCols(s, _, _) => s,
         }
     }
     /// Whether a `rows × cols` operand fits the slice; the offset of its first element.
@@ -37,6 +40,16 @@ impl Mat<'_> {
                     .checked_add(cols)?;
                 (off.checked_add(cols)? <= ld && end <= s.len()).then_some(off)
             }
+            Mat::TCols(s, ld, off) => {
+                // X's rows 0..cols, its columns off..off + rows: the last element read is
+                // (cols − 1)·ld + off + rows − 1.
+                let end = cols
+                    .checked_sub(1)?
+                    .checked_mul(ld)?
+                    .checked_add(off)?
+                    .checked_add(rows)?;
+                (off.checked_add(rows)? <= ld && end <= s.len()).then_some(off)
+            }
         }
     }
     /// Row and column strides of `op(X)` for a product shape `rows × cols`.
@@ -46,6 +59,7 @@ impl Mat<'_> {
             Mat::N(_) => (cols as isize, 1),
             Mat::T(_) => (1, rows as isize),
             Mat::Cols(_, ld, _) => (*ld as isize, 1),
+            Mat::TCols(_, ld, _) => (1, *ld as isize),
         }
     }
 }
@@ -92,7 +106,9 @@ pub fn gemm(
     // the slice holds at least rows·cols values; with the strides of `Mat::strides` the largest
     // offset read is (rows−1)·rs + (cols−1)·cs = rows·cols − 1 in both layouts. For a `Cols`
     // operand it guarantees offset + cols <= ld and (rows−1)·ld + offset + cols <= len, the
-    // largest offset read from the block's start being (rows−1)·ld + cols − 1. `c` holds
+    // largest offset read from the block's start being (rows−1)·ld + cols − 1; for `TCols`
+    // offset + rows <= ld and (cols−1)·ld + offset + rows <= len, the largest offset read from
+    // the block's start being (rows−1)·1 + (cols−1)·ld. `c` holds
     // exactly m·n values, the largest written offset being (m−1)·n + n − 1. `c` is a unique
     // borrow, so it aliases neither `a` nor `b`.
     #[allow(unsafe_code)]
@@ -171,6 +187,23 @@ mod tests {
         gemm(2, 3, 3, 1.0, Mat::N(&a), Mat::Cols(&b, 5, 1), 0.0, &mut c);
         for (x, y) in c.iter().zip(&want) {
             assert!((x - y).abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn a_transposed_column_block_is_the_product_with_its_transpose() {
+        // x is 4 × 5; op(B) = x[:, 2..5]ᵀ, 3 × 4.
+        let x: Vec<f32> = (0..20).map(|i| (i as f32 * 0.45).cos()).collect();
+        let a: Vec<f32> = (0..6).map(|i| i as f32 * 0.5 - 1.0).collect(); // 2 × 3
+        let bt: Vec<f32> = (0..3)
+            .flat_map(|q| (0..4).map(move |r| (q, r)))
+            .map(|(q, r)| x[r * 5 + 2 + q])
+            .collect();
+        let want = naive(2, 3, 4, &a, false, &bt, false);
+        let mut c = vec![0.0; 8];
+        gemm(2, 3, 4, 1.0, Mat::N(&a), Mat::TCols(&x, 5, 2), 0.0, &mut c);
+        for (u, v) in c.iter().zip(&want) {
+            assert!((u - v).abs() < 1e-6);
         }
     }
 

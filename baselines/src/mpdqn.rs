@@ -26,6 +26,7 @@
 use pearl_core::rng::Pcg32;
 
 use crate::config::{InitMode, MpdqnConfig};
+use crate::gemm::{Mat, gemm};
 use crate::nn::{Activation, Adam, Init, Mlp, Tape, clip_grad_norm};
 use crate::noise::{OuNoise, epsilon};
 use crate::replay::{Batch, Replay};
@@ -173,6 +174,7 @@ pub struct Mpdqn {
     targets: Vec<f32>,
     act_params: Vec<f32>,
     act_q_in: Vec<f32>,
+    mp: MpLayer0,
     replay: Replay,
     noise: OuNoise,
     rng: Pcg32,
@@ -189,6 +191,220 @@ pub struct Losses {
     pub q: f32,
     /// `−mean_b Σₐ Q(s, x(s))`.
     pub param: f32,
+}
+
+/// The Q-network's first layer under multi-pass, computed once for the state and per copy for
+/// the parameters: copy `a` of row `b` has pre-activation
+/// `W_s·s_b + b + Σ_{j ∈ a} x_bj·W_j` (`W_s` the state's columns, `W_j` parameter `j`'s column),
+/// the same value as the stacked `K·B × (S + P)` product with zeros (exact in real arithmetic;
+/// in `f32` the sums are ordered differently), at about a `K`-th of its cost.
+#[derive(Clone, Debug)]
+struct MpLayer0 {
+    /// `B × H`: `W_s·s + b`.
+    base: Vec<f32>,
+    /// `P × H`: the parameter columns of `W`, contiguous.
+    wx: Vec<f32>,
+    /// `B × H`: the layer's output gradient summed over the copies.
+    dsum: Vec<f32>,
+    /// `H × S`: the gradient of `W_s`.
+    gws: Vec<f32>,
+    /// `H`: one parameter column's gradient.
+    gcol: Vec<f32>,
+}
+
+impl MpLayer0 {
+    fn new(batch: usize, obs_dim: usize, param_dim: usize, hidden: usize) -> Self {
+        MpLayer0 {
+            base: vec![0.0; batch * hidden],
+            wx: vec![0.0; param_dim * hidden],
+            dsum: vec![0.0; batch * hidden],
+            gws: vec![0.0; hidden * obs_dim],
+            gcol: vec![0.0; hidden],
+        }
+    }
+}
+
+/// The Q-network's output (`rows × K`) over `n` states `s` with all parameters `x`: multi-pass
+/// (`K·n` rows, copy `a` seeing only action `a`'s parameters) or one pass (`n` rows, `qin` the
+/// input buffer).
+#[allow(clippy::too_many_arguments)]
+fn q_forward<'t>(
+    net: &Mlp,
+    tape: &'t mut Tape,
+    mp: &mut MpLayer0,
+    qin: &mut [f32],
+    multipass: bool,
+    s: &[f32],
+    x: &[f32],
+    n: usize,
+    o: usize,
+    offsets: &[usize],
+) -> &'t [f32] {
+    let k = offsets.len() - 1;
+    let p = offsets[k];
+    let w_in = o + p;
+    if !multipass {
+        for b in 0..n {
+            let row = &mut qin[b * w_in..(b + 1) * w_in];
+            row[..o].copy_from_slice(&s[b * o..(b + 1) * o]);
+            row[o..].copy_from_slice(&x[b * p..(b + 1) * p]);
+        }
+        return net.forward(&qin[..n * w_in], n, tape);
+    }
+    let h = net.sizes()[1];
+    let w = &net.params[net.weight_range(0)];
+    let bias = &net.params[net.bias_range(0)];
+    let base = &mut mp.base[..n * h];
+    for row in base.chunks_exact_mut(h) {
+        row.copy_from_slice(bias);
+    }
+    gemm(
+        n,
+        o,
+        h,
+        1.0,
+        Mat::N(&s[..n * o]),
+        Mat::TCols(w, w_in, 0),
+        1.0,
+        base,
+    );
+    for j in 0..p {
+        for (r, v) in mp.wx[j * h..(j + 1) * h].iter_mut().enumerate() {
+            *v = w[r * w_in + o + j];
+        }
+    }
+    let pre = net.layer0_preactivation(tape, k * n);
+    for a in 0..k {
+        for b in 0..n {
+            let row = &mut pre[(a * n + b) * h..(a * n + b + 1) * h];
+            let base = &mp.base[b * h..(b + 1) * h];
+            let (j0, j1) = (offsets[a], offsets[a + 1]);
+            if j0 == j1 {
+                row.copy_from_slice(base);
+                continue;
+            }
+            // The first parameter's term fused with the copy of the state's part.
+            let xv = x[b * p + j0];
+            for ((r, &u), &wv) in row.iter_mut().zip(base).zip(&mp.wx[j0 * h..(j0 + 1) * h]) {
+                *r = u + xv * wv;
+            }
+            for j in j0 + 1..j1 {
+                let xv = x[b * p + j];
+                for (r, &wv) in row.iter_mut().zip(&mp.wx[j * h..(j + 1) * h]) {
+                    *r += xv * wv;
+                }
+            }
+        }
+    }
+    net.forward_after_layer0(tape)
+}
+
+/// The backward pass of the last [`q_forward`] for the output gradient `dout`: adds the
+/// parameter gradient to `grads` when given and writes `∂/∂x` (`n × P`, each action's
+/// parameters from the rows that carry them) to `dx` when given.
+#[allow(clippy::too_many_arguments)]
+fn q_backward(
+    net: &Mlp,
+    tape: &mut Tape,
+    mp: &mut MpLayer0,
+    multipass: bool,
+    dout: &[f32],
+    s: &[f32],
+    x: &[f32],
+    n: usize,
+    o: usize,
+    offsets: &[usize],
+    mut grads: Option<&mut [f32]>,
+    dx: Option<&mut [f32]>,
+) {
+    let k = offsets.len() - 1;
+    let p = offsets[k];
+    let w_in = o + p;
+    if !multipass {
+        net.backward_cols(tape, dout, grads, dx.map(|d| (d, o..w_in)));
+        return;
+    }
+    let h = net.sizes()[1];
+    let d0 = net.backward_to_layer0(tape, dout, grads.as_deref_mut());
+    if let Some(g) = grads {
+        let (wr, br) = (net.weight_range(0), net.bias_range(0));
+        let dsum = &mut mp.dsum[..n * h];
+        dsum.copy_from_slice(&d0[..n * h]);
+        for a in 1..k {
+            for (u, &v) in dsum.iter_mut().zip(&d0[a * n * h..(a + 1) * n * h]) {
+                *u += v;
+            }
+        }
+        gemm(
+            h,
+            n,
+            o,
+            1.0,
+            Mat::T(dsum),
+            Mat::N(&s[..n * o]),
+            0.0,
+            &mut mp.gws,
+        );
+        let gw = &mut g[wr];
+        for r in 0..h {
+            for (u, &v) in gw[r * w_in..r * w_in + o]
+                .iter_mut()
+                .zip(&mp.gws[r * o..(r + 1) * o])
+            {
+                *u += v;
+            }
+        }
+        for a in 0..k {
+            for j in offsets[a]..offsets[a + 1] {
+                mp.gcol.fill(0.0);
+                for b in 0..n {
+                    let xv = x[b * p + j];
+                    let d = &d0[(a * n + b) * h..(a * n + b + 1) * h];
+                    for (u, &v) in mp.gcol.iter_mut().zip(d) {
+                        *u += v * xv;
+                    }
+                }
+                for (r, &v) in mp.gcol.iter().enumerate() {
+                    gw[r * w_in + o + j] += v;
+                }
+            }
+        }
+        let gb = &mut g[br];
+        for row in mp.dsum[..n * h].chunks_exact(h) {
+            for (u, &v) in gb.iter_mut().zip(row) {
+                *u += v;
+            }
+        }
+    }
+    if let Some(dx) = dx {
+        for a in 0..k {
+            for j in offsets[a]..offsets[a + 1] {
+                let wj = &mp.wx[j * h..(j + 1) * h];
+                for b in 0..n {
+                    let d = &d0[(a * n + b) * h..(a * n + b + 1) * h];
+                    dx[b * p + j] = dot(d, wj);
+                }
+            }
+        }
+    }
+}
+
+/// A dot product in eight lanes (so that it vectorises), the lanes summed pairwise.
+fn dot(a: &[f32], b: &[f32]) -> f32 {
+    let mut acc = [0.0f32; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let tail: f32 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in ca.zip(cb) {
+        for l in 0..8 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
 }
 
 impl Mpdqn {
@@ -264,14 +480,15 @@ impl Mpdqn {
             act_q_tape: q.tape(ka),
             act_x_tape: x.tape(1),
             batch: Batch::new(b, obs_dim, param_dim),
-            q_in: vec![0.0; kb * qin_w],
+            q_in: vec![0.0; b * qin_w],
             xs: vec![0.0; b * param_dim],
             dq: vec![0.0; kb * k],
-            dq_in: vec![0.0; kb * param_dim],
+            dq_in: vec![0.0; b * param_dim],
             dx: vec![0.0; b * param_dim.max(1)],
             targets: vec![0.0; b],
             act_params: vec![0.0; param_dim],
             act_q_in: vec![0.0; ka * qin_w],
+            mp: MpLayer0::new(b, obs_dim, param_dim, cfg.hidden[0]),
             replay: Replay::new(cfg.replay_size, obs_dim, param_dim),
             noise: OuNoise::new(param_dim, cfg.ou_mu, cfg.ou_theta, cfg.ou_sigma),
             rng: Pcg32::from_seed_stream(seed, streams::AGENT),
@@ -315,56 +532,26 @@ impl Mpdqn {
         self.steps
     }
 
-    /// Writes the Q-network input for `batch` rows of states `s` and parameters `x` to `out`:
-    /// multi-pass, `K` copies of the batch, copy `a` holding only action `a`'s parameters; else
-    /// one row per state with every parameter.
-    fn build_q_input(&self, s: &[f32], x: &[f32], batch: usize, out: &mut [f32]) {
-        let (o, p) = (self.obs_dim, self.param_dim);
-        let w = o + p;
-        if self.cfg.multipass {
-            for a in 0..self.num_actions() {
-                let r = self.param_range(a);
-                for b in 0..batch {
-                    let row = &mut out[(a * batch + b) * w..(a * batch + b + 1) * w];
-                    row[..o].copy_from_slice(&s[b * o..(b + 1) * o]);
-                    row[o..].fill(0.0);
-                    row[o + r.start..o + r.end].copy_from_slice(&x[b * p + r.start..b * p + r.end]);
-                }
-            }
-        } else {
-            for b in 0..batch {
-                let row = &mut out[b * w..(b + 1) * w];
-                row[..o].copy_from_slice(&s[b * o..(b + 1) * o]);
-                row[o..].copy_from_slice(&x[b * p..(b + 1) * p]);
-            }
-        }
-    }
-
-    /// Index in the Q-network's output of `Q_a` for row `b` of a batch of `batch`.
-    fn q_index(&self, a: usize, b: usize, batch: usize) -> usize {
-        let k = self.num_actions();
-        if self.cfg.multipass {
-            (a * batch + b) * k + a
-        } else {
-            b * k + a
-        }
-    }
-
     /// Q-values of every action for one state given all parameters (the greedy choice's
     /// input), written to `out` (`K` values).
     pub fn q_values(&mut self, s: &[f32], params: &[f32], out: &mut [f32]) {
-        let rows = if self.cfg.multipass {
-            self.num_actions()
-        } else {
-            1
-        };
-        let mut qin = core::mem::take(&mut self.act_q_in);
-        self.build_q_input(s, params, 1, &mut qin);
-        self.q.forward(&qin, rows, &mut self.act_q_tape);
+        let mp = self.cfg.multipass;
+        let q = q_forward(
+            &self.q,
+            &mut self.act_q_tape,
+            &mut self.mp,
+            &mut self.act_q_in,
+            mp,
+            s,
+            params,
+            1,
+            self.obs_dim,
+            &self.offsets,
+        );
+        let k = self.offsets.len() - 1;
         for (a, o) in out.iter_mut().enumerate() {
-            *o = self.q.last_output(&self.act_q_tape)[self.q_index(a, 0, 1)];
+            *o = q[if mp { a * k + a } else { a }];
         }
-        self.act_q_in = qin;
     }
 
     /// Chooses an action for the scaled state `s`; returns its label. Every action's parameters
@@ -480,7 +667,6 @@ impl Mpdqn {
     fn td_targets(&mut self, batch: &Batch) {
         let n = batch.len();
         let (o, p, k) = (self.obs_dim, self.param_dim, self.num_actions());
-        let mut xs = core::mem::take(&mut self.xs);
         Self::params_of(
             &self.x_target,
             &self.passthrough,
@@ -488,36 +674,52 @@ impl Mpdqn {
             n,
             &mut self.xt_tape,
             o,
-            &mut xs[..n * p],
+            &mut self.xs[..n * p],
         );
-        let mut qin = core::mem::take(&mut self.q_in);
-        let rows = if self.cfg.multipass { k * n } else { n };
-        self.build_q_input(&batch.next_states, &xs, n, &mut qin[..rows * (o + p)]);
-        self.q_target
-            .forward(&qin[..rows * (o + p)], rows, &mut self.qt_tape);
+        let out = q_forward(
+            &self.q_target,
+            &mut self.qt_tape,
+            &mut self.mp,
+            &mut self.q_in,
+            self.cfg.multipass,
+            &batch.next_states,
+            &self.xs,
+            n,
+            o,
+            &self.offsets,
+        );
         let gamma = self.cfg.gamma as f32;
         for b in 0..n {
-            let out = self.q_target.last_output(&self.qt_tape);
             let mut m = f32::NEG_INFINITY;
             for a in 0..k {
-                m = m.max(out[self.q_index(a, b, n)]);
+                let i = if self.cfg.multipass {
+                    (a * n + b) * k + a
+                } else {
+                    b * k + a
+                };
+                m = m.max(out[i]);
             }
             self.targets[b] = batch.rewards[b] + (1.0 - batch.terminals[b]) * gamma * m;
         }
-        self.q_in = qin;
-        self.xs = xs;
     }
 
     /// The Q-network's loss gradient (into `self.q_grad`, zeroed first); returns the MSE.
     fn q_loss_grad(&mut self, batch: &Batch) -> f32 {
         let n = batch.len();
-        let (o, p, k) = (self.obs_dim, self.param_dim, self.num_actions());
+        let (o, k) = (self.obs_dim, self.num_actions());
         let rows = if self.cfg.multipass { k * n } else { n };
-        let w = o + p;
-        let mut qin = core::mem::take(&mut self.q_in);
-        self.build_q_input(&batch.states, &batch.params, n, &mut qin[..rows * w]);
-        self.q.forward(&qin[..rows * w], rows, &mut self.q_tape);
-        self.q_in = qin;
+        let out = q_forward(
+            &self.q,
+            &mut self.q_tape,
+            &mut self.mp,
+            &mut self.q_in,
+            self.cfg.multipass,
+            &batch.states,
+            &batch.params,
+            n,
+            o,
+            &self.offsets,
+        );
         let dq = &mut self.dq[..rows * k];
         dq.fill(0.0);
         let mut loss = 0.0;
@@ -528,14 +730,22 @@ impl Mpdqn {
             } else {
                 b * k + a
             };
-            let e = self.q.last_output(&self.q_tape)[i] - self.targets[b];
+            let e = out[i] - self.targets[b];
             loss += e * e;
             dq[i] = 2.0 * e / n as f32;
         }
         self.q_grad.fill(0.0);
-        self.q.backward(
+        q_backward(
+            &self.q,
             &mut self.q_tape,
+            &mut self.mp,
+            self.cfg.multipass,
             &self.dq[..rows * k],
+            &batch.states,
+            &batch.params,
+            n,
+            o,
+            &self.offsets,
             Some(&mut self.q_grad),
             None,
         );
@@ -548,8 +758,6 @@ impl Mpdqn {
         let n = batch.len();
         let (o, p, k) = (self.obs_dim, self.param_dim, self.num_actions());
         let rows = if self.cfg.multipass { k * n } else { n };
-        let w = o + p;
-        let mut xs = core::mem::take(&mut self.xs);
         Self::params_of(
             &self.x,
             &self.passthrough,
@@ -557,12 +765,20 @@ impl Mpdqn {
             n,
             &mut self.x_tape,
             o,
-            &mut xs[..n * p],
+            &mut self.xs[..n * p],
         );
-        let mut qin = core::mem::take(&mut self.q_in);
-        self.build_q_input(&batch.states, &xs, n, &mut qin[..rows * w]);
-        self.q.forward(&qin[..rows * w], rows, &mut self.q_tape);
-        self.q_in = qin;
+        let out = q_forward(
+            &self.q,
+            &mut self.q_tape,
+            &mut self.mp,
+            &mut self.q_in,
+            self.cfg.multipass,
+            &batch.states,
+            &self.xs,
+            n,
+            o,
+            &self.offsets,
+        );
         let dq = &mut self.dq[..rows * k];
         dq.fill(0.0);
         let mut total = 0.0;
@@ -573,39 +789,40 @@ impl Mpdqn {
                 } else {
                     b * k + a
                 };
-                total += self.q.last_output(&self.q_tape)[i];
+                total += out[i];
                 dq[i] = 1.0 / n as f32;
             }
         }
-        // Only the parameter columns of Q's input gradient are needed.
-        self.q.backward_cols(
+        q_backward(
+            &self.q,
             &mut self.q_tape,
+            &mut self.mp,
+            self.cfg.multipass,
             &self.dq[..rows * k],
+            &batch.states,
+            &self.xs,
+            n,
+            o,
+            &self.offsets,
             None,
-            Some((&mut self.dq_in[..rows * p], o..w)),
+            Some(&mut self.dq_in[..n * p]),
         );
-        // δ: each action's parameters get the gradient of the rows that carry them.
+        // −δ with inverted gradients (_invert_gradients over [−1, 1]: range 2).
         let dxw = self.x.output();
         let dx = &mut self.dx[..n * dxw];
         dx.fill(0.0);
-        for a in 0..k {
-            let r = self.offsets[a]..self.offsets[a + 1];
-            for b in 0..n {
-                let row = if self.cfg.multipass { a * n + b } else { b };
-                for j in r.clone() {
-                    let g = self.dq_in[row * p + j];
-                    let v = xs[b * p + j];
-                    // _invert_gradients over [−1, 1]: range 2.
-                    let g = if g > 0.0 {
-                        g * ((1.0 - v) / 2.0)
-                    } else {
-                        g * ((v - -1.0) / 2.0)
-                    };
-                    dx[b * dxw + j] = -g;
-                }
+        for b in 0..n {
+            for j in 0..p {
+                let g = self.dq_in[b * p + j];
+                let v = self.xs[b * p + j];
+                let g = if g > 0.0 {
+                    g * ((1.0 - v) / 2.0)
+                } else {
+                    g * ((v - -1.0) / 2.0)
+                };
+                dx[b * dxw + j] = -g;
             }
         }
-        self.xs = xs;
         self.x_grad.fill(0.0);
         self.x.backward(
             &mut self.x_tape,

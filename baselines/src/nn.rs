@@ -220,7 +220,22 @@ impl Mlp {
         );
         tape.batch = batch;
         tape.acts[0][..x.len()].copy_from_slice(x);
-        for l in 0..self.layers() {
+        self.run_layers(0, tape);
+        &tape.acts[self.layers()][..batch * self.output()]
+    }
+
+    fn act_of(&self, l: usize) -> Activation {
+        if l + 1 == self.layers() {
+            self.output
+        } else {
+            self.hidden
+        }
+    }
+
+    /// Layers `from..` of the forward pass, each reading the tape's previous activation.
+    fn run_layers(&self, from: usize, tape: &mut Tape) {
+        let batch = tape.batch;
+        for l in from..self.layers() {
             let (i, o) = (self.sizes[l], self.sizes[l + 1]);
             let (before, after) = tape.acts.split_at_mut(l + 1);
             let input = &before[l][..batch * i];
@@ -231,13 +246,33 @@ impl Mlp {
             }
             let w = &self.params[self.weight_range(l)];
             gemm(batch, i, o, 1.0, Mat::N(input), Mat::T(w), 1.0, out);
-            let act = if l + 1 == self.layers() {
-                self.output
-            } else {
-                self.hidden
-            };
-            act.apply(out);
+            self.act_of(l).apply(out);
         }
+    }
+
+    /// For a caller that computes the first layer itself (e.g. MP-DQN's multi-pass, whose `K`
+    /// copies share the state's part of it): the buffer where layer 0's output *before* its
+    /// activation goes, `batch × sizes[1]`, and the batch size recorded for the rest of the
+    /// pass. Then [`Mlp::forward_after_layer0`]; the tape holds no input (a following backward
+    /// must stop at layer 0, [`Mlp::backward_to_layer0`]).
+    ///
+    /// # Panics
+    /// `batch` above the tape's maximum, or a network without hidden layer.
+    pub fn layer0_preactivation<'t>(&self, tape: &'t mut Tape, batch: usize) -> &'t mut [f32] {
+        assert!(
+            batch <= tape.max_batch && self.layers() >= 2,
+            "layer0: bad batch or net"
+        );
+        tape.batch = batch;
+        &mut tape.acts[1][..batch * self.sizes[1]]
+    }
+
+    /// The rest of a forward pass begun by [`Mlp::layer0_preactivation`]; returns the output.
+    pub fn forward_after_layer0<'t>(&self, tape: &'t mut Tape) -> &'t [f32] {
+        let batch = tape.batch;
+        self.act_of(0)
+            .apply(&mut tape.acts[1][..batch * self.sizes[1]]);
+        self.run_layers(1, tape);
         &tape.acts[self.layers()][..batch * self.output()]
     }
 
@@ -273,7 +308,39 @@ impl Mlp {
         &self,
         tape: &mut Tape,
         dout: &[f32],
+        grads: Option<&mut [f32]>,
+        dinput: Option<(&mut [f32], core::ops::Range<usize>)>,
+    ) {
+        self.backward_from(tape, dout, grads, 0, dinput);
+    }
+
+    /// The backward pass through layers `1..` of a pass begun by
+    /// [`Mlp::layer0_preactivation`]: adds their parameter gradient to `grads` (when given; layer
+    /// 0's entries are left to the caller) and returns the loss gradient with respect to layer
+    /// 0's output before its activation (`batch × sizes[1]`).
+    ///
+    /// # Panics
+    /// Slices of the wrong length, or a network without hidden layer.
+    pub fn backward_to_layer0<'t>(
+        &self,
+        tape: &'t mut Tape,
+        dout: &[f32],
+        grads: Option<&mut [f32]>,
+    ) -> &'t [f32] {
+        assert!(self.layers() >= 2, "backward_to_layer0: no hidden layer");
+        self.backward_from(tape, dout, grads, 1, None);
+        let n = tape.batch * self.sizes[1];
+        self.act_of(0)
+            .backprop(&tape.acts[1][..n], &mut tape.deltas[1][..n]);
+        &tape.deltas[1][..n]
+    }
+
+    fn backward_from(
+        &self,
+        tape: &mut Tape,
+        dout: &[f32],
         mut grads: Option<&mut [f32]>,
+        stop: usize,
         dinput: Option<(&mut [f32], core::ops::Range<usize>)>,
     ) {
         let batch = tape.batch;
@@ -283,13 +350,9 @@ impl Mlp {
             assert!(g.len() == self.params.len(), "backward: bad grads");
         }
         tape.deltas[last][..dout.len()].copy_from_slice(dout);
-        for l in (0..last).rev() {
+        for l in (stop..last).rev() {
             let (i, o) = (self.sizes[l], self.sizes[l + 1]);
-            let act = if l + 1 == last {
-                self.output
-            } else {
-                self.hidden
-            };
+            let act = self.act_of(l);
             // delta of this layer's pre-activation
             let (dlo, dhi) = tape.deltas.split_at_mut(l + 1);
             let d = &mut dhi[0][..batch * o];

@@ -96,10 +96,10 @@ fn mlp_backward_matches_finite_differences() {
     }
 }
 
-fn tiny_agent(multipass: bool) -> (Mpdqn, Batch) {
+fn tiny_agent(multipass: bool, hidden: &[usize]) -> (Mpdqn, Batch) {
     let mut cfg = MpdqnConfig::goal();
     cfg.multipass = multipass;
-    cfg.hidden = vec![7, 5];
+    cfg.hidden = hidden.to_vec();
     cfg.batch_size = 4;
     cfg.replay_size = 16;
     cfg.q_output_std = 0.5;
@@ -125,8 +125,13 @@ fn tiny_agent(multipass: bool) -> (Mpdqn, Batch) {
 
 #[test]
 fn q_loss_gradient_matches_finite_differences() {
-    for multipass in [true, false] {
-        let (mut agent, batch) = tiny_agent(multipass);
+    for (multipass, hidden) in [
+        (true, &[7, 5][..]),
+        (false, &[7, 5]),
+        (true, &[6]),
+        (false, &[6]),
+    ] {
+        let (mut agent, batch) = tiny_agent(multipass, hidden);
         agent.losses(&batch);
         let analytic = agent.q_grad().to_vec();
         let mut params = agent.q.params.clone();
@@ -151,8 +156,13 @@ fn q_loss_gradient_matches_finite_differences() {
 
 #[test]
 fn parameter_loss_gradient_with_inverted_gradients_matches_finite_differences() {
-    for multipass in [true, false] {
-        let (mut agent, batch) = tiny_agent(multipass);
+    for (multipass, hidden) in [
+        (true, &[7, 5][..]),
+        (false, &[7, 5]),
+        (true, &[6]),
+        (false, &[6]),
+    ] {
+        let (mut agent, batch) = tiny_agent(multipass, hidden);
         let n = batch.len();
         let p = agent.param_dim();
         agent.losses(&batch);
