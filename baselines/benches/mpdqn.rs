@@ -6,11 +6,14 @@
 //! * `mpdqn/decision`: one decision with its update (the act on the next state, the store, the
 //!   update), the unit of the authors' 6.4 ms.
 //!
+//! Each is measured in wall time and in this thread's CPU time (see [`both`]).
+//!
 //! `cargo bench -p pearl-baselines --bench mpdqn`
 
 use baselines::config::MpdqnConfig;
 use baselines::mpdqn::Mpdqn;
 use baselines::replay::Batch;
+use cpu_time::ThreadTime;
 use criterion::{Criterion, criterion_group, criterion_main};
 use pearl_core::rng::Pcg32;
 
@@ -27,9 +30,13 @@ fn filled_agent(multipass: bool) -> (Mpdqn, Batch, Vec<f32>) {
             &states[i * 17..(i + 1) * 17],
             (i % 3) as u8,
             &params[i * 4..(i + 1) * 4],
-            0.0,
+            if i % 4 == 3 {
+                ((i % 7) as f32 - 3.0) / 3.0
+            } else {
+                0.0
+            },
             &states[(i + 1) * 17..(i + 2) * 17],
-            i % 7 == 0,
+            i % 4 == 3,
         );
     }
     let mut batch = Batch::new(128, 17, 4);
@@ -41,22 +48,42 @@ fn filled_agent(multipass: bool) -> (Mpdqn, Batch, Vec<f32>) {
     (agent, batch, states)
 }
 
+/// Runs `f` as a criterion benchmark twice: `NAME/wall` (elapsed time) and `NAME/cpu` (this
+/// thread's CPU time, `CLOCK_THREAD_CPUTIME_ID`): on a machine whose cores other processes
+/// share, the wall time counts their time slices too.
+fn both<F: FnMut()>(c: &mut Criterion, name: &str, mut f: F) {
+    c.bench_function(&format!("{name}/wall"), |b| b.iter(&mut f));
+    c.bench_function(&format!("{name}/cpu"), |b| {
+        b.iter_custom(|iters| {
+            let t = ThreadTime::now();
+            for _ in 0..iters {
+                f();
+            }
+            t.elapsed()
+        })
+    });
+}
+
 fn bench(c: &mut Criterion) {
     for (name, mp) in [("mpdqn/update", true), ("pdqn/update", false)] {
         let (mut agent, batch, _) = filled_agent(mp);
-        c.bench_function(name, |b| b.iter(|| agent.update_on(&batch)));
+        both(c, name, || agent.update_on(&batch));
     }
     let (mut agent, _, states) = filled_agent(true);
     let mut i = 0usize;
-    c.bench_function("mpdqn/decision", |b| {
-        b.iter(|| {
-            let s = &states[(i % 300) * 17..(i % 300 + 1) * 17];
-            let s2 = &states[(i % 300 + 1) * 17..(i % 300 + 2) * 17];
-            let a = agent.act(s2, true);
-            let p = [agent.action_params()[0], 0.0, 0.0, 0.0];
-            agent.observe(s, a, &p, 0.0, s2, false);
-            i += 1;
-        })
+    both(c, "mpdqn/decision", || {
+        let s = &states[(i % 300) * 17..(i % 300 + 1) * 17];
+        let s2 = &states[(i % 300 + 1) * 17..(i % 300 + 2) * 17];
+        let a = agent.act(s2, true);
+        let p = [agent.action_params()[0], 0.0, 0.0, 0.0];
+        // Rewards as Goal's scaled ones: mostly 0, a terminal ±1-ish every few steps.
+        let (r, done) = if i % 4 == 3 {
+            (((i % 7) as f32 - 3.0) / 3.0, true)
+        } else {
+            (0.0, false)
+        };
+        agent.observe(s, a, &p, r, s2, done);
+        i += 1;
     });
 }
 

@@ -210,11 +210,24 @@ struct MpLayer0 {
     gws: Vec<f32>,
     /// `H`: one parameter column's gradient.
     gcol: Vec<f32>,
+    /// `B × K`: `Q_a` of copy `a`, row by row (one pass: the network's output).
+    qout: Vec<f32>,
+    /// `K·B × H_last`: the loss gradient at the last hidden activation.
+    dh: Vec<f32>,
 }
 
 impl MpLayer0 {
-    fn new(batch: usize, obs_dim: usize, param_dim: usize, hidden: usize) -> Self {
+    fn new(
+        batch: usize,
+        obs_dim: usize,
+        param_dim: usize,
+        hidden: usize,
+        last: usize,
+        k: usize,
+    ) -> Self {
         MpLayer0 {
+            qout: vec![0.0; batch * k],
+            dh: vec![0.0; k * batch * last],
             base: vec![0.0; batch * hidden],
             wx: vec![0.0; param_dim * hidden],
             dsum: vec![0.0; batch * hidden],
@@ -224,14 +237,14 @@ impl MpLayer0 {
     }
 }
 
-/// The Q-network's output (`rows × K`) over `n` states `s` with all parameters `x`: multi-pass
-/// (`K·n` rows, copy `a` seeing only action `a`'s parameters) or one pass (`n` rows, `qin` the
-/// input buffer).
+/// The Q-values (`n × K`, row `b` holding `Q_a(s_b, ·)` for each `a`) over `n` states `s` with
+/// all parameters `x`: multi-pass (`K·n` rows, copy `a` seeing only action `a`'s parameters,
+/// and only its output `a` computed) or one pass (`n` rows, `qin` the input buffer).
 #[allow(clippy::too_many_arguments)]
-fn q_forward<'t>(
+fn q_forward<'m>(
     net: &Mlp,
-    tape: &'t mut Tape,
-    mp: &mut MpLayer0,
+    tape: &mut Tape,
+    mp: &'m mut MpLayer0,
     qin: &mut [f32],
     multipass: bool,
     s: &[f32],
@@ -239,7 +252,7 @@ fn q_forward<'t>(
     n: usize,
     o: usize,
     offsets: &[usize],
-) -> &'t [f32] {
+) -> &'m [f32] {
     let k = offsets.len() - 1;
     let p = offsets[k];
     let w_in = o + p;
@@ -249,7 +262,8 @@ fn q_forward<'t>(
             row[..o].copy_from_slice(&s[b * o..(b + 1) * o]);
             row[o..].copy_from_slice(&x[b * p..(b + 1) * p]);
         }
-        return net.forward(&qin[..n * w_in], n, tape);
+        mp.qout[..n * k].copy_from_slice(net.forward(&qin[..n * w_in], n, tape));
+        return &mp.qout[..n * k];
     }
     let h = net.sizes()[1];
     let w = &net.params[net.weight_range(0)];
@@ -296,10 +310,25 @@ fn q_forward<'t>(
             }
         }
     }
-    net.forward_after_layer0(tape)
+    // The output layer: only Q_a of copy a.
+    let last = net.layers() - 1;
+    let hl = net.sizes()[last];
+    let hidden = net.forward_hidden_after_layer0(tape);
+    let (wl, bl) = (
+        &net.params[net.weight_range(last)],
+        &net.params[net.bias_range(last)],
+    );
+    for a in 0..k {
+        let wa = &wl[a * hl..(a + 1) * hl];
+        for b in 0..n {
+            mp.qout[b * k + a] = dot(&hidden[(a * n + b) * hl..(a * n + b + 1) * hl], wa) + bl[a];
+        }
+    }
+    &mp.qout[..n * k]
 }
 
-/// The backward pass of the last [`q_forward`] for the output gradient `dout`: adds the
+/// The backward pass of the last [`q_forward`] for the gradient `dout` of its Q-values
+/// (`n × K`, as [`q_forward`] returns them): adds the
 /// parameter gradient to `grads` when given and writes `∂/∂x` (`n × P`, each action's
 /// parameters from the rows that carry them) to `dx` when given.
 #[allow(clippy::too_many_arguments)]
@@ -325,7 +354,43 @@ fn q_backward(
         return;
     }
     let h = net.sizes()[1];
-    let d0 = net.backward_to_layer0(tape, dout, grads.as_deref_mut());
+    // The output layer: dout (n × K) reaches only output a of copy a.
+    let last = net.layers() - 1;
+    let hl = net.sizes()[last];
+    let (wr_l, br_l) = (net.weight_range(last), net.bias_range(last));
+    let wl = &net.params[wr_l.clone()];
+    if let Some(g) = grads.as_deref_mut() {
+        let hidden = net.last_hidden(&*tape);
+        for a in 0..k {
+            let hrow = a * n;
+            let mut gb = 0.0;
+            let gw = &mut g[wr_l.start + a * hl..wr_l.start + (a + 1) * hl];
+            for b in 0..n {
+                let d = dout[b * k + a];
+                for (u, &v) in gw
+                    .iter_mut()
+                    .zip(&hidden[(hrow + b) * hl..(hrow + b + 1) * hl])
+                {
+                    *u += d * v;
+                }
+                gb += d;
+            }
+            g[br_l.start + a] += gb;
+        }
+    }
+    for a in 0..k {
+        let wa = &wl[a * hl..(a + 1) * hl];
+        for b in 0..n {
+            let d = dout[b * k + a];
+            for (u, &v) in mp.dh[(a * n + b) * hl..(a * n + b + 1) * hl]
+                .iter_mut()
+                .zip(wa)
+            {
+                *u = d * v;
+            }
+        }
+    }
+    let d0 = net.backward_hidden_to_layer0(tape, &mp.dh[..k * n * hl], grads.as_deref_mut());
     if let Some(g) = grads {
         let (wr, br) = (net.weight_range(0), net.bias_range(0));
         let dsum = &mut mp.dsum[..n * h];
@@ -488,7 +553,14 @@ impl Mpdqn {
             targets: vec![0.0; b],
             act_params: vec![0.0; param_dim],
             act_q_in: vec![0.0; ka * qin_w],
-            mp: MpLayer0::new(b, obs_dim, param_dim, cfg.hidden[0]),
+            mp: MpLayer0::new(
+                b,
+                obs_dim,
+                param_dim,
+                cfg.hidden[0],
+                cfg.hidden[cfg.hidden.len() - 1],
+                k,
+            ),
             replay: Replay::new(cfg.replay_size, obs_dim, param_dim),
             noise: OuNoise::new(param_dim, cfg.ou_mu, cfg.ou_theta, cfg.ou_sigma),
             rng: Pcg32::from_seed_stream(seed, streams::AGENT),
@@ -548,10 +620,7 @@ impl Mpdqn {
             self.obs_dim,
             &self.offsets,
         );
-        let k = self.offsets.len() - 1;
-        for (a, o) in out.iter_mut().enumerate() {
-            *o = q[if mp { a * k + a } else { a }];
-        }
+        out.copy_from_slice(&q[..out.len()]);
     }
 
     /// Chooses an action for the scaled state `s`; returns its label. Every action's parameters
@@ -692,11 +761,7 @@ impl Mpdqn {
         for b in 0..n {
             let mut m = f32::NEG_INFINITY;
             for a in 0..k {
-                let i = if self.cfg.multipass {
-                    (a * n + b) * k + a
-                } else {
-                    b * k + a
-                };
+                let i = b * k + a;
                 m = m.max(out[i]);
             }
             self.targets[b] = batch.rewards[b] + (1.0 - batch.terminals[b]) * gamma * m;
@@ -707,7 +772,6 @@ impl Mpdqn {
     fn q_loss_grad(&mut self, batch: &Batch) -> f32 {
         let n = batch.len();
         let (o, k) = (self.obs_dim, self.num_actions());
-        let rows = if self.cfg.multipass { k * n } else { n };
         let out = q_forward(
             &self.q,
             &mut self.q_tape,
@@ -720,16 +784,12 @@ impl Mpdqn {
             o,
             &self.offsets,
         );
-        let dq = &mut self.dq[..rows * k];
+        let dq = &mut self.dq[..n * k];
         dq.fill(0.0);
         let mut loss = 0.0;
         for b in 0..n {
             let a = usize::from(batch.actions[b]);
-            let i = if self.cfg.multipass {
-                (a * n + b) * k + a
-            } else {
-                b * k + a
-            };
+            let i = b * k + a;
             let e = out[i] - self.targets[b];
             loss += e * e;
             dq[i] = 2.0 * e / n as f32;
@@ -740,7 +800,7 @@ impl Mpdqn {
             &mut self.q_tape,
             &mut self.mp,
             self.cfg.multipass,
-            &self.dq[..rows * k],
+            &self.dq[..n * k],
             &batch.states,
             &batch.params,
             n,
@@ -757,7 +817,6 @@ impl Mpdqn {
     fn param_loss_grad(&mut self, batch: &Batch) -> f32 {
         let n = batch.len();
         let (o, p, k) = (self.obs_dim, self.param_dim, self.num_actions());
-        let rows = if self.cfg.multipass { k * n } else { n };
         Self::params_of(
             &self.x,
             &self.passthrough,
@@ -779,16 +838,12 @@ impl Mpdqn {
             o,
             &self.offsets,
         );
-        let dq = &mut self.dq[..rows * k];
+        let dq = &mut self.dq[..n * k];
         dq.fill(0.0);
         let mut total = 0.0;
         for b in 0..n {
             for a in 0..k {
-                let i = if self.cfg.multipass {
-                    (a * n + b) * k + a
-                } else {
-                    b * k + a
-                };
+                let i = b * k + a;
                 total += out[i];
                 dq[i] = 1.0 / n as f32;
             }
@@ -798,7 +853,7 @@ impl Mpdqn {
             &mut self.q_tape,
             &mut self.mp,
             self.cfg.multipass,
-            &self.dq[..rows * k],
+            &self.dq[..n * k],
             &batch.states,
             &self.xs,
             n,

@@ -234,8 +234,13 @@ impl Mlp {
 
     /// Layers `from..` of the forward pass, each reading the tape's previous activation.
     fn run_layers(&self, from: usize, tape: &mut Tape) {
+        self.run_layers_to(from, self.layers(), tape);
+    }
+
+    /// Layers `from..to` of the forward pass.
+    fn run_layers_to(&self, from: usize, to: usize, tape: &mut Tape) {
         let batch = tape.batch;
-        for l in from..self.layers() {
+        for l in from..to {
             let (i, o) = (self.sizes[l], self.sizes[l + 1]);
             let (before, after) = tape.acts.split_at_mut(l + 1);
             let input = &before[l][..batch * i];
@@ -276,6 +281,24 @@ impl Mlp {
         &tape.acts[self.layers()][..batch * self.output()]
     }
 
+    /// The hidden layers of a forward pass begun by [`Mlp::layer0_preactivation`], without the
+    /// output layer (for a caller that computes only some outputs); returns the last hidden
+    /// layer's activation (`batch × sizes[layers − 1]`).
+    pub fn forward_hidden_after_layer0<'t>(&self, tape: &'t mut Tape) -> &'t [f32] {
+        let batch = tape.batch;
+        self.act_of(0)
+            .apply(&mut tape.acts[1][..batch * self.sizes[1]]);
+        let top = self.layers() - 1;
+        self.run_layers_to(1, top, tape);
+        &tape.acts[top][..batch * self.sizes[top]]
+    }
+
+    /// The last hidden layer's activation recorded in `tape` (`batch × sizes[layers − 1]`).
+    pub fn last_hidden<'t>(&self, tape: &'t Tape) -> &'t [f32] {
+        let top = self.layers() - 1;
+        &tape.acts[top][..tape.batch * self.sizes[top]]
+    }
+
     /// The output of the last [`Mlp::forward`] recorded in `tape`.
     pub fn last_output<'t>(&self, tape: &'t Tape) -> &'t [f32] {
         &tape.acts[self.layers()][..tape.batch * self.output()]
@@ -311,7 +334,7 @@ impl Mlp {
         grads: Option<&mut [f32]>,
         dinput: Option<(&mut [f32], core::ops::Range<usize>)>,
     ) {
-        self.backward_from(tape, dout, grads, 0, dinput);
+        self.backward_from(tape, dout, grads, self.layers(), 0, dinput);
     }
 
     /// The backward pass through layers `1..` of a pass begun by
@@ -328,24 +351,52 @@ impl Mlp {
         grads: Option<&mut [f32]>,
     ) -> &'t [f32] {
         assert!(self.layers() >= 2, "backward_to_layer0: no hidden layer");
-        self.backward_from(tape, dout, grads, 1, None);
+        self.backward_from(tape, dout, grads, self.layers(), 1, None);
         let n = tape.batch * self.sizes[1];
         self.act_of(0)
             .backprop(&tape.acts[1][..n], &mut tape.deltas[1][..n]);
         &tape.deltas[1][..n]
     }
 
+    /// [`Mlp::backward_to_layer0`] for a pass run by [`Mlp::forward_hidden_after_layer0`]:
+    /// `dhidden` is the loss gradient with respect to the last hidden activation
+    /// (`batch × sizes[layers − 1]`); the output layer's gradient is the caller's.
+    ///
+    /// # Panics
+    /// Slices of the wrong length, or a network without hidden layer.
+    pub fn backward_hidden_to_layer0<'t>(
+        &self,
+        tape: &'t mut Tape,
+        dhidden: &[f32],
+        grads: Option<&mut [f32]>,
+    ) -> &'t [f32] {
+        assert!(
+            self.layers() >= 2,
+            "backward_hidden_to_layer0: no hidden layer"
+        );
+        let top = self.layers() - 1;
+        // With one hidden layer there is no layer between: the gradient is copied in place.
+        self.backward_from(tape, dhidden, grads, top, 1, None);
+        let n = tape.batch * self.sizes[1];
+        self.act_of(0)
+            .backprop(&tape.acts[1][..n], &mut tape.deltas[1][..n]);
+        &tape.deltas[1][..n]
+    }
+
+    /// The backward pass from the gradient `dout` of activation `top` (the output when `top` is
+    /// the number of layers) down to layer `stop`.
     fn backward_from(
         &self,
         tape: &mut Tape,
         dout: &[f32],
         mut grads: Option<&mut [f32]>,
+        top: usize,
         stop: usize,
         dinput: Option<(&mut [f32], core::ops::Range<usize>)>,
     ) {
         let batch = tape.batch;
-        let last = self.layers();
-        assert!(dout.len() == batch * self.output(), "backward: bad dout");
+        let last = top;
+        assert!(dout.len() == batch * self.sizes[top], "backward: bad dout");
         if let Some(g) = grads.as_deref() {
             assert!(g.len() == self.params.len(), "backward: bad grads");
         }

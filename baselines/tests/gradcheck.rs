@@ -234,3 +234,116 @@ fn parameter_loss_gradient_with_inverted_gradients_matches_finite_differences() 
         );
     }
 }
+
+/// The agent's multi-pass gradients (first layer shared by the copies, only `Q_a` of copy `a`
+/// computed) against the textbook multi-pass: the `K·B × (S + P)` stacked input through the
+/// plain [`Mlp`] forward and backward. Analytic against analytic, so no kink can hide a
+/// difference; they agree to `f32` rounding. Wide nets (past the 8-lane dot chunks).
+#[test]
+fn multipass_gradients_equal_the_stacked_textbook_computation() {
+    for hidden in [&[20][..], &[33, 9], &[64]] {
+        let (mut agent, batch) = tiny_agent(true, hidden);
+        agent.sync_targets();
+        let n = batch.len();
+        let (o, p, k) = (3usize, agent.param_dim(), agent.num_actions());
+        let w = o + p;
+        let ranges: Vec<_> = (0..k).map(|a| agent.param_range(a)).collect();
+        let stack = |x: &[f32]| -> Vec<f32> {
+            let mut v = vec![0.0; k * n * w];
+            for a in 0..k {
+                for b in 0..n {
+                    let row = &mut v[(a * n + b) * w..(a * n + b + 1) * w];
+                    row[..o].copy_from_slice(&batch.states[b * o..(b + 1) * o]);
+                    for j in ranges[a].clone() {
+                        row[o + j] = x[b * p + j];
+                    }
+                }
+            }
+            v
+        };
+        agent.losses(&batch);
+        let (q_grad, x_grad) = (agent.q_grad().to_vec(), agent.param_grad().to_vec());
+        let q = agent.q.clone();
+        let mut tape = q.tape(k * n);
+        // TD targets with the (synchronised) target networks = the online ones.
+        let mut x2 = vec![0.0; n * p];
+        agent.params_for(&batch.next_states, n, &mut x2);
+        let mut next = batch.clone();
+        next.states = batch.next_states.clone();
+        let stack2 = {
+            let mut v = vec![0.0; k * n * w];
+            for a in 0..k {
+                for b in 0..n {
+                    let row = &mut v[(a * n + b) * w..(a * n + b + 1) * w];
+                    row[..o].copy_from_slice(&batch.next_states[b * o..(b + 1) * o]);
+                    for j in ranges[a].clone() {
+                        row[o + j] = x2[b * p + j];
+                    }
+                }
+            }
+            v
+        };
+        let out2 = q.forward(&stack2, k * n, &mut tape).to_vec();
+        let y: Vec<f32> = (0..n)
+            .map(|b| {
+                let m = (0..k)
+                    .map(|a| out2[(a * n + b) * k + a])
+                    .fold(f32::NEG_INFINITY, f32::max);
+                batch.rewards[b] + (1.0 - batch.terminals[b]) * 0.95 * m
+            })
+            .collect();
+        let out = q.forward(&stack(&batch.params), k * n, &mut tape).to_vec();
+        let mut dq = vec![0.0; k * n * k];
+        for b in 0..n {
+            let a = usize::from(batch.actions[b]);
+            let i = (a * n + b) * k + a;
+            dq[i] = 2.0 * (out[i] - y[b]) / n as f32;
+        }
+        let mut g = vec![0.0; q.len()];
+        q.backward(&mut tape, &dq, Some(&mut g), None);
+        close_exact(&q_grad, &g, "multi-pass Q gradient");
+        // The parameter network's gradient.
+        let mut xs = vec![0.0; n * p];
+        agent.params_for(&batch.states, n, &mut xs);
+        q.forward(&stack(&xs), k * n, &mut tape);
+        let mut dq = vec![0.0; k * n * k];
+        for a in 0..k {
+            for b in 0..n {
+                dq[(a * n + b) * k + a] = 1.0 / n as f32;
+            }
+        }
+        let mut dxin = vec![0.0; k * n * w];
+        q.backward(&mut tape, &dq, None, Some(&mut dxin));
+        let xnet = agent.x.clone();
+        let mut c = vec![0.0; n * xnet.output()];
+        for a in 0..k {
+            for j in ranges[a].clone() {
+                for b in 0..n {
+                    let g = dxin[(a * n + b) * w + o + j];
+                    let v = xs[b * p + j];
+                    c[b * xnet.output() + j] = -(if g > 0.0 {
+                        g * (1.0 - v) / 2.0
+                    } else {
+                        g * (v + 1.0) / 2.0
+                    });
+                }
+            }
+        }
+        let mut xt = xnet.tape(n);
+        xnet.forward(&batch.states, n, &mut xt);
+        let mut gx = vec![0.0; xnet.len()];
+        xnet.backward(&mut xt, &c, Some(&mut gx), None);
+        close_exact(&x_grad, &gx, "multi-pass parameter gradient");
+    }
+}
+
+fn close_exact(a: &[f32], b: &[f32], what: &str) {
+    let scale = b.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+    assert!(scale > 1e-3, "{what}: all tiny");
+    for (i, (x, y)) in a.iter().zip(b).enumerate() {
+        assert!(
+            (x - y).abs() <= 1e-5 * scale + 1e-4 * y.abs(),
+            "{what}[{i}]: {x} vs {y} (scale {scale})"
+        );
+    }
+}
