@@ -71,6 +71,7 @@ impl Mat<'_> {
 /// # Panics
 /// If a slice is shorter than its shape (`a` needs `m·k` values, `b` `k·n`, `c` exactly `m·n`):
 /// a programmer error in this crate's layer code.
+#[allow(clippy::too_many_arguments)] // the BLAS signature: shapes, scalars, operands
 pub fn gemm(
     m: usize,
     k: usize,

@@ -8,6 +8,9 @@
 //! * the Q-network `Q(s, x)` takes the state and the parameters and gives one value per action.
 //!   With `multipass` the batch is stacked `K` times; copy `k` keeps only action `k`'s
 //!   parameters (the others 0) and only `Q_k` of copy `k` is read: one forward of `K·B` rows.
+//!   Here the copies share the state's part of the first layer, computed once, and only
+//!   `Q_k` of copy `k` is computed in the output layer (exact in real arithmetic,
+//!   checked against the stacked computation by the tests).
 //!
 //! One update per stored transition once `max(batch, learning_starts)` are stored:
 //! 1. target `y = r + γ(1 − terminal)·maxₐ Q′(s′, x′(s′))`; MSE of `Q(s, x_stored)` at the taken

@@ -2,6 +2,8 @@
 //! or two at once on two threads), it learns a small task a random policy fails, and the
 //! configuration's `init` is checked against the domain.
 
+// Index loops mirror the matrix formulas they check.
+#![allow(clippy::needless_range_loop)]
 use baselines::config::{InitMode, MpdqnConfig};
 use baselines::mpdqn::{AgentError, Mpdqn, streams};
 use baselines::replay::Batch;

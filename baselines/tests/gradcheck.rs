@@ -12,6 +12,8 @@
 //! Entries must agree within `2e−3·max(|a|, |n|) + 2e−4` (relative and absolute), and each
 //! check asserts that some gradient exceeds `1e−2`, so that it cannot pass vacuously.
 
+// Index loops mirror the matrix formulas they check.
+#![allow(clippy::needless_range_loop)]
 use baselines::config::{InitMode, MpdqnConfig};
 use baselines::mpdqn::Mpdqn;
 use baselines::nn::{Activation, Mlp};

@@ -43,7 +43,12 @@ impl Net {
             .broadcast_add(&self.b2)
     }
     fn vars(&self) -> Vec<Var> {
-        vec![self.w1.clone(), self.b1.clone(), self.w2.clone(), self.b2.clone()]
+        vec![
+            self.w1.clone(),
+            self.b1.clone(),
+            self.w2.clone(),
+            self.b2.clone(),
+        ]
     }
     fn soft_update(&self, src: &Net, tau: f64) -> Result<()> {
         for (t, s) in self.vars().iter().zip(src.vars()) {
@@ -117,11 +122,17 @@ impl Candle {
         let dev = Device::Cpu;
         let q = Net::new(S + P, K, &dev)?;
         let x = Net::new(S, P, &dev)?;
-        let adam = |lr| ParamsAdamW { lr, weight_decay: 0.0, ..Default::default() };
+        let adam = |lr| ParamsAdamW {
+            lr,
+            weight_decay: 0.0,
+            ..Default::default()
+        };
         let masks = [(0, 2), (2, 3), (3, 4)]
             .iter()
             .map(|&(a, b)| {
-                let v: Vec<f32> = (0..P).map(|j| if j >= a && j < b { 1.0 } else { 0.0 }).collect();
+                let v: Vec<f32> = (0..P)
+                    .map(|j| if j >= a && j < b { 1.0 } else { 0.0 })
+                    .collect();
                 Tensor::from_vec(v, (1, P), &dev)
             })
             .collect::<Result<_>>()?;
@@ -159,7 +170,13 @@ impl Candle {
         // parameter step through Q, inverted gradients
         let x = self.x.fwd(&self.s)?;
         let xd = Var::from_tensor(&x.detach())?;
-        let qsum = (pick(&self.q.fwd(&multipass(&self.s, xd.as_tensor(), &self.masks)?)?)?.sum_all()? / B as f64)?;
+        let qsum = (pick(
+            &self
+                .q
+                .fwd(&multipass(&self.s, xd.as_tensor(), &self.masks)?)?,
+        )?
+        .sum_all()?
+            / B as f64)?;
         let gq = qsum.backward()?;
         let delta = gq.get(&xd).expect("delta").clone();
         let up = ((&delta * (1.0 - &x.detach())?)? * 0.5)?;
@@ -174,6 +191,16 @@ impl Candle {
         let _ = &self.dev;
         Ok(())
     }
+}
+
+/// CPU time of the whole process so far (user + system, all threads), from
+/// `/proc/self/stat` (clock ticks of 10 ms).
+fn process_cpu() -> f64 {
+    let s = std::fs::read_to_string("/proc/self/stat").expect("/proc/self/stat");
+    let rest = &s[s.rfind(')').expect("stat") + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f[11].parse::<f64>().expect("utime") + f[12].parse::<f64>().expect("stime");
+    ticks / 100.0
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -196,7 +223,28 @@ fn time<F: FnMut()>(n: usize, mut f: F) -> f64 {
     )
 }
 
-/// (m, k, n, a transposed, b transposed) of every product in one update, as nn::Mlp issues them.
+/// The products of one update as pearl-baselines computes it now (the first layer shared by
+/// the K copies, only Q_a of copy a: the K·B-row products are gone; the rest are dot products).
+fn shapes_shared() -> Vec<(usize, usize, usize, bool, bool)> {
+    let x_fwd = [(B, S, H, false, true), (B, H, P, false, true)];
+    let q_base = (B, S, H, false, true);
+    let mut v = Vec::new();
+    v.extend(x_fwd);
+    v.push(q_base);
+    v.push(q_base);
+    v.push((H, B, S, true, false)); // W_s gradient
+    v.extend(x_fwd);
+    v.push(q_base);
+    v.extend([
+        (P, B, H, true, false),
+        (B, P, H, false, false),
+        (H, B, S, true, false),
+    ]);
+    v
+}
+
+/// (m, k, n, a transposed, b transposed) of every product in one update computed the textbook
+/// way (the stacked K·B × (S + P) multi-pass input), as `nn::Mlp` would issue them.
 fn shapes() -> Vec<(usize, usize, usize, bool, bool)> {
     let kb = K * B;
     let q_fwd = [(kb, S + P, H, false, true), (kb, H, K, false, true)];
@@ -205,21 +253,23 @@ fn shapes() -> Vec<(usize, usize, usize, bool, bool)> {
     v.extend(x_fwd); // target x'
     v.extend(q_fwd); // target Q'
     v.extend(q_fwd); // Q
-    v.extend([(K, kb, H, true, false), (kb, K, H, false, false), (H, kb, S + P, true, false)]); // Q backward
+    v.extend([
+        (K, kb, H, true, false),
+        (kb, K, H, false, false),
+        (H, kb, S + P, true, false),
+    ]); // Q backward
     v.extend(x_fwd); // x(s)
     v.extend(q_fwd); // Q(s, x(s))
     v.extend([(kb, K, H, false, false), (kb, H, S + P, false, false)]); // Q input gradient
-    v.extend([(P, B, H, true, false), (B, P, H, false, false), (H, B, S, true, false)]); // x backward
+    v.extend([
+        (P, B, H, true, false),
+        (B, P, H, false, false),
+        (H, B, S, true, false),
+    ]); // x backward
     v
 }
 
-fn main() -> Result<()> {
-    let mut c = Candle::new()?;
-    let n = 300;
-    let t = time(n, || c.update().expect("update"));
-    println!("candle 0.11 CPU, one MP-DQN update: median {:.3} ms over {n}", t * 1e3);
-
-    let sh = shapes();
+fn products(what: &str, sh: &[(usize, usize, usize, bool, bool)]) {
     let flops: usize = sh.iter().map(|&(m, k, n, _, _)| 2 * m * k * n).sum();
     let bufs: Vec<(Vec<f32>, Vec<f32>, Vec<f32>)> = sh
         .iter()
@@ -231,7 +281,22 @@ fn main() -> Result<()> {
             let (rsa, csa) = if at { (1, m as isize) } else { (k as isize, 1) };
             let (rsb, csb) = if bt { (1, k as isize) } else { (n as isize, 1) };
             unsafe {
-                matrixmultiply::sgemm(m, k, n, 1.0, a.as_ptr(), rsa, csa, b.as_ptr(), rsb, csb, 0.0, c.as_mut_ptr(), n as isize, 1);
+                matrixmultiply::sgemm(
+                    m,
+                    k,
+                    n,
+                    1.0,
+                    a.as_ptr(),
+                    rsa,
+                    csa,
+                    b.as_ptr(),
+                    rsb,
+                    csb,
+                    0.0,
+                    c.as_mut_ptr(),
+                    n as isize,
+                    1,
+                );
             }
         }
     });
@@ -241,12 +306,32 @@ fn main() -> Result<()> {
             let (rsa, csa) = if at { (1, m as isize) } else { (k as isize, 1) };
             let (rsb, csb) = if bt { (1, k as isize) } else { (n as isize, 1) };
             unsafe {
-                gemm::gemm(m, n, k, c.as_mut_ptr(), 1, n as isize, false, a.as_ptr(), csa, rsa, b.as_ptr(), csb, rsb, 0.0, 1.0, false, false, false, gemm::Parallelism::None);
+                gemm::gemm(
+                    m,
+                    n,
+                    k,
+                    c.as_mut_ptr(),
+                    1,
+                    n as isize,
+                    false,
+                    a.as_ptr(),
+                    csa,
+                    rsa,
+                    b.as_ptr(),
+                    csb,
+                    rsb,
+                    0.0,
+                    1.0,
+                    false,
+                    false,
+                    false,
+                    gemm::Parallelism::None,
+                );
             }
         }
     });
     println!(
-        "the {} products of one update ({:.1} MFLOP): matrixmultiply {:.3} ms ({:.1} GFLOPS), gemm {:.3} ms ({:.1} GFLOPS)",
+        "{what}: the {} products of one update ({:.1} MFLOP): matrixmultiply {:.3} ms ({:.1} GFLOPS), gemm {:.3} ms ({:.1} GFLOPS)",
         sh.len(),
         flops as f64 / 1e6,
         t_mm * 1e3,
@@ -254,18 +339,82 @@ fn main() -> Result<()> {
         t_g * 1e3,
         flops as f64 / t_g / 1e9
     );
+}
+
+fn main() -> Result<()> {
+    let mut c = Candle::new()?;
+    let n = 300;
+    let cpu0 = process_cpu();
+    let t = time(n, || c.update().expect("update"));
+    let cpu = (process_cpu() - cpu0) / (n + n / 10 + 1) as f64;
+    println!(
+        "candle 0.11 CPU, one MP-DQN update: median {:.3} ms wall over {n}, {:.3} ms of process CPU time each (all threads)",
+        t * 1e3,
+        cpu * 1e3
+    );
+
+    for (what, sh) in [
+        ("textbook stacked", shapes()),
+        ("shared first layer (this crate)", shapes_shared()),
+    ] {
+        products(what, &sh);
+    }
+    let sh = shapes();
     for &(m, k, n, at, bt) in &sh[2..4] {
-        let (a, b, mut cc) = (vec![0.5f32; m * k], vec![0.25f32; k * n], vec![0.0f32; m * n]);
+        let (a, b, mut cc) = (
+            vec![0.5f32; m * k],
+            vec![0.25f32; k * n],
+            vec![0.0f32; m * n],
+        );
         let (rsa, csa) = if at { (1, m as isize) } else { (k as isize, 1) };
         let (rsb, csb) = if bt { (1, k as isize) } else { (n as isize, 1) };
         let tm = time(5000, || unsafe {
-            matrixmultiply::sgemm(m, k, n, 1.0, a.as_ptr(), rsa, csa, b.as_ptr(), rsb, csb, 0.0, cc.as_mut_ptr(), n as isize, 1);
+            matrixmultiply::sgemm(
+                m,
+                k,
+                n,
+                1.0,
+                a.as_ptr(),
+                rsa,
+                csa,
+                b.as_ptr(),
+                rsb,
+                csb,
+                0.0,
+                cc.as_mut_ptr(),
+                n as isize,
+                1,
+            );
         });
         let tg = time(5000, || unsafe {
-            gemm::gemm(m, n, k, cc.as_mut_ptr(), 1, n as isize, false, a.as_ptr(), csa, rsa, b.as_ptr(), csb, rsb, 0.0, 1.0, false, false, false, gemm::Parallelism::None);
+            gemm::gemm(
+                m,
+                n,
+                k,
+                cc.as_mut_ptr(),
+                1,
+                n as isize,
+                false,
+                a.as_ptr(),
+                csa,
+                rsa,
+                b.as_ptr(),
+                csb,
+                rsb,
+                0.0,
+                1.0,
+                false,
+                false,
+                false,
+                gemm::Parallelism::None,
+            );
         });
         let f = (2 * m * k * n) as f64;
-        println!("  {m} x {k} x {n}: matrixmultiply {:.1} GFLOPS, gemm {:.1} GFLOPS", f / tm / 1e9, f / tg / 1e9);
+        println!(
+            "  {m} x {k} x {n}: matrixmultiply {:.1} GFLOPS, gemm {:.1} GFLOPS",
+            f / tm / 1e9,
+            f / tg / 1e9
+        );
     }
     Ok(())
 }
