@@ -147,6 +147,7 @@ fn take() -> Option<(AgentStorage<'static, V>, &'static mut [NodeId])> {
             classifiers: arena!(LinearClassifier, Z.classifiers, LinearClassifier::EMPTY),
             actions: arena!(AptNode, Z.actions, AptNode::EMPTY),
             q: arena!(V, Z.q, V::ZERO),
+            rff: arena!(RffClassifier, Z.rff, RffClassifier::EMPTY),
         },
         snapshot: arena!(V, Z.snapshot, V::ZERO),
         traces: arena!(TraceEntry<V>, Z.traces, TraceEntry::EMPTY),
@@ -168,7 +169,6 @@ fn take() -> Option<(AgentStorage<'static, V>, &'static mut [NodeId])> {
             steps: arena!(MergeStep, Z.flex_steps, MergeStep::EMPTY),
             svm: arena!(SvmScratch, Z.flex_svm, SvmScratch::EMPTY),
             features: arena!(f32, Z.flex_features, 0.0),
-            rff: arena!(RffClassifier, Z.rff, RffClassifier::EMPTY),
         },
     };
     Some((storage, arena!(NodeId, Z.nodes, NodeId::NONE)))
