@@ -199,6 +199,11 @@ observation after the reset.";
 /// `pearl train`.
 #[derive(Debug, Args, Clone)]
 pub struct TrainArgs {
+    /// The learner: `pearl`, or the `mpdqn` baseline (MP-DQN, its hyperparameters from
+    /// `pearl-host/presets/mpdqn/<domain>.toml` over the PEARL preset's protocol; `--set
+    /// mpdqn.KEY=VALUE` overrides them).
+    #[arg(long, value_enum, default_value_t = crate::config::Algo::Pearl)]
+    pub algo: crate::config::Algo,
     /// The domain.
     #[arg(long, value_enum, default_value_t = Domain::Office)]
     pub domain: Domain,

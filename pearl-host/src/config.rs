@@ -96,10 +96,50 @@ pub struct EnvOptions {
     pub nonfinite: NonFinite,
 }
 
+/// The learner a run trains (`pearl train --algo`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Algo {
+    /// PEARL (pearl-core's agent), the default.
+    #[default]
+    Pearl,
+    /// The MP-DQN baseline (pearl-baselines), its hyperparameters in the `[mpdqn]` table.
+    Mpdqn,
+}
+
+impl Algo {
+    /// The name in `config.toml` and on the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Algo::Pearl => "pearl",
+            Algo::Mpdqn => "mpdqn",
+        }
+    }
+
+    /// PEARL, the default (then `algo` is not written to `config.toml`, so that PEARL's run
+    /// directories read and fingerprint as before the key existed).
+    pub fn is_pearl(&self) -> bool {
+        *self == Algo::Pearl
+    }
+}
+
+impl fmt::Display for Algo {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// The keys an MP-DQN run shares with PEARL's protocol: the top-level key and its twin in the
+/// `[mpdqn]` table are always equal ([`Config::resolve`] sets both, [`Config::validate`] checks).
+pub const MPDQN_SHARED_KEYS: [&str; 3] = ["episodes", "horizon", "eval_episodes"];
+
 /// Everything one trial needs besides its seed. Written to `DIR/config.toml` by `pearl train`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Config {
+    /// The learner (absent, and `pearl`, in PEARL's run directories).
+    #[serde(default, skip_serializing_if = "Algo::is_pearl")]
+    pub algo: Algo,
     /// The domain.
     pub domain: Domain,
     /// Uniform or flexible refinement.
@@ -160,6 +200,12 @@ pub struct Config {
     pub compat: Compat,
     /// Environment options.
     pub env: EnvOptions,
+    /// `algo = "mpdqn"` only: MP-DQN's hyperparameters, pearl-baselines' own
+    /// [`baselines::config::MpdqnConfig`] (its `episodes`, `horizon` and `eval_episodes` equal
+    /// the top-level keys: the run follows PEARL's protocol; the PEARL keys such as `alpha` are
+    /// then unused).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mpdqn: Option<baselines::config::MpdqnConfig>,
 }
 
 /// Where a configuration value came from, for error messages.
@@ -424,6 +470,63 @@ fn set_key(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<(),
     Err("empty key".into())
 }
 
+impl Config {
+    /// The `algo` and `[mpdqn]` checks of [`Config::validate`].
+    fn validate_mpdqn(&self) -> Result<(), ConfigError> {
+        let mp = match (self.algo, &self.mpdqn) {
+            (Algo::Pearl, None) => return Ok(()),
+            (Algo::Pearl, Some(_)) => {
+                return Err(ConfigError::key(
+                    "mpdqn",
+                    "the [mpdqn] table is MP-DQN's; it needs algo = \"mpdqn\" (pearl train --algo mpdqn)",
+                ));
+            }
+            (Algo::Mpdqn, None) => {
+                return Err(ConfigError::key(
+                    "mpdqn",
+                    "algo = \"mpdqn\" needs the [mpdqn] table of MP-DQN's hyperparameters (pearl train --algo mpdqn writes it from its preset)",
+                ));
+            }
+            (Algo::Mpdqn, Some(mp)) => mp,
+        };
+        mp.validate().map_err(|e| match e {
+            baselines::config::ConfigError::Invalid { key, message } => {
+                ConfigError::key(&format!("mpdqn.{key}"), message)
+            }
+            baselines::config::ConfigError::Parse(m) => ConfigError::key("mpdqn", m),
+        })?;
+        for (key, top, twin) in [
+            ("episodes", u64::from(self.episodes), mp.episodes),
+            ("horizon", u64::from(self.horizon), u64::from(mp.horizon)),
+            (
+                "eval_episodes",
+                u64::from(self.eval_episodes),
+                mp.eval_episodes,
+            ),
+        ] {
+            if top != twin {
+                return Err(ConfigError::key(
+                    &format!("mpdqn.{key}"),
+                    format!(
+                        "must equal `{key}` ({top}), got {twin}: MP-DQN runs PEARL's protocol; \
+                         `--set {key}=N` sets both"
+                    ),
+                ));
+            }
+        }
+        let gym_goal =
+            self.domain == Domain::Soccer && self.env.soccer_variant == SoccerVariant::GymGoal;
+        if mp.init == baselines::config::InitMode::Authors && !gym_goal {
+            return Err(ConfigError::key(
+                "mpdqn.init",
+                "\"authors\" is the authors' hand-crafted passthrough for gym-goal only \
+                 (domain soccer with env.soccer_variant = \"gym-goal\"); use \"zero\" or \"random\"",
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// Levenshtein distance between two keys, for "did you mean" hints.
 fn edit_distance(a: &str, b: &str) -> usize {
     let b: Vec<char> = b.chars().collect();
@@ -501,6 +604,22 @@ impl Config {
                 origin: Some(o.origin.clone()),
                 message,
             })?;
+            // An MP-DQN run: a shared key and its `[mpdqn]` twin change together.
+            if table.contains_key("mpdqn") {
+                let bare = o.key.strip_prefix("mpdqn.").unwrap_or(&o.key);
+                if MPDQN_SHARED_KEYS.contains(&bare) {
+                    let twin = if bare == o.key {
+                        format!("mpdqn.{bare}")
+                    } else {
+                        bare.to_string()
+                    };
+                    set_key(&mut table, &twin, o.value.clone()).map_err(|message| ConfigError {
+                        key: Some(twin.clone()),
+                        origin: Some(o.origin.clone()),
+                        message,
+                    })?;
+                }
+            }
             // Deserialise after every override so that a type error names its key.
             Config::deserialize(table.clone()).map_err(|e| ConfigError {
                 key: Some(o.key.clone()),
@@ -529,9 +648,15 @@ impl Config {
     /// The configuration as a TOML document (every key), as `config.toml` holds it.
     pub fn to_toml(&self) -> String {
         let body = toml::to_string(self).unwrap_or_else(|e| format!("# not serialisable: {e}\n"));
+        let algo = if self.algo.is_pearl() {
+            ""
+        } else {
+            "# algo = \"mpdqn\": MP-DQN reads [mpdqn], the protocol (episodes, horizon, eval_every,\n\
+             # eval_episodes) and [env]; PEARL's learning keys are recorded but unused.\n"
+        };
         format!(
             "# The resolved configuration of this run, written by `pearl train`.\n\
-             # `pearl train --config config.toml` runs it again.\n\n{body}"
+             # `pearl train --config config.toml` runs it again.\n{algo}\n{body}"
         )
     }
 
@@ -740,6 +865,7 @@ impl Config {
                 ),
             ));
         }
+        self.validate_mpdqn()?;
         at_least("capacity.samples_per_state", c.samples_per_state, 2)?;
         if c.samples_per_state > MAX_SAMPLES_PER_STATE {
             let states = crate::learner::sample_states(c.state_nodes as usize) as u64;

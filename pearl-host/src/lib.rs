@@ -10,6 +10,10 @@
 //! - [`trial`]: one trial, `run_trial(cfg, trial, progress)`, and the configuration's
 //!   [`pearl_core::agent::StorageSizes`]; [`learner`]: the heap-owned arenas lent to the agent.
 //! - [`runner`]: trials in parallel (rayon), the progress bar, resume, shards.
+//! - [`mpdqn`]: `pearl train --algo mpdqn`, one trial of the MP-DQN baseline (pearl-baselines)
+//!   under PEARL's protocol (episode budget, greedy-evaluation schedule, seeds, files), run by
+//!   the same [`runner`]; its hyperparameters are the `[mpdqn]` table of [`config::Config`]
+//!   (pearl-baselines' `MpdqnConfig`), its presets `pearl-host/presets/mpdqn/<domain>.toml`.
 //! - [`device_learn`]: the host twin of the firmware's `learn` build (Office uniform with the
 //!   device's capacities, the device's lines and files).
 //!
@@ -48,6 +52,7 @@ pub mod export;
 pub mod learner;
 pub mod map;
 pub mod model;
+pub mod mpdqn;
 pub mod output;
 pub mod plot;
 pub mod presets;

@@ -427,6 +427,9 @@ pub fn mean_std(xs: &[f64]) -> Option<(f64, f64)> {
 /// `summary.json`: every finished trial and the statistics over trials.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
+    /// The learner (absent, and `pearl`, in PEARL's summaries).
+    #[serde(default, skip_serializing_if = "crate::config::Algo::is_pearl")]
+    pub algo: crate::config::Algo,
     /// The domain.
     pub domain: Domain,
     /// The variant.
@@ -481,6 +484,7 @@ impl Summary {
         let ret = stat(|t| t.final_return);
         let best = stat(|t| t.best_success);
         Summary {
+            algo: config.algo,
             domain: config.domain,
             variant: config.variant,
             n_trials: trials.len(),
@@ -507,7 +511,10 @@ impl Summary {
         format!(
             "{} {}: {} trial(s) [{}]\n  final greedy success {} ± {}{}\n  final greedy return  {} ± {}\n  abstract states {}, abstract actions {}, wall {} s per trial\n  git {}{}",
             self.domain,
-            self.variant,
+            match self.algo {
+                crate::config::Algo::Pearl => self.variant.to_string(),
+                crate::config::Algo::Mpdqn => "MP-DQN".into(),
+            },
             self.n_trials,
             list.join(" "),
             f(self.final_success_mean),

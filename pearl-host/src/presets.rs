@@ -210,3 +210,90 @@ pub fn find(family: Family, domain: Domain, variant: Variant) -> Option<&'static
         .iter()
         .find(|p| p.family == family && p.domain == domain && p.variant == variant)
 }
+
+/// One embedded MP-DQN preset, `pearl-host/presets/mpdqn/<domain>.toml`: the `[mpdqn]` table
+/// of pearl-baselines' [`baselines::config::MpdqnConfig`] without the keys it shares with
+/// PEARL's protocol ([`crate::config::MPDQN_SHARED_KEYS`]). An MP-DQN run's configuration is
+/// the domain's PEARL preset (the protocol: episodes, horizon, evaluation schedule, `[env]`)
+/// with `algo = "mpdqn"` and this table ([`MpdqnPreset::over`]).
+#[derive(Clone, Copy, Debug)]
+pub struct MpdqnPreset {
+    /// Its domain.
+    pub domain: Domain,
+    /// The TOML text.
+    pub text: &'static str,
+}
+
+/// Every embedded MP-DQN preset.
+pub const MPDQN_PRESETS: &[MpdqnPreset] = &[
+    MpdqnPreset {
+        domain: Domain::Office,
+        text: include_str!("../presets/mpdqn/office.toml"),
+    },
+    MpdqnPreset {
+        domain: Domain::Pinball,
+        text: include_str!("../presets/mpdqn/pinball.toml"),
+    },
+    MpdqnPreset {
+        domain: Domain::Transport,
+        text: include_str!("../presets/mpdqn/transport.toml"),
+    },
+    MpdqnPreset {
+        domain: Domain::Soccer,
+        text: include_str!("../presets/mpdqn/soccer.toml"),
+    },
+];
+
+/// The MP-DQN preset of `domain`.
+pub fn find_mpdqn(domain: Domain) -> Option<&'static MpdqnPreset> {
+    MPDQN_PRESETS.iter().find(|p| p.domain == domain)
+}
+
+impl MpdqnPreset {
+    /// `mpdqn/<domain>`, as in error messages.
+    pub fn name(&self) -> String {
+        format!("mpdqn/{}", self.domain)
+    }
+
+    /// The complete configuration text of an MP-DQN run on `base`, the domain's PEARL preset:
+    /// `base`'s keys, `algo = "mpdqn"`, and the `[mpdqn]` table of this preset with
+    /// `episodes`, `horizon` and `eval_episodes` copied from `base`.
+    ///
+    /// # Errors
+    /// Either text is not TOML; this preset has no `[mpdqn]` table, has other tables or keys
+    /// beside it, or sets a shared key itself.
+    pub fn over(&self, base: &Preset) -> Result<String, ConfigError> {
+        let err = |key: Option<&str>, message: String| ConfigError {
+            key: key.map(str::to_string),
+            origin: Some(Origin::Preset(self.name())),
+            message,
+        };
+        let mut table: toml::Table =
+            toml::from_str(base.text).map_err(|e| err(None, format!("{}: {e}", base.name())))?;
+        let mut own: toml::Table =
+            toml::from_str(self.text).map_err(|e| err(None, e.to_string()))?;
+        let Some(toml::Value::Table(mut mp)) = own.remove("mpdqn") else {
+            return Err(err(Some("mpdqn"), "the preset has no [mpdqn] table".into()));
+        };
+        if let Some(k) = own.keys().next() {
+            return Err(err(
+                Some(k),
+                "an MP-DQN preset holds the [mpdqn] table only".into(),
+            ));
+        }
+        for key in crate::config::MPDQN_SHARED_KEYS {
+            if mp.contains_key(key) {
+                return Err(err(
+                    Some(&format!("mpdqn.{key}")),
+                    format!("taken from PEARL's preset `{key}`; remove it here"),
+                ));
+            }
+            if let Some(v) = table.get(key) {
+                mp.insert(key.to_string(), v.clone());
+            }
+        }
+        table.insert("algo".into(), toml::Value::String("mpdqn".into()));
+        table.insert("mpdqn".into(), toml::Value::Table(mp));
+        toml::to_string(&table).map_err(|e| err(None, e.to_string()))
+    }
+}

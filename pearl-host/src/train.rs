@@ -4,8 +4,9 @@ use std::path::{Path, PathBuf};
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use crate::cli::TrainArgs;
-use crate::config::{Config, Origin, Override, Variant};
+use crate::config::{Algo, Config, Origin, Override, Variant};
 use crate::error::HostError;
+use crate::mpdqn;
 use crate::output;
 use crate::plot;
 use crate::presets;
@@ -54,7 +55,41 @@ pub fn resolve_config(args: &TrainArgs) -> Result<Config, HostError> {
     for s in &args.set {
         overrides.push(Override::from_set(s)?);
     }
-    let cfg = preset.resolve(&overrides)?;
+    // The learner is --algo's: an `algo` key (a run's config.toml given to --config) must agree.
+    let mut kept = Vec::with_capacity(overrides.len());
+    for o in overrides {
+        if o.key == "algo" {
+            if o.value.as_str() != Some(args.algo.as_str()) {
+                return Err(HostError::Usage(format!(
+                    "{}: key `algo` is {}, but the run trains {} (--algo {}); pass --algo instead",
+                    o.origin, o.value, args.algo, args.algo
+                )));
+            }
+            continue;
+        }
+        if args.algo == Algo::Pearl && (o.key == "mpdqn" || o.key.starts_with("mpdqn.")) {
+            return Err(HostError::Usage(format!(
+                "{}: key `{}` is MP-DQN's; pass --algo mpdqn",
+                o.origin, o.key
+            )));
+        }
+        kept.push(o);
+    }
+    let overrides = kept;
+    let cfg = match args.algo {
+        Algo::Pearl => preset.resolve(&overrides)?,
+        Algo::Mpdqn => {
+            let mp = presets::find_mpdqn(args.domain).ok_or_else(|| {
+                HostError::Usage(format!("there is no MP-DQN preset for {}", args.domain))
+            })?;
+            let text = mp.over(preset)?;
+            Config::resolve(
+                &text,
+                Origin::Preset(format!("{} + {}", preset.name(), mp.name())),
+                &overrides,
+            )?
+        }
+    };
     // The domain and variant chosen on the command line stay those of the run.
     for (key, differs) in [
         ("domain", cfg.domain != args.domain),
@@ -85,6 +120,9 @@ pub fn config_sources(args: &TrainArgs) -> String {
         Some(p) => format!("preset {}", p.name()),
         None => format!("{} preset", args.preset),
     }];
+    if args.algo == Algo::Mpdqn {
+        parts.push(format!("preset mpdqn/{}", args.domain));
+    }
     if let Some(path) = &args.config {
         parts.push(format!("--config {}", path.display()));
     }
@@ -98,12 +136,17 @@ pub fn config_sources(args: &TrainArgs) -> String {
     parts.join(" + ")
 }
 
-/// The default run directory, `runs/<domain>__<variant>__<unix_time>`.
+/// The default run directory, `runs/<domain>__<variant>__<unix_time>` (MP-DQN:
+/// `runs/<domain>__mpdqn__<unix_time>`).
 pub fn default_out(cfg: &Config) -> PathBuf {
     let t = SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map_or(0, |d| d.as_secs());
-    Path::new("runs").join(format!("{}__{}__{t}", cfg.domain, cfg.variant))
+    let kind = match cfg.algo {
+        Algo::Pearl => cfg.variant.to_string(),
+        Algo::Mpdqn => cfg.algo.to_string(),
+    };
+    Path::new("runs").join(format!("{}__{kind}__{t}", cfg.domain))
 }
 
 /// Run `pearl train`.
@@ -137,17 +180,23 @@ pub fn run(args: &TrainArgs) -> Result<RunReport, HostError> {
         command: output::command_line(),
         progress: !args.quiet,
     };
+    let learner = match cfg.algo {
+        Algo::Pearl => cfg.variant.to_string(),
+        Algo::Mpdqn => "MP-DQN".to_string(),
+    };
     eprintln!(
-        "pearl train: {} {} ({}), trials {}..{}, {} episodes each, {threads} thread(s), into {}",
+        "pearl train: {} {learner} ({}), trials {}..{}, {} episodes each, {threads} thread(s), into {}",
         cfg.domain,
-        cfg.variant,
         config_sources(args),
         args.first_trial,
         args.first_trial.saturating_add(args.trials),
         cfg.episodes,
         out.display()
     );
-    let report = runner::run(&cfg, &plan, trial::run_trial)?;
+    let report = match cfg.algo {
+        Algo::Pearl => runner::run(&cfg, &plan, trial::run_trial)?,
+        Algo::Mpdqn => runner::run(&cfg, &plan, mpdqn::run_mpdqn_trial)?,
+    };
     if !report.skipped.is_empty() {
         eprintln!(
             "kept {} finished trial(s) from the earlier run",

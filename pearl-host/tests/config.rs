@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use clap::Parser;
 use pearl_host::cli::{Cli, Command};
 use pearl_host::config::{Config, Domain, Kernel, Origin, Override, Variant};
-use pearl_host::presets::{self, Family, PRESETS};
+use pearl_host::presets::{self, Family, MPDQN_PRESETS, PRESETS};
 
 fn preset(family: Family, domain: Domain, variant: Variant) -> Config {
     let p = presets::find(family, domain, variant).expect("preset exists");
@@ -47,10 +47,27 @@ fn every_preset_parses_and_validates() {
 fn every_preset_file_is_embedded() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets");
     let mut files: Vec<PathBuf> = Vec::new();
+    let mut mpdqn: Vec<PathBuf> = Vec::new();
     for family in std::fs::read_dir(&root).expect("pearl-host/presets/") {
-        for f in std::fs::read_dir(family.expect("entry").path()).expect("family dir") {
-            files.push(f.expect("entry").path());
+        let family = family.expect("entry").path();
+        // `presets/mpdqn/` holds MP-DQN's `[mpdqn]` tables, not PEARL configurations.
+        let into = if family.ends_with("mpdqn") {
+            &mut mpdqn
+        } else {
+            &mut files
+        };
+        for f in std::fs::read_dir(&family).expect("family dir") {
+            into.push(f.expect("entry").path());
         }
+    }
+    assert_eq!(mpdqn.len(), MPDQN_PRESETS.len());
+    for f in mpdqn {
+        let text = std::fs::read_to_string(&f).expect("read preset");
+        assert!(
+            MPDQN_PRESETS.iter().any(|p| p.text == text),
+            "{} is not embedded (or differs from the embedded text)",
+            f.display()
+        );
     }
     assert_eq!(files.len(), PRESETS.len());
     for f in files {
@@ -359,4 +376,75 @@ fn nonfinite_is_an_env_key_written_only_when_not_the_default() {
     assert_eq!(back, clamp);
     let e = set(&["env.nonfinite=ignore"]).expect_err("unknown mode");
     assert_eq!(e.key.as_deref(), Some("env.nonfinite"), "{e}");
+}
+
+#[test]
+fn every_mpdqn_preset_runs_pearls_protocol() {
+    use pearl_host::config::Algo;
+    for family in Family::ALL {
+        for mp in MPDQN_PRESETS {
+            for variant in [Variant::Uniform, Variant::Flexible] {
+                let Some(base) = pearl_host::presets::find(family, mp.domain, variant) else {
+                    continue;
+                };
+                let text = mp
+                    .over(base)
+                    .unwrap_or_else(|e| panic!("{}: {e}", mp.name()));
+                let cfg = Config::from_toml_str(&text, Origin::Preset(mp.name()))
+                    .unwrap_or_else(|e| panic!("{} over {}: {e}", mp.name(), base.name()));
+                let pearl = preset(family, mp.domain, variant);
+                let m = cfg.mpdqn.as_ref().expect("[mpdqn]");
+                assert_eq!(cfg.algo, Algo::Mpdqn);
+                // PEARL's budget and schedule, in both places.
+                assert_eq!(
+                    (cfg.episodes, cfg.horizon, cfg.eval_every, cfg.eval_episodes),
+                    (
+                        pearl.episodes,
+                        pearl.horizon,
+                        pearl.eval_every,
+                        pearl.eval_episodes
+                    )
+                );
+                assert_eq!(
+                    (m.episodes, m.horizon, m.eval_episodes),
+                    (
+                        u64::from(pearl.episodes),
+                        pearl.horizon,
+                        u64::from(pearl.eval_episodes)
+                    )
+                );
+                assert_eq!(cfg.env, pearl.env);
+                // The paper's protocol: no hand-crafted passthrough.
+                assert_ne!(m.init, baselines::config::InitMode::Authors);
+                // The rest is the authors' Goal defaults but for the reward scale.
+                let goal = baselines::config::MpdqnConfig {
+                    episodes: m.episodes,
+                    eval_episodes: m.eval_episodes,
+                    horizon: m.horizon,
+                    reward_scale: m.reward_scale,
+                    init: m.init,
+                    ..baselines::config::MpdqnConfig::goal()
+                };
+                assert_eq!(m, &goal, "{}", mp.name());
+                // And PEARL's own configurations are written as before: no `algo`, no table.
+                let toml = pearl.to_toml();
+                assert!(!toml.contains("algo") && !toml.contains("[mpdqn]"));
+                assert!(cfg.to_toml().contains("[mpdqn]"));
+            }
+        }
+    }
+    // The goal reward scaled to 1.
+    let scale = |d: Domain| {
+        let mp = pearl_host::presets::find_mpdqn(d).expect("preset");
+        let base = pearl_host::presets::find(Family::Reference, d, Variant::Uniform).unwrap();
+        Config::from_toml_str(&mp.over(base).unwrap(), Origin::Preset(mp.name()))
+            .unwrap()
+            .mpdqn
+            .unwrap()
+            .reward_scale
+    };
+    assert_eq!(scale(Domain::Office), 1.0 / 1000.0);
+    assert_eq!(scale(Domain::Transport), 1.0 / 10_000.0);
+    assert_eq!(scale(Domain::Pinball), 1.0 / 10_000.0);
+    assert_eq!(scale(Domain::Soccer), 1.0 / 200.0);
 }

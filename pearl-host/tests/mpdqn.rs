@@ -1,0 +1,332 @@
+//! `pearl train --algo mpdqn` with tiny budgets: the files of a PEARL run, determinism across
+//! thread counts, resume, and bad keys.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// Small networks and an early first update, so that a few episodes exercise learning.
+const SMALL: [&str; 8] = [
+    "--set",
+    "mpdqn.hidden=[16]",
+    "--set",
+    "mpdqn.batch_size=8",
+    "--set",
+    "mpdqn.learning_starts=8",
+    "--set",
+    "eval_episodes=3",
+];
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("mpdqn-{name}"));
+    let _ = fs::remove_dir_all(&dir);
+    fs::create_dir_all(&dir).expect("scratch dir");
+    dir
+}
+
+fn pearl(args: &[&str], cwd: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pearl"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("run pearl")
+}
+
+fn ok(o: &Output) {
+    assert!(
+        o.status.success(),
+        "pearl failed: {}\nstdout:\n{}\nstderr:\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+fn failed(o: &Output) -> String {
+    assert!(!o.status.success(), "pearl should have failed");
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// `pearl train --algo mpdqn` on `domain` into `out` with the small budget and `extra` flags.
+fn train(cwd: &Path, out: &Path, domain: &str, extra: &[&str]) -> Output {
+    let out = out.to_str().expect("utf-8 path");
+    let mut args = vec![
+        "train",
+        "--algo",
+        "mpdqn",
+        "--domain",
+        domain,
+        "--out",
+        out,
+        "--no-plot",
+        "-q",
+    ];
+    args.extend_from_slice(&SMALL);
+    args.extend_from_slice(extra);
+    pearl(&args, cwd)
+}
+
+fn read(p: &Path) -> String {
+    fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+#[test]
+fn mpdqn_writes_the_files_of_a_pearl_run() {
+    let dir = scratch("files");
+    let out = dir.join("run");
+    let o = train(
+        &dir,
+        &out,
+        "soccer",
+        &[
+            "--trials",
+            "2",
+            "--threads",
+            "2",
+            "--episodes",
+            "30",
+            "--set",
+            "eval_every=10",
+        ],
+    );
+    ok(&o);
+    for f in ["config.toml", "summary.json"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let config = read(&out.join("config.toml"));
+    assert!(config.contains("algo = \"mpdqn\""), "{config}");
+    assert!(config.contains("[mpdqn]"), "{config}");
+    // --episodes sets the [mpdqn] twin as well: one budget.
+    let cfg = pearl_host::config::Config::from_toml_str(
+        &config,
+        pearl_host::config::Origin::Preset("test".into()),
+    )
+    .expect("config.toml reads back");
+    let mp = cfg.mpdqn.as_ref().expect("[mpdqn]");
+    assert_eq!((cfg.episodes, mp.episodes), (30, 30));
+    assert_eq!((cfg.eval_episodes, mp.eval_episodes), (3, 3));
+    assert_eq!(mp.hidden, vec![16]);
+    assert_eq!(mp.init, baselines::config::InitMode::Zero);
+    for k in 0..2 {
+        let t = out.join(format!("trial_{k}"));
+        for f in ["episodes.csv", "eval.csv", "done.json"] {
+            assert!(t.join(f).is_file(), "trial {k}: {f} missing");
+        }
+        let episodes = read(&t.join("episodes.csv"));
+        let lines: Vec<&str> = episodes.lines().collect();
+        assert_eq!(
+            lines[0],
+            "episode,return,success,steps,abstract_states,abstract_actions,epsilon"
+        );
+        assert_eq!(lines.len(), 31, "30 episodes and the header");
+        for (i, l) in lines[1..].iter().enumerate() {
+            let f: Vec<&str> = l.split(',').collect();
+            assert_eq!(f[0], (i + 1).to_string());
+            assert_eq!((f[4], f[5]), ("0", "0"), "no abstraction: {l}");
+        }
+        // ε starts at 1 and falls linearly over the authors' 1000 episodes.
+        assert_eq!(lines[1].rsplit(',').next(), Some("1"));
+        let e2: f64 = lines[2].rsplit(',').next().unwrap().parse().unwrap();
+        assert!((e2 - (1.0 - 0.99 / 1000.0)).abs() < 1e-12, "{e2}");
+        // PEARL's evaluation schedule: after episodes 10, 20 and 30.
+        let eval = read(&t.join("eval.csv"));
+        let at: Vec<&str> = eval
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').next().unwrap())
+            .collect();
+        assert_eq!(at, ["10", "20", "30"], "{eval}");
+        let done: serde_json::Value = serde_json::from_str(&read(&t.join("done.json"))).unwrap();
+        assert_eq!(done["trial"], k);
+        assert_eq!(done["episodes"], 30);
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&read(&out.join("summary.json"))).unwrap();
+    assert_eq!(summary["n_trials"], 2);
+    assert_eq!(summary["algo"], "mpdqn");
+}
+
+#[test]
+fn mpdqn_is_bit_identical_on_one_and_two_threads() {
+    let dir = scratch("threads");
+    let flags = [
+        "--trials",
+        "3",
+        "--episodes",
+        "12",
+        "--set",
+        "horizon=40",
+        "--set",
+        "eval_every=6",
+    ];
+    let mut runs = Vec::new();
+    for threads in ["1", "2"] {
+        let out = dir.join(format!("t{threads}"));
+        let mut args = flags.to_vec();
+        args.extend(["--threads", threads]);
+        ok(&train(&dir, &out, "office", &args));
+        runs.push(out);
+    }
+    let mut first = Vec::new();
+    for k in 0..3 {
+        for f in ["episodes.csv", "eval.csv"] {
+            let a = fs::read(runs[0].join(format!("trial_{k}/{f}"))).unwrap();
+            let b = fs::read(runs[1].join(format!("trial_{k}/{f}"))).unwrap();
+            assert_eq!(a, b, "trial {k} {f} differs between 1 and 2 threads");
+        }
+        first.push(read(&runs[0].join(format!("trial_{k}/episodes.csv"))));
+    }
+    // The horizon reached the agent: no episode is longer.
+    for l in first[0].lines().skip(1) {
+        let steps: u32 = l.split(',').nth(3).unwrap().parse().unwrap();
+        assert!((1..=40).contains(&steps), "{l}");
+    }
+    // Seeds differ: so do the trials.
+    assert_ne!(first[0], first[1]);
+    assert_ne!(first[1], first[2]);
+}
+
+#[test]
+fn mpdqn_resume_keeps_finished_trials_and_refuses_another_algo() {
+    let dir = scratch("resume");
+    let out = dir.join("run");
+    let flags = [
+        "--trials",
+        "2",
+        "--threads",
+        "1",
+        "--episodes",
+        "8",
+        "--set",
+        "horizon=30",
+        "--set",
+        "eval_every=4",
+    ];
+    ok(&train(&dir, &out, "office", &flags));
+    let done0 = fs::read(out.join("trial_0/done.json")).unwrap();
+    let episodes1 = fs::read(out.join("trial_1/episodes.csv")).unwrap();
+    // Trial 1 is unfinished (killed before its done.json).
+    fs::remove_file(out.join("trial_1/done.json")).unwrap();
+    fs::write(out.join("trial_1/episodes.csv"), b"partial").unwrap();
+    let mut again = flags.to_vec();
+    again.push("--resume");
+    let o = train(&dir, &out, "office", &again);
+    ok(&o);
+    // Trial 0 kept as it was (its done.json holds its wall time: a rerun would change it).
+    assert_eq!(fs::read(out.join("trial_0/done.json")).unwrap(), done0);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("kept 1 finished trial"));
+    // Trial 1 rerun from scratch: the same episodes.
+    assert_eq!(
+        fs::read(out.join("trial_1/episodes.csv")).unwrap(),
+        episodes1
+    );
+    assert!(out.join("trial_1/done.json").is_file());
+
+    // PEARL in an MP-DQN run directory: refused, naming `algo`.
+    let o = pearl(
+        &[
+            "train",
+            "--domain",
+            "office",
+            "--out",
+            out.to_str().unwrap(),
+            "--trials",
+            "2",
+            "--episodes",
+            "8",
+            "--set",
+            "horizon=30",
+            "--set",
+            "eval_every=4",
+            "--set",
+            "eval_episodes=3",
+            "--resume",
+            "--no-plot",
+            "-q",
+        ],
+        &dir,
+    );
+    let e = failed(&o);
+    assert!(
+        e.contains("algo") && e.contains("another configuration"),
+        "{e}"
+    );
+    // MP-DQN with another hyperparameter: refused, naming it.
+    let mut other = again.clone();
+    other.extend(["--set", "mpdqn.gamma=0.9"]);
+    let e = failed(&train(&dir, &out, "office", &other));
+    assert!(e.contains("mpdqn.gamma"), "{e}");
+    // Neither touched the kept trials.
+    assert_eq!(fs::read(out.join("trial_0/done.json")).unwrap(), done0);
+}
+
+#[test]
+fn mpdqn_bad_keys_and_values_are_named() {
+    let dir = scratch("keys");
+    let out = dir.join("run");
+    let e = failed(&train(&dir, &out, "office", &["--set", "mpdqn.gama=0.9"]));
+    assert!(e.contains("mpdqn.gama") && e.contains("mpdqn.gamma"), "{e}");
+    let e = failed(&train(&dir, &out, "office", &["--set", "mpdqn.gamma=1.5"]));
+    assert!(e.contains("mpdqn.gamma") && e.contains("1.5"), "{e}");
+    let e = failed(&train(
+        &dir,
+        &out,
+        "office",
+        &["--set", "mpdqn.init=kaiming"],
+    ));
+    assert!(e.contains("mpdqn.init") && e.contains("kaiming"), "{e}");
+    // The hand-crafted passthrough is gym-goal's only.
+    let e = failed(&train(
+        &dir,
+        &out,
+        "office",
+        &["--set", "mpdqn.init=authors"],
+    ));
+    assert!(e.contains("mpdqn.init") && e.contains("gym-goal"), "{e}");
+    // An MP-DQN key without --algo mpdqn.
+    let o = pearl(
+        &[
+            "train",
+            "--out",
+            out.to_str().unwrap(),
+            "--set",
+            "mpdqn.gamma=0.9",
+        ],
+        &dir,
+    );
+    let e = failed(&o);
+    assert!(
+        e.contains("mpdqn.gamma") && e.contains("--algo mpdqn"),
+        "{e}"
+    );
+    // Nothing was run.
+    assert!(!out.join("trial_0").exists());
+}
+
+#[test]
+fn mpdqn_runs_gym_goal_with_the_authors_passthrough() {
+    let dir = scratch("gym-goal");
+    let out = dir.join("run");
+    let o = train(
+        &dir,
+        &out,
+        "soccer",
+        &[
+            "--trials",
+            "1",
+            "--episodes",
+            "4",
+            "--set",
+            "eval_every=2",
+            "--set",
+            "env.soccer_variant=gym-goal",
+            "--set",
+            "mpdqn.init=authors",
+            "--set",
+            "mpdqn.reward_scale=0.02",
+        ],
+    );
+    ok(&o);
+    let eval = read(&out.join("trial_0/eval.csv"));
+    assert_eq!(eval.lines().count(), 3, "{eval}");
+}
