@@ -330,3 +330,66 @@ fn mpdqn_runs_gym_goal_with_the_authors_passthrough() {
     let eval = read(&out.join("trial_0/eval.csv"));
     assert_eq!(eval.lines().count(), 3, "{eval}");
 }
+
+/// The host's MP-DQN trial on gym-goal is pearl-baselines' own loop (the authors' setting of
+/// `examples/goal_mpdqn.rs`) episode for episode: the evaluations in between change nothing.
+#[test]
+fn the_host_trial_is_the_baselines_loop() {
+    use baselines::mpdqn::{Mpdqn, streams};
+    use baselines::train::Runner;
+    use pearl_host::config::{Config, Origin, Override};
+    use pearl_host::presets::{self, Family};
+
+    let base = presets::find(
+        Family::Reference,
+        pearl_host::config::Domain::Soccer,
+        pearl_host::config::Variant::Uniform,
+    )
+    .unwrap();
+    let mp = presets::find_mpdqn(pearl_host::config::Domain::Soccer).unwrap();
+    let sets = [
+        "episodes=40",
+        "eval_every=10",
+        "eval_episodes=4",
+        "env.soccer_variant=gym-goal",
+        "mpdqn.init=authors",
+        "mpdqn.reward_scale=0.02",
+        "mpdqn.hidden=[32]",
+        "mpdqn.batch_size=16",
+        "mpdqn.learning_starts=16",
+    ];
+    let overrides: Vec<Override> = sets
+        .iter()
+        .map(|s| Override::from_set(s).unwrap())
+        .collect();
+    let cfg = Config::resolve(
+        &mp.over(base).unwrap(),
+        Origin::Preset("test".into()),
+        &overrides,
+    )
+    .unwrap();
+    let trial = 3;
+    let host = pearl_host::mpdqn::run_mpdqn_trial(&cfg, trial, &mut |_| {}).unwrap();
+    assert_eq!(host.evals.len(), 4);
+
+    let m = cfg.mpdqn.clone().unwrap();
+    let mut env = baselines::wrap::gym_goal();
+    let mut agent = Mpdqn::new(&m, env.obs_dim(), env.param_sizes(), true, trial).unwrap();
+    let mut runner = Runner::new(env.obs_dim(), agent.param_dim());
+    let mut rng = pearl_core::rng::Pcg32::from_seed_stream(trial, streams::ENV);
+    let mut long = 0;
+    for (i, rec) in host.episodes.iter().enumerate() {
+        let ep = runner.train_episode(&mut agent, &mut env, &mut rng);
+        assert_eq!(
+            (rec.ret, rec.success, rec.steps),
+            (ep.ret, ep.success, ep.steps),
+            "episode {}",
+            i + 1
+        );
+        long += u32::from(ep.steps > 1);
+    }
+    assert_eq!(host.episodes.len(), 40);
+    // Episodes of several steps, and updates ran: the comparison is not vacuous.
+    assert!(long > 0);
+    assert!(agent.updates() > 0);
+}
