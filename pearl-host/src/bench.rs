@@ -6,6 +6,11 @@
 //! training episode, an evaluation, a refinement). The report gives the median over repeats of
 //! each part; the same seed is used every time, so the work is identical and only the machine's
 //! noise varies.
+//!
+//! `--algo mpdqn` times an MP-DQN trial ([`crate::mpdqn`]) the same way (training episodes and
+//! greedy evaluations; no refinement) and adds the cost of one decision: the training
+//! episodes' time over their decisions (an action choice, the environment's step, the store
+//! and the update that follows).
 
 use std::time::Instant;
 
@@ -13,6 +18,7 @@ use pearl_core::agent::Event;
 use serde::Serialize;
 
 use crate::cli::BenchArgs;
+use crate::config::{Algo, Config, Origin};
 use crate::error::HostError;
 use crate::output::write_atomic;
 use crate::presets;
@@ -36,6 +42,8 @@ pub struct BenchTimes {
 pub struct BenchReport {
     /// Domain name.
     pub domain: String,
+    /// The learner.
+    pub algo: String,
     /// Variant name.
     pub variant: String,
     /// Preset family.
@@ -54,6 +62,10 @@ pub struct BenchReport {
     pub repeats: Vec<BenchTimes>,
     /// The per-part medians over repeats.
     pub median: BenchTimes,
+    /// `--algo mpdqn`: the median over repeats of the training time per decision, in
+    /// milliseconds (an action choice, the step, the store and the update).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub decision_ms: Option<f64>,
 }
 
 fn median(mut xs: Vec<f64>) -> f64 {
@@ -91,11 +103,26 @@ pub fn run(args: &BenchArgs) -> Result<BenchReport, HostError> {
             variant.name()
         ))
     })?;
-    let mut cfg = preset.resolve(&[]).map_err(HostError::Config)?;
+    let mut cfg = match args.algo {
+        Algo::Pearl => preset.resolve(&[]).map_err(HostError::Config)?,
+        Algo::Mpdqn => {
+            let mp = presets::find_mpdqn(args.domain).ok_or_else(|| {
+                HostError::Usage(format!("no MP-DQN preset for {}", args.domain.name()))
+            })?;
+            let text = mp.over(preset).map_err(HostError::Config)?;
+            Config::resolve(&text, Origin::Preset(mp.name()), &[]).map_err(HostError::Config)?
+        }
+    };
     if let Some(e) = args.episodes {
         cfg.episodes = e;
+        if let Some(mp) = &mut cfg.mpdqn {
+            mp.episodes = u64::from(e);
+        }
     }
     cfg.validate().map_err(HostError::Config)?;
+    if args.algo == Algo::Mpdqn {
+        return finish(args, &cfg, mpdqn_repeats(args, &cfg)?);
+    }
     let mut repeats = Vec::new();
     let mut train_steps = 0u64;
     let mut sizes = (0, 0);
@@ -145,10 +172,92 @@ pub fn run(args: &BenchArgs) -> Result<BenchReport, HostError> {
         train_steps = times.1;
         sizes = times.2;
     }
+    finish(
+        args,
+        &cfg,
+        Repeats {
+            times: repeats,
+            train_steps,
+            sizes,
+        },
+    )
+}
+
+/// What the repeats measured.
+struct Repeats {
+    times: Vec<BenchTimes>,
+    train_steps: u64,
+    sizes: (usize, usize),
+}
+
+/// Times `args.repeats` MP-DQN trials of `cfg`.
+fn mpdqn_repeats(args: &BenchArgs, cfg: &Config) -> Result<Repeats, HostError> {
+    let mut times = Vec::new();
+    let mut train_steps = 0u64;
+    for r in 0..args.repeats {
+        let mut t = BenchTimes {
+            total_s: 0.0,
+            act_learn_s: 0.0,
+            eval_s: 0.0,
+            refine_s: 0.0,
+        };
+        let mut steps = 0u64;
+        let start = Instant::now();
+        let mut last = start;
+        crate::mpdqn::run_mpdqn_trial(cfg, args.seed, &mut |p| {
+            let now = Instant::now();
+            let dt = now.duration_since(last).as_secs_f64();
+            last = now;
+            match p {
+                crate::trial::Progress::Episode(e) => {
+                    t.act_learn_s += dt;
+                    steps += u64::from(e.steps);
+                }
+                crate::trial::Progress::Eval(_) => t.eval_s += dt,
+            }
+        })
+        .map_err(|e| HostError::Usage(e.to_string()))?;
+        t.total_s = start.elapsed().as_secs_f64();
+        if !args.quiet {
+            eprintln!(
+                "repeat {}: total {:.3} s (act+learn {:.3}, eval {:.3}), {:.3} ms per decision",
+                r + 1,
+                t.total_s,
+                t.act_learn_s,
+                t.eval_s,
+                1e3 * t.act_learn_s / steps.max(1) as f64
+            );
+        }
+        times.push(t);
+        train_steps = steps;
+    }
+    Ok(Repeats {
+        times,
+        train_steps,
+        sizes: (0, 0),
+    })
+}
+
+/// The report of `measured`: printed, and written to `--out`.
+fn finish(args: &BenchArgs, cfg: &Config, measured: Repeats) -> Result<BenchReport, HostError> {
+    let Repeats {
+        times: repeats,
+        train_steps,
+        sizes,
+    } = measured;
     let pick = |f: fn(&BenchTimes) -> f64| median(repeats.iter().map(f).collect());
+    let decision_ms = (cfg.algo == Algo::Mpdqn).then(|| {
+        median(
+            repeats
+                .iter()
+                .map(|t| 1e3 * t.act_learn_s / train_steps.max(1) as f64)
+                .collect(),
+        )
+    });
     let report = BenchReport {
         domain: args.domain.name().to_string(),
-        variant: variant.name().to_string(),
+        algo: cfg.algo.to_string(),
+        variant: args.variant.name().to_string(),
         preset: args.preset.as_str().to_string(),
         episodes: cfg.episodes,
         seed: args.seed,
@@ -162,12 +271,17 @@ pub fn run(args: &BenchArgs) -> Result<BenchReport, HostError> {
             refine_s: pick(|t| t.refine_s),
         },
         repeats,
+        decision_ms,
     };
     let m = &report.median;
     println!(
         "{} {} ({} preset), trial {}, {} episodes, {} training steps, {} states / {} actions at the end",
         report.domain,
-        report.variant,
+        if cfg.algo == Algo::Mpdqn {
+            "MP-DQN"
+        } else {
+            report.variant.as_str()
+        },
         report.preset,
         report.seed,
         report.episodes,
@@ -184,6 +298,11 @@ pub fn run(args: &BenchArgs) -> Result<BenchReport, HostError> {
         m.refine_s,
         f64::from(report.episodes) / m.total_s.max(1e-12)
     );
+    if let Some(ms) = report.decision_ms {
+        println!(
+            "MP-DQN: median {ms:.3} ms per decision (action choice, step, store and update; wall time)"
+        );
+    }
     if let Some(out) = &args.out {
         let json = serde_json::to_string_pretty(&report)
             .map_err(|e| HostError::Usage(format!("bench report: {e}")))?;

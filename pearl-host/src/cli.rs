@@ -116,6 +116,10 @@ pub struct RolloutArgs {
 /// `pearl bench`.
 #[derive(Debug, Args, Clone)]
 pub struct BenchArgs {
+    /// The learner: `pearl`, or the `mpdqn` baseline (then the report adds the median cost of
+    /// one decision, its update included).
+    #[arg(long, value_enum, default_value_t = crate::config::Algo::Pearl)]
+    pub algo: crate::config::Algo,
     /// The domain.
     #[arg(long, value_enum, default_value_t = Domain::Office)]
     pub domain: Domain,

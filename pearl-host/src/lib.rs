@@ -33,7 +33,7 @@
 //!
 //! **The other commands**
 //! - [`cli`]: the clap `Args` of every command; [`train`]: `pearl train`; [`bench`](mod@bench): timed
-//!   trials; [`replay`]: a fixed action sequence through a domain; [`rollout`]: greedy episodes
+//!   trials (PEARL or MP-DQN, `--algo`); [`replay`]: a fixed action sequence through a domain; [`rollout`]: greedy episodes
 //!   of a policy blob, as the firmware runs them.
 //! - [`error`]: [`error::HostError`], whose messages name the file, line, key or value at fault.
 //!

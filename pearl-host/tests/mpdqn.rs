@@ -393,3 +393,53 @@ fn the_host_trial_is_the_baselines_loop() {
     assert!(long > 0);
     assert!(agent.updates() > 0);
 }
+
+#[test]
+fn bench_mpdqn_reports_the_cost_of_a_decision() {
+    let dir = scratch("bench");
+    let json = dir.join("bench.json");
+    let mut reports = Vec::new();
+    for algo in ["mpdqn", "pearl"] {
+        let o = pearl(
+            &[
+                "bench",
+                "--algo",
+                algo,
+                "--domain",
+                "office",
+                "--preset",
+                "reference",
+                "--episodes",
+                "2",
+                "--repeats",
+                "2",
+                "--out",
+                json.to_str().unwrap(),
+                "-q",
+            ],
+            &dir,
+        );
+        ok(&o);
+        let r: serde_json::Value = serde_json::from_str(&read(&json)).unwrap();
+        reports.push((r, String::from_utf8_lossy(&o.stdout).into_owned()));
+    }
+    let (mp, text) = &reports[0];
+    assert_eq!(mp["algo"], "mpdqn");
+    let steps = mp["train_steps"].as_u64().unwrap();
+    assert!(steps > 0);
+    let ms = mp["decision_ms"].as_f64().unwrap();
+    assert!(ms > 0.0 && ms.is_finite());
+    // The median of the repeats' training time per decision.
+    let per: Vec<f64> = mp["repeats"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| 1e3 * t["act_learn_s"].as_f64().unwrap() / steps as f64)
+        .collect();
+    assert!((ms - 0.5 * (per[0] + per[1])).abs() < 1e-9, "{ms} {per:?}");
+    assert!(text.contains("ms per decision"), "{text}");
+    // PEARL's report has no such field.
+    let (pearl_report, _) = &reports[1];
+    assert_eq!(pearl_report["algo"], "pearl");
+    assert!(pearl_report.get("decision_ms").is_none());
+}

@@ -66,6 +66,8 @@ pub fn train<'py>(
     quiet: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let args = TrainArgs {
+        // PEARL; `pearl train --algo mpdqn` is not exposed to Python.
+        algo: pearl_host::config::Algo::Pearl,
         domain: parse_domain("domain", domain)?,
         variant: variant
             .map(|v| parse_value::<Variant>("variant", v))
