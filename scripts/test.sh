@@ -61,14 +61,14 @@ step "Python bindings (python/, not a workspace member): clippy, wheel by maturi
 step "docs without warnings"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
 
-step "crates.io packages (pearl-core, pearl-envs, pearl-host), each built from its .crate"
+step "crates.io packages (pearl-core, pearl-envs, pearl-baselines, pearl-host), each built from its .crate"
 # Fails on what a crates.io user would hit: a file the crate needs outside its package (an
 # include_str! path, a readme), a path dependency without a version, a build that changes the
 # sources. Workspace members are packaged together (pearl-envs and pearl-host are verified
 # against the just-packaged pearl-core and pearl-envs), offline, with the committed Cargo.lock
 # (--locked); everything is written under the target directory (target/package), nothing into
 # the source tree. --allow-dirty only lets a checkout with uncommitted edits run the check.
-cargo package -p pearl-core -p pearl-envs -p pearl-host --offline --locked --allow-dirty
+cargo package -p pearl-core -p pearl-envs -p pearl-baselines -p pearl-host --offline --locked --allow-dirty
 # And each package's tests, examples and benches build from what the .crate holds (a test that
 # include_bytes! a file of the repository outside the crate fails here). The unpacked packages
 # find each other through a [patch] (they are not on crates.io yet); pearl-core's integration
@@ -76,7 +76,7 @@ cargo package -p pearl-core -p pearl-envs -p pearl-host --offline --locked --all
 # path-only and not published).
 TARGET="${CARGO_TARGET_DIR:-$PWD/target}"
 PKG_DIR="$TARGET/package"
-for crate in pearl-core pearl-envs pearl-host; do
+for crate in pearl-core pearl-envs pearl-baselines pearl-host; do
     (
         cd "$PKG_DIR/$crate-0.1.0"
         features=()
@@ -84,6 +84,7 @@ for crate in pearl-core pearl-envs pearl-host; do
         cargo test --offline --no-run --all-targets "${features[@]}" \
             --config "patch.crates-io.pearl-core.path=\"$PKG_DIR/pearl-core-0.1.0\"" \
             --config "patch.crates-io.pearl-envs.path=\"$PKG_DIR/pearl-envs-0.1.0\"" \
+            --config "patch.crates-io.pearl-baselines.path=\"$PKG_DIR/pearl-baselines-0.1.0\"" \
             --target-dir "$TARGET/package-tests" -q
     )
 done
