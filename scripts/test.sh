@@ -68,14 +68,23 @@ step "crates.io packages (pearl-core, pearl-envs, pearl-baselines, pearl-host), 
 # against the just-packaged pearl-core and pearl-envs), offline, with the committed Cargo.lock
 # (--locked); everything is written under the target directory (target/package), nothing into
 # the source tree. --allow-dirty only lets a checkout with uncommitted edits run the check.
+# Two caches are cleared first. Cargo
+# takes a registry crate's sources as immutable. The just-packaged crates come from a temporary
+# registry (PKG_DIR/tmp-registry), are unpacked into $CARGO_HOME/registry/src/-<hash of that
+# path>/ and compiled as registry crates. So a version unpacked or compiled by an earlier run
+# (the same 0.1.0 with other sources) would be used again without a look at its files. Remove
+# those unpacked copies of pearl's own crates (only there: the unnamed registries' folders start
+# with "-"; crates.io's are untouched) and the debug build fingerprints of pearl's crates (the
+# verification builds there; pearl's own crates are rebuilt, nothing else).
+TARGET="${CARGO_TARGET_DIR:-$PWD/target}"
+PKG_DIR="$TARGET/package"
+rm -rf "${CARGO_HOME:-$HOME/.cargo}"/registry/src/-*/pearl-*-0.1.0 "$TARGET"/debug/.fingerprint/pearl-* "$PKG_DIR"
 cargo package -p pearl-core -p pearl-envs -p pearl-baselines -p pearl-host --offline --locked --allow-dirty
 # And each package's tests, examples and benches build from what the .crate holds (a test that
 # include_bytes! a file of the repository outside the crate fails here). The unpacked packages
 # find each other through a [patch] (they are not on crates.io yet); pearl-core's integration
 # tests need its `alloc` feature from a package (the repository's self dev-dependency is
 # path-only and not published).
-TARGET="${CARGO_TARGET_DIR:-$PWD/target}"
-PKG_DIR="$TARGET/package"
 for crate in pearl-core pearl-envs pearl-baselines pearl-host; do
     (
         cd "$PKG_DIR/$crate-0.1.0"
