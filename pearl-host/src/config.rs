@@ -108,6 +108,17 @@ pub enum Algo {
 }
 
 impl Algo {
+    /// Every learner, PEARL first, then the baselines in the paper's order.
+    pub const ALL: [Algo; 2] = [Algo::Pearl, Algo::Mpdqn];
+
+    /// The name in reports, tables and figure legends (`PEARL`, `MP-DQN`).
+    pub fn display_name(self) -> &'static str {
+        match self {
+            Algo::Pearl => "PEARL",
+            Algo::Mpdqn => "MP-DQN",
+        }
+    }
+
     /// The name in `config.toml` and on the command line.
     pub fn as_str(self) -> &'static str {
         match self {

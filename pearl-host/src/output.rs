@@ -450,9 +450,9 @@ pub struct Summary {
     /// Standard deviation (population) over trials of the best evaluation's greedy success.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub best_success_std: Option<f64>,
-    /// Mean over trials of the final number of abstract states.
+    /// Mean over trials of the final number of abstract states (`None` for a baseline).
     pub abstract_states_mean: Option<f64>,
-    /// Mean over trials of the final number of abstract actions.
+    /// Mean over trials of the final number of abstract actions (`None` for a baseline).
     pub abstract_actions_mean: Option<f64>,
     /// Mean wall time per trial in seconds.
     pub wall_s_mean: Option<f64>,
@@ -494,8 +494,13 @@ impl Summary {
             final_return_std: ret.map(|s| s.1),
             best_success_mean: best.map(|s| s.0),
             best_success_std: best.map(|s| s.1),
-            abstract_states_mean: stat(|t| Some(f64::from(t.abstract_states))).map(|s| s.0),
-            abstract_actions_mean: stat(|t| Some(f64::from(t.abstract_actions))).map(|s| s.0),
+            // A baseline has no abstraction (its records hold zeros): no mean.
+            abstract_states_mean: stat(|t| Some(f64::from(t.abstract_states)))
+                .filter(|_| config.algo.is_pearl())
+                .map(|s| s.0),
+            abstract_actions_mean: stat(|t| Some(f64::from(t.abstract_actions)))
+                .filter(|_| config.algo.is_pearl())
+                .map(|s| s.0),
             wall_s_mean: stat(|t| Some(t.wall_s)).map(|s| s.0),
             git_commit: git.0,
             git_dirty: git.1,
@@ -509,11 +514,11 @@ impl Summary {
         let f = |x: Option<f64>| x.map_or_else(|| "-".into(), |x| format!("{x:.3}"));
         let list: Vec<String> = self.trials.iter().map(|t| t.trial.to_string()).collect();
         format!(
-            "{} {}: {} trial(s) [{}]\n  final greedy success {} ± {}{}\n  final greedy return  {} ± {}\n  abstract states {}, abstract actions {}, wall {} s per trial\n  git {}{}",
+            "{} {}: {} trial(s) [{}]\n  final greedy success {} ± {}{}\n  final greedy return  {} ± {}\n  {}wall {} s per trial\n  git {}{}",
             self.domain,
             match self.algo {
                 crate::config::Algo::Pearl => self.variant.to_string(),
-                crate::config::Algo::Mpdqn => "MP-DQN".into(),
+                baseline => baseline.display_name().into(),
             },
             self.n_trials,
             list.join(" "),
@@ -525,8 +530,16 @@ impl Summary {
             },
             f(self.final_return_mean),
             f(self.final_return_std),
-            f(self.abstract_states_mean),
-            f(self.abstract_actions_mean),
+            // A baseline has no abstraction: its records hold zeros, which are not sizes.
+            if self.algo.is_pearl() {
+                format!(
+                    "abstract states {}, abstract actions {}, ",
+                    f(self.abstract_states_mean),
+                    f(self.abstract_actions_mean)
+                )
+            } else {
+                String::new()
+            },
             f(self.wall_s_mean),
             self.git_commit,
             match self.git_dirty {

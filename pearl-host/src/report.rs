@@ -28,7 +28,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::cli::ReportArgs;
-use crate::config::{BetaMode, Config, Domain, Variant};
+use crate::config::{Algo, BetaMode, Config, Domain, MPDQN_SHARED_KEYS, Origin, Variant};
 use crate::error::HostError;
 use crate::output::{self, Experiment};
 use crate::plot::{self, Curve, Figure, Series};
@@ -71,12 +71,18 @@ pub const PAPER_TRIALS: usize = 50;
 /// The greedy success rates whose first crossing the report tabulates.
 pub const SUCCESS_THRESHOLDS: [f64; 2] = [0.5, 0.9];
 
-/// The identity of an experiment in the report: domain, variant, β and the label of what else
-/// its configuration changes (empty when nothing distinguishes it from the others).
+/// The identity of an experiment in the report: domain, learner, variant, β and the label of
+/// what else its configuration changes (empty when nothing distinguishes it from the others).
+///
+/// A baseline's (MP-DQN's, HyAR's) variant and β are those of the PEARL preset whose protocol
+/// it ran under (budget, horizon, evaluation); they say nothing about the baseline, and the
+/// report shows neither for it.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct GroupKey {
     /// The domain.
     pub domain: Domain,
+    /// The learner (`pearl train --algo`).
+    pub algo: Algo,
     /// The variant.
     pub variant: Variant,
     /// How β evolves (the ablation).
@@ -101,6 +107,11 @@ fn beta_rank(b: BetaMode) -> usize {
     }
 }
 
+/// PEARL first, then the baselines in the paper's order (MP-DQN, HyAR).
+fn algo_rank(a: Algo) -> usize {
+    Algo::ALL.iter().position(|x| *x == a).unwrap_or(usize::MAX)
+}
+
 fn variant_rank(v: Variant) -> usize {
     match v {
         Variant::Flexible => 0,
@@ -109,47 +120,95 @@ fn variant_rank(v: Variant) -> usize {
 }
 
 impl GroupKey {
-    /// A key without a label.
+    /// A key of PEARL without a label.
     pub fn plain(domain: Domain, variant: Variant, beta: BetaMode) -> GroupKey {
         GroupKey {
             domain,
+            algo: Algo::Pearl,
             variant,
             beta,
             label: String::new(),
         }
     }
 
-    /// Sort key: paper order of domains, then β (TD-to-V, TD, V), then flexible before
-    /// uniform, then the label.
-    fn rank(&self) -> (usize, usize, usize, &str) {
+    /// A key of a baseline (`algo` is not PEARL) without a label; its variant and β are
+    /// those of the reference protocol's preset (flexible, TD-to-V), which
+    /// `pearl train --algo` uses by default.
+    pub fn baseline(domain: Domain, algo: Algo) -> GroupKey {
+        GroupKey {
+            domain,
+            algo,
+            variant: Variant::Flexible,
+            beta: BetaMode::TdToV,
+            label: String::new(),
+        }
+    }
+
+    /// Whether the key is a baseline's (not PEARL's).
+    pub fn is_baseline(&self) -> bool {
+        self.algo != Algo::Pearl
+    }
+
+    /// Sort key: paper order of domains, then PEARL before the baselines, then β (TD-to-V,
+    /// TD, V), then flexible before uniform, then the label.
+    fn rank(&self) -> (usize, usize, usize, usize, &str) {
         (
             domain_rank(self.domain),
+            algo_rank(self.algo),
             beta_rank(self.beta),
             variant_rank(self.variant),
             &self.label,
         )
     }
 
-    /// Whether the key is the setting `(domain, variant, beta)`, whatever its label.
+    /// Whether the key is PEARL's setting `(domain, variant, beta)`, whatever its label.
     fn is(&self, domain: Domain, variant: Variant, beta: BetaMode) -> bool {
-        self.domain == domain && self.variant == variant && self.beta == beta
+        self.algo == Algo::Pearl
+            && self.domain == domain
+            && self.variant == variant
+            && self.beta == beta
     }
 
-    /// `office flexible TD-to-V`, with ` [label]` when there is one.
+    /// Whether the key is the baseline `algo` on `domain`, whatever its label.
+    fn is_algo(&self, domain: Domain, algo: Algo) -> bool {
+        self.algo == algo && self.domain == domain
+    }
+
+    /// `office flexible TD-to-V` (PEARL) or `office MP-DQN` (a baseline), with ` [label]`
+    /// when there is one.
     pub fn name(&self) -> String {
-        let mut n = format!("{} {} {}", self.domain, self.variant, beta_name(self.beta));
+        let mut n = if self.is_baseline() {
+            format!("{} {}", self.domain, self.algo.display_name())
+        } else {
+            format!("{} {} {}", self.domain, self.variant, beta_name(self.beta))
+        };
         if !self.label.is_empty() {
             let _ = write!(n, " [{}]", self.label);
         }
         n
     }
 
-    /// The variant column of the tables: `flexible`, or `flexible (label)`.
+    /// The variant column of the tables: `flexible` or `MP-DQN`, with ` (label)` when there
+    /// is one.
     fn variant_cell(&self) -> String {
-        if self.label.is_empty() {
-            self.variant.to_string()
+        let what = if self.is_baseline() {
+            self.algo.display_name().to_string()
         } else {
-            format!("{} ({})", self.variant, self.label)
+            self.variant.to_string()
+        };
+        if self.label.is_empty() {
+            what
+        } else {
+            format!("{what} ({})", self.label)
+        }
+    }
+
+    /// The β column of the tables: "—" for a baseline, which has none.
+    fn beta_cell(&self) -> &'static str {
+        if self.is_baseline() {
+            "—"
+        } else {
+            beta_name(self.beta)
         }
     }
 }
@@ -258,6 +317,7 @@ pub fn episodes_to_reach(evals: &[EvalRecord], threshold: f64) -> Option<u32> {
 
 fn series_label(key: &GroupKey) -> String {
     let mut label = match key.variant {
+        _ if key.is_baseline() => key.algo.display_name().to_string(),
         Variant::Flexible => format!("PEARL-flexible {}", beta_name(key.beta)),
         Variant::Uniform if key.beta == BetaMode::TdToV => "PEARL-uniform".to_string(),
         Variant::Uniform => format!("PEARL-uniform {}", beta_name(key.beta)),
@@ -404,9 +464,7 @@ pub fn describe(c: &Config) -> Vec<(String, String)> {
     let values = flat(c);
     let mut best: Option<(Family, Vec<String>)> = None;
     for family in Family::ALL {
-        let Some(mut base) =
-            presets::find(family, c.domain, c.variant).and_then(|p| p.resolve(&[]).ok())
-        else {
+        let Some(mut base) = preset_config(family, c) else {
             continue;
         };
         base.beta_mode = c.beta_mode;
@@ -418,6 +476,13 @@ pub fn describe(c: &Config) -> Vec<(String, String)> {
     let Some((family, mut diff)) = best else {
         return Vec::new();
     };
+    // A baseline's copies of the protocol's keys (`mpdqn.episodes`, …) always equal the
+    // top-level ones, which are listed already.
+    diff.retain(|k| {
+        !k.split_once('.').is_some_and(|(table, key)| {
+            table == c.algo.as_str() && MPDQN_SHARED_KEYS.contains(&key)
+        })
+    });
     diff.sort();
     let mut out = vec![("preset".to_string(), family.as_str().to_string())];
     for k in diff {
@@ -428,6 +493,23 @@ pub fn describe(c: &Config) -> Vec<(String, String)> {
         out.push((k, v));
     }
     out
+}
+
+/// The configuration `pearl train` makes for `c`'s domain, variant and learner from the preset
+/// family `family` with no overrides: the PEARL preset, or for a baseline its preset over the
+/// PEARL preset's protocol (as `pearl train --algo` does). `None` when the family has no such
+/// preset.
+fn preset_config(family: Family, c: &Config) -> Option<Config> {
+    let pearl = presets::find(family, c.domain, c.variant)?;
+    match c.algo {
+        Algo::Pearl => pearl.resolve(&[]).ok(),
+        Algo::Mpdqn => {
+            let mp = presets::find_mpdqn(c.domain)?;
+            let text = mp.over(pearl).ok()?;
+            let origin = Origin::Preset(format!("{} + {}", pearl.name(), mp.name()));
+            Config::resolve(&text, origin, &[]).ok()
+        }
+    }
 }
 
 /// The label of each configuration in `configs`: the `key=value` pairs of its [`describe`]
@@ -464,6 +546,7 @@ pub fn load_groups(dirs: &[PathBuf]) -> Result<Vec<Group>, HostError> {
         .map(|((c, d), label)| {
             let key = GroupKey {
                 domain: c.domain,
+                algo: c.algo,
                 variant: c.variant,
                 beta: c.beta_mode,
                 label,
@@ -549,20 +632,52 @@ pub struct Comparison {
     pub tests: Vec<PairedTest>,
 }
 
-/// A group's full description: variant, β, then [`describe`].
+/// A group's full description: the method, PEARL's variant and β, then [`describe`].
 fn full_description(g: &Group) -> Vec<(String, String)> {
-    let mut d = vec![
-        ("variant".to_string(), g.key.variant.to_string()),
-        ("β".to_string(), beta_name(g.key.beta).to_string()),
-    ];
+    let mut d = vec![("method".to_string(), series_label(&g.key))];
+    if !g.key.is_baseline() {
+        d.push(("variant".to_string(), g.key.variant.to_string()));
+        d.push(("β".to_string(), beta_name(g.key.beta).to_string()));
+    }
     d.extend(describe(&g.exp.config));
     d
 }
 
 /// The one key in which `a` and `b` differ, with both values, or `None`.
+///
+/// The method (`PEARL-flexible TD-to-V`, `MP-DQN`, …) is one of the keys, so two PEARL
+/// experiments that differ in their variant or β differ in two (the method's name says both):
+/// those are reported as differing in the variant or β alone. A PEARL experiment and a
+/// baseline's differ in the method when nothing else differs; the PEARL one must be at β =
+/// TD-to-V (the paper's main comparison), and neither the variant and β of the baseline's
+/// protocol preset nor the baseline's own hyperparameters (its table's keys, which are part of
+/// its method) are compared.
 fn one_difference(a: &Group, b: &Group) -> Option<(String, String, String)> {
+    let cross = a.key.algo != b.key.algo;
+    if cross
+        && [&a.key, &b.key]
+            .iter()
+            .any(|k| !k.is_baseline() && k.beta != BetaMode::TdToV)
+    {
+        return None;
+    }
     let (da, db) = (full_description(a), full_description(b));
-    let mut keys: Vec<&String> = da.iter().chain(&db).map(|(k, _)| k).collect();
+    let mut keys: Vec<&String> = da
+        .iter()
+        .chain(&db)
+        .map(|(k, _)| k)
+        .filter(|k| !cross || (k.as_str() != "variant" && k.as_str() != "β"))
+        // A baseline's own hyperparameters (its `[mpdqn]` table) are part of its method.
+        .filter(|k| {
+            !cross
+                || !k.split_once('.').is_some_and(|(table, _)| {
+                    [a.key.algo, b.key.algo]
+                        .iter()
+                        .any(|x| !x.is_pearl() && x.as_str() == table)
+                })
+        })
+        .filter(|k| cross || k.as_str() != "method")
+        .collect();
     keys.sort();
     keys.dedup();
     let value = |d: &[(String, String)], g: &Group, k: &str| {
@@ -713,10 +828,11 @@ const ROWS: [(&str, &str, bool); 2] = [
 ];
 
 impl CurvesFigure<'_> {
-    /// A fixed colour per (variant, β), shifted per label, so that one setting has one colour
-    /// in every figure.
+    /// A fixed colour per PEARL (variant, β) and per baseline, shifted per label, so that one
+    /// method has one colour in every figure.
     fn colour(&self, k: &GroupKey) -> usize {
         let base = match (k.variant, k.beta) {
+            _ if k.is_baseline() => 5 + algo_rank(k.algo),
             (Variant::Flexible, BetaMode::TdToV) => 0,
             (Variant::Uniform, BetaMode::TdToV) => 1,
             (Variant::Flexible, BetaMode::Td) => 2,
@@ -725,7 +841,7 @@ impl CurvesFigure<'_> {
             (Variant::Uniform, BetaMode::V) => 5,
         };
         let shift = self.labels.iter().position(|l| *l == k.label).unwrap_or(0);
-        base + 6 * shift
+        base + (6 + Algo::ALL.len()) * shift
     }
 
     /// The figure's title with what the bands are over how many trials.
@@ -823,8 +939,8 @@ pub struct ReportOutput {
     pub missing: Vec<GroupKey>,
 }
 
-/// The settings of the full experiment: every domain flexible and uniform, and the β
-/// ablations TD and V of flexible (`scripts/sweep.sh`).
+/// The settings of the full experiment: every domain flexible and uniform, the β ablations
+/// TD and V of flexible, and every baseline (`scripts/sweep.sh`).
 pub fn expected_groups() -> Vec<GroupKey> {
     let mut out = Vec::new();
     for domain in Domain::ALL {
@@ -836,6 +952,9 @@ pub fn expected_groups() -> Vec<GroupKey> {
         ] {
             out.push(GroupKey::plain(domain, variant, beta));
         }
+        for algo in Algo::ALL.into_iter().filter(|a| !a.is_pearl()) {
+            out.push(GroupKey::baseline(domain, algo));
+        }
     }
     out
 }
@@ -843,7 +962,15 @@ pub fn expected_groups() -> Vec<GroupKey> {
 fn missing_settings(groups: &[Group]) -> Vec<GroupKey> {
     expected_groups()
         .into_iter()
-        .filter(|k| !groups.iter().any(|g| g.key.is(k.domain, k.variant, k.beta)))
+        .filter(|k| {
+            !groups.iter().any(|g| {
+                if k.is_baseline() {
+                    g.key.is_algo(k.domain, k.algo)
+                } else {
+                    g.key.is(k.domain, k.variant, k.beta)
+                }
+            })
+        })
         .collect()
 }
 
@@ -872,6 +999,12 @@ fn paired_section(w: &mut String, groups: &[Group]) {
          correction=True, method=\"auto\")` of scipy 1.17.1. The verdict says how A compares \
          with B: \"better\" or \"worse\" at p < {ALPHA}, else \"no significant difference\". \
          Episodes to success 0.9 are tested only when every paired trial of both reaches it. \
+         A PEARL experiment at β = TD-to-V and a baseline's (MP-DQN, HyAR) under the same \
+         protocol are compared as differing in the method. Their trials are paired by index \
+         as well; for two different learners that pairs independent runs, for which the test \
+         is still valid (under equal distributions the differences are symmetric about 0) but \
+         less powerful than an unpaired one. With n pairs the smallest p the exact test can give is 2/2ⁿ (0.25 for 3 \
+         pairs), so a few trials cannot show a difference. \
          \"identical\": paired trials whose `eval.csv` are byte-identical.\n"
     );
     let cmps = comparisons(groups);
@@ -893,16 +1026,19 @@ fn paired_section(w: &mut String, groups: &[Group]) {
     for c in &cmps {
         let (what, va, vb) = &c.differs;
         let name = match what.as_str() {
-            "variant" | "β" => format!("{va} vs {vb}"),
+            "variant" | "β" | "method" => format!("{va} vs {vb}"),
             _ => format!("{what}={va} vs {what}={vb}"),
         };
         let context = {
             // The setting both share, when it is not said by `name`.
             let mut parts = Vec::new();
-            if what != "variant" {
+            if c.a.is_baseline() && what != "method" {
+                parts.push(c.a.algo.display_name().to_string());
+            }
+            if what != "variant" && what != "method" && !c.a.is_baseline() {
                 parts.push(c.a.variant.to_string());
             }
-            if what != "β" {
+            if what != "β" && what != "method" && !c.a.is_baseline() {
                 parts.push(beta_name(c.a.beta).to_string());
             }
             let shared: Vec<&str> =
@@ -931,9 +1067,14 @@ fn paired_section(w: &mut String, groups: &[Group]) {
                 ),
                 Err(why) => format!("{} | — | — | — | — | — | — | {why}", t.n_common),
             };
+            let what = if context.is_empty() {
+                name.clone()
+            } else {
+                format!("{name} ({context})")
+            };
             let _ = writeln!(
                 w,
-                "| {} | {name} ({context}) | {} | {cells} | {}/{} |",
+                "| {} | {what} | {} | {cells} | {}/{} |",
                 c.domain, t.metric, c.identical, t.n_common
             );
         }
@@ -1012,7 +1153,7 @@ fn runs_section(w: &mut String, groups: &[Group]) {
             "| {} | {} | {} | {} | {} | {} | {} |",
             g.key.domain,
             g.key.variant_cell(),
-            beta_name(g.key.beta),
+            g.key.beta_cell(),
             g.exp.trials.len(),
             g.exp.config.episodes,
             g.exp.unfinished.len(),
@@ -1053,13 +1194,28 @@ fn runs_section(w: &mut String, groups: &[Group]) {
 fn curves_section(w: &mut String, groups: &[Group], figure: bool) {
     let _ = writeln!(w, "\n## Learning curves (paper: main results figure)\n");
     if figure {
+        let methods = methods_shown(groups);
+        let absent: Vec<&str> = Algo::ALL
+            .iter()
+            .filter(|a| !a.is_pearl() && !groups.iter().any(|g| g.key.algo == **a))
+            .map(|a| a.display_name())
+            .collect();
         let _ = writeln!(
             w,
-            "Training return (mean of each block of 100 episodes) and greedy success rate, \
-             PEARL-flexible vs PEARL-uniform: lines are the mean over trials, bands ± 1 \
-             (population) standard deviation over trials, clipped to [0, 1] for success; the \
-             legend gives each curve's number of trials. The paper's figure also shows MP-DQN \
-             and HyAR, which are not part of this port.\n"
+            "Training return (mean of each block of 100 episodes) and greedy success rate, {}: \
+             lines are the mean over trials, bands ± 1 (population) standard deviation over \
+             trials, clipped to [0, 1] for success; the legend gives each curve's number of \
+             trials. A baseline's training return is that of its exploring policy, on the \
+             domain's own reward scale (before the baseline's reward scaling).{}\n",
+            methods.join(", "),
+            if absent.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    " The paper's figure also shows {}, which this report has no runs of.",
+                    absent.join(" and ")
+                )
+            }
         );
         let _ = writeln!(
             w,
@@ -1071,16 +1227,49 @@ fn curves_section(w: &mut String, groups: &[Group], figure: bool) {
         .filter(|d| {
             find_all(groups, **d, Variant::Flexible, BetaMode::TdToV).is_empty()
                 && find_all(groups, **d, Variant::Uniform, BetaMode::TdToV).is_empty()
+                && !groups
+                    .iter()
+                    .any(|g| g.key.is_baseline() && g.key.domain == **d)
         })
         .map(|d| d.name())
         .collect();
     if !no_main.is_empty() {
         let _ = writeln!(
             w,
-            "\nNo flexible or uniform runs for: {} (their panels say \"no runs\").",
+            "\nNo flexible, uniform or baseline runs for: {} (their panels say \"no runs\").",
             no_main.join(", ")
         );
     }
+}
+
+/// The methods of the learning-curve figure present in `groups`, in the figure's order:
+/// PEARL-flexible and PEARL-uniform (at β = TD-to-V), then each baseline.
+fn methods_shown(groups: &[Group]) -> Vec<&'static str> {
+    let mut out = Vec::new();
+    for (name, has) in [
+        (
+            "PEARL-flexible",
+            groups
+                .iter()
+                .any(|g| g.key.is(g.key.domain, Variant::Flexible, BetaMode::TdToV)),
+        ),
+        (
+            "PEARL-uniform",
+            groups
+                .iter()
+                .any(|g| g.key.is(g.key.domain, Variant::Uniform, BetaMode::TdToV)),
+        ),
+    ] {
+        if has {
+            out.push(name);
+        }
+    }
+    for a in Algo::ALL.into_iter().filter(|a| !a.is_pearl()) {
+        if groups.iter().any(|g| g.key.algo == a) {
+            out.push(a.display_name());
+        }
+    }
+    out
 }
 
 /// "β ablation": the figure, when `figure`.
@@ -1106,7 +1295,11 @@ fn ablation_section(w: &mut String, figure: bool) {
 /// The rows of the sizes table: every experiment given, and every PEARL-flexible setting of
 /// the paper's table, in [`GroupKey`] order.
 fn size_rows(groups: &[Group]) -> Vec<GroupKey> {
-    let mut keys: Vec<GroupKey> = groups.iter().map(|g| g.key.clone()).collect();
+    let mut keys: Vec<GroupKey> = groups
+        .iter()
+        .filter(|g| !g.key.is_baseline())
+        .map(|g| g.key.clone())
+        .collect();
     for (domain, _) in PAPER_ABSTRACTION_SIZES {
         for beta in [BetaMode::TdToV, BetaMode::Td, BetaMode::V] {
             if !keys.iter().any(|k| k.is(domain, Variant::Flexible, beta)) {
@@ -1127,8 +1320,9 @@ fn sizes_section(w: &mut String, groups: &[Group]) {
     let _ = writeln!(
         w,
         "Abstract states (SPA-CAT leaves) and abstract actions (APT leaves over all abstract \
-         states) at the end of training. The paper's table lists one size per PEARL-flexible \
-         setting without saying what it counts; it is shown beside the abstract states.\n"
+         states) at the end of training, for PEARL (the baselines have no abstraction). The \
+         paper's table lists one size per PEARL-flexible setting without saying what it \
+         counts; it is shown beside the abstract states.\n"
     );
     let _ = writeln!(
         w,
@@ -1159,31 +1353,63 @@ fn sizes_section(w: &mut String, groups: &[Group]) {
     }
 }
 
-/// The paper's runtime cells for an experiment (PEARL of its variant, MP-DQN, HyAR), "—"
-/// unless the paper has its domain at β = TD-to-V.
-fn paper_runtimes(key: &GroupKey) -> (String, String, String) {
-    let paper = PAPER_RUNTIMES
-        .iter()
-        .find(|r| r.0 == key.domain)
-        .filter(|_| key.beta == BetaMode::TdToV);
-    match paper {
-        Some(r) => (
-            format!(
-                "{:.2}",
-                if key.variant == Variant::Flexible {
-                    r.1
-                } else {
-                    r.2
-                }
-            ),
-            r.3.to_string(),
-            r.4.to_string(),
-        ),
-        None => ("—".into(), "—".into(), "—".into()),
+/// The paper's runtime of an experiment's method in its domain (PEARL of its variant, MP-DQN
+/// or HyAR, as printed), "—" unless the paper has it (a PEARL experiment at β = TD-to-V, or a
+/// baseline).
+fn paper_runtime(key: &GroupKey) -> String {
+    let Some(r) = PAPER_RUNTIMES.iter().find(|r| r.0 == key.domain) else {
+        return "—".into();
+    };
+    match key.algo {
+        Algo::Pearl if key.beta != BetaMode::TdToV => "—".into(),
+        Algo::Pearl if key.variant == Variant::Flexible => format!("{:.2}", r.1),
+        Algo::Pearl => format!("{:.2}", r.2),
+        Algo::Mpdqn => r.3.to_string(),
     }
 }
 
-/// "Wall time per trial": ours beside the paper's runtime table.
+/// A method column of the runtime comparison: PEARL of a variant (β = TD-to-V), or a
+/// baseline.
+#[derive(Clone, Copy)]
+enum MethodColumn {
+    Pearl(Variant),
+    Baseline(Algo),
+}
+
+impl MethodColumn {
+    /// PEARL-flexible, PEARL-uniform, then each baseline.
+    fn all() -> Vec<MethodColumn> {
+        let mut cols = vec![
+            MethodColumn::Pearl(Variant::Flexible),
+            MethodColumn::Pearl(Variant::Uniform),
+        ];
+        cols.extend(
+            Algo::ALL
+                .into_iter()
+                .filter(|a| !a.is_pearl())
+                .map(MethodColumn::Baseline),
+        );
+        cols
+    }
+
+    fn name(self) -> String {
+        match self {
+            MethodColumn::Pearl(v) => format!("PEARL-{v}"),
+            MethodColumn::Baseline(a) => a.display_name().to_string(),
+        }
+    }
+
+    /// Whether `k` is an experiment of this method in `domain`.
+    fn holds(self, k: &GroupKey, domain: Domain) -> bool {
+        match self {
+            MethodColumn::Pearl(v) => k.is(domain, v, BetaMode::TdToV),
+            MethodColumn::Baseline(a) => k.is_algo(domain, a),
+        }
+    }
+}
+
+/// "Wall time per trial": ours beside the paper's runtime table, per experiment and then per
+/// domain and method side by side.
 fn wall_time_section(w: &mut String, groups: &[Group]) {
     let _ = writeln!(
         w,
@@ -1192,28 +1418,81 @@ fn wall_time_section(w: &mut String, groups: &[Group]) {
     let _ = writeln!(
         w,
         "Ours: `wall_s` of each trial's `done.json` (one trial on one thread; trials of a run \
-         may have run in parallel and shared the machine). The run directories do not record \
-         their machine, so the report names none. The paper's times are as printed, on a \
-         machine it does not name, without saying whether they are per trial or per 50 \
-         trials.\n"
+         may have run in parallel and shared the machine), its mean over trials and its sum \
+         over trials. The run directories do not record their machine, so the report names \
+         none. The paper's times are as printed, on a machine it does not name, without saying \
+         whether they are per trial or per 50 trials; its baselines' \"> 345600\" are runs it \
+         stopped after 4 days. A run with fewer episodes than the paper's budget (its label \
+         says `episodes=`) costs less in proportion, and a baseline that fails runs every \
+         episode to the horizon.\n"
     );
     let _ = writeln!(
         w,
-        "| domain | variant | β | trials | episodes | ours: s per trial | paper: PEARL (s) | paper: MP-DQN (s) | paper: HyAR (s) |"
+        "| domain | method | β | trials | episodes | ours: s per trial | ours: s, all trials | paper (s) |"
     );
-    let _ = writeln!(w, "|---|---|---|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(w, "|---|---|---|---:|---:|---:|---:|---:|");
     for g in groups {
-        let (p, mp, hy) = paper_runtimes(&g.key);
+        let total: f64 = g.exp.trials.iter().map(|(r, _)| r.wall_s).sum();
         let _ = writeln!(
             w,
-            "| {} | {} | {} | {} | {} | {} | {p} | {mp} | {hy} |",
+            "| {} | {} | {} | {} | {} | {} | {:.1} | {} |",
             g.key.domain,
             g.key.variant_cell(),
-            beta_name(g.key.beta),
+            g.key.beta_cell(),
             g.exp.trials.len(),
             g.exp.config.episodes,
             pm(g.wall_s, 2),
+            total,
+            paper_runtime(&g.key),
         );
+    }
+    // Side by side, as the paper's table: the unlabelled experiment of each method (else the
+    // first in report order).
+    let cols = MethodColumn::all();
+    let _ = writeln!(
+        w,
+        "\nSide by side, as in the paper's table: ours (mean s per trial, and the episodes per \
+         trial) / the paper's (s). Where a method has several experiments in a domain, the \
+         unlabelled one (else the first above).\n"
+    );
+    let mut header = String::from("| domain |");
+    let mut rule = String::from("|---|");
+    for name in cols.iter().map(|c| c.name()) {
+        let _ = write!(header, " {name}: ours | {name}: paper |");
+        rule.push_str("---:|---:|");
+    }
+    let _ = writeln!(w, "{header}\n{rule}");
+    for d in Domain::ALL {
+        let mut row = format!("| {d} |");
+        for col in &cols {
+            let of: Vec<&Group> = groups.iter().filter(|g| col.holds(&g.key, d)).collect();
+            let g = of
+                .iter()
+                .find(|g| g.key.label.is_empty())
+                .or_else(|| of.first())
+                .copied();
+            let ours = g.map_or_else(
+                || "no runs".to_string(),
+                |g| match g.wall_s {
+                    Some(s) => format!("{:.1} ({} ep.)", s.mean, g.exp.config.episodes),
+                    None => "—".into(),
+                },
+            );
+            let paper = match g {
+                Some(g) => paper_runtime(&g.key),
+                None => {
+                    // The paper's cell of the column's method, without a run of ours.
+                    let key = groups
+                        .iter()
+                        .map(|g| g.key.clone())
+                        .chain(expected_groups())
+                        .find(|k| col.holds(k, d));
+                    key.map_or_else(|| "—".into(), |k| paper_runtime(&k))
+                }
+            };
+            let _ = write!(row, " {ours} | {paper} |");
+        }
+        let _ = writeln!(w, "{row}");
     }
 }
 
@@ -1242,7 +1521,7 @@ fn success_section(w: &mut String, groups: &[Group]) {
             "| {} | {} | {} | {} | {} | {} |",
             g.key.domain,
             g.key.variant_cell(),
-            beta_name(g.key.beta),
+            g.key.beta_cell(),
             g.exp.trials.len(),
             pm(g.final_success, 3),
             cells.join(" | ")
@@ -1262,13 +1541,15 @@ pub fn write_report(dirs: &[PathBuf], out: &Path) -> Result<ReportOutput, HostEr
     let mut labels: Vec<String> = groups.iter().map(|g| g.key.label.clone()).collect();
     labels.sort();
     labels.dedup();
-    // Learning curves: all four domains, flexible and uniform.
+    // Learning curves: all four domains, PEARL flexible and uniform, and the baselines.
     let columns: Vec<(Domain, Vec<&Group>)> = Domain::ALL
         .iter()
         .map(|&d| {
             let gs = groups
                 .iter()
-                .filter(|g| g.key.domain == d && g.key.beta == BetaMode::TdToV)
+                .filter(|g| {
+                    g.key.domain == d && (g.key.is_baseline() || g.key.beta == BetaMode::TdToV)
+                })
                 .collect();
             (d, gs)
         })
@@ -1280,7 +1561,7 @@ pub fn write_report(dirs: &[PathBuf], out: &Path) -> Result<ReportOutput, HostEr
     let have_curves = !shown.is_empty();
     if have_curves {
         let curves = CurvesFigure {
-            title: CurvesFigure::titled("PEARL-flexible vs PEARL-uniform", &shown),
+            title: CurvesFigure::titled(&methods_shown(&groups).join(" vs "), &shown),
             columns,
             labels: labels.clone(),
         };
@@ -1299,7 +1580,9 @@ pub fn write_report(dirs: &[PathBuf], out: &Path) -> Result<ReportOutput, HostEr
         .map(|&d| {
             let gs = groups
                 .iter()
-                .filter(|g| g.key.domain == d && g.key.variant == Variant::Flexible)
+                .filter(|g| {
+                    g.key.domain == d && !g.key.is_baseline() && g.key.variant == Variant::Flexible
+                })
                 .collect();
             (d, gs)
         })
@@ -1415,6 +1698,39 @@ mod tests {
         // β is its own column, not a label.
         let td = preset(Family::Reference, &["episodes=300", "beta_mode=\"td\""]);
         assert_eq!(labels(&[&r, &td]), vec!["", ""]);
+    }
+
+    /// Office's MP-DQN configuration over the reference protocol, with `overrides`.
+    fn mpdqn(overrides: &[&str]) -> Config {
+        let o: Vec<crate::config::Override> = overrides
+            .iter()
+            .map(|s| crate::config::Override::from_set(s).unwrap())
+            .collect();
+        let pearl = presets::find(Family::Reference, Domain::Office, Variant::Flexible).unwrap();
+        let text = presets::find_mpdqn(Domain::Office)
+            .unwrap()
+            .over(pearl)
+            .unwrap();
+        Config::resolve(&text, Origin::Preset("test".into()), &o).unwrap()
+    }
+
+    #[test]
+    fn a_baseline_is_described_against_its_own_preset() {
+        let mp = mpdqn(&["episodes=300"]);
+        assert_eq!(mp.algo, Algo::Mpdqn);
+        // Not `algo`, not the [mpdqn] table, not its copy of `episodes`.
+        assert_eq!(
+            describe(&mp),
+            vec![
+                ("preset".to_string(), "reference".to_string()),
+                ("episodes".to_string(), "300".to_string())
+            ]
+        );
+        let changed = mpdqn(&["episodes=300", "mpdqn.gamma=0.9"]);
+        assert_eq!(labels(&[&mp, &changed]), vec!["", "mpdqn.gamma=0.9"]);
+        // Beside PEARL's run of the same protocol, neither needs a label.
+        let r = preset(Family::Reference, &["episodes=300"]);
+        assert_eq!(labels(&[&r, &mp]), vec!["", ""]);
     }
 
     #[test]

@@ -443,3 +443,122 @@ fn bench_mpdqn_reports_the_cost_of_a_decision() {
     assert_eq!(pearl_report["algo"], "pearl");
     assert!(pearl_report.get("decision_ms").is_none());
 }
+
+#[test]
+fn report_and_compact_put_mpdqn_beside_pearl() {
+    let dir = scratch("report");
+    let (mp, pf) = (dir.join("mp"), dir.join("pf"));
+    let short = [
+        "--trials",
+        "2",
+        "--episodes",
+        "20",
+        "--set",
+        "eval_every=10",
+    ];
+    ok(&train(&dir, &mp, "office", &short));
+    let mut args = vec![
+        "train",
+        "--domain",
+        "office",
+        "--out",
+        pf.to_str().unwrap(),
+        "--no-plot",
+        "-q",
+        "--set",
+        "eval_episodes=3",
+    ];
+    args.extend_from_slice(&short);
+    ok(&pearl(&args, &dir));
+    // A baseline has no abstraction: no size means in its summary, none in its text.
+    let summary: serde_json::Value = serde_json::from_str(&read(&mp.join("summary.json"))).unwrap();
+    assert!(summary["abstract_states_mean"].is_null(), "{summary}");
+    assert!(summary["abstract_actions_mean"].is_null(), "{summary}");
+    let o = pearl(&["summary", mp.to_str().unwrap()], &dir);
+    ok(&o);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("office MP-DQN: 2 trial(s)"), "{text}");
+    assert!(!text.contains("abstract states"), "{text}");
+
+    let report = dir.join("report");
+    let o = pearl(
+        &[
+            "report",
+            pf.to_str().unwrap(),
+            mp.to_str().unwrap(),
+            "--out",
+            report.to_str().unwrap(),
+        ],
+        &dir,
+    );
+    ok(&o);
+    let md = read(&report.join("README.md"));
+    // One row per method in the runs table; MP-DQN has no β, and its label says how its
+    // hyperparameters differ from its preset's.
+    let label = "MP-DQN (mpdqn.batch_size=8, mpdqn.hidden=[16], mpdqn.learning_starts=8)";
+    assert!(
+        md.contains("| office | flexible | TD-to-V | 2 | 20 | 0 |"),
+        "{md}"
+    );
+    assert!(
+        md.contains(&format!("| office | {label} | — | 2 | 20 | 0 |")),
+        "{md}"
+    );
+    // The figure names the methods it draws.
+    assert!(
+        md.contains("greedy success rate, PEARL-flexible, MP-DQN:"),
+        "{md}"
+    );
+    // The paper's MP-DQN runtime beside ours, and the side-by-side table.
+    assert!(
+        md.lines().any(
+            |l| l.starts_with(&format!("| office | {label} | — | 2 | 20 |"))
+                && l.ends_with("| > 345600.0 |")
+        ),
+        "{md}"
+    );
+    assert!(md.contains("| domain | PEARL-flexible: ours | PEARL-flexible: paper | PEARL-uniform: ours | PEARL-uniform: paper | MP-DQN: ours | MP-DQN: paper |"), "{md}");
+    // No abstraction sizes for MP-DQN.
+    let sizes = md
+        .split("## Final abstraction sizes")
+        .nth(1)
+        .and_then(|s| s.split("## Wall time").next())
+        .unwrap();
+    assert!(!sizes.contains("MP-DQN"), "{sizes}");
+    // The paired test of the method.
+    assert!(
+        md.contains(&format!(
+            "| office | PEARL-flexible TD-to-V vs MP-DQN [{}] | final greedy success | 2 |",
+            &label[8..label.len() - 1]
+        )),
+        "{md}"
+    );
+    // Missing settings name the other domains' baselines, not office's.
+    assert!(md.contains("pinball MP-DQN"), "{md}");
+    assert!(!md.contains("office MP-DQN,"), "{md}");
+
+    // The compact copy gives the same report, byte for byte.
+    let compact = dir.join("compact");
+    let o = pearl(
+        &[
+            "compact",
+            pf.to_str().unwrap(),
+            mp.to_str().unwrap(),
+            "--out",
+            compact.to_str().unwrap(),
+        ],
+        &dir,
+    );
+    ok(&o);
+    let copies: Vec<String> = fs::read_dir(&compact)
+        .unwrap()
+        .map(|e| e.unwrap().path().to_str().unwrap().to_string())
+        .collect();
+    assert_eq!(copies.len(), 2, "{copies:?}");
+    let again = dir.join("report2");
+    let mut args = vec!["report"];
+    args.extend(copies.iter().map(String::as_str));
+    args.extend(["--out", again.to_str().unwrap()]);
+    ok(&pearl(&args, &dir));
+    assert_eq!(md, read(&again.join("README.md")));
+}

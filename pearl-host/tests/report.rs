@@ -138,10 +138,17 @@ fn report_merges_shards_and_writes_tables_and_figures() {
     assert!(md.contains("soccer uniform TD-to-V"), "{md}");
     // Wall time beside the paper's runtime, with the machine.
     let wall_row = format!(
-        "| office | uniform | TD-to-V | 2 | 200 | {} | 3764.67 | > 345600.0 | > 345600.0 |",
-        pm(&wall, 2)
+        "| office | uniform | TD-to-V | 2 | 200 | {} | {:.1} | 3764.67 |",
+        pm(&wall, 2),
+        wall.iter().sum::<f64>()
     );
     assert!(md.contains(&wall_row), "no `{wall_row}` in\n{md}");
+    // Side by side with the paper's four methods, ours where there are runs.
+    assert!(
+        md.lines().any(|l| l.starts_with("| office | ")
+            && l.ends_with(" (200 ep.) | 3764.67 | no runs | > 345600.0 |")),
+        "{md}"
+    );
     assert!(!md.contains("logical cores"), "{md}");
     // Greedy success and the thresholds.
     let reached = |t: f64| {
@@ -187,7 +194,8 @@ fn report_without_ablation_says_so_and_draws_no_ablation_figure() {
             .exists()
     );
     assert_png(&out.join(format!("{}.png", report::CURVES_FIGURE)), 20_000);
-    assert!(r.missing.len() == 15, "{:?}", r.missing);
+    // 4 domains × (4 PEARL settings + MP-DQN), but the one run.
+    assert!(r.missing.len() == 19, "{:?}", r.missing);
     let _ = fs::remove_dir_all(&dir);
 }
 
