@@ -8,6 +8,11 @@
 #    every domain (office, pinball, transport, soccer) x {flexible, uniform}
 #    -> runs/reference/<domain>_<variant>, and the beta ablations of PEARL-flexible, beta = 1
 #    (td) and beta = 0 (v) -> runs/reference/<domain>_flexible_<beta>.
+#    The paper's baselines on every domain, BASELINE_TRIALS (50) trials each, under the reference
+#    protocol (PEARL's budgets, horizons and evaluation schedule; the paper's initialisation):
+#    MP-DQN -> runs/reference/<domain>_mpdqn. A baseline that fails runs every episode to the
+#    horizon, so these cost hours per trial (see docs/results/BASELINES.md); BASELINES="" skips
+#    them, and scripts/slurm/ spreads them over a cluster.
 # 2. The paper-tables preset family (the paper's tables 1 and 2 taken literally), PAPER_TRIALS
 #    (10) trials per domain x {flexible, uniform}, no ablations -> runs/paper-tables/...
 # 3. The compact per-trial data of both (`pearl compact`: done.json, eval.csv and the episodes
@@ -24,6 +29,7 @@
 #   THREADS=8                                   # worker threads per run (default: all CPUs)
 #   RUNS=runs  OUT=docs/results                 # where runs and the reports go
 #   DOMAINS="office transport"                  # a subset of the domains
+#   BASELINES="mpdqn" BASELINE_TRIALS=3         # which baselines, and their trials
 #   PEARL=target/release/pearl                  # the binary (default: built here with cargo)
 #
 # A quick run (EPISODES set) and a full one must not share RUNS: their configurations differ
@@ -38,6 +44,8 @@ RUNS="${RUNS:-runs}"
 OUT="${OUT:-docs/results}"
 DOMAINS="${DOMAINS:-office pinball transport soccer}"
 THREADS="${THREADS:-}"
+BASELINES="${BASELINES-mpdqn}"
+BASELINE_TRIALS="${BASELINE_TRIALS:-$TRIALS}"
 
 if [[ -z "${PEARL:-}" ]]; then
     cargo build --release -p pearl-host
@@ -64,6 +72,10 @@ for domain in $DOMAINS; do
     for beta in td v; do
         run "$RUNS/reference/${domain}_flexible_${beta}" --preset reference --trials "$TRIALS" \
             --domain "$domain" --variant flexible --beta "$beta"
+    done
+    for algo in $BASELINES; do
+        run "$RUNS/reference/${domain}_${algo}" --preset reference --algo "$algo" \
+            --trials "$BASELINE_TRIALS" --domain "$domain"
     done
 done
 for domain in $DOMAINS; do
