@@ -6,18 +6,148 @@
 //! one, `eval_episodes` greedy episodes run (no exploration, no learning) on the trial's own
 //! evaluation stream ([`baselines::mpdqn::streams::EVAL`]), the schedule of PEARL's trials. The
 //! records are PEARL's, with no abstract states or actions (0) and no artifacts.
+//!
+//! The environment is checked as PEARL's agent checks it ([`Guarded`]): a NaN or infinite
+//! reward or observation value stops the trial with the message of a PEARL trial
+//! (`env.nonfinite = "error"`, the default), or is clamped and counted in `done.json`
+//! (`"clamp"`), before the networks see it.
 
 use baselines::mpdqn::{Mpdqn, streams};
 use baselines::train::Runner;
 use baselines::wrap::{Scaled, goal_features};
 use envs::any::AnyEnv;
 use envs::soccer::SoccerVariant;
-use pearl_core::agent::InputCounts;
+use pearl_core::agent::{EnvFault, FaultPhase, FaultSource, InputCounts, NonFinite};
+use pearl_core::env::{Env, StartError, Step};
 use pearl_core::rng::Pcg32;
-use pearl_core::space::Obs;
+use pearl_core::space::{ActionSpace, Obs, StateSpace};
 
 use crate::config::Config;
-use crate::trial::{EpisodeRecord, EvalRecord, Progress, TrialError, TrialOutput, make_env};
+use crate::trial::{
+    EpisodeRecord, EvalRecord, Progress, TrialError, TrialOutput, fault_message, make_env,
+};
+
+/// The value a clamped infinity becomes: the `f32` range, as PEARL's agent bounds its inputs.
+const CLAMP_LIMIT: f64 = f32::MAX as f64;
+
+/// A domain whose rewards and observations are checked for NaN and infinities before a
+/// baseline sees them, under `env.nonfinite`: the first such value ends the episode (the step
+/// is marked terminated) and is kept as [`Guarded::fault`] (`"error"`), or it is clamped (NaN to
+/// 0, ±∞ to ±`f32::MAX`) and counted in [`Guarded::clamped`] (`"clamp"`).
+pub struct Guarded {
+    env: AnyEnv,
+    mode: NonFinite,
+    /// The primitive step of the episode (0 at the reset).
+    step: u32,
+    /// The first non-finite value under `"error"`: step, source, value.
+    pub fault: Option<(u32, FaultSource, f64)>,
+    /// Values clamped under `"clamp"`.
+    pub clamped: u64,
+}
+
+impl Guarded {
+    /// `env` checked under `mode`.
+    pub fn new(env: AnyEnv, mode: NonFinite) -> Self {
+        Guarded {
+            env,
+            mode,
+            step: 0,
+            fault: None,
+            clamped: 0,
+        }
+    }
+
+    /// The domain.
+    pub fn inner(&self) -> &AnyEnv {
+        &self.env
+    }
+
+    /// `x` as the baseline takes it; `false` when it is a fault that ends the episode.
+    fn check(&mut self, x: &mut f64, source: FaultSource) -> bool {
+        if x.is_finite() {
+            return true;
+        }
+        if self.mode == NonFinite::Error {
+            if self.fault.is_none() {
+                self.fault = Some((self.step, source, *x));
+            }
+            return false;
+        }
+        self.clamped = self.clamped.saturating_add(1);
+        *x = if x.is_nan() {
+            0.0
+        } else {
+            CLAMP_LIMIT.copysign(*x)
+        };
+        true
+    }
+
+    fn check_obs(&mut self, obs: &mut Obs) -> bool {
+        let mut ok = true;
+        for (i, v) in obs.iter_mut().enumerate() {
+            ok &= self.check(v, FaultSource::Obs(i));
+        }
+        ok
+    }
+}
+
+impl Env for Guarded {
+    fn id(&self) -> &'static str {
+        self.env.id()
+    }
+
+    fn observation_space(&self) -> &StateSpace {
+        self.env.observation_space()
+    }
+
+    fn action_space(&self) -> &ActionSpace {
+        self.env.action_space()
+    }
+
+    fn reset(&mut self, rng: &mut Pcg32) -> Obs {
+        self.step = 0;
+        let mut obs = self.env.reset(rng);
+        // A fault at the reset is kept; the episode's first step then ends it.
+        self.check_obs(&mut obs);
+        obs
+    }
+
+    fn reset_from(&mut self, start: &[f64], rng: &mut Pcg32) -> Result<Obs, StartError> {
+        self.step = 0;
+        let mut obs = self.env.reset_from(start, rng)?;
+        self.check_obs(&mut obs);
+        Ok(obs)
+    }
+
+    fn step(&mut self, action: &pearl_core::space::Action, rng: &mut Pcg32) -> Step {
+        self.step = self.step.saturating_add(1);
+        let mut step = self.env.step(action, rng);
+        let reward_ok = self.check(&mut step.reward, FaultSource::Reward);
+        let obs_ok = self.check_obs(&mut step.obs);
+        if !(reward_ok && obs_ok) || self.fault.is_some() {
+            step.terminated = true;
+        }
+        step
+    }
+}
+
+/// The trial's error when `env` holds a fault from `phase`.
+fn stopped(env: &Scaled<Guarded>, trial: u64, phase: FaultPhase) -> Result<(), TrialError> {
+    match env.env().fault {
+        Some((step, source, value)) => Err(TrialError {
+            message: fault_message(
+                trial,
+                &EnvFault {
+                    phase,
+                    step,
+                    source,
+                    value,
+                },
+            ),
+        }),
+        None => Ok(()),
+    }
+}
 
 /// gym-goal's Soccer (`env.soccer_variant = "gym-goal"`), where the authors' wrapper computes
 /// its 17 features from the unclipped simulator state.
@@ -34,14 +164,19 @@ fn features(env: &AnyEnv, obs: &Obs) -> Obs {
     }
 }
 
-/// The domain of `cfg` through the authors' scaling wrappers, and whether it is gym-goal.
+/// The domain of `cfg`, checked under `env.nonfinite` ([`Guarded`]), through the authors'
+/// scaling wrappers, and whether it is gym-goal.
 ///
 /// # Errors
 /// As [`make_env`].
-pub fn make_scaled_env(cfg: &Config) -> Result<(Scaled<AnyEnv>, bool), TrialError> {
+pub fn make_scaled_env(cfg: &Config) -> Result<(Scaled<Guarded>, bool), TrialError> {
     let env = make_env(cfg)?;
     let goal = is_gym_goal(&env);
-    Ok((Scaled::with_features(env, features), goal))
+    let guarded = Guarded::new(env, cfg.env.nonfinite);
+    Ok((
+        Scaled::with_features(guarded, |g: &Guarded, obs: &Obs| features(g.inner(), obs)),
+        goal,
+    ))
 }
 
 /// Trial `trial`'s agent (seed `trial`) for its wrapped environment `env`.
@@ -50,7 +185,7 @@ pub fn make_scaled_env(cfg: &Config) -> Result<(Scaled<AnyEnv>, bool), TrialErro
 /// `cfg` has no `[mpdqn]` table, or the agent refuses it (an `init` the domain lacks).
 pub fn make_agent(
     cfg: &Config,
-    env: &Scaled<AnyEnv>,
+    env: &Scaled<Guarded>,
     goal: bool,
     trial: u64,
 ) -> Result<Mpdqn, TrialError> {
@@ -91,6 +226,7 @@ pub fn run_mpdqn_trial(
     for episode in 1..=cfg.episodes {
         let epsilon = agent.epsilon();
         let ep = runner.train_episode(&mut agent, &mut env, &mut rng);
+        stopped(&env, trial, FaultPhase::Training { episode })?;
         let record = EpisodeRecord {
             episode,
             ret: ep.ret,
@@ -104,8 +240,16 @@ pub fn run_mpdqn_trial(
         progress(Progress::Episode(record));
         if cfg.eval_every > 0 && episode % cfg.eval_every == 0 {
             let (mut successes, mut total) = (0u32, 0.0f64);
-            for _ in 0..cfg.eval_episodes {
+            for k in 1..=cfg.eval_episodes {
                 let e = runner.eval_episode(&mut agent, &mut env, &mut eval_rng);
+                stopped(
+                    &env,
+                    trial,
+                    FaultPhase::Evaluation {
+                        after: episode,
+                        episode: k,
+                    },
+                )?;
                 successes += u32::from(e.success);
                 total += e.ret;
             }
@@ -125,5 +269,85 @@ pub fn run_mpdqn_trial(
             progress(Progress::Eval(record));
         }
     }
+    out.inputs.nonfinite = env.env().clamped;
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Domain;
+    use crate::presets::{self, Family};
+    use pearl_core::agent::Variant;
+
+    fn office() -> AnyEnv {
+        let cfg = presets::find(Family::Reference, Domain::Office, Variant::Flexible)
+            .unwrap()
+            .resolve(&[])
+            .unwrap();
+        make_env(&cfg).unwrap()
+    }
+
+    #[test]
+    fn error_mode_keeps_the_first_fault_and_ends_the_episode() {
+        let mut g = Guarded::new(office(), NonFinite::Error);
+        let mut x = 1.5;
+        assert!(g.check(&mut x, FaultSource::Reward));
+        assert_eq!((x, g.fault), (1.5, None));
+        g.step = 7;
+        let mut obs = pearl_core::space::obs_from(&[0.1, f64::NAN, f64::INFINITY]);
+        assert!(!g.check_obs(&mut obs));
+        let (step, source, value) = g.fault.unwrap();
+        assert_eq!((step, source), (7, FaultSource::Obs(1)));
+        assert!(value.is_nan());
+        assert_eq!(g.clamped, 0);
+        // The trial's message is PEARL's: it names the value, the step, the episode and the fix.
+        let env = Scaled::new(g);
+        let e = stopped(&env, 3, FaultPhase::Training { episode: 12 }).unwrap_err();
+        assert!(e.message.contains("trial 3"), "{}", e.message);
+        assert!(
+            e.message.contains("observation variable 1 = NaN"),
+            "{}",
+            e.message
+        );
+        assert!(
+            e.message.contains("step 7 of training episode 12"),
+            "{}",
+            e.message
+        );
+        assert!(
+            e.message.contains("env.nonfinite = \"clamp\""),
+            "{}",
+            e.message
+        );
+    }
+
+    #[test]
+    fn clamp_mode_clamps_and_counts() {
+        let mut g = Guarded::new(office(), NonFinite::Clamp);
+        let mut obs = pearl_core::space::obs_from(&[f64::NAN, f64::NEG_INFINITY, 2.0]);
+        assert!(g.check_obs(&mut obs));
+        assert_eq!(obs.as_slice(), &[0.0, -f64::from(f32::MAX), 2.0]);
+        let mut r = f64::INFINITY;
+        assert!(g.check(&mut r, FaultSource::Reward));
+        assert_eq!(r, f64::from(f32::MAX));
+        assert_eq!((g.clamped, g.fault), (3, None));
+    }
+
+    #[test]
+    fn finite_episodes_pass_unchanged() {
+        let mut plain = office();
+        let mut g = Guarded::new(office(), NonFinite::Error);
+        let (mut r1, mut r2) = (Pcg32::new(5, 1), Pcg32::new(5, 1));
+        assert_eq!(plain.reset(&mut r1), g.reset(&mut r2));
+        let a = pearl_core::space::Action::with1(0, 0.5);
+        for _ in 0..20 {
+            let (s1, s2) = (plain.step(&a, &mut r1), g.step(&a, &mut r2));
+            assert_eq!(
+                (s1.obs, s1.reward, s1.terminated),
+                (s2.obs, s2.reward, s2.terminated)
+            );
+        }
+        assert_eq!((g.fault, g.clamped), (None, 0));
+    }
 }
