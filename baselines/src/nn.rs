@@ -33,6 +33,15 @@ pub enum Activation {
 }
 
 impl Activation {
+    /// `relu`, `tanh` or `identity`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Activation::Relu => "relu",
+            Activation::Tanh => "tanh",
+            Activation::Identity => "identity",
+        }
+    }
+
     fn apply(self, v: &mut [f32]) {
         match self {
             Activation::Relu => v.iter_mut().for_each(|x| *x = x.max(0.0)),
@@ -117,6 +126,11 @@ impl Mlp {
     /// The layer sizes.
     pub fn sizes(&self) -> &[usize] {
         &self.sizes
+    }
+
+    /// The hidden layers' activation and the output layer's.
+    pub fn activations(&self) -> (Activation, Activation) {
+        (self.hidden, self.output)
     }
     /// Input width.
     pub fn input(&self) -> usize {

@@ -5,7 +5,8 @@
 //! [`baselines::train::Runner::train_episode`] (the authors' loop); after every `eval_every`-th
 //! one, `eval_episodes` greedy episodes run (no exploration, no learning) on the trial's own
 //! evaluation stream ([`baselines::mpdqn::streams::EVAL`]), the schedule of PEARL's trials. The
-//! records are PEARL's, with no abstract states or actions (0) and no artifacts.
+//! records are PEARL's, with no abstract states or actions (0); the trial's one artifact is
+//! [`NETWORKS_FILE`], the trained networks' weights.
 //!
 //! The environment is checked as PEARL's agent checks it ([`Guarded`]): a NaN or infinite
 //! reward or observation value stops the trial with the message of a PEARL trial
@@ -26,6 +27,87 @@ use crate::config::Config;
 use crate::trial::{
     EpisodeRecord, EvalRecord, Progress, TrialError, TrialOutput, fault_message, make_env,
 };
+
+/// The file of a trial's trained networks (`trial_<k>/networks.json`): [`NetworksFile`].
+pub const NETWORKS_FILE: &str = "networks.json";
+
+/// The `format` of [`NETWORKS_FILE`].
+pub const NETWORKS_FORMAT: &str = "pearl-mpdqn-networks/1";
+
+/// One network of [`NetworksFile`]: a multilayer perceptron whose layer `l` computes
+/// `act(x·Wₗᵀ + bₗ)`, ReLU (or `hidden`) between layers and `output` after the last.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct NetworkRecord {
+    /// Layer widths: input, hidden…, output.
+    pub sizes: Vec<usize>,
+    /// Activation of the hidden layers (`relu`, `tanh`, `identity`).
+    pub hidden: String,
+    /// Activation of the output layer.
+    pub output: String,
+    /// Every parameter, layer by layer: `W` (`out × in`, row-major) then `b`.
+    pub params: Vec<f32>,
+}
+
+impl NetworkRecord {
+    fn of(net: &baselines::nn::Mlp) -> Self {
+        let (hidden, output) = net.activations();
+        NetworkRecord {
+            sizes: net.sizes().to_vec(),
+            hidden: hidden.name().into(),
+            output: output.name().into(),
+            params: net.params.clone(),
+        }
+    }
+}
+
+/// What an MP-DQN trial leaves of its agent: the networks at the end of training, enough to
+/// act greedily outside pearl (e.g. in PyTorch). The networks see the observation scaled to
+/// `[−1, 1]` by the observation space's bounds (on gym-goal: the authors' 17 features, scaled
+/// likewise). The parameters are `passthrough(s) + x(s)`, each action's scaled to `[−1, 1]`
+/// by its bounds. The greedy action is the `argmax` over actions `a` of output `a` of `q`, fed
+/// `[s, parameters]` with every other action's parameters set to 0 (MP-DQN's multi-pass), or
+/// with all of them (P-DQN, `multipass = false`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct NetworksFile {
+    /// [`NETWORKS_FORMAT`].
+    pub format: String,
+    /// The domain's environment id.
+    pub env: String,
+    /// Inputs of both networks.
+    pub obs_dim: usize,
+    /// Each action's number of parameters, in action order.
+    pub param_sizes: Vec<usize>,
+    /// Training episodes behind these weights.
+    pub episodes: u32,
+    /// MP-DQN's multi-pass (`true`) or P-DQN's single pass.
+    pub multipass: bool,
+    /// The Q-network: input `[s, all actions' parameters]`, one Q-value per action.
+    pub q: NetworkRecord,
+    /// The parameter network: input `s`, all actions' parameters (before the passthrough).
+    pub x: NetworkRecord,
+    /// The frozen passthrough's `W` (`params × obs_dim`, row-major).
+    pub passthrough_weight: Vec<f32>,
+    /// The frozen passthrough's `b`.
+    pub passthrough_bias: Vec<f32>,
+}
+
+impl NetworksFile {
+    /// The record of `agent` on `env` after `episodes` training episodes.
+    pub fn of(agent: &Mpdqn, env: &Scaled<Guarded>, episodes: u32) -> Self {
+        NetworksFile {
+            format: NETWORKS_FORMAT.into(),
+            env: env.env().id().into(),
+            obs_dim: env.obs_dim(),
+            param_sizes: env.param_sizes().to_vec(),
+            episodes,
+            multipass: agent.config().multipass,
+            q: NetworkRecord::of(&agent.q),
+            x: NetworkRecord::of(&agent.x),
+            passthrough_weight: agent.passthrough.weight.clone(),
+            passthrough_bias: agent.passthrough.bias.clone(),
+        }
+    }
+}
 
 /// The value a clamped infinity becomes: the `f32` range, as PEARL's agent bounds its inputs.
 const CLAMP_LIMIT: f64 = f32::MAX as f64;
@@ -270,6 +352,11 @@ pub fn run_mpdqn_trial(
         }
     }
     out.inputs.nonfinite = env.env().clamped;
+    let networks = NetworksFile::of(&agent, &env, cfg.episodes);
+    let bytes = serde_json::to_vec(&networks).map_err(|e| TrialError {
+        message: format!("trial {trial}: {NETWORKS_FILE}: {e}"),
+    })?;
+    out.artifacts.push((NETWORKS_FILE.to_string(), bytes));
     Ok(out)
 }
 

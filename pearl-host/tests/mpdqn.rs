@@ -562,3 +562,90 @@ fn report_and_compact_put_mpdqn_beside_pearl() {
     ok(&pearl(&args, &dir));
     assert_eq!(md, read(&again.join("README.md")));
 }
+
+#[test]
+fn networks_json_reproduces_the_final_evaluation() {
+    use baselines::mpdqn::streams;
+    use pearl_core::rng::Pcg32;
+    use pearl_host::mpdqn::{NETWORKS_FILE, NETWORKS_FORMAT, NetworksFile};
+
+    let dir = scratch("networks");
+    let out = dir.join("run");
+    // One evaluation, at the end: its episodes come from a fresh evaluation stream.
+    let o = train(
+        &dir,
+        &out,
+        "office",
+        &[
+            "--trials",
+            "1",
+            "--episodes",
+            "12",
+            "--set",
+            "eval_every=12",
+            "--set",
+            "eval_episodes=4",
+            "--set",
+            "horizon=40",
+        ],
+    );
+    ok(&o);
+    let t = out.join("trial_0");
+    let file: NetworksFile =
+        serde_json::from_str(&read(&t.join(NETWORKS_FILE))).expect("networks.json parses");
+    assert_eq!(file.format, NETWORKS_FORMAT);
+    assert_eq!(file.episodes, 12);
+    assert!(file.multipass);
+    assert_eq!(
+        file.q.sizes,
+        vec![
+            file.obs_dim + file.param_sizes.iter().sum::<usize>(),
+            16,
+            file.param_sizes.len()
+        ]
+    );
+    assert_eq!(
+        (file.q.hidden.as_str(), file.q.output.as_str()),
+        ("relu", "identity")
+    );
+
+    // An agent given these weights plays the trial's final evaluation again.
+    let cfg = pearl_host::config::Config::from_toml_str(
+        &read(&out.join("config.toml")),
+        pearl_host::config::Origin::Preset("test".into()),
+    )
+    .unwrap();
+    let (mut env, goal) = pearl_host::mpdqn::make_scaled_env(&cfg).unwrap();
+    let mut agent = pearl_host::mpdqn::make_agent(&cfg, &env, goal, 0).unwrap();
+    assert_eq!(agent.q.params.len(), file.q.params.len());
+    assert_ne!(
+        agent.q.params, file.q.params,
+        "training changed the Q-network"
+    );
+    agent.q.params.clone_from(&file.q.params);
+    agent.x.params.clone_from(&file.x.params);
+    agent
+        .passthrough
+        .weight
+        .clone_from(&file.passthrough_weight);
+    agent.passthrough.bias.clone_from(&file.passthrough_bias);
+    let mut runner = baselines::train::Runner::new(env.obs_dim(), agent.param_dim());
+    let mut rng = Pcg32::from_seed_stream(0, streams::EVAL);
+    let (mut successes, mut total) = (0u32, 0.0f64);
+    for _ in 0..4 {
+        let e = runner.eval_episode(&mut agent, &mut env, &mut rng);
+        successes += u32::from(e.success);
+        total += e.ret;
+    }
+    let eval = read(&t.join("eval.csv"));
+    let last: Vec<f64> = eval
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .map(|x| x.parse().unwrap())
+        .collect();
+    assert_eq!(last[0], 12.0);
+    assert_eq!(last[1], f64::from(successes) / 4.0);
+    assert_eq!(last[2], total / 4.0, "{eval}");
+}
