@@ -34,6 +34,13 @@ cargo build -p pearl-envs --target thumbv6m-none-eabi
 step "firmware under QEMU (Cortex-M4F f32 and Q16.16, Cortex-M0 Q16.16): checksums equal to the host's; Office learned on the Cortex-M4F (f32 and Q16.16): lines and files equal to the host twin's"
 HOST_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}" bash scripts/firmware.sh
 
+step "Slurm: a one-node slurmctld + slurmd here (slurm-wlm and munge installed when missing; root only) runs 2 array tasks x 2 trials of Office through scripts/slurm/grid.sh; the merged shards equal a local run bit for bit"
+if [ -n "${PEARL_SKIP_SLURM:-}" ]; then
+    echo "skipped (PEARL_SKIP_SLURM is set)"
+else
+    bash scripts/slurm/test.sh
+fi
+
 step "fuzz targets build (cargo-fuzz itself needs nightly; this checks they compile, warnings denied)"
 RUSTFLAGS="-D warnings" cargo check --locked --manifest-path fuzz/Cargo.toml \
     --target-dir "${CARGO_TARGET_DIR:-target}/fuzz-check"
