@@ -80,6 +80,8 @@ ACCOUNT="${ACCOUNT:-}"
 QOS="${QOS:-}"
 MAX_PARALLEL="${MAX_PARALLEL:-}"
 SBATCH_EXTRA="${SBATCH_EXTRA:-}"
+REPORT="${REPORT:-1}"
+REPORT_TIME="${REPORT_TIME:-00:30:00}"
 
 positive() { # positive NAME VALUE
     [[ "$2" =~ ^[1-9][0-9]*$ ]] || die "$1 must be a positive integer, got '$2'"
@@ -97,6 +99,7 @@ positive SHARD "$SHARD"
 positive CPUS "$CPUS"
 [ -z "$EPISODES" ] || positive EPISODES "$EPISODES"
 [ -z "$MAX_PARALLEL" ] || positive MAX_PARALLEL "$MAX_PARALLEL"
+one_of REPORT "$REPORT" 0 1
 [ -n "$METHODS" ] || die "METHODS is empty"
 [ -n "$DOMAINS" ] || die "DOMAINS is empty"
 for d in $DOMAINS; do one_of DOMAINS "$d" office pinball transport soccer; done
@@ -141,30 +144,28 @@ if [ -z "$DRY_RUN" ]; then
         die "sbatch is not on PATH (run this on a Slurm login node, or use --dry-run)"
 fi
 
-# The settings, one line each: family name method trials pearl-train-arguments...
+# The settings of a family, one line each: name method trials pearl-train-arguments...
 settings() {
-    local family domain variant beta method
-    for family in $FAMILIES; do
-        for method in $METHODS; do
-            for domain in $DOMAINS; do
-                if [ "$method" = pearl ]; then
-                    local trials=$TRIALS
-                    [ "$family" = paper-tables ] && trials=$PAPER_TRIALS
-                    for variant in $VARIANTS; do
-                        echo "$family ${domain}_$variant pearl $trials --preset $family" \
-                            "--domain $domain --variant $variant"
-                    done
-                    [ "$family" = reference ] || continue
-                    for beta in $ABLATIONS; do
-                        echo "$family ${domain}_flexible_$beta pearl $trials --preset $family" \
-                            "--domain $domain --variant flexible --beta $beta"
-                    done
-                else
-                    [ "$family" = reference ] || continue
-                    echo "$family ${domain}_$method $method $TRIALS --algo $method" \
-                        "--preset $family --domain $domain"
-                fi
-            done
+    local family=$1 domain variant beta method trials
+    for method in $METHODS; do
+        for domain in $DOMAINS; do
+            if [ "$method" = pearl ]; then
+                trials=$TRIALS
+                [ "$family" = paper-tables ] && trials=$PAPER_TRIALS
+                for variant in $VARIANTS; do
+                    echo "${domain}_$variant pearl $trials --preset $family" \
+                        "--domain $domain --variant $variant"
+                done
+                [ "$family" = reference ] || continue
+                for beta in $ABLATIONS; do
+                    echo "${domain}_flexible_$beta pearl $trials --preset $family" \
+                        "--domain $domain --variant flexible --beta $beta"
+                done
+            else
+                [ "$family" = reference ] || continue
+                echo "${domain}_$method $method $TRIALS --algo $method" \
+                    "--preset $family --domain $domain"
+            fi
         done
     done
 }
@@ -192,7 +193,7 @@ quoted() { # a command line, quoted for the shell
     printf '%s\n' "$out"
 }
 
-n_settings=0 n_tasks=0 n_trials=0
+n_settings=0 n_tasks=0 n_trials=0 n_reports=0
 if [ -n "$DRY_RUN" ]; then
     echo "#!/usr/bin/env bash"
     echo "# scripts/slurm/grid.sh --dry-run: the commands a submission runs."
@@ -200,45 +201,76 @@ if [ -n "$DRY_RUN" ]; then
 else
     mkdir -p "$(dirname "$JOBS_FILE")"
 fi
-while read -r family name method trials args; do
-    # shellcheck disable=SC2206 # the arguments are single words
-    train_args=($args)
-    [ -n "$EPISODES" ] && train_args+=(--episodes "$EPISODES")
-    dir="$RUNS/$family/$name"
-    shards=$(((trials + SHARD - 1) / SHARD))
-    array="0-$((shards - 1))${MAX_PARALLEL:+%$MAX_PARALLEL}"
-    train=(sbatch "${common[@]}" "--job-name=pearl-$family-$name" "--array=$array"
-        --ntasks=1 "--cpus-per-task=$CPUS" "--time=$(time_for "$method")"
-        ${MEM:+"--mem-per-cpu=$MEM"} "--chdir=$dir" "--output=$dir/slurm-%A_%a.out"
-        "$TASK" train "$PEARL" "$dir" "$trials" "$SHARD" "${train_args[@]}")
-    merge_opts=(--kill-on-invalid-dep=yes "--job-name=pearl-merge-$family-$name" --ntasks=1
-        --cpus-per-task=1 "--time=$MERGE_TIME" ${MEM:+"--mem-per-cpu=$MEM"} "--chdir=$dir"
-        "--output=$dir/slurm-merge-%j.out")
-    merge_tail=("$TASK" merge "$PEARL" "$dir" "$trials" "$SHARD")
-    n_settings=$((n_settings + 1))
-    n_tasks=$((n_tasks + shards))
-    n_trials=$((n_trials + trials))
-    if [ -n "$DRY_RUN" ]; then
-        echo "# $family/$name: $method, $trials trials in $shards array task(s) of $SHARD"
-        quoted mkdir -p "$dir"
-        echo "job=\$($(quoted "${train[@]}"))"
-        echo "$(quoted sbatch "${common[@]}" "${merge_opts[@]}")" \
-            "--dependency=afterok:\${job%%;*} $(quoted "${merge_tail[@]}")"
+for family in $FAMILIES; do
+    dirs=() after="" family_trials=""
+    while read -r name method trials args; do
+        # shellcheck disable=SC2206 # the arguments are single words
+        train_args=($args)
+        [ -n "$EPISODES" ] && train_args+=(--episodes "$EPISODES")
+        dir="$RUNS/$family/$name"
+        dirs+=("$dir")
+        family_trials=$trials
+        shards=$(((trials + SHARD - 1) / SHARD))
+        array="0-$((shards - 1))${MAX_PARALLEL:+%$MAX_PARALLEL}"
+        train=(sbatch "${common[@]}" "--job-name=pearl-$family-$name" "--array=$array"
+            --ntasks=1 "--cpus-per-task=$CPUS" "--time=$(time_for "$method")"
+            ${MEM:+"--mem-per-cpu=$MEM"} "--chdir=$dir" "--output=$dir/slurm-%A_%a.out"
+            "$TASK" train "$PEARL" "$dir" "$trials" "$SHARD" "${train_args[@]}")
+        merge_opts=(--kill-on-invalid-dep=yes "--job-name=pearl-merge-$family-$name" --ntasks=1
+            --cpus-per-task=1 "--time=$MERGE_TIME" ${MEM:+"--mem-per-cpu=$MEM"} "--chdir=$dir"
+            "--output=$dir/slurm-merge-%j.out")
+        merge_tail=("$TASK" merge "$PEARL" "$dir" "$trials" "$SHARD")
+        n_settings=$((n_settings + 1))
+        n_tasks=$((n_tasks + shards))
+        n_trials=$((n_trials + trials))
+        if [ -n "$DRY_RUN" ]; then
+            echo "# $family/$name: $method, $trials trials in $shards array task(s) of $SHARD"
+            quoted mkdir -p "$dir"
+            echo "job=\$($(quoted "${train[@]}"))"
+            echo "merge=\$($(quoted sbatch "${common[@]}" "${merge_opts[@]}")" \
+                "--dependency=afterok:\${job%%;*} $(quoted "${merge_tail[@]}"))"
+            echo "after_${family//-/_}+=\":\${merge%%;*}\""
+            continue
+        fi
+        mkdir -p "$dir"
+        job=$("${train[@]}")
+        job=${job%%;*}
+        merge=$(sbatch "${common[@]}" "${merge_opts[@]}" "--dependency=afterok:$job" \
+            "${merge_tail[@]}")
+        merge=${merge%%;*}
+        after+=":$merge"
+        printf 'train\t%s/%s\t%s\nmerge\t%s/%s\t%s\n' "$family" "$name" "$job" \
+            "$family" "$name" "$merge" >>"$JOBS_FILE"
+        echo "$family/$name: array job $job ($shards task(s), $trials trials), merge job $merge"
+    done < <(settings "$family")
+    if [ "$REPORT" != 1 ] || [ ${#dirs[@]} -eq 0 ]; then
         continue
     fi
-    mkdir -p "$dir"
-    job=$("${train[@]}")
-    job=${job%%;*}
-    merge=$(sbatch "${common[@]}" "${merge_opts[@]}" "--dependency=afterok:$job" "${merge_tail[@]}")
-    merge=${merge%%;*}
-    printf '%s/%s\t%s\t%s\n' "$family" "$name" "$job" "$merge" >>"$JOBS_FILE"
-    echo "$family/$name: array job $job ($shards task(s), $trials trials), merge job $merge"
-done < <(settings)
+    # The family's report, once every one of its merges has succeeded.
+    out="$RUNS/$family/report"
+    report_opts=(--kill-on-invalid-dep=yes "--job-name=pearl-report-$family" --ntasks=1
+        --cpus-per-task=1 "--time=$REPORT_TIME" ${MEM:+"--mem-per-cpu=$MEM"}
+        "--chdir=$RUNS/$family" "--output=$RUNS/$family/slurm-report-%j.out")
+    report_tail=("$TASK" report "$PEARL" "$out" "$family_trials" "$SHARD" "${dirs[@]}")
+    n_reports=$((n_reports + 1))
+    if [ -n "$DRY_RUN" ]; then
+        echo "# $family: the report of its ${#dirs[@]} settings -> $out/README.md"
+        echo "$(quoted sbatch "${common[@]}" "${report_opts[@]}")" \
+            "--dependency=afterok\${after_${family//-/_}} $(quoted "${report_tail[@]}")"
+        continue
+    fi
+    report=$(sbatch "${common[@]}" "${report_opts[@]}" "--dependency=afterok$after" \
+        "${report_tail[@]}")
+    report=${report%%;*}
+    printf 'report\t%s\t%s\n' "$family" "$report" >>"$JOBS_FILE"
+    echo "$family: report job $report -> $out/README.md"
+done
 
 [ "$n_settings" -gt 0 ] || die "the grid is empty (METHODS, DOMAINS, FAMILIES, VARIANTS)"
-summary="$n_settings settings, $n_tasks array tasks, $n_settings merge jobs, $n_trials trials"
+summary="$n_settings settings: $n_tasks array tasks, $n_settings merge jobs, $n_reports report"
+summary+=" job(s); $n_trials trials"
 if [ -n "$DRY_RUN" ]; then
     echo "# $summary"
 else
-    echo "submitted $summary; job ids in $JOBS_FILE; results in $RUNS/<family>/<setting>/summary.json"
+    echo "submitted $summary; job ids in $JOBS_FILE; results in $RUNS/<family>/<setting>/"
 fi

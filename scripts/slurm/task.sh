@@ -12,6 +12,9 @@
 #       Merges the setting's shards, exactly those the train tasks wrote (no glob: a shard left
 #       by an earlier submission with another SHARD is not mixed in), with `pearl summary`,
 #       into SETTING_DIR/summary.json.
+#   task.sh report PEARL OUT_DIR TRIALS SHARD SETTING_DIR...
+#       `pearl report` over the shards of the settings (of one family: TRIALS trials each) into
+#       OUT_DIR (README.md and the figures).
 set -euo pipefail
 
 die() {
@@ -19,7 +22,7 @@ die() {
     exit 2
 }
 
-[ $# -ge 5 ] || die "usage: task.sh train|merge PEARL SETTING_DIR TRIALS SHARD [arguments...]"
+[ $# -ge 5 ] || die "usage: task.sh train|merge|report PEARL DIR TRIALS SHARD [arguments...]"
 mode=$1 pearl=$2 dir=$3 trials=$4 shard=$5
 shift 5
 [[ "$trials" =~ ^[1-9][0-9]*$ ]] || die "TRIALS must be a positive integer, got '$trials'"
@@ -47,7 +50,17 @@ merge)
     done
     exec "$pearl" summary "${shards[@]}" --out "$dir/summary.json"
     ;;
+report)
+    [ $# -gt 0 ] || die "report needs the setting directories"
+    shards=()
+    for setting in "$@"; do
+        for ((k = 0; k < trials; k += shard)); do
+            shards+=("$setting/shard_$k")
+        done
+    done
+    exec "$pearl" report "${shards[@]}" --out "$dir"
+    ;;
 *)
-    die "unknown mode '$mode' (train or merge)"
+    die "unknown mode '$mode' (train, merge or report)"
     ;;
 esac

@@ -15,8 +15,8 @@
 # 3. Submits, with grid.sh, the setting reference/office_flexible with TEST_TRIALS (4) trials
 #    in array tasks of TEST_SHARD (2) trials each, TEST_EPISODES (1000) episodes per trial, one
 #    CPU per task (the other options of grid.sh set here, none taken from the environment);
-#    waits until the array and its merge job have left the queue and checks that every one of
-#    them COMPLETED with exit code 0 (scontrol).
+#    waits until the array, its merge job and the report job have left the queue, checks that
+#    every one of them COMPLETED with exit code 0 (scontrol) and that the report lists the run.
 # 4. Runs the same trials locally in one `pearl train` (on 2 threads) and compares: the trial
 #    directories (the same files; each byte-identical, but done.json, equal without its
 #    "wall_s"), every shard's config.toml with the local one (byte-identical), and the merged
@@ -75,8 +75,19 @@ case "$PEARL" in /*) ;; *) PEARL="$ROOT/$PEARL" ;; esac
 T=$(mktemp -d "${TMPDIR:-/tmp}/pearl-slurm-test.XXXXXX")
 chmod 700 "$T"
 PIDS=()
+JOBS=""
 cleanup() {
-    local rc=$? pid
+    local rc=$? pid ids
+    # Jobs still queued or running (a timeout, an interrupt) are cancelled first, so that no
+    # job step outlives the daemons.
+    if [ -n "$JOBS" ] && [ -n "$(squeue -h -j "$JOBS" -o %i 2>/dev/null)" ]; then
+        IFS=, read -ra ids <<<"$JOBS"
+        scancel "${ids[@]}" 2>/dev/null || true
+        for _ in $(seq 50); do
+            [ -z "$(squeue -h -j "$JOBS" -o %i 2>/dev/null)" ] && break
+            sleep 0.2
+        done
+    fi
     for pid in "${PIDS[@]}"; do kill "$pid" 2>/dev/null || true; done
     for pid in "${PIDS[@]}"; do
         for _ in $(seq 50); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
@@ -190,31 +201,42 @@ RUNS="$T/runs" JOBS_FILE="$T/jobs.tsv" PEARL="$PEARL" TRIALS=$TRIALS SHARD=$SHAR
     EPISODES=$EPISODES METHODS=pearl DOMAINS=office FAMILIES=reference VARIANTS=flexible \
     ABLATIONS="" CPUS=1 TIME=00:10:00 MERGE_TIME=00:05:00 MEM="" PARTITION="" ACCOUNT="" QOS="" \
     MAX_PARALLEL="" SBATCH_EXTRA="" bash scripts/slurm/grid.sh
-read -r setting array_job merge_job <"$T/jobs.tsv"
+job_of() { awk -F'\t' -v k="$1" '$1 == k { print $3 }' "$T/jobs.tsv"; }
+setting=$(awk -F'\t' '$1 == "train" { print $2 }' "$T/jobs.tsv")
+array_job=$(job_of train) merge_job=$(job_of merge) report_job=$(job_of report)
 [ "$setting" = reference/office_flexible ] || fail "grid.sh submitted '$setting'"
+if [ -z "$array_job" ] || [ -z "$merge_job" ] || [ -z "$report_job" ]; then
+    fail "grid.sh wrote no array, merge or report job id: $(cat "$T/jobs.tsv")"
+fi
 DIR="$T/runs/$setting"
-in_queue() { [ -n "$(squeue -h -j "$array_job,$merge_job" -o %i 2>/dev/null)" ]; }
+JOBS="$array_job,$merge_job,$report_job"
+in_queue() { [ -n "$(squeue -h -j "$JOBS" -o %i 2>/dev/null)" ]; }
 for ((i = 0; i < TIMEOUT; i++)); do
     in_queue || break
     sleep 1
 done
 if in_queue; then
-    squeue -j "$array_job,$merge_job" >&2 || true
+    squeue -j "$JOBS" >&2 || true
     fail "the jobs were still queued after ${TIMEOUT}s"
 fi
-# Every array task and the merge job, from scontrol: COMPLETED with exit code 0:0.
-states=$(scontrol -o show job "$array_job"; scontrol -o show job "$merge_job")
+# Every array task, the merge job and the report job, from scontrol: COMPLETED, exit code 0:0.
+states=$(for j in $array_job $merge_job $report_job; do scontrol -o show job "$j"; done)
 n_jobs=$(grep -c JobId= <<<"$states" || true)
 n_ok=$(grep -c 'JobState=COMPLETED .*ExitCode=0:0' <<<"$states" || true)
-expected=$(((TRIALS + SHARD - 1) / SHARD + 1))
+tasks=$(((TRIALS + SHARD - 1) / SHARD))
+expected=$((tasks + 2))
 if [ "$n_jobs" -ne "$expected" ] || [ "$n_ok" -ne "$expected" ]; then
     grep -o 'JobId=[^ ]* .*JobState=[^ ]*\|ExitCode=[^ ]*' <<<"$states" >&2 || true
-    for log in "$DIR"/slurm-*.out; do
+    for log in "$DIR"/slurm-*.out "$T/runs/reference"/slurm-report-*.out; do
         [ -f "$log" ] && { echo "--- $log" >&2; cat "$log" >&2; }
     done
     fail "expected $expected jobs COMPLETED with exit code 0:0, scontrol shows $n_ok of $n_jobs"
 fi
-say "array job $array_job ($((expected - 1)) tasks) and merge job $merge_job: COMPLETED, exit 0"
+say "array job $array_job ($tasks tasks), merge job $merge_job, report job $report_job: COMPLETED, exit 0"
+# The report job's README lists the setting with its trials and episodes.
+row="| office | flexible | TD-to-V | $TRIALS | $EPISODES | 0 |"
+grep -qF "$row" "$T/runs/reference/report/README.md" ||
+    fail "the report $T/runs/reference/report/README.md has no row '$row'"
 
 # --- 4. The same trials locally, and the comparison ------------------------------------------
 "$PEARL" train --resume --no-plot --quiet --threads 2 --preset reference --domain office \
