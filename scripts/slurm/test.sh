@@ -53,20 +53,25 @@ for c in sbatch squeue sinfo scontrol slurmctld slurmd munged; do
 done
 if [ ${#missing[@]} -gt 0 ]; then
     say "installing slurm-wlm and munge (missing: ${missing[*]})"
-    apt-get update -qq
     # No recommended packages; never removing an installed one (--no-remove: apt-get stops).
     # The packages' own services are not used (this script starts its own daemons; where a
     # policy-rc.d forbids starting services, as in containers, they are not even started).
-    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends --no-remove \
-        slurm-wlm munge >/dev/null
+    # apt-get's output is shown only when it fails.
+    if ! apt_log=$(apt-get update -qq 2>&1 && DEBIAN_FRONTEND=noninteractive \
+        apt-get install -y -qq --no-install-recommends --no-remove slurm-wlm munge 2>&1); then
+        printf '%s\n' "$apt_log" >&2
+        fail "apt-get could not install slurm-wlm and munge (its output above)"
+    fi
     for c in "${missing[@]}"; do
         command -v "$c" >/dev/null || fail "$c is still missing after installing slurm-wlm and munge"
     done
+    say "installed $(dpkg-query -W -f '${Package} ${Version}' slurm-wlm), $(dpkg-query -W -f '${Package} ${Version}' munge)"
 fi
 
 if [[ -z "${PEARL:-}" ]]; then
     cargo build -q --release -p pearl-host --bin pearl
     PEARL="${CARGO_TARGET_DIR:-$ROOT/target}/release/pearl"
+    say "built $PEARL"
 fi
 case "$PEARL" in /*) ;; *) PEARL="$ROOT/$PEARL" ;; esac
 [ -x "$PEARL" ] || fail "PEARL: '$PEARL' is not an executable file"
