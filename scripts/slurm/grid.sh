@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The experiment grid of scripts/sweep.sh (and the baselines) as Slurm job arrays:
 #
-#   scripts/slurm/grid.sh             # submit: one array job per setting + one merge job each
-#   scripts/slurm/grid.sh --dry-run   # print the sbatch commands (a bash script), submit nothing
+#   scripts/slurm/grid.sh             # submit: per setting an array job and a merge job, per
+#                                     # family a report job
+#   scripts/slurm/grid.sh --dry-run   # print the commands (a bash script), submit nothing
 #
 # The grid: a setting is (family, method, domain, variant, beta).
 #   - method pearl: family reference, every domain x VARIANTS (beta TD-to-V)
@@ -13,16 +14,18 @@
 #   - any other method (the baselines: mpdqn, hyar): family reference only, one setting per
 #     domain (variant and beta are PEARL's), TRIALS each -> RUNS/reference/<domain>_<method>,
 #     run as `pearl train --algo <method>`. A new method is one more word in METHODS.
-# These are the settings, names and arguments of sweep.sh, so the runs are the same trials
-# (trial k has seed k): a shard is bit-identical to the same trials of an unsharded run
+# PEARL's settings are sweep.sh's (names and pearl train arguments), so the runs are the same
+# trials (trial k has seed k): a shard is bit-identical to the same trials of an unsharded run
 # (scripts/slurm/test.sh checks that on a real one-node Slurm).
 #
 # Each setting is one `sbatch --array=0-(S-1)` job, S = ceil(trials / SHARD): array task i runs
 # `pearl train ... --first-trial K --trials N --resume --out RUNS/<family>/<setting>/shard_K`
 # (K = i * SHARD, N = min(SHARD, trials - K)) on CPUS threads; and one job
 # `--dependency=afterok:<array> --kill-on-invalid-dep=yes` merges the shards with
-# `pearl summary` into RUNS/<family>/<setting>/summary.json. Slurm's logs go beside them
-# (slurm-<array>_<task>.out, slurm-merge-<job>.out). The job bodies are scripts/slurm/task.sh.
+# `pearl summary` into RUNS/<family>/<setting>/summary.json. Per family, one job afterok all
+# its merges runs `pearl report` over its shards into RUNS/<family>/report/ (REPORT=0: none).
+# Slurm's logs go beside them (slurm-<array>_<task>.out, slurm-merge-<job>.out,
+# RUNS/<family>/slurm-report-<job>.out). The job bodies are scripts/slurm/task.sh.
 # Submitting again resubmits every setting; --resume makes finished trials cost nothing.
 #
 # Overridable by environment (defaults in brackets):
@@ -35,10 +38,12 @@
 #   FAMILIES [reference paper-tables]  VARIANTS [uniform flexible]  ABLATIONS [td v]
 #   CPUS [1]                      CPUs (= pearl threads) per array task
 #   TIME [per method: pearl 00:30:00, others 24:00:00]  a task's time limit (sbatch --time)
-#   MERGE_TIME [00:10:00]  MEM []  (sbatch --mem-per-cpu)  PARTITION []  ACCOUNT []  QOS []
+#   MERGE_TIME [00:10:00]  REPORT [1]  REPORT_TIME [00:30:00]
+#   MEM []  (sbatch --mem-per-cpu)  PARTITION []  ACCOUNT []  QOS []
 #   MAX_PARALLEL []               at most this many tasks of one array at once (--array=...%M)
 #   SBATCH_EXTRA []               more sbatch options, split on spaces, e.g. "--nice=10"
-#   JOBS_FILE [RUNS/slurm-jobs.tsv]  one line per submitted setting: setting, array job, merge job
+#   JOBS_FILE [RUNS/slurm-jobs.tsv]  one line per submitted job: kind (train, merge, report),
+#                                 setting (or family), job id
 # See scripts/slurm/README.md for the full-budget grid and its cost.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
