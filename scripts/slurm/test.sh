@@ -183,6 +183,7 @@ SelectType=select/cons_tres
 SelectTypeParameters=CR_CPU
 SchedulerType=sched/builtin
 MpiDefault=none
+MailProg=/bin/true
 ReturnToService=2
 # Finished jobs stay visible to scontrol for 10 minutes: their states are checked after.
 MinJobAge=600
