@@ -60,3 +60,61 @@ fn firmware_script_installs_the_least_and_builds_under_target() {
         }
     }
 }
+
+/// `scripts/slurm/grid.sh --dry-run`: one array per setting, shards of `SHARD` trials each
+/// given `--first-trial`-style shard arguments, a merge job after each array, and one report
+/// job after all merges; the baseline is one more setting of the reference family.
+#[test]
+fn slurm_grid_dry_run_lists_one_array_and_merge_per_setting() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let out = Command::new("bash")
+        .arg(root.join("scripts/slurm/grid.sh"))
+        .arg("--dry-run")
+        .env("TRIALS", "5")
+        .env("SHARD", "2")
+        .env("DOMAINS", "soccer")
+        .env("METHODS", "pearl mpdqn")
+        .env("FAMILIES", "reference")
+        .env("RUNS", "/tmp/pearl-grid-dry-run")
+        .env("PEARL", "/nonexistent/pearl")
+        .output()
+        .expect("bash");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).expect("utf-8");
+    let arrays: Vec<&str> = text
+        .lines()
+        .filter(|l| l.starts_with("job=$(sbatch"))
+        .collect();
+    let merges = text
+        .lines()
+        .filter(|l| l.starts_with("merge=$(sbatch"))
+        .count();
+    // soccer uniform, flexible, flexible_td, flexible_v, mpdqn.
+    assert_eq!((arrays.len(), merges), (5, 5), "{text}");
+    // 5 trials in shards of 2: 3 tasks.
+    assert!(arrays.iter().all(|l| l.contains("--array=0-2 ")), "{text}");
+    assert!(
+        arrays
+            .iter()
+            .any(|l| l.contains("task.sh train") && l.contains("--algo mpdqn")),
+        "{text}"
+    );
+    let reports: Vec<&str> = text
+        .lines()
+        .filter(|l| l.starts_with("sbatch") && l.contains("task.sh report"))
+        .collect();
+    assert_eq!(reports.len(), 1, "{text}");
+    assert!(
+        reports[0].contains("--dependency=afterok${after_reference}"),
+        "{text}"
+    );
+    assert!(
+        text.trim_end()
+            .ends_with("# 5 settings: 15 array tasks, 5 merge jobs, 1 report job(s); 25 trials"),
+        "{text}"
+    );
+}
