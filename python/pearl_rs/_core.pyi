@@ -67,6 +67,7 @@ def train(
     set: list[str],
     no_plot: bool,
     quiet: bool,
+    algo: str,
 ) -> dict[str, Any]: ...
 def train_env(
     adapter: Any,

@@ -26,7 +26,8 @@ class TrainResult:
     ``eval_episode`` / ``eval_success`` / ``eval_return`` (one column per evaluation) and
     ``episode_return`` / ``episode_success`` / ``episode_steps`` (one column per training
     episode); trials of different lengths give float64 rows padded with NaN. ``out`` is the
-    run directory (``None`` for :func:`train_env`, which writes none).
+    run directory (``None`` for :func:`train_env`, which writes none). ``algo`` is the learner
+    (``"pearl"``, or a baseline such as ``"mpdqn"``, whose abstraction sizes are 0).
     """
 
     trials: np.ndarray
@@ -44,6 +45,7 @@ class TrainResult:
     summary_text: str = ""
     failed: list[tuple[int, str]] = field(default_factory=list)
     config: str = ""
+    algo: str = "pearl"
 
     @classmethod
     def _from_dict(cls, d: dict[str, Any]) -> "TrainResult":
@@ -77,6 +79,7 @@ class TrainResult:
             summary_text=d.get("summary_text", ""),
             failed=[(int(k), str(m)) for k, m in d.get("failed", [])],
             config=d.get("config", ""),
+            algo=d.get("algo", "pearl"),
         )
 
     def to_pandas(self) -> Any:
@@ -187,14 +190,17 @@ def train(
     config: Optional[PathLike] = None,
     no_plot: bool = False,
     quiet: bool = False,
+    algo: str = "pearl",
     **overrides: Any,
 ) -> TrainResult:
     """Runs ``pearl train`` from Python and returns the results.
 
     The keyword arguments are the CLI's flags (``--domain``, ``--variant``, ``--preset``,
     ``--trials``, ``--first-trial``, ``--episodes``, ``--out``, ``--threads``, ``--resume``,
-    ``--beta``, ``--config``, ``--no-plot``, ``--quiet``); every other keyword is a ``--set``
-    key (``alpha=0.1``, ``compat={"bootstrap": "gamma-k"}`` or ``compat__bootstrap=...``).
+    ``--beta``, ``--config``, ``--no-plot``, ``--quiet``, ``--algo``: ``"pearl"`` or a
+    baseline, e.g. ``"mpdqn"``, under PEARL's protocol); every other keyword is a ``--set``
+    key (``alpha=0.1``, ``compat={"bootstrap": "gamma-k"}`` or ``compat__bootstrap=...``;
+    a baseline's ``mpdqn={"gamma": 0.9}``).
     The run directory is the CLI's, file for file (default ``runs/<domain>__<variant>__<time>``).
     The GIL is released while the trials run (on ``threads`` worker threads).
 
@@ -224,6 +230,7 @@ def train(
         overrides_to_set(overrides),
         bool(no_plot),
         bool(quiet),
+        _str("algo", algo),
     )
     result = TrainResult._from_dict(d)
     if result.failed:

@@ -46,7 +46,7 @@ fn parse_value<T: ValueEnum>(arg: &str, name: &str) -> PyResult<T> {
 /// list) and returns the run directory's results as a dict of lists (the Python wrapper
 /// `pearl_rs.train` makes numpy arrays of them).
 #[pyfunction]
-#[pyo3(signature = (domain, variant, preset, trials, first_trial, episodes, out, threads, resume, beta, config, set, no_plot, quiet))]
+#[pyo3(signature = (domain, variant, preset, trials, first_trial, episodes, out, threads, resume, beta, config, set, no_plot, quiet, algo))]
 #[allow(clippy::too_many_arguments)]
 pub fn train<'py>(
     py: Python<'py>,
@@ -64,10 +64,10 @@ pub fn train<'py>(
     set: Vec<String>,
     no_plot: bool,
     quiet: bool,
+    algo: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     let args = TrainArgs {
-        // PEARL; `pearl train --algo mpdqn` is not exposed to Python.
-        algo: pearl_host::config::Algo::Pearl,
+        algo: parse_value::<pearl_host::config::Algo>("algo", algo)?,
         domain: parse_domain("domain", domain)?,
         variant: variant
             .map(|v| parse_value::<Variant>("variant", v))
@@ -113,6 +113,7 @@ pub fn train<'py>(
     d.set_item("out", out.display().to_string())?;
     d.set_item("domain", summary.domain.name())?;
     d.set_item("variant", summary.variant.to_string())?;
+    d.set_item("algo", summary.algo.as_str())?;
     d.set_item("summary_text", summary.text())?;
     d.set_item("failed", failed)?;
     let mut trials = Vec::new();

@@ -51,6 +51,30 @@ def test_run_directory_equals_the_clis(pearl_bin, tmp_path):
     np.testing.assert_array_equal(r.eval_success[1], ev[:, 1])
 
 
+def test_a_baseline_runs_under_the_same_protocol(pearl_bin, tmp_path):
+    # algo="mpdqn" is `pearl train --algo mpdqn`, file for file; a dict sets its [mpdqn] table.
+    py_out, cli_out = tmp_path / "py", tmp_path / "cli"
+    small = dict(hidden=[16], batch_size=8, learning_starts=8)
+    r = pearl_rs.train(domain="soccer", algo="mpdqn", trials=2, episodes=40, out=py_out, threads=2,
+                       no_plot=True, quiet=True, eval_every=20, mpdqn=small)
+    run_pearl(pearl_bin, "train", "--algo", "mpdqn", "--domain", "soccer", "--trials", "2",
+              "--episodes", "40", "--out", str(cli_out), "--threads", "2", "--no-plot", "-q",
+              "--set", "eval_every=20", "--set", "mpdqn.hidden=[16]", "--set", "mpdqn.batch_size=8",
+              "--set", "mpdqn.learning_starts=8")
+    assert (py_out / "config.toml").read_text() == (cli_out / "config.toml").read_text()
+    assert 'algo = "mpdqn"' in (py_out / "config.toml").read_text()
+    for k in (0, 1):
+        for f in ("episodes.csv", "eval.csv", "networks.json"):
+            a = (py_out / f"trial_{k}" / f).read_bytes()
+            assert a == (cli_out / f"trial_{k}" / f).read_bytes(), f"trial_{k}/{f}"
+    assert r.algo == "mpdqn"
+    assert r.episode_return.shape == (2, 40) and r.eval_episode.tolist() == [[20, 40], [20, 40]]
+    assert r.abstract_states.tolist() == [0, 0]
+    with pytest.raises(ValueError, match="algo"):
+        pearl_rs.train(domain="soccer", algo="dqn", trials=1, episodes=5, out=tmp_path / "bad",
+                       no_plot=True, quiet=True)
+
+
 def test_to_pandas(office_run):
     pd = pytest.importorskip("pandas")
     df = office_run.to_pandas()
