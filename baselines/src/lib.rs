@@ -14,6 +14,8 @@
 
 pub mod config;
 pub mod gemm;
+pub mod hyar;
+pub mod hyar_config;
 pub mod mpdqn;
 pub mod nn;
 pub mod noise;

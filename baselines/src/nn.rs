@@ -531,6 +531,14 @@ impl Adam {
         self.t
     }
 
+    /// Forgets the moments and the step count, as a newly built `torch.optim.Adam` (HyAR's
+    /// `train_step` builds a new one before every VAE step).
+    pub fn reset(&mut self) {
+        self.t = 0;
+        self.m.fill(0.0);
+        self.v.fill(0.0);
+    }
+
     /// One step: `params ← params − lr/(1−β₁ᵗ) · m / (√v / √(1−β₂ᵗ) + ε)`.
     pub fn step(&mut self, params: &mut [f32], grads: &[f32]) {
         self.t = self.t.saturating_add(1);

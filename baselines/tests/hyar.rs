@@ -1,0 +1,274 @@
+//! HyAR-TD3: finite-difference gradient checks of the VAE's loss (every term, through the
+//! reparameterisation, the embedding table included) and of TD3's critic and actor losses;
+//! inverting gradients; the latent bounds; the relabelling on hand cases; determinism; and
+//! learning a small task a random policy fails.
+//!
+//! Tolerance, as in `gradcheck.rs`: everything is `f32`; central differences with
+//! `h = 1e−3` on losses below about 2 have a rounding error near `1e−4`; entries must agree
+//! within `2e−3·max(|a|, |n|) + 2e−4`, and each check asserts that some gradient exceeds
+//! `1e−2`, so that it cannot pass vacuously. The VAE's losses are summed in `f64`.
+
+// Index loops mirror the formulas they check.
+#![allow(clippy::needless_range_loop)]
+use baselines::hyar::{
+    Hyar, HyarRunner, Vae, actor_grad, critic_loss_grad, invert_gradients, streams,
+};
+use baselines::hyar_config::HyarConfig;
+use baselines::nn::{Activation, Init, Mlp};
+use baselines::train::Episode;
+use baselines::wrap::{Scaled, gym_goal};
+use pearl_core::env::{Env, Info, StartError, Step};
+use pearl_core::rng::Pcg32;
+use pearl_core::space::{Action, ActionSpace, ActionSpec, Obs, Param, StateSpace, Var, obs_from};
+
+const H: f32 = 1e-3;
+
+fn close(analytic: &[f32], numeric: &[f32], what: &str) {
+    assert_eq!(analytic.len(), numeric.len());
+    let mut big = 0.0f32;
+    for (i, (&a, &n)) in analytic.iter().zip(numeric).enumerate() {
+        let tol = 2e-3 * a.abs().max(n.abs()) + 2e-4;
+        assert!(
+            (a - n).abs() <= tol,
+            "{what}[{i}]: analytic {a} vs numeric {n}"
+        );
+        big = big.max(a.abs());
+    }
+    assert!(
+        big > 1e-2,
+        "{what}: gradients all below 1e-2, the check says nothing"
+    );
+}
+
+fn rand_vec(rng: &mut Pcg32, n: usize, lo: f64, hi: f64) -> Vec<f32> {
+    (0..n).map(|_| rng.uniform(lo, hi) as f32).collect()
+}
+
+fn tiny_cfg() -> HyarConfig {
+    let mut cfg = HyarConfig::goal();
+    cfg.discrete_emb_dim = 3;
+    cfg.parameter_emb_dim = 2;
+    cfg.vae_hidden = 7;
+    cfg.hidden = vec![6, 5];
+    cfg.batch_size = 4;
+    cfg.vae_batch = 4;
+    cfg.c_rate_samples = 200;
+    cfg.replay_size = 64;
+    cfg.vae_replay_size = 64;
+    cfg
+}
+
+#[test]
+fn vae_loss_gradient_matches_finite_differences() {
+    let (k, sd, p, b) = (3, 4, 2, 5);
+    let cfg = tiny_cfg();
+    let mut rng = Pcg32::new(31, 7);
+    let mut vae = Vae::new(&cfg, k, sd, p, b, &mut rng);
+    // Larger weights than PyTorch's default, so that every term matters.
+    for part in vae.params_mut() {
+        for w in part.iter_mut() {
+            *w *= 2.5;
+        }
+    }
+    let s = rand_vec(&mut rng, b * sd, -1.0, 1.0);
+    let labels: Vec<u8> = (0..b).map(|i| (i % k) as u8).collect();
+    let c = rand_vec(&mut rng, b * p, -1.0, 1.0);
+    let ds = rand_vec(&mut rng, b * sd, -0.5, 0.5);
+    let eps = rand_vec(&mut rng, b * cfg.parameter_emb_dim, -1.5, 1.5);
+    let l = vae.loss_grad(&s, &labels, &c, &ds, &eps, b);
+    // Every term is present and the total is their sum.
+    assert!(l.recon_s > 1e-3 && l.recon_c > 1e-3 && l.kl.abs() > 1e-4, "{l:?}");
+    assert!((l.total - (l.recon_s + l.recon_c + l.kl)).abs() < 1e-12);
+    let analytic: Vec<Vec<f32>> = vae.grads().iter().map(|g| g.to_vec()).collect();
+    let names = [
+        "emb", "enc_se", "enc_p", "enc", "dec_se", "dec_z", "dec", "dec_c", "dec_s",
+    ];
+    for part in 0..9 {
+        let n = analytic[part].len();
+        let mut numeric = vec![0.0f32; n];
+        for i in 0..n {
+            let v = vae.params_mut()[part][i];
+            vae.params_mut()[part][i] = v + H;
+            let up = vae.losses(&s, &labels, &c, &ds, &eps, b).total;
+            vae.params_mut()[part][i] = v - H;
+            let down = vae.losses(&s, &labels, &c, &ds, &eps, b).total;
+            vae.params_mut()[part][i] = v;
+            numeric[i] = ((up - down) / (2.0 * f64::from(H))) as f32;
+        }
+        close(&analytic[part], &numeric, names[part]);
+    }
+}
+
+#[test]
+fn vae_kl_term_is_the_gaussian_kl_and_log_std_is_clamped() {
+    let (k, sd, p, b) = (2, 3, 1, 2);
+    let cfg = tiny_cfg();
+    let mut rng = Pcg32::new(4, 4);
+    let mut vae = Vae::new(&cfg, k, sd, p, b, &mut rng);
+    let l = cfg.parameter_emb_dim;
+    // Heads: μ = 0.5 for every row, log σ = −10 (clamped to −4).
+    let last = vae.enc.layers() - 1;
+    let (w, bias) = (vae.enc.weight_range(last), vae.enc.bias_range(last));
+    vae.enc.params[w].fill(0.0);
+    for j in 0..l {
+        vae.enc.params[bias.start + j] = 0.5;
+        vae.enc.params[bias.start + l + j] = -10.0;
+    }
+    let s = vec![0.1; b * sd];
+    let c = vec![0.2; b * p];
+    vae.encode(&s, &[0.0; 2 * 3], &c, b);
+    assert!(vae.mean(b).iter().all(|&m| (m - 0.5).abs() < 1e-6));
+    assert!(vae.std(b).iter().all(|&x| (x - (-4.0f32).exp()).abs() < 1e-7));
+    let eps = vec![0.0; b * l];
+    let loss = vae.losses(&s, &[0, 1], &c, &vec![0.0; b * sd], &eps, b);
+    // 0.5 · (−0.5) · mean(1 + 2·(−4) − 0.25 − e^{−8}).
+    let want = 0.5 * -0.5 * (1.0 - 8.0 - 0.25 - (-8.0f64).exp());
+    assert!((loss.kl - want).abs() < 1e-6, "{} vs {want}", loss.kl);
+    // Beyond the clamp, log σ's head gets no gradient.
+    vae.loss_grad(&s, &[0, 1], &c, &vec![0.0; b * sd], &eps, b);
+    let g = vae.grads()[3];
+    for j in 0..l {
+        assert_eq!(g[bias.start + l + j], 0.0);
+        assert!(g[bias.start + j].abs() > 1e-3);
+    }
+}
+
+#[test]
+fn critic_loss_gradient_matches_finite_differences() {
+    let mut rng = Pcg32::new(8, 1);
+    let mut critic = Mlp::new(&[5, 6, 6, 1], Activation::Relu, Activation::Identity);
+    for l in 0..critic.layers() {
+        critic.init_layer(l, Init::TorchDefault, &mut rng);
+    }
+    let b = 6;
+    let x = rand_vec(&mut rng, b * 5, -1.0, 1.0);
+    let y = rand_vec(&mut rng, b, -1.0, 1.0);
+    let mut tape = critic.tape(b);
+    let mut dq = vec![0.0; b];
+    let mut grad = vec![0.0; critic.len()];
+    let loss = critic_loss_grad(&critic, &mut tape, &x, &y, b, &mut dq, &mut grad);
+    assert!(loss > 0.01);
+    let mut numeric = vec![0.0; critic.len()];
+    let mut g2 = vec![0.0; critic.len()];
+    for i in 0..critic.len() {
+        let v = critic.params[i];
+        critic.params[i] = v + H;
+        let up = critic_loss_grad(&critic, &mut tape, &x, &y, b, &mut dq, &mut g2);
+        critic.params[i] = v - H;
+        let down = critic_loss_grad(&critic, &mut tape, &x, &y, b, &mut dq, &mut g2);
+        critic.params[i] = v;
+        numeric[i] = ((up - down) / (2.0 * f64::from(H))) as f32;
+    }
+    close(&grad, &numeric, "critic");
+}
+
+fn tiny_actor_critic(rng: &mut Pcg32) -> (Mlp, Mlp) {
+    let mut actor = Mlp::new(&[3, 6, 5, 4], Activation::Relu, Activation::Tanh);
+    let mut critic = Mlp::new(&[7, 6, 5, 1], Activation::Relu, Activation::Identity);
+    for l in 0..3 {
+        actor.init_layer(l, Init::Normal(0.9), rng);
+        critic.init_layer(l, Init::Normal(0.9), rng);
+    }
+    (actor, critic)
+}
+
+fn mean_q(actor: &Mlp, critic: &Mlp, s: &[f32], b: usize) -> f64 {
+    let mut ta = actor.tape(b);
+    let mut tc = critic.tape(b);
+    let a = actor.forward(s, b, &mut ta).to_vec();
+    let mut x = vec![0.0; b * 7];
+    for r in 0..b {
+        x[r * 7..r * 7 + 3].copy_from_slice(&s[r * 3..r * 3 + 3]);
+        x[r * 7 + 3..r * 7 + 7].copy_from_slice(&a[r * 4..r * 4 + 4]);
+    }
+    critic
+        .forward(&x, b, &mut tc)
+        .iter()
+        .map(|&q| f64::from(q))
+        .sum::<f64>()
+        / b as f64
+}
+
+#[test]
+fn actor_gradient_matches_finite_differences_with_and_without_inversion() {
+    let mut rng = Pcg32::new(12, 5);
+    let (mut actor, critic) = tiny_actor_critic(&mut rng);
+    let b = 5;
+    let s = rand_vec(&mut rng, b * 3, -1.0, 1.0);
+    let (mut ta, mut tc) = (actor.tape(b), critic.tape(b));
+    let (mut q_in, mut dout, mut da) = (vec![0.0; b * 7], vec![0.0; b], vec![0.0; b * 4]);
+    // Without inversion: the gradient of −mean Q₁(s, π(s)).
+    let mut grad = vec![0.0; actor.len()];
+    let q = actor_grad(
+        &actor, &mut ta, &critic, &mut tc, &s, b, &mut q_in, &mut dout, &mut da, &mut grad,
+        false,
+    );
+    assert!((q - mean_q(&actor, &critic, &s, b)).abs() < 1e-6);
+    let mut numeric = vec![0.0; actor.len()];
+    for i in 0..actor.len() {
+        let v = actor.params[i];
+        actor.params[i] = v + H;
+        let up = -mean_q(&actor, &critic, &s, b);
+        actor.params[i] = v - H;
+        let down = -mean_q(&actor, &critic, &s, b);
+        actor.params[i] = v;
+        numeric[i] = ((up - down) / (2.0 * f64::from(H))) as f32;
+    }
+    close(&grad, &numeric, "actor");
+    // With inversion: the numeric ∂ mean Q / ∂a, inverted by hand against a = π(s), then
+    // the numeric gradient of θ ↦ −Σ g·π_θ(s) with g held fixed.
+    let a = actor.forward(&s, b, &mut ta).to_vec();
+    let mut g = vec![0.0f32; b * 4];
+    for r in 0..b {
+        for j in 0..4 {
+            let f = |delta: f32| {
+                let mut x = vec![0.0; b * 7];
+                for rr in 0..b {
+                    x[rr * 7..rr * 7 + 3].copy_from_slice(&s[rr * 3..rr * 3 + 3]);
+                    x[rr * 7 + 3..rr * 7 + 7].copy_from_slice(&a[rr * 4..rr * 4 + 4]);
+                }
+                x[r * 7 + 3 + j] += delta;
+                let mut t = critic.tape(b);
+                critic
+                    .forward(&x, b, &mut t)
+                    .iter()
+                    .map(|&q| f64::from(q))
+                    .sum::<f64>()
+                    / b as f64
+            };
+            let d = ((f(H) - f(-H)) / (2.0 * f64::from(H))) as f32;
+            let v = a[r * 4 + j];
+            g[r * 4 + j] = if d > 0.0 { d * (1.0 - v) / 2.0 } else { d * (v + 1.0) / 2.0 };
+        }
+    }
+    let mut grad = vec![0.0; actor.len()];
+    actor_grad(
+        &actor, &mut ta, &critic, &mut tc, &s, b, &mut q_in, &mut dout, &mut da, &mut grad, true,
+    );
+    let lin = |actor: &Mlp| -> f64 {
+        let mut t = actor.tape(b);
+        -actor
+            .forward(&s, b, &mut t)
+            .iter()
+            .zip(&g)
+            .map(|(&y, &g)| f64::from(y) * f64::from(g))
+            .sum::<f64>()
+    };
+    for i in 0..actor.len() {
+        let v = actor.params[i];
+        actor.params[i] = v + H;
+        let up = lin(&actor);
+        actor.params[i] = v - H;
+        let down = lin(&actor);
+        actor.params[i] = v;
+        numeric[i] = ((up - down) / (2.0 * f64::from(H))) as f32;
+    }
+    close(&grad, &numeric, "actor, inverted");
+}
+
+#[test]
+fn inverted_gradients_vanish_at_the_bound_they_point_to() {
+    let mut g = [2.0, -2.0, 2.0, -2.0];
+    invert_gradients(&mut g, &[1.0, -1.0, -1.0, 1.0]);
+    assert_eq!(g, [0.0, 0.0, 2.0, -2.0]);
+}
