@@ -653,6 +653,16 @@ impl RowRing {
     }
 }
 
+/// `z_range`'s bounds of one latent dimension's sample: sorted, `[up, down]` =
+/// `[col[n − border − 1], col[border]]` (`col` is left sorted).
+///
+/// # Panics
+/// `2·border >= col.len()` (the configuration's check rules it out).
+pub fn percentile_bounds(col: &mut [f32], border: usize) -> [f32; 2] {
+    col.sort_by(f32::total_cmp);
+    [col[col.len() - border - 1], col[border]]
+}
+
 /// `_invert_gradients` for bounds `[−1, 1]` (range 2): a positive gradient is scaled by
 /// `(1 − v)/2`, any other by `(v + 1)/2`, where `v` is the value it applies to.
 pub fn invert_gradients(grad: &mut [f32], vals: &[f32]) {
@@ -1044,25 +1054,40 @@ impl Hyar {
     /// Stores a TD3-phase transition of the last [`Hyar::act`] (its label, parameters and
     /// latents; reward already scaled) in both buffers.
     pub fn observe(&mut self, s: &[f32], r: f32, s2: &[f32], terminal: bool) {
+        let (de, pe, params) = (
+            core::mem::take(&mut self.act_de),
+            core::mem::take(&mut self.act_pe),
+            core::mem::take(&mut self.act_params),
+        );
+        self.store(s, self.act_label, &params, &de, &pe, r, s2, terminal);
+        (self.act_de, self.act_pe, self.act_params) = (de, pe, params);
+    }
+
+    /// Stores a TD3-phase transition in both buffers: state `s`, label, padded parameters
+    /// (`P` values), the latents `de` (`E`) and `pe` (`L`) as the actor chose them, the
+    /// (scaled) reward and the next state.
+    #[allow(clippy::too_many_arguments)]
+    pub fn store(
+        &mut self,
+        s: &[f32],
+        label: u8,
+        params: &[f32],
+        de: &[f32],
+        pe: &[f32],
+        r: f32,
+        s2: &[f32],
+        terminal: bool,
+    ) {
         self.steps += 1;
         for ((d, &b), &a) in self.ds_buf.iter_mut().zip(s2).zip(s) {
             *d = b - a;
         }
         let tail = [r, if terminal { 0.0 } else { 1.0 }];
         self.replay.push(
-            self.act_label,
-            &[
-                s,
-                &self.act_params[..],
-                &self.act_de[..],
-                &self.act_pe[..],
-                s2,
-                &self.ds_buf[..],
-                &tail[..],
-            ],
+            label,
+            &[s, params, de, pe, s2, &self.ds_buf[..], &tail[..]],
         );
-        self.embed
-            .push(self.act_label, &[s, &self.act_params[..], &self.ds_buf[..]]);
+        self.embed.push(label, &[s, params, &self.ds_buf[..]]);
     }
 
     /// One TD3 update once `learning_starts` TD3-phase transitions are stored
@@ -1192,9 +1217,7 @@ impl Hyar {
         }
         let border = self.cfg.c_rate_border();
         for j in 0..l {
-            let col = &mut self.zs[j * n..(j + 1) * n];
-            col.sort_by(f32::total_cmp);
-            self.c_rate[j] = [col[n - border - 1], col[border]];
+            self.c_rate[j] = percentile_bounds(&mut self.zs[j * n..(j + 1) * n], border);
         }
         self.recon_s = (err / (n * sd) as f64) as f32;
     }

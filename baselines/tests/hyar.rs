@@ -11,7 +11,8 @@
 // Index loops mirror the formulas they check.
 #![allow(clippy::needless_range_loop)]
 use baselines::hyar::{
-    Hyar, HyarRunner, Vae, actor_grad, critic_loss_grad, invert_gradients, streams,
+    Hyar, HyarRunner, Vae, actor_grad, critic_loss_grad, invert_gradients, percentile_bounds,
+    streams,
 };
 use baselines::hyar_config::HyarConfig;
 use baselines::nn::{Activation, Init, Mlp};
@@ -271,4 +272,290 @@ fn inverted_gradients_vanish_at_the_bound_they_point_to() {
     let mut g = [2.0, -2.0, 2.0, -2.0];
     invert_gradients(&mut g, &[1.0, -1.0, -1.0, 1.0]);
     assert_eq!(g, [0.0, 0.0, 2.0, -2.0]);
+}
+
+#[test]
+fn latent_bounds_are_the_2nd_and_98th_percentiles() {
+    // 0..5000 shuffled: with border ⌊2·5000/100⌋ = 100 the bounds are 4899 and 100.
+    let cfg = HyarConfig::goal();
+    let border = cfg.c_rate_border();
+    assert_eq!(border, 100);
+    let mut rng = Pcg32::new(1, 2);
+    let mut col: Vec<f32> = (0..5000).map(|i| i as f32).collect();
+    for i in (1..col.len()).rev() {
+        col.swap(i, rng.below(i as u32 + 1) as usize);
+    }
+    assert_eq!(percentile_bounds(&mut col, border), [4899.0, 100.0]);
+    // Through the agent: an encoder whose latent is N(μ_j, 1) for every input gives bounds
+    // near μ_j ± 2.054 (the normal's 98th percentile; the estimate's sd at n = 5000 is about
+    // 0.04, the tolerance 5 sd).
+    let mut cfg = tiny_cfg();
+    cfg.c_rate_samples = 5000;
+    let mut agent = Hyar::new(&cfg, 3, &[2, 1], 1).unwrap();
+    let l = cfg.parameter_emb_dim;
+    let last = agent.vae.enc.layers() - 1;
+    let (w, bias) = (agent.vae.enc.weight_range(last), agent.vae.enc.bias_range(last));
+    agent.vae.enc.params[w].fill(0.0);
+    let mus = [0.7f32, -1.2];
+    for j in 0..l {
+        agent.vae.enc.params[bias.start + j] = mus[j];
+        agent.vae.enc.params[bias.start + l + j] = 0.0;
+    }
+    for i in 0..50 {
+        let s = [0.1 * i as f32, 0.0, 0.3];
+        agent.random_action();
+        agent.observe_warmup(&s, &[0.0, 0.1, 0.2]);
+    }
+    agent.update_c_rate();
+    for j in 0..l {
+        let [up, down] = agent.c_rate()[j];
+        assert!((up - (mus[j] + 2.054)).abs() < 0.2, "dim {j}: up {up}");
+        assert!((down - (mus[j] - 2.054)).abs() < 0.2, "dim {j}: down {down}");
+    }
+    assert!(agent.recon_s() > 0.0);
+    // The map from the actor's [−1, 1] to the bounds: −1 → down, 1 → up.
+    let mut z = [0.0; 2];
+    agent.to_vae_latent(&[-1.0, 1.0], &mut z);
+    assert!((z[0] - agent.c_rate()[0][1]).abs() < 1e-6);
+    assert!((z[1] - agent.c_rate()[1][0]).abs() < 1e-6);
+}
+
+/// An agent with one stored transition (label 0) whose latents are `de`, `pe` and whose state
+/// change is the VAE's own prediction from `pe` plus `shift`.
+fn one_transition(de_of: usize, shift: f32) -> (Hyar, Vec<f32>, Vec<f32>) {
+    let mut cfg = tiny_cfg();
+    cfg.relabel_noise = 0.0;
+    let mut agent = Hyar::new(&cfg, 3, &[2, 1], 9).unwrap();
+    let (e, l) = (cfg.discrete_emb_dim, cfg.parameter_emb_dim);
+    let mut emb0 = vec![0.0; e];
+    agent.vae.embedding(0, &mut emb0);
+    let mut de = vec![0.0; e];
+    agent.vae.embedding(de_of, &mut de);
+    assert_eq!(agent.vae.nearest(&de), de_of);
+    let pe = vec![0.3, -0.2];
+    let s = vec![0.5, -0.5, 0.25];
+    agent.vae.decode(&s, &emb0, &pe, 1);
+    let s2: Vec<f32> = s
+        .iter()
+        .zip(agent.vae.recon_s())
+        .map(|(&a, &d)| a + d + shift)
+        .collect();
+    agent.store(&s, 0, &[0.4, -0.6], &de, &pe, 1.0, &s2, false);
+    assert_eq!(l, 2);
+    (agent, de, pe)
+}
+
+#[test]
+fn relabelling_keeps_latents_that_still_fit() {
+    let (mut agent, de, pe) = one_transition(0, 0.0);
+    agent.set_bounds(&[[1.0, -1.0], [1.0, -1.0]], 0.01);
+    agent.sample_batch();
+    agent.relabel_batch();
+    let (de2, pe2) = agent.relabelled();
+    for r in 0..4 {
+        assert_eq!(&de2[r * 3..r * 3 + 3], &de[..]);
+        assert_eq!(&pe2[r * 2..r * 2 + 2], &pe[..]);
+    }
+}
+
+#[test]
+fn relabelling_replaces_latents_the_representation_no_longer_gives() {
+    // The stored embedding decodes to action 1, not the stored action 0: it becomes action 0's
+    // embedding (noise 0 here). The stored state change is 1 off the VAE's prediction on
+    // every coordinate (error 1 against 5·recon_s = 0.05): the latent is drawn again from the
+    // encoder, here μ = (2.5, 1.5) with σ = e⁻⁴, and normalised by bounds [1, 3] (median 1,
+    // offset 2): about (0.5, −0.5).
+    let (mut agent, _, _) = one_transition(1, 1.0);
+    let l = 2;
+    let last = agent.vae.enc.layers() - 1;
+    let (w, bias) = (agent.vae.enc.weight_range(last), agent.vae.enc.bias_range(last));
+    agent.vae.enc.params[w].fill(0.0);
+    for (j, mu) in [2.5f32, 1.5].into_iter().enumerate() {
+        agent.vae.enc.params[bias.start + j] = mu;
+        agent.vae.enc.params[bias.start + l + j] = -4.0;
+    }
+    agent.set_bounds(&[[3.0, 1.0], [3.0, 1.0]], 0.01);
+    agent.sample_batch();
+    agent.relabel_batch();
+    let mut emb0 = vec![0.0; 3];
+    agent.vae.embedding(0, &mut emb0);
+    let (de2, pe2) = agent.relabelled();
+    let sigma = (-4.0f32).exp();
+    for r in 0..4 {
+        assert_eq!(&de2[r * 3..r * 3 + 3], &emb0[..]);
+        assert!((pe2[r * 2] - 0.5).abs() < 5.0 * sigma, "{pe2:?}");
+        assert!((pe2[r * 2 + 1] + 0.5).abs() < 5.0 * sigma, "{pe2:?}");
+    }
+    // Draws differ row to row: the latent is sampled, not the mean.
+    assert!(pe2[0] != pe2[2] || pe2[2] != pe2[4]);
+}
+
+fn small_goal_cfg() -> HyarConfig {
+    let mut cfg = HyarConfig::goal();
+    cfg.vae_hidden = 16;
+    cfg.hidden = vec![16, 16];
+    cfg.batch_size = 16;
+    cfg.vae_batch = 16;
+    cfg.learning_starts = 16;
+    cfg.c_rate_samples = 300;
+    cfg.warmup_episodes = 60;
+    cfg.vae_initial_steps = 30;
+    cfg.vae_update_after = 10;
+    cfg.vae_update_every = 5;
+    cfg.periodic_eval_every = 40;
+    cfg.periodic_eval_episodes = 3;
+    cfg
+}
+
+/// A short gym-goal run: warm-up, pre-training, 40 TD3 episodes with their periodic
+/// evaluations; the episode trace and the final actor weights.
+fn goal_trace(seed: u64) -> (Vec<Episode>, Vec<f32>, Vec<[f32; 2]>) {
+    let cfg = small_goal_cfg();
+    let mut env = gym_goal();
+    let mut agent = Hyar::new(&cfg, env.obs_dim(), env.param_sizes(), seed).unwrap();
+    let mut runner = HyarRunner::new(env.obs_dim());
+    let mut rng = Pcg32::from_seed_stream(seed, streams::ENV);
+    let mut eval_rng = Pcg32::from_seed_stream(seed, streams::EVAL);
+    let mut trace = Vec::new();
+    for _ in 0..cfg.warmup_episodes {
+        trace.push(runner.warmup_episode(&mut agent, &mut env, &mut rng));
+    }
+    agent.pretrain_vae();
+    let mut evals = 0;
+    for _ in 0..40 {
+        let te = runner.train_episode(&mut agent, &mut env, &mut rng);
+        trace.push(te.episode);
+        if te.eval_due {
+            evals += 1;
+            for _ in 0..cfg.periodic_eval_episodes {
+                trace.push(runner.eval_episode(&mut agent, &mut env, &mut eval_rng));
+            }
+        }
+        agent.end_episode();
+    }
+    assert!(agent.updates() > 0 && evals > 0);
+    (trace, agent.actor.params.clone(), agent.c_rate().to_vec())
+}
+
+#[test]
+fn same_seed_gives_a_bit_identical_run_alone_or_two_at_once() {
+    let a = goal_trace(5);
+    let b = goal_trace(5);
+    assert!(a == b, "same seed, different runs");
+    let (c, d) = std::thread::scope(|sc| {
+        let h1 = sc.spawn(|| goal_trace(5));
+        let h2 = sc.spawn(|| goal_trace(5));
+        (h1.join().unwrap(), h2.join().unwrap())
+    });
+    assert!(c == a && d == a, "two at once differ from alone");
+    let other = goal_trace(6);
+    assert!(other.1 != a.1, "another seed, same weights");
+}
+
+/// A task a random policy fails (as in `agent.rs`): the state is a target `t ∈ [−1, 1]`;
+/// `aim(p)` pays `1 − |p − t|` and succeeds when `|p − t| < 0.1`; `pass` pays 0.6. One action
+/// per episode. Uniformly random play succeeds in about 5% of episodes.
+struct Aim {
+    target: f64,
+    obs: StateSpace,
+    act: ActionSpace,
+}
+
+impl Aim {
+    fn new() -> Self {
+        Aim {
+            target: 0.0,
+            obs: StateSpace::new(&[Var::continuous(-1.0, 1.0)]).unwrap(),
+            act: ActionSpace::new(&[
+                ActionSpec::new(&[Param::real(-1.0, 1.0)]).unwrap(),
+                ActionSpec::new(&[]).unwrap(),
+            ])
+            .unwrap(),
+        }
+    }
+}
+
+impl Env for Aim {
+    fn id(&self) -> &'static str {
+        "Aim-v0"
+    }
+    fn observation_space(&self) -> &StateSpace {
+        &self.obs
+    }
+    fn action_space(&self) -> &ActionSpace {
+        &self.act
+    }
+    fn reset(&mut self, rng: &mut Pcg32) -> Obs {
+        self.target = rng.uniform(-1.0, 1.0);
+        obs_from(&[self.target])
+    }
+    fn reset_from(&mut self, start: &[f64], _rng: &mut Pcg32) -> Result<Obs, StartError> {
+        self.target = start[0];
+        Ok(obs_from(start))
+    }
+    fn step(&mut self, action: &Action, _rng: &mut Pcg32) -> Step {
+        let a = self.act.clip(action).unwrap();
+        let (reward, success) = if a.label == 0 {
+            let e = (a.params[0] - self.target).abs();
+            (1.0 - e, e < 0.1)
+        } else {
+            (0.6, false)
+        };
+        Step {
+            obs: obs_from(&[self.target]),
+            reward,
+            terminated: true,
+            truncated: false,
+            info: Info { success },
+        }
+    }
+}
+
+#[test]
+fn hyar_learns_a_task_that_random_play_fails() {
+    let mut cfg = HyarConfig::goal();
+    cfg.horizon = 1;
+    cfg.vae_hidden = 32;
+    cfg.hidden = vec![32, 32];
+    cfg.batch_size = 32;
+    cfg.vae_batch = 32;
+    cfg.learning_starts = 32;
+    cfg.c_rate_samples = 1000;
+    cfg.warmup_episodes = 2000;
+    cfg.vae_initial_steps = 3000;
+    cfg.vae_lr = 1e-3;
+    cfg.vae_update_after = 100;
+    cfg.expl_noise_episodes = 500;
+    cfg.lr_actor = 1e-3;
+    cfg.lr_critic = 1e-3;
+    cfg.periodic_eval_every = 0;
+    let mut env = Scaled::new(Aim::new());
+    let mut agent = Hyar::new(&cfg, 1, env.param_sizes(), 1).unwrap();
+    let mut runner = HyarRunner::new(1);
+    let mut rng = Pcg32::new(2, 2);
+    let mut eval_rng = Pcg32::new(3, 3);
+    // Uniformly random play (the warm-up's policy) fails.
+    let mut random_ok = 0;
+    for _ in 0..cfg.warmup_episodes {
+        random_ok += u32::from(runner.warmup_episode(&mut agent, &mut env, &mut rng).success);
+    }
+    assert!(
+        f64::from(random_ok) < 0.08 * cfg.warmup_episodes as f64,
+        "random play succeeded {random_ok}/{}",
+        cfg.warmup_episodes
+    );
+    agent.pretrain_vae();
+    for _ in 0..3000 {
+        runner.train_episode(&mut agent, &mut env, &mut rng);
+        agent.end_episode();
+    }
+    let r = (0..500)
+        .filter(|_| {
+            runner
+                .eval_episode(&mut agent, &mut env, &mut eval_rng)
+                .success
+        })
+        .count() as f64
+        / 500.0;
+    assert!(r > 0.8, "greedy success {r}");
 }
