@@ -10,7 +10,9 @@
 //! `--algo mpdqn` times an MP-DQN trial ([`crate::mpdqn`]) the same way (training episodes and
 //! greedy evaluations; no refinement) and adds the cost of one decision: the training
 //! episodes' time over their decisions (an action choice, the environment's step, the store
-//! and the update that follows).
+//! and the update that follows). `--algo hyar` times a HyAR trial ([`crate::hyar`]) so, the
+//! warm-up and the VAE's pre-training apart (`warmup_s`); its cost per decision is that of a
+//! TD3-phase step with its updates.
 
 use std::time::Instant;
 
@@ -66,6 +68,10 @@ pub struct BenchReport {
     /// milliseconds (an action choice, the step, the store and the update).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub decision_ms: Option<f64>,
+    /// `--algo hyar`: the median over repeats of the warm-up and the VAE's pre-training, in
+    /// seconds (inside `total_s`, outside the other parts).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub warmup_s: Option<f64>,
 }
 
 fn median(mut xs: Vec<f64>) -> f64 {
@@ -112,16 +118,26 @@ pub fn run(args: &BenchArgs) -> Result<BenchReport, HostError> {
             let text = mp.over(preset).map_err(HostError::Config)?;
             Config::resolve(&text, Origin::Preset(mp.name()), &[]).map_err(HostError::Config)?
         }
+        Algo::Hyar => {
+            let hp = crate::hyar::find_preset(args.domain).ok_or_else(|| {
+                HostError::Usage(format!("no HyAR preset for {}", args.domain.name()))
+            })?;
+            let text = hp.over(preset).map_err(HostError::Config)?;
+            Config::resolve(&text, Origin::Preset(hp.name()), &[]).map_err(HostError::Config)?
+        }
     };
     if let Some(e) = args.episodes {
         cfg.episodes = e;
         if let Some(mp) = &mut cfg.mpdqn {
             mp.episodes = u64::from(e);
         }
+        if let Some(hy) = &mut cfg.hyar {
+            hy.episodes = u64::from(e);
+        }
     }
     cfg.validate().map_err(HostError::Config)?;
-    if args.algo == Algo::Mpdqn {
-        return finish(args, &cfg, mpdqn_repeats(args, &cfg)?);
+    if args.algo != Algo::Pearl {
+        return finish(args, &cfg, baseline_repeats(args, &cfg)?);
     }
     let mut repeats = Vec::new();
     let mut train_steps = 0u64;
@@ -179,6 +195,7 @@ pub fn run(args: &BenchArgs) -> Result<BenchReport, HostError> {
             times: repeats,
             train_steps,
             sizes,
+            warmup: Vec::new(),
         },
     )
 }
@@ -188,11 +205,14 @@ struct Repeats {
     times: Vec<BenchTimes>,
     train_steps: u64,
     sizes: (usize, usize),
+    /// HyAR: each repeat's warm-up and pre-training, in seconds.
+    warmup: Vec<f64>,
 }
 
-/// Times `args.repeats` MP-DQN trials of `cfg`.
-fn mpdqn_repeats(args: &BenchArgs, cfg: &Config) -> Result<Repeats, HostError> {
+/// Times `args.repeats` MP-DQN or HyAR trials of `cfg`.
+fn baseline_repeats(args: &BenchArgs, cfg: &Config) -> Result<Repeats, HostError> {
     let mut times = Vec::new();
+    let mut warmup = Vec::new();
     let mut train_steps = 0u64;
     for r in 0..args.repeats {
         let mut t = BenchTimes {
@@ -203,11 +223,11 @@ fn mpdqn_repeats(args: &BenchArgs, cfg: &Config) -> Result<Repeats, HostError> {
         };
         let mut steps = 0u64;
         let start = Instant::now();
-        let mut last = start;
-        crate::mpdqn::run_mpdqn_trial(cfg, args.seed, &mut |p| {
+        let last = std::cell::Cell::new(start);
+        let mut on_progress = |p| {
             let now = Instant::now();
-            let dt = now.duration_since(last).as_secs_f64();
-            last = now;
+            let dt = now.duration_since(last.get()).as_secs_f64();
+            last.set(now);
             match p {
                 crate::trial::Progress::Episode(e) => {
                     t.act_learn_s += dt;
@@ -215,8 +235,18 @@ fn mpdqn_repeats(args: &BenchArgs, cfg: &Config) -> Result<Repeats, HostError> {
                 }
                 crate::trial::Progress::Eval(_) => t.eval_s += dt,
             }
-        })
-        .map_err(|e| HostError::Usage(e.to_string()))?;
+        };
+        let result = if cfg.algo == Algo::Hyar {
+            let mut on_warmup = |_: &crate::output::Warmup| {
+                let now = Instant::now();
+                warmup.push(now.duration_since(start).as_secs_f64());
+                last.set(now);
+            };
+            crate::hyar::run_hyar_trial_with(cfg, args.seed, &mut on_warmup, &mut on_progress)
+        } else {
+            crate::mpdqn::run_mpdqn_trial(cfg, args.seed, &mut on_progress)
+        };
+        result.map_err(|e| HostError::Usage(e.to_string()))?;
         t.total_s = start.elapsed().as_secs_f64();
         if !args.quiet {
             eprintln!(
@@ -235,6 +265,7 @@ fn mpdqn_repeats(args: &BenchArgs, cfg: &Config) -> Result<Repeats, HostError> {
         times,
         train_steps,
         sizes: (0, 0),
+        warmup,
     })
 }
 
@@ -244,9 +275,11 @@ fn finish(args: &BenchArgs, cfg: &Config, measured: Repeats) -> Result<BenchRepo
         times: repeats,
         train_steps,
         sizes,
+        warmup,
     } = measured;
+    let warmup_s = (cfg.algo == Algo::Hyar).then(|| median(warmup));
     let pick = |f: fn(&BenchTimes) -> f64| median(repeats.iter().map(f).collect());
-    let decision_ms = (cfg.algo == Algo::Mpdqn).then(|| {
+    let decision_ms = (!cfg.algo.is_pearl()).then(|| {
         median(
             repeats
                 .iter()
@@ -272,15 +305,16 @@ fn finish(args: &BenchArgs, cfg: &Config, measured: Repeats) -> Result<BenchRepo
         },
         repeats,
         decision_ms,
+        warmup_s,
     };
     let m = &report.median;
     println!(
         "{} {} ({} preset), trial {}, {} episodes, {} training steps, {} states / {} actions at the end",
         report.domain,
-        if cfg.algo == Algo::Mpdqn {
-            "MP-DQN"
-        } else {
-            report.variant.as_str()
+        match cfg.algo {
+            Algo::Pearl => report.variant.as_str(),
+            Algo::Mpdqn => "MP-DQN",
+            Algo::Hyar => "HyAR",
         },
         report.preset,
         report.seed,
@@ -298,10 +332,14 @@ fn finish(args: &BenchArgs, cfg: &Config, measured: Repeats) -> Result<BenchRepo
         m.refine_s,
         f64::from(report.episodes) / m.total_s.max(1e-12)
     );
-    if let Some(ms) = report.decision_ms {
-        println!(
+    match (report.decision_ms, report.warmup_s) {
+        (Some(ms), None) => println!(
             "MP-DQN: median {ms:.3} ms per decision (action choice, step, store and update; wall time)"
-        );
+        ),
+        (Some(ms), Some(w)) => println!(
+            "HyAR: median {ms:.3} ms per TD3-phase step (action choice, step, store and updates; wall time); warm-up and VAE pre-training {w:.3} s (in the total)"
+        ),
+        _ => {}
     }
     if let Some(out) = &args.out {
         let json = serde_json::to_string_pretty(&report)

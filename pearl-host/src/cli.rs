@@ -116,8 +116,8 @@ pub struct RolloutArgs {
 /// `pearl bench`.
 #[derive(Debug, Args, Clone)]
 pub struct BenchArgs {
-    /// The learner: `pearl`, or the `mpdqn` baseline (then the report adds the median cost of
-    /// one decision, its update included).
+    /// The learner: `pearl`, or the `mpdqn` or `hyar` baseline (then the report adds the median
+    /// cost of one decision, its updates included; HyAR's warm-up is timed apart).
     #[arg(long, value_enum, default_value_t = crate::config::Algo::Pearl)]
     pub algo: crate::config::Algo,
     /// The domain.
@@ -205,7 +205,9 @@ observation after the reset.";
 pub struct TrainArgs {
     /// The learner: `pearl`, or the `mpdqn` baseline (MP-DQN, its hyperparameters from
     /// `pearl-host/presets/mpdqn/<domain>.toml` over the PEARL preset's protocol; `--set
-    /// mpdqn.KEY=VALUE` overrides them).
+    /// mpdqn.KEY=VALUE` overrides them), or the `hyar` baseline (HyAR-TD3, the same way from
+    /// `pearl-host/presets/hyar/<domain>.toml` and `--set hyar.KEY=VALUE`; its random warm-up
+    /// episodes are not counted in `episodes`, done.json records them).
     #[arg(long, value_enum, default_value_t = crate::config::Algo::Pearl)]
     pub algo: crate::config::Algo,
     /// The domain.

@@ -105,6 +105,8 @@ pub enum Algo {
     Pearl,
     /// The MP-DQN baseline (pearl-baselines), its hyperparameters in the `[mpdqn]` table.
     Mpdqn,
+    /// The HyAR-TD3 baseline (pearl-baselines), its hyperparameters in the `[hyar]` table.
+    Hyar,
 }
 
 impl Algo {
@@ -113,6 +115,7 @@ impl Algo {
         match self {
             Algo::Pearl => "pearl",
             Algo::Mpdqn => "mpdqn",
+            Algo::Hyar => "hyar",
         }
     }
 
@@ -132,6 +135,9 @@ impl fmt::Display for Algo {
 /// The keys an MP-DQN run shares with PEARL's protocol: the top-level key and its twin in the
 /// `[mpdqn]` table are always equal ([`Config::resolve`] sets both, [`Config::validate`] checks).
 pub const MPDQN_SHARED_KEYS: [&str; 3] = ["episodes", "horizon", "eval_episodes"];
+
+/// The keys a HyAR run shares with PEARL's protocol, as [`MPDQN_SHARED_KEYS`] for `[hyar]`.
+pub const HYAR_SHARED_KEYS: [&str; 3] = ["episodes", "horizon", "eval_episodes"];
 
 /// Everything one trial needs besides its seed. Written to `DIR/config.toml` by `pearl train`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -206,6 +212,12 @@ pub struct Config {
     /// then unused).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mpdqn: Option<baselines::config::MpdqnConfig>,
+    /// `algo = "hyar"` only: HyAR-TD3's hyperparameters, pearl-baselines' own
+    /// [`baselines::hyar_config::HyarConfig`] (its `episodes`, `horizon` and `eval_episodes`
+    /// equal the top-level keys; its `train_steps` and `periodic_eval_every` are 0: PEARL's
+    /// budget and evaluation schedule).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hyar: Option<baselines::hyar_config::HyarConfig>,
 }
 
 /// Where a configuration value came from, for error messages.
@@ -474,8 +486,8 @@ impl Config {
     /// The `algo` and `[mpdqn]` checks of [`Config::validate`].
     fn validate_mpdqn(&self) -> Result<(), ConfigError> {
         let mp = match (self.algo, &self.mpdqn) {
-            (Algo::Pearl, None) => return Ok(()),
-            (Algo::Pearl, Some(_)) => {
+            (Algo::Pearl | Algo::Hyar, None) => return Ok(()),
+            (Algo::Pearl | Algo::Hyar, Some(_)) => {
                 return Err(ConfigError::key(
                     "mpdqn",
                     "the [mpdqn] table is MP-DQN's; it needs algo = \"mpdqn\" (pearl train --algo mpdqn)",
@@ -522,6 +534,73 @@ impl Config {
                 "\"authors\" is the authors' hand-crafted passthrough for gym-goal only \
                  (domain soccer with env.soccer_variant = \"gym-goal\"); use \"zero\" or \"random\"",
             ));
+        }
+        Ok(())
+    }
+}
+
+impl Config {
+    /// The `algo` and `[hyar]` checks of [`Config::validate`].
+    fn validate_hyar(&self) -> Result<(), ConfigError> {
+        let hy = match (self.algo, &self.hyar) {
+            (Algo::Pearl | Algo::Mpdqn, None) => return Ok(()),
+            (Algo::Pearl | Algo::Mpdqn, Some(_)) => {
+                return Err(ConfigError::key(
+                    "hyar",
+                    "the [hyar] table is HyAR's; it needs algo = \"hyar\" (pearl train --algo hyar)",
+                ));
+            }
+            (Algo::Hyar, None) => {
+                return Err(ConfigError::key(
+                    "hyar",
+                    "algo = \"hyar\" needs the [hyar] table of HyAR's hyperparameters (pearl train --algo hyar writes it from its preset)",
+                ));
+            }
+            (Algo::Hyar, Some(hy)) => hy,
+        };
+        hy.validate().map_err(|e| match e {
+            baselines::hyar_config::HyarConfigError::Invalid { key, message } => {
+                ConfigError::key(&format!("hyar.{key}"), message)
+            }
+            baselines::hyar_config::HyarConfigError::Parse(m) => ConfigError::key("hyar", m),
+        })?;
+        for (key, top, twin) in [
+            ("episodes", u64::from(self.episodes), hy.episodes),
+            ("horizon", u64::from(self.horizon), u64::from(hy.horizon)),
+            (
+                "eval_episodes",
+                u64::from(self.eval_episodes),
+                hy.eval_episodes,
+            ),
+        ] {
+            if top != twin {
+                return Err(ConfigError::key(
+                    &format!("hyar.{key}"),
+                    format!(
+                        "must equal `{key}` ({top}), got {twin}: HyAR runs PEARL's protocol; \
+                         `--set {key}=N` sets both"
+                    ),
+                ));
+            }
+        }
+        for (key, v, why) in [
+            (
+                "train_steps",
+                hy.train_steps,
+                "the budget is PEARL's `episodes`",
+            ),
+            (
+                "periodic_eval_every",
+                hy.periodic_eval_every,
+                "the evaluation is PEARL's (`eval_every`, `eval_episodes`)",
+            ),
+        ] {
+            if v != 0 {
+                return Err(ConfigError::key(
+                    &format!("hyar.{key}"),
+                    format!("must be 0 in pearl train, got {v}: {why}"),
+                ));
+            }
         }
         Ok(())
     }
@@ -604,12 +683,17 @@ impl Config {
                 origin: Some(o.origin.clone()),
                 message,
             })?;
-            // An MP-DQN run: a shared key and its `[mpdqn]` twin change together.
-            if table.contains_key("mpdqn") {
-                let bare = o.key.strip_prefix("mpdqn.").unwrap_or(&o.key);
-                if MPDQN_SHARED_KEYS.contains(&bare) {
+            // An MP-DQN (HyAR) run: a shared key and its `[mpdqn]` (`[hyar]`) twin change
+            // together.
+            for (name, shared) in [("mpdqn", MPDQN_SHARED_KEYS), ("hyar", HYAR_SHARED_KEYS)] {
+                if !table.contains_key(name) {
+                    continue;
+                }
+                let prefix = format!("{name}.");
+                let bare = o.key.strip_prefix(&prefix).unwrap_or(&o.key);
+                if shared.contains(&bare) {
                     let twin = if bare == o.key {
-                        format!("mpdqn.{bare}")
+                        format!("{name}.{bare}")
                     } else {
                         bare.to_string()
                     };
@@ -648,11 +732,16 @@ impl Config {
     /// The configuration as a TOML document (every key), as `config.toml` holds it.
     pub fn to_toml(&self) -> String {
         let body = toml::to_string(self).unwrap_or_else(|e| format!("# not serialisable: {e}\n"));
-        let algo = if self.algo.is_pearl() {
-            ""
-        } else {
-            "# algo = \"mpdqn\": MP-DQN reads [mpdqn], the protocol (episodes, horizon, eval_every,\n\
-             # eval_episodes) and [env]; PEARL's learning keys are recorded but unused.\n"
+        let algo = match self.algo {
+            Algo::Pearl => "",
+            Algo::Mpdqn => {
+                "# algo = \"mpdqn\": MP-DQN reads [mpdqn], the protocol (episodes, horizon, eval_every,\n\
+                 # eval_episodes) and [env]; PEARL's learning keys are recorded but unused.\n"
+            }
+            Algo::Hyar => {
+                "# algo = \"hyar\": HyAR reads [hyar], the protocol (episodes, horizon, eval_every,\n\
+                 # eval_episodes) and [env]; PEARL's learning keys are recorded but unused.\n"
+            }
         };
         format!(
             "# The resolved configuration of this run, written by `pearl train`.\n\
@@ -866,6 +955,7 @@ impl Config {
             ));
         }
         self.validate_mpdqn()?;
+        self.validate_hyar()?;
         at_least("capacity.samples_per_state", c.samples_per_state, 2)?;
         if c.samples_per_state > MAX_SAMPLES_PER_STATE {
             let states = crate::learner::sample_states(c.state_nodes as usize) as u64;

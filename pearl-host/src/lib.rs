@@ -13,7 +13,9 @@
 //! - [`mpdqn`]: `pearl train --algo mpdqn`, one trial of the MP-DQN baseline (pearl-baselines)
 //!   under PEARL's protocol (episode budget, greedy-evaluation schedule, seeds, files), run by
 //!   the same [`runner`]; its hyperparameters are the `[mpdqn]` table of [`config::Config`]
-//!   (pearl-baselines' `MpdqnConfig`), its presets `pearl-host/presets/mpdqn/<domain>.toml`.
+//!   (pearl-baselines' `MpdqnConfig`), its presets `pearl-host/presets/mpdqn/<domain>.toml`;
+//!   [`hyar`]: `pearl train --algo hyar`, the HyAR-TD3 baseline the same way (`[hyar]`,
+//!   `pearl-host/presets/hyar/<domain>.toml`).
 //! - [`device_learn`]: the host twin of the firmware's `learn` build (Office uniform with the
 //!   device's capacities, the device's lines and files).
 //!
@@ -49,6 +51,7 @@ pub mod config;
 pub mod device_learn;
 pub mod error;
 pub mod export;
+pub mod hyar;
 pub mod learner;
 pub mod map;
 pub mod model;

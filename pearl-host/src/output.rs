@@ -46,6 +46,21 @@ pub const CONFIG_FILE: &str = "config.toml";
 pub const SUMMARY_FILE: &str = "summary.json";
 /// The per-trial completion record's file name.
 pub const DONE_FILE: &str = "done.json";
+/// A HyAR trial's warm-up record, an artifact beside its CSVs; [`DoneRecord::from_output`]
+/// copies it into `done.json`.
+pub const WARMUP_FILE: &str = "warmup.json";
+
+/// What a HyAR trial did before its first counted episode (`warmup.json`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Warmup {
+    /// Random-policy warm-up episodes (not in the episode axis).
+    pub warmup_episodes: u64,
+    /// Their environment steps.
+    pub warmup_steps: u64,
+    /// VAE steps of the pre-training that followed.
+    pub vae_pretrain_steps: u64,
+}
 /// The per-trial episode table's file name.
 pub const EPISODES_FILE: &str = "episodes.csv";
 /// The per-trial evaluation table's file name.
@@ -363,6 +378,13 @@ pub struct DoneRecord {
     /// as `splits_subsampled`; written only when not zero.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub interval_states_dropped: u64,
+    /// HyAR only: the random-policy warm-up episodes before the counted ones (not in
+    /// `episodes`); written only when not zero.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub warmup_episodes: u64,
+    /// HyAR only: the warm-up's environment steps; written only when not zero.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub warmup_steps: u64,
 }
 
 #[allow(clippy::trivially_copy_pass_by_ref)]
@@ -374,6 +396,11 @@ impl DoneRecord {
     /// The record of trial `trial` (seed `trial`) from its output.
     pub fn from_output(trial: u64, out: &TrialOutput, wall_s: f64) -> Self {
         let last = out.evals.last();
+        let warmup = out
+            .artifacts
+            .iter()
+            .find(|(name, _)| name == WARMUP_FILE)
+            .and_then(|(_, bytes)| serde_json::from_slice::<Warmup>(bytes).ok());
         DoneRecord {
             trial,
             seed: trial,
@@ -391,6 +418,8 @@ impl DoneRecord {
             updates_saturated: out.inputs.saturated_updates,
             splits_subsampled: out.splits_subsampled,
             interval_states_dropped: out.interval_states_dropped,
+            warmup_episodes: warmup.map_or(0, |w| w.warmup_episodes),
+            warmup_steps: warmup.map_or(0, |w| w.warmup_steps),
         }
     }
 }
@@ -514,6 +543,7 @@ impl Summary {
             match self.algo {
                 crate::config::Algo::Pearl => self.variant.to_string(),
                 crate::config::Algo::Mpdqn => "MP-DQN".into(),
+                crate::config::Algo::Hyar => "HyAR".into(),
             },
             self.n_trials,
             list.join(" "),
@@ -828,6 +858,8 @@ mod tests {
             updates_saturated: 0,
             splits_subsampled: 2,
             interval_states_dropped: 0,
+            warmup_episodes: 0,
+            warmup_steps: 0,
         };
         let p = dir.join(DONE_FILE);
         write_atomic(&p, &json_bytes(&rec)).unwrap();

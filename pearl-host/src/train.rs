@@ -6,6 +6,7 @@ use std::time::{SystemTime, UNIX_EPOCH};
 use crate::cli::TrainArgs;
 use crate::config::{Algo, Config, Origin, Override, Variant};
 use crate::error::HostError;
+use crate::hyar;
 use crate::mpdqn;
 use crate::output;
 use crate::plot;
@@ -67,9 +68,15 @@ pub fn resolve_config(args: &TrainArgs) -> Result<Config, HostError> {
             }
             continue;
         }
-        if args.algo == Algo::Pearl && (o.key == "mpdqn" || o.key.starts_with("mpdqn.")) {
+        if args.algo != Algo::Mpdqn && (o.key == "mpdqn" || o.key.starts_with("mpdqn.")) {
             return Err(HostError::Usage(format!(
                 "{}: key `{}` is MP-DQN's; pass --algo mpdqn",
+                o.origin, o.key
+            )));
+        }
+        if args.algo != Algo::Hyar && (o.key == "hyar" || o.key.starts_with("hyar.")) {
+            return Err(HostError::Usage(format!(
+                "{}: key `{}` is HyAR's; pass --algo hyar",
                 o.origin, o.key
             )));
         }
@@ -86,6 +93,17 @@ pub fn resolve_config(args: &TrainArgs) -> Result<Config, HostError> {
             Config::resolve(
                 &text,
                 Origin::Preset(format!("{} + {}", preset.name(), mp.name())),
+                &overrides,
+            )?
+        }
+        Algo::Hyar => {
+            let hp = hyar::find_preset(args.domain).ok_or_else(|| {
+                HostError::Usage(format!("there is no HyAR preset for {}", args.domain))
+            })?;
+            let text = hp.over(preset)?;
+            Config::resolve(
+                &text,
+                Origin::Preset(format!("{} + {}", preset.name(), hp.name())),
                 &overrides,
             )?
         }
@@ -123,6 +141,9 @@ pub fn config_sources(args: &TrainArgs) -> String {
     if args.algo == Algo::Mpdqn {
         parts.push(format!("preset mpdqn/{}", args.domain));
     }
+    if args.algo == Algo::Hyar {
+        parts.push(format!("preset hyar/{}", args.domain));
+    }
     if let Some(path) = &args.config {
         parts.push(format!("--config {}", path.display()));
     }
@@ -144,7 +165,7 @@ pub fn default_out(cfg: &Config) -> PathBuf {
         .map_or(0, |d| d.as_secs());
     let kind = match cfg.algo {
         Algo::Pearl => cfg.variant.to_string(),
-        Algo::Mpdqn => cfg.algo.to_string(),
+        Algo::Mpdqn | Algo::Hyar => cfg.algo.to_string(),
     };
     Path::new("runs").join(format!("{}__{kind}__{t}", cfg.domain))
 }
@@ -183,6 +204,7 @@ pub fn run(args: &TrainArgs) -> Result<RunReport, HostError> {
     let learner = match cfg.algo {
         Algo::Pearl => cfg.variant.to_string(),
         Algo::Mpdqn => "MP-DQN".to_string(),
+        Algo::Hyar => "HyAR".to_string(),
     };
     eprintln!(
         "pearl train: {} {learner} ({}), trials {}..{}, {} episodes each, {threads} thread(s), into {}",
@@ -196,6 +218,7 @@ pub fn run(args: &TrainArgs) -> Result<RunReport, HostError> {
     let report = match cfg.algo {
         Algo::Pearl => runner::run(&cfg, &plan, trial::run_trial)?,
         Algo::Mpdqn => runner::run(&cfg, &plan, mpdqn::run_mpdqn_trial)?,
+        Algo::Hyar => runner::run(&cfg, &plan, hyar::run_hyar_trial)?,
     };
     if !report.skipped.is_empty() {
         eprintln!(

@@ -1,0 +1,219 @@
+//! `pearl train --algo hyar`: one HyAR-TD3 trial (pearl-baselines' agent, loops and
+//! wrappers) under PEARL's protocol, for [`crate::runner::run`], and its embedded presets
+//! `pearl-host/presets/hyar/<domain>.toml`.
+//!
+//! The trial's seed is its index, as for PEARL. First the warm-up: `hyar.warmup_episodes`
+//! random-policy episodes fill the VAE's buffer and the VAE pre-trains
+//! ([`baselines::hyar::Hyar::pretrain_vae`]). The warm-up is not counted in the episode axis
+//! (the PEARL paper's protocol): `episodes.csv` and `eval.csv` hold the TD3 phase's episodes
+//! 1..=`episodes` only, and the warm-up's episodes and steps go to `done.json`
+//! (`warmup_episodes`, `warmup_steps`, from the trial's `warmup.json`). Then the training
+//! episodes of [`baselines::hyar::HyarRunner::train_episode`] (the authors' loop); after every
+//! `eval_every`-th one, `eval_episodes` greedy episodes run on the trial's own evaluation
+//! stream ([`baselines::hyar::streams::EVAL`]), the schedule of PEARL's trials. The authors'
+//! own in-training evaluation is off (`hyar.periodic_eval_every = 0`, checked) and there is no
+//! step budget (`hyar.train_steps = 0`): the budget is PEARL's, in episodes. The `epsilon`
+//! column holds the exploration noise's standard deviation.
+
+use baselines::hyar::{Hyar, HyarRunner, streams};
+use envs::any::AnyEnv;
+use pearl_core::agent::InputCounts;
+use pearl_core::rng::Pcg32;
+
+use crate::config::{Config, ConfigError, Domain, Origin};
+use crate::output::{WARMUP_FILE, Warmup, json_bytes};
+use crate::presets::Preset;
+use crate::trial::{EpisodeRecord, EvalRecord, Progress, TrialError, TrialOutput};
+use baselines::wrap::Scaled;
+
+/// One embedded HyAR preset, `pearl-host/presets/hyar/<domain>.toml`: the `[hyar]` table of
+/// pearl-baselines' [`baselines::hyar_config::HyarConfig`] without the keys it shares with
+/// PEARL's protocol ([`crate::config::HYAR_SHARED_KEYS`]). A HyAR run's configuration is the
+/// domain's PEARL preset with `algo = "hyar"` and this table ([`HyarPreset::over`]).
+#[derive(Clone, Copy, Debug)]
+pub struct HyarPreset {
+    /// Its domain.
+    pub domain: Domain,
+    /// The TOML text.
+    pub text: &'static str,
+}
+
+/// Every embedded HyAR preset.
+pub const HYAR_PRESETS: &[HyarPreset] = &[
+    HyarPreset {
+        domain: Domain::Office,
+        text: include_str!("../presets/hyar/office.toml"),
+    },
+    HyarPreset {
+        domain: Domain::Pinball,
+        text: include_str!("../presets/hyar/pinball.toml"),
+    },
+    HyarPreset {
+        domain: Domain::Transport,
+        text: include_str!("../presets/hyar/transport.toml"),
+    },
+    HyarPreset {
+        domain: Domain::Soccer,
+        text: include_str!("../presets/hyar/soccer.toml"),
+    },
+];
+
+/// The HyAR preset of `domain`.
+pub fn find_preset(domain: Domain) -> Option<&'static HyarPreset> {
+    HYAR_PRESETS.iter().find(|p| p.domain == domain)
+}
+
+impl HyarPreset {
+    /// `hyar/<domain>`, as in error messages.
+    pub fn name(&self) -> String {
+        format!("hyar/{}", self.domain)
+    }
+
+    /// The complete configuration text of a HyAR run on `base`, the domain's PEARL preset:
+    /// `base`'s keys, `algo = "hyar"`, and the `[hyar]` table of this preset with `episodes`,
+    /// `horizon` and `eval_episodes` copied from `base`.
+    ///
+    /// # Errors
+    /// Either text is not TOML; this preset has no `[hyar]` table, has other tables or keys
+    /// beside it, or sets a shared key itself.
+    pub fn over(&self, base: &Preset) -> Result<String, ConfigError> {
+        let err = |key: Option<&str>, message: String| ConfigError {
+            key: key.map(str::to_string),
+            origin: Some(Origin::Preset(self.name())),
+            message,
+        };
+        let mut table: toml::Table =
+            toml::from_str(base.text).map_err(|e| err(None, format!("{}: {e}", base.name())))?;
+        let mut own: toml::Table =
+            toml::from_str(self.text).map_err(|e| err(None, e.to_string()))?;
+        let Some(toml::Value::Table(mut hy)) = own.remove("hyar") else {
+            return Err(err(Some("hyar"), "the preset has no [hyar] table".into()));
+        };
+        if let Some(k) = own.keys().next() {
+            return Err(err(Some(k), "a HyAR preset holds the [hyar] table only".into()));
+        }
+        for key in crate::config::HYAR_SHARED_KEYS {
+            if hy.contains_key(key) {
+                return Err(err(
+                    Some(&format!("hyar.{key}")),
+                    format!("taken from PEARL's preset `{key}`; remove it here"),
+                ));
+            }
+            if let Some(v) = table.get(key) {
+                hy.insert(key.to_string(), v.clone());
+            }
+        }
+        table.insert("algo".into(), toml::Value::String("hyar".into()));
+        table.insert("hyar".into(), toml::Value::Table(hy));
+        toml::to_string(&table).map_err(|e| err(None, e.to_string()))
+    }
+}
+
+/// Trial `trial`'s agent (seed `trial`) for its wrapped environment `env`.
+///
+/// # Errors
+/// `cfg` has no `[hyar]` table, or the agent refuses the action space.
+pub fn make_agent(cfg: &Config, env: &Scaled<AnyEnv>, trial: u64) -> Result<Hyar, TrialError> {
+    let hc = cfg.hyar.as_ref().ok_or_else(|| TrialError {
+        message: "the configuration has no [hyar] table (run with --algo hyar)".into(),
+    })?;
+    Hyar::new(hc, env.obs_dim(), env.param_sizes(), trial).map_err(|e| TrialError {
+        message: format!("trial {trial}: {e}"),
+    })
+}
+
+/// Runs one HyAR trial of `cfg`; calls `progress` after every episode and evaluation of the
+/// TD3 phase.
+///
+/// # Errors
+/// See [`make_agent`].
+pub fn run_hyar_trial(
+    cfg: &Config,
+    trial: u64,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<TrialOutput, TrialError> {
+    run_hyar_trial_with(cfg, trial, &mut |_| {}, progress)
+}
+
+/// [`run_hyar_trial`], calling `warmup_done` once the warm-up and the VAE's pre-training are
+/// over, before the first TD3 episode (`pearl bench` times the phases apart).
+///
+/// # Errors
+/// See [`make_agent`].
+pub fn run_hyar_trial_with(
+    cfg: &Config,
+    trial: u64,
+    warmup_done: &mut dyn FnMut(&Warmup),
+    progress: &mut dyn FnMut(Progress),
+) -> Result<TrialOutput, TrialError> {
+    let (mut env, _) = crate::mpdqn::make_scaled_env(cfg)?;
+    let mut agent = make_agent(cfg, &env, trial)?;
+    let mut runner = HyarRunner::new(env.obs_dim());
+    let mut rng = Pcg32::from_seed_stream(trial, streams::ENV);
+    let mut eval_rng = Pcg32::from_seed_stream(trial, streams::EVAL);
+    let mut warmup = Warmup {
+        warmup_episodes: agent.config().warmup_episodes,
+        warmup_steps: 0,
+        vae_pretrain_steps: 0,
+    };
+    for _ in 0..warmup.warmup_episodes {
+        let ep = runner.warmup_episode(&mut agent, &mut env, &mut rng);
+        warmup.warmup_steps += u64::from(ep.steps);
+    }
+    warmup.vae_pretrain_steps = agent.pretrain_vae();
+    warmup_done(&warmup);
+    let mut out = TrialOutput {
+        episodes: Vec::with_capacity(cfg.episodes as usize),
+        evals: Vec::new(),
+        abstract_states: 0,
+        abstract_actions: 0,
+        refine_full: 0,
+        inputs: InputCounts::default(),
+        splits_subsampled: 0,
+        interval_states_dropped: 0,
+        best: None,
+        artifacts: Vec::new(),
+    };
+    for episode in 1..=cfg.episodes {
+        let epsilon = agent.expl_noise();
+        let te = runner.train_episode(&mut agent, &mut env, &mut rng);
+        agent.end_episode();
+        let ep = te.episode;
+        let record = EpisodeRecord {
+            episode,
+            ret: ep.ret,
+            success: ep.success,
+            steps: ep.steps,
+            abstract_states: 0,
+            abstract_actions: 0,
+            epsilon,
+        };
+        out.episodes.push(record);
+        progress(Progress::Episode(record));
+        if cfg.eval_every > 0 && episode % cfg.eval_every == 0 {
+            let (mut successes, mut total) = (0u32, 0.0f64);
+            for _ in 0..cfg.eval_episodes {
+                let e = runner.eval_episode(&mut agent, &mut env, &mut eval_rng);
+                successes += u32::from(e.success);
+                total += e.ret;
+            }
+            let n = f64::from(cfg.eval_episodes.max(1));
+            let record = EvalRecord {
+                episode,
+                success_rate: f64::from(successes) / n,
+                mean_return: total / n,
+            };
+            out.evals.push(record);
+            if out
+                .best
+                .is_none_or(|b| record.success_rate > b.success_rate)
+            {
+                out.best = Some(record);
+            }
+            progress(Progress::Eval(record));
+        }
+    }
+    out.artifacts
+        .push((WARMUP_FILE.to_string(), json_bytes(&warmup)));
+    Ok(out)
+}
