@@ -21,10 +21,15 @@ fn filled_agent() -> (Hyar, Vec<f32>) {
     let cfg = HyarConfig::goal();
     let mut agent = Hyar::new(&cfg, 17, &[2, 1, 1], 0).unwrap();
     let mut rng = Pcg32::new(1, 1);
-    let states: Vec<f32> = (0..400 * 17).map(|_| rng.uniform(-1.0, 1.0) as f32).collect();
+    let states: Vec<f32> = (0..400 * 17)
+        .map(|_| rng.uniform(-1.0, 1.0) as f32)
+        .collect();
     for i in 0..300 {
         agent.random_action();
-        agent.observe_warmup(&states[i * 17..(i + 1) * 17], &states[(i + 1) * 17..(i + 2) * 17]);
+        agent.observe_warmup(
+            &states[i * 17..(i + 1) * 17],
+            &states[(i + 1) * 17..(i + 2) * 17],
+        );
     }
     agent.pretrain_vae();
     for i in 0..300 {

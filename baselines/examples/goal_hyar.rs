@@ -96,7 +96,7 @@ fn main() {
             }
             let m = cfg.periodic_eval_episodes.max(1) as f64;
             last_evals.push(ok as f64 / m);
-            if agent.steps() % 10_000 == 0 {
+            if agent.steps().is_multiple_of(10_000) {
                 println!(
                     "{:6} steps: evaluation over {} episodes: return {:.3} success {:.3}",
                     agent.steps(),
@@ -107,7 +107,7 @@ fn main() {
             }
         }
         agent.end_episode();
-        if episodes % 1000 == 0 {
+        if episodes.is_multiple_of(1000) {
             println!(
                 "{episodes:6} episodes {:6} steps R:{:.4} P(S):{:.4} noise {:.3} ({:.1} s)",
                 agent.steps(),

@@ -305,8 +305,16 @@ impl Vae {
 
     fn encode_built(&mut self, c: &[f32], b: usize) {
         let (n, l, sw) = (b * self.h, self.l_dim, self.s_dim + self.e_dim);
-        self.h0[..n].copy_from_slice(self.enc_se.forward(&self.se[..b * sw], b, &mut self.t_enc_se));
-        self.h1[..n].copy_from_slice(self.enc_p.forward(&c[..b * self.p_dim], b, &mut self.t_enc_p));
+        self.h0[..n].copy_from_slice(self.enc_se.forward(
+            &self.se[..b * sw],
+            b,
+            &mut self.t_enc_se,
+        ));
+        self.h1[..n].copy_from_slice(self.enc_p.forward(
+            &c[..b * self.p_dim],
+            b,
+            &mut self.t_enc_p,
+        ));
         for ((z, &x), &y) in self.zp[..n].iter_mut().zip(&self.h0).zip(&self.h1) {
             *z = x * y;
         }
@@ -340,7 +348,11 @@ impl Vae {
 
     fn decode_built(&mut self, b: usize) {
         let (n, sw) = (b * self.h, self.s_dim + self.e_dim);
-        self.g0[..n].copy_from_slice(self.dec_se.forward(&self.se[..b * sw], b, &mut self.t_dec_se));
+        self.g0[..n].copy_from_slice(self.dec_se.forward(
+            &self.se[..b * sw],
+            b,
+            &mut self.t_dec_se,
+        ));
         self.g1[..n].copy_from_slice(self.dec_z.forward(
             &self.z[..b * self.l_dim],
             b,
@@ -390,8 +402,13 @@ impl Vae {
         self.embed_labels(&labels[..b]);
         concat_rows(&mut self.se, s, sd, &self.erows, e, b);
         self.encode_built(c, b);
-        for i in 0..b * l {
-            self.z[i] = self.mu[i] + self.sigma[i] * eps[i];
+        for (((z, &m), &sg), &e) in self.z[..b * l]
+            .iter_mut()
+            .zip(&self.mu)
+            .zip(&self.sigma)
+            .zip(eps)
+        {
+            *z = m + sg * e;
         }
         self.decode_built(b);
         let rs = self.dec_s.last_output(&self.t_dec_s);
@@ -441,8 +458,17 @@ impl Vae {
         for g in &mut self.grads {
             g.fill(0.0);
         }
-        let [g_emb, g_enc_se, g_enc_p, g_enc, g_dec_se, g_dec_z, g_dec, g_dec_c, g_dec_s] =
-            &mut self.grads;
+        let [
+            g_emb,
+            g_enc_se,
+            g_enc_p,
+            g_enc,
+            g_dec_se,
+            g_dec_z,
+            g_dec,
+            g_dec_c,
+            g_dec_s,
+        ] = &mut self.grads;
         // State head: d mean((ŝ − Δs)²) / dŝ.
         let rs = self.dec_s.last_output(&self.t_dec_s);
         let ks = 2.0 / (b * sd) as f32;
@@ -519,8 +545,12 @@ impl Vae {
             self.dv[i] = d * self.h1[i];
             self.dtmp[i] = d * self.h0[i];
         }
-        self.enc_p
-            .backward(&mut self.t_enc_p, &self.dtmp[..n], Some(&mut g_enc_p[..]), None);
+        self.enc_p.backward(
+            &mut self.t_enc_p,
+            &self.dtmp[..n],
+            Some(&mut g_enc_p[..]),
+            None,
+        );
         self.enc_se.backward_cols(
             &mut self.t_enc_se,
             &self.dv[..n],
@@ -667,7 +697,11 @@ pub fn percentile_bounds(col: &mut [f32], border: usize) -> [f32; 2] {
 /// `(1 − v)/2`, any other by `(v + 1)/2`, where `v` is the value it applies to.
 pub fn invert_gradients(grad: &mut [f32], vals: &[f32]) {
     for (g, &v) in grad.iter_mut().zip(vals) {
-        *g *= if *g > 0.0 { (1.0 - v) / 2.0 } else { (v + 1.0) / 2.0 };
+        *g *= if *g > 0.0 {
+            (1.0 - v) / 2.0
+        } else {
+            (v + 1.0) / 2.0
+        };
     }
 }
 
@@ -720,7 +754,12 @@ pub fn actor_grad(
     let q = critic.forward(&q_in[..b * (sd + w)], b, t_critic);
     let mean_q = q.iter().map(|&v| f64::from(v)).sum::<f64>() / b as f64;
     dout[..b].fill(1.0 / b as f32);
-    critic.backward_cols(t_critic, &dout[..b], None, Some((&mut da[..b * w], sd..sd + w)));
+    critic.backward_cols(
+        t_critic,
+        &dout[..b],
+        None,
+        Some((&mut da[..b * w], sd..sd + w)),
+    );
     let a = actor.last_output(t_actor);
     if invert {
         invert_gradients(&mut da[..b * w], a);
@@ -1033,7 +1072,8 @@ impl Hyar {
         self.to_vae_latent(&self.act_pe, &mut z);
         self.act_z = z;
         self.vae.embedding(a, &mut self.act_e);
-        self.vae.decode(&s[..self.s_dim], &self.act_e, &self.act_z, 1);
+        self.vae
+            .decode(&s[..self.s_dim], &self.act_e, &self.act_z, 1);
         let n = self.param_sizes[a];
         self.act_params.fill(0.0);
         self.act_params[..n].copy_from_slice(&self.vae.recon_c()[..n]);
@@ -1083,10 +1123,8 @@ impl Hyar {
             *d = b - a;
         }
         let tail = [r, if terminal { 0.0 } else { 1.0 }];
-        self.replay.push(
-            label,
-            &[s, params, de, pe, s2, &self.ds_buf[..], &tail[..]],
-        );
+        self.replay
+            .push(label, &[s, params, de, pe, s2, &self.ds_buf[..], &tail[..]]);
         self.embed.push(label, &[s, params, &self.ds_buf[..]]);
     }
 
@@ -1105,7 +1143,7 @@ impl Hyar {
         self.episodes_done += 1;
         let t = self.episodes_done;
         if self.cfg.vae_update_steps > 0
-            && t % self.cfg.vae_update_every == 0
+            && t.is_multiple_of(self.cfg.vae_update_every)
             && t >= self.cfg.vae_update_after
         {
             self.vae_train(self.cfg.vae_update_steps);
@@ -1136,8 +1174,11 @@ impl Hyar {
         let mut last = [0.0f64; 10];
         let mut run = 0u64;
         for counter in 0..steps.saturating_add(10) {
-            self.embed
-                .sample(&mut self.rng, &mut self.vrows[..b * vw], &mut self.vlabels[..b]);
+            self.embed.sample(
+                &mut self.rng,
+                &mut self.vrows[..b * vw],
+                &mut self.vlabels[..b],
+            );
             for r in 0..b {
                 let row = &self.vrows[r * vw..(r + 1) * vw];
                 self.vs[r * sd..(r + 1) * sd].copy_from_slice(&row[..sd]);
@@ -1149,14 +1190,7 @@ impl Hyar {
             }
             let loss = self
                 .vae
-                .loss_grad(
-                    &self.vs,
-                    &self.vlabels,
-                    &self.vc,
-                    &self.vds,
-                    &self.eps,
-                    b,
-                )
+                .loss_grad(&self.vs, &self.vlabels, &self.vc, &self.vds, &self.eps, b)
                 .total;
             self.vae.adam_step();
             run += 1;
@@ -1164,7 +1198,8 @@ impl Hyar {
             last[9] = loss;
             let have = (counter + 1).min(10) as usize;
             let recent = &last[10 - have..];
-            if counter + 1 >= steps && mean(&recent[have.saturating_sub(5)..]) + 1e-5 >= mean(recent)
+            if counter + 1 >= steps
+                && mean(&recent[have.saturating_sub(5)..]) + 1e-5 >= mean(recent)
             {
                 break;
             }
@@ -1188,8 +1223,11 @@ impl Hyar {
         let (mut err, mut done) = (0.0f64, 0);
         while done < n {
             let m = chunk.min(n - done);
-            self.embed
-                .sample(&mut self.rng, &mut self.vrows[..m * vw], &mut self.vlabels[..m]);
+            self.embed.sample(
+                &mut self.rng,
+                &mut self.vrows[..m * vw],
+                &mut self.vlabels[..m],
+            );
             for r in 0..m {
                 let row = &self.vrows[r * vw..(r + 1) * vw];
                 self.vs[r * sd..(r + 1) * sd].copy_from_slice(&row[..sd]);
@@ -1243,8 +1281,11 @@ impl Hyar {
             self.l_dim,
         );
         let tw = 2 * sd + p + e + l + sd + 2;
-        self.replay
-            .sample(&mut self.rng, &mut self.rows[..b * tw], &mut self.labels[..b]);
+        self.replay.sample(
+            &mut self.rng,
+            &mut self.rows[..b * tw],
+            &mut self.labels[..b],
+        );
         for r in 0..b {
             let row = &self.rows[r * tw..(r + 1) * tw];
             let mut o = 0;
@@ -1350,8 +1391,8 @@ impl Hyar {
         let q1 = self.critic_targets[0].forward(&self.q_in, b, &mut self.t_critic_targets[0]);
         self.y[..b].copy_from_slice(q1);
         let q2 = self.critic_targets[1].forward(&self.q_in, b, &mut self.t_critic_targets[1]);
-        for r in 0..b {
-            self.y[r] = self.br[r] + self.bnd[r] * gamma * self.y[r].min(q2[r]);
+        for (((y, &r), &nd), &q2) in self.y[..b].iter_mut().zip(&self.br).zip(&self.bnd).zip(q2) {
+            *y = r + nd * gamma * y.min(q2);
         }
         // The critics' step on the relabelled latents.
         for r in 0..b {
@@ -1373,7 +1414,7 @@ impl Hyar {
             );
             self.critic_adams[i].step(&mut self.critics[i].params, &self.critic_grads[i]);
         }
-        if self.updates % self.cfg.policy_freq == 0 {
+        if self.updates.is_multiple_of(self.cfg.policy_freq) {
             self.actor_grad.fill(0.0);
             actor_grad(
                 &self.actor,
@@ -1491,12 +1532,17 @@ impl HyarRunner {
             ep.steps += 1;
             ep.ret += out.reward;
             ep.success |= out.success;
-            agent.observe(&self.s, (out.reward * scale) as f32, &self.s2, out.terminated);
+            agent.observe(
+                &self.s,
+                (out.reward * scale) as f32,
+                &self.s2,
+                out.terminated,
+            );
             agent.act(&self.s2, true);
             core::mem::swap(&mut self.s, &mut self.s2);
             agent.maybe_train();
             let mut done = out.terminated || out.truncated;
-            if every > 0 && agent.steps() % every == 0 {
+            if every > 0 && agent.steps().is_multiple_of(every) {
                 let mut n = ep.steps;
                 while !done && n < horizon {
                     agent.act(&self.s, false);

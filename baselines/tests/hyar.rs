@@ -78,7 +78,10 @@ fn vae_loss_gradient_matches_finite_differences() {
     let eps = rand_vec(&mut rng, b * cfg.parameter_emb_dim, -1.5, 1.5);
     let l = vae.loss_grad(&s, &labels, &c, &ds, &eps, b);
     // Every term is present and the total is their sum.
-    assert!(l.recon_s > 1e-3 && l.recon_c > 1e-3 && l.kl.abs() > 1e-4, "{l:?}");
+    assert!(
+        l.recon_s > 1e-3 && l.recon_c > 1e-3 && l.kl.abs() > 1e-4,
+        "{l:?}"
+    );
     assert!((l.total - (l.recon_s + l.recon_c + l.kl)).abs() < 1e-12);
     let analytic: Vec<Vec<f32>> = vae.grads().iter().map(|g| g.to_vec()).collect();
     let names = [
@@ -119,7 +122,11 @@ fn vae_kl_term_is_the_gaussian_kl_and_log_std_is_clamped() {
     let c = vec![0.2; b * p];
     vae.encode(&s, &[0.0; 2 * 3], &c, b);
     assert!(vae.mean(b).iter().all(|&m| (m - 0.5).abs() < 1e-6));
-    assert!(vae.std(b).iter().all(|&x| (x - (-4.0f32).exp()).abs() < 1e-7));
+    assert!(
+        vae.std(b)
+            .iter()
+            .all(|&x| (x - (-4.0f32).exp()).abs() < 1e-7)
+    );
     let eps = vec![0.0; b * l];
     let loss = vae.losses(&s, &[0, 1], &c, &vec![0.0; b * sd], &eps, b);
     // 0.5 · (−0.5) · mean(1 + 2·(−4) − 0.25 − e^{−8}).
@@ -201,8 +208,7 @@ fn actor_gradient_matches_finite_differences_with_and_without_inversion() {
     // Without inversion: the gradient of −mean Q₁(s, π(s)).
     let mut grad = vec![0.0; actor.len()];
     let q = actor_grad(
-        &actor, &mut ta, &critic, &mut tc, &s, b, &mut q_in, &mut dout, &mut da, &mut grad,
-        false,
+        &actor, &mut ta, &critic, &mut tc, &s, b, &mut q_in, &mut dout, &mut da, &mut grad, false,
     );
     assert!((q - mean_q(&actor, &critic, &s, b)).abs() < 1e-6);
     let mut numeric = vec![0.0; actor.len()];
@@ -239,7 +245,11 @@ fn actor_gradient_matches_finite_differences_with_and_without_inversion() {
             };
             let d = ((f(H) - f(-H)) / (2.0 * f64::from(H))) as f32;
             let v = a[r * 4 + j];
-            g[r * 4 + j] = if d > 0.0 { d * (1.0 - v) / 2.0 } else { d * (v + 1.0) / 2.0 };
+            g[r * 4 + j] = if d > 0.0 {
+                d * (1.0 - v) / 2.0
+            } else {
+                d * (v + 1.0) / 2.0
+            };
         }
     }
     let mut grad = vec![0.0; actor.len()];
@@ -294,7 +304,10 @@ fn latent_bounds_are_the_2nd_and_98th_percentiles() {
     let mut agent = Hyar::new(&cfg, 3, &[2, 1], 1).unwrap();
     let l = cfg.parameter_emb_dim;
     let last = agent.vae.enc.layers() - 1;
-    let (w, bias) = (agent.vae.enc.weight_range(last), agent.vae.enc.bias_range(last));
+    let (w, bias) = (
+        agent.vae.enc.weight_range(last),
+        agent.vae.enc.bias_range(last),
+    );
     agent.vae.enc.params[w].fill(0.0);
     let mus = [0.7f32, -1.2];
     for j in 0..l {
@@ -310,7 +323,10 @@ fn latent_bounds_are_the_2nd_and_98th_percentiles() {
     for j in 0..l {
         let [up, down] = agent.c_rate()[j];
         assert!((up - (mus[j] + 2.054)).abs() < 0.2, "dim {j}: up {up}");
-        assert!((down - (mus[j] - 2.054)).abs() < 0.2, "dim {j}: down {down}");
+        assert!(
+            (down - (mus[j] - 2.054)).abs() < 0.2,
+            "dim {j}: down {down}"
+        );
     }
     assert!(agent.recon_s() > 0.0);
     // The map from the actor's [−1, 1] to the bounds: −1 → down, 1 → up.
@@ -368,7 +384,10 @@ fn relabelling_replaces_latents_the_representation_no_longer_gives() {
     let (mut agent, _, _) = one_transition(1, 1.0);
     let l = 2;
     let last = agent.vae.enc.layers() - 1;
-    let (w, bias) = (agent.vae.enc.weight_range(last), agent.vae.enc.bias_range(last));
+    let (w, bias) = (
+        agent.vae.enc.weight_range(last),
+        agent.vae.enc.bias_range(last),
+    );
     agent.vae.enc.params[w].fill(0.0);
     for (j, mu) in [2.5f32, 1.5].into_iter().enumerate() {
         agent.vae.enc.params[bias.start + j] = mu;
@@ -537,7 +556,11 @@ fn hyar_learns_a_task_that_random_play_fails() {
     // Uniformly random play (the warm-up's policy) fails.
     let mut random_ok = 0;
     for _ in 0..cfg.warmup_episodes {
-        random_ok += u32::from(runner.warmup_episode(&mut agent, &mut env, &mut rng).success);
+        random_ok += u32::from(
+            runner
+                .warmup_episode(&mut agent, &mut env, &mut rng)
+                .success,
+        );
     }
     assert!(
         f64::from(random_ok) < 0.08 * cfg.warmup_episodes as f64,

@@ -90,7 +90,10 @@ impl HyarPreset {
             return Err(err(Some("hyar"), "the preset has no [hyar] table".into()));
         };
         if let Some(k) = own.keys().next() {
-            return Err(err(Some(k), "a HyAR preset holds the [hyar] table only".into()));
+            return Err(err(
+                Some(k),
+                "a HyAR preset holds the [hyar] table only".into(),
+            ));
         }
         for key in crate::config::HYAR_SHARED_KEYS {
             if hy.contains_key(key) {

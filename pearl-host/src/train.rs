@@ -157,8 +157,8 @@ pub fn config_sources(args: &TrainArgs) -> String {
     parts.join(" + ")
 }
 
-/// The default run directory, `runs/<domain>__<variant>__<unix_time>` (MP-DQN:
-/// `runs/<domain>__mpdqn__<unix_time>`).
+/// The default run directory, `runs/<domain>__<variant>__<unix_time>` (MP-DQN, HyAR:
+/// `runs/<domain>__mpdqn__<unix_time>`, `runs/<domain>__hyar__<unix_time>`).
 pub fn default_out(cfg: &Config) -> PathBuf {
     let t = SystemTime::now()
         .duration_since(UNIX_EPOCH)

@@ -263,7 +263,10 @@ fn hyar_bad_keys_and_values_are_named() {
         "office",
         &["--set", "hyar.train_steps=1000"],
     ));
-    assert!(e.contains("hyar.train_steps") && e.contains("episodes"), "{e}");
+    assert!(
+        e.contains("hyar.train_steps") && e.contains("episodes"),
+        "{e}"
+    );
     let e = failed(&train(
         &dir,
         &out,
@@ -285,7 +288,10 @@ fn hyar_bad_keys_and_values_are_named() {
     let e = failed(&o);
     assert!(e.contains("hyar.gamma") && e.contains("--algo hyar"), "{e}");
     let e = failed(&train(&dir, &out, "office", &["--set", "mpdqn.gamma=0.9"]));
-    assert!(e.contains("mpdqn.gamma") && e.contains("--algo mpdqn"), "{e}");
+    assert!(
+        e.contains("mpdqn.gamma") && e.contains("--algo mpdqn"),
+        "{e}"
+    );
     assert!(!out.join("trial_0").exists());
 }
 
