@@ -48,11 +48,15 @@ fn every_preset_file_is_embedded() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets");
     let mut files: Vec<PathBuf> = Vec::new();
     let mut mpdqn: Vec<PathBuf> = Vec::new();
+    let mut hyar: Vec<PathBuf> = Vec::new();
     for family in std::fs::read_dir(&root).expect("pearl-host/presets/") {
         let family = family.expect("entry").path();
-        // `presets/mpdqn/` holds MP-DQN's `[mpdqn]` tables, not PEARL configurations.
+        // `presets/mpdqn/` and `presets/hyar/` hold the baselines' `[mpdqn]` and `[hyar]`
+        // tables, not PEARL configurations.
         let into = if family.ends_with("mpdqn") {
             &mut mpdqn
+        } else if family.ends_with("hyar") {
+            &mut hyar
         } else {
             &mut files
         };
@@ -65,6 +69,16 @@ fn every_preset_file_is_embedded() {
         let text = std::fs::read_to_string(&f).expect("read preset");
         assert!(
             MPDQN_PRESETS.iter().any(|p| p.text == text),
+            "{} is not embedded (or differs from the embedded text)",
+            f.display()
+        );
+    }
+    let hyar_presets = pearl_host::hyar::HYAR_PRESETS;
+    assert_eq!(hyar.len(), hyar_presets.len());
+    for f in hyar {
+        let text = std::fs::read_to_string(&f).expect("read preset");
+        assert!(
+            hyar_presets.iter().any(|p| p.text == text),
             "{} is not embedded (or differs from the embedded text)",
             f.display()
         );
@@ -447,4 +461,65 @@ fn every_mpdqn_preset_runs_pearls_protocol() {
     assert_eq!(scale(Domain::Transport), 1.0 / 10_000.0);
     assert_eq!(scale(Domain::Pinball), 1.0 / 10_000.0);
     assert_eq!(scale(Domain::Soccer), 1.0 / 200.0);
+}
+
+#[test]
+fn every_hyar_preset_resolves_over_its_pearl_presets() {
+    for d in [Domain::Office, Domain::Pinball, Domain::Transport, Domain::Soccer] {
+        let hp = pearl_host::hyar::find_preset(d).expect("HyAR preset");
+        for family in [Family::Reference, Family::PaperTables] {
+            for variant in [Variant::Uniform, Variant::Flexible] {
+                let Some(base) = pearl_host::presets::find(family, d, variant) else {
+                    continue;
+                };
+                let text = hp.over(base).unwrap_or_else(|e| panic!("{}: {e}", hp.name()));
+                let cfg = Config::from_toml_str(&text, Origin::Preset(hp.name()))
+                    .unwrap_or_else(|e| panic!("{} over {}: {e}", hp.name(), base.name()));
+                let h = cfg.hyar.as_ref().expect("[hyar]");
+                assert_eq!(u64::from(cfg.episodes), h.episodes);
+                assert_eq!(u64::from(cfg.horizon), u64::from(h.horizon));
+                assert_eq!(u64::from(cfg.eval_episodes), h.eval_episodes);
+                assert_eq!((h.train_steps, h.periodic_eval_every), (0, 0));
+                // The TD3 and VAE values are the authors' (the same in their Goal and
+                // Platform scripts); the sizes, the warm-up and the reward scale are per domain.
+                let goal = baselines::hyar_config::HyarConfig {
+                    episodes: h.episodes,
+                    train_steps: 0,
+                    eval_episodes: h.eval_episodes,
+                    horizon: h.horizon,
+                    warmup_episodes: h.warmup_episodes,
+                    discrete_emb_dim: h.discrete_emb_dim,
+                    parameter_emb_dim: h.parameter_emb_dim,
+                    vae_replay_size: h.vae_replay_size,
+                    reward_scale: h.reward_scale,
+                    periodic_eval_every: 0,
+                    ..baselines::hyar_config::HyarConfig::goal()
+                };
+                assert_eq!(h, &goal, "{}", hp.name());
+            }
+        }
+    }
+    let hy = |d: Domain| {
+        let hp = pearl_host::hyar::find_preset(d).expect("preset");
+        let base = pearl_host::presets::find(Family::Reference, d, Variant::Uniform).unwrap();
+        Config::from_toml_str(&hp.over(base).unwrap(), Origin::Preset(hp.name()))
+            .unwrap()
+            .hyar
+            .unwrap()
+    };
+    // The goal reward scaled to 50, what the authors' agent sees on Goal.
+    assert_eq!(hy(Domain::Office).reward_scale, 50.0 / 1000.0);
+    assert_eq!(hy(Domain::Transport).reward_scale, 50.0 / 10_000.0);
+    assert_eq!(hy(Domain::Pinball).reward_scale, 50.0 / 10_000.0);
+    assert_eq!(hy(Domain::Soccer).reward_scale, 50.0 / 200.0);
+    // Goal's sizes and warm-up on Soccer; Platform's rule (2·K, 2·parameters) and warm-up
+    // elsewhere.
+    let sizes = |d: Domain| {
+        let h = hy(d);
+        (h.discrete_emb_dim, h.parameter_emb_dim, h.warmup_episodes)
+    };
+    assert_eq!(sizes(Domain::Soccer), (6, 6, 20_000));
+    assert_eq!(sizes(Domain::Office), (8, 8, 5_000));
+    assert_eq!(sizes(Domain::Pinball), (10, 10, 5_000));
+    assert_eq!(sizes(Domain::Transport), (10, 10, 5_000));
 }
