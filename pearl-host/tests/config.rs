@@ -465,14 +465,21 @@ fn every_mpdqn_preset_runs_pearls_protocol() {
 
 #[test]
 fn every_hyar_preset_resolves_over_its_pearl_presets() {
-    for d in [Domain::Office, Domain::Pinball, Domain::Transport, Domain::Soccer] {
+    for d in [
+        Domain::Office,
+        Domain::Pinball,
+        Domain::Transport,
+        Domain::Soccer,
+    ] {
         let hp = pearl_host::hyar::find_preset(d).expect("HyAR preset");
         for family in [Family::Reference, Family::PaperTables] {
             for variant in [Variant::Uniform, Variant::Flexible] {
                 let Some(base) = pearl_host::presets::find(family, d, variant) else {
                     continue;
                 };
-                let text = hp.over(base).unwrap_or_else(|e| panic!("{}: {e}", hp.name()));
+                let text = hp
+                    .over(base)
+                    .unwrap_or_else(|e| panic!("{}: {e}", hp.name()));
                 let cfg = Config::from_toml_str(&text, Origin::Preset(hp.name()))
                     .unwrap_or_else(|e| panic!("{} over {}: {e}", hp.name(), base.name()));
                 let h = cfg.hyar.as_ref().expect("[hyar]");
