@@ -10,8 +10,8 @@
 #    (td) and beta = 0 (v) -> runs/reference/<domain>_flexible_<beta>.
 #    The paper's baselines on every domain, BASELINE_TRIALS (50) trials each, under the reference
 #    protocol (PEARL's budgets, horizons and evaluation schedule; the paper's initialisation):
-#    MP-DQN -> runs/reference/<domain>_mpdqn. A baseline that fails runs every episode to the
-#    horizon, so these cost hours per trial (see docs/results/BASELINES.md); BASELINES="" skips
+#    MP-DQN and HyAR -> runs/reference/<domain>_<algo>. A baseline that fails runs every episode to
+#    the horizon, so these cost hours per trial (see docs/results/BASELINES.md); BASELINES="" skips
 #    them, and scripts/slurm/ spreads them over a cluster.
 # 2. The paper-tables preset family (the paper's tables 1 and 2 taken literally), PAPER_TRIALS
 #    (10) trials per domain x {flexible, uniform}, no ablations -> runs/paper-tables/...
@@ -44,7 +44,7 @@ RUNS="${RUNS:-runs}"
 OUT="${OUT:-docs/results}"
 DOMAINS="${DOMAINS:-office pinball transport soccer}"
 THREADS="${THREADS:-}"
-BASELINES="${BASELINES-mpdqn}"
+BASELINES="${BASELINES-mpdqn hyar}"
 BASELINE_TRIALS="${BASELINE_TRIALS:-$TRIALS}"
 
 if [[ -z "${PEARL:-}" ]]; then

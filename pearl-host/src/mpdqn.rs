@@ -9,7 +9,7 @@
 //! [`NETWORKS_FILE`], the trained networks' weights.
 //!
 //! The environment is checked as PEARL's agent checks it ([`Guarded`]): a NaN or infinite
-//! reward or observation value stops the trial with the message of a PEARL trial
+//! reward or observation value (HyAR's trials too, [`crate::hyar`]) stops the trial with the message of a PEARL trial
 //! (`env.nonfinite = "error"`, the default), or is clamped and counted in `done.json`
 //! (`"clamp"`), before the networks see it.
 
@@ -213,8 +213,11 @@ impl Env for Guarded {
     }
 }
 
-/// The trial's error when `env` holds a fault from `phase`.
-fn stopped(env: &Scaled<Guarded>, trial: u64, phase: FaultPhase) -> Result<(), TrialError> {
+/// The trial's error when `env` holds a fault from `phase` (PEARL's message, [`fault_message`]).
+///
+/// # Errors
+/// The fault, when there is one.
+pub fn stopped(env: &Scaled<Guarded>, trial: u64, phase: FaultPhase) -> Result<(), TrialError> {
     match env.env().fault {
         Some((step, source, value)) => Err(TrialError {
             message: fault_message(

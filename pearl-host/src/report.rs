@@ -28,7 +28,9 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::cli::ReportArgs;
-use crate::config::{Algo, BetaMode, Config, Domain, MPDQN_SHARED_KEYS, Origin, Variant};
+use crate::config::{
+    Algo, BetaMode, Config, Domain, HYAR_SHARED_KEYS, MPDQN_SHARED_KEYS, Origin, Variant,
+};
 use crate::error::HostError;
 use crate::output::{self, Experiment};
 use crate::plot::{self, Curve, Figure, Series};
@@ -476,11 +478,15 @@ pub fn describe(c: &Config) -> Vec<(String, String)> {
     let Some((family, mut diff)) = best else {
         return Vec::new();
     };
-    // A baseline's copies of the protocol's keys (`mpdqn.episodes`, …) always equal the
+    // A baseline's copies of the protocol's keys (`mpdqn.episodes`, `hyar.horizon`, …) always equal the
     // top-level ones, which are listed already.
     diff.retain(|k| {
         !k.split_once('.').is_some_and(|(table, key)| {
-            table == c.algo.as_str() && MPDQN_SHARED_KEYS.contains(&key)
+            table == c.algo.as_str()
+                && match c.algo {
+                    Algo::Hyar => HYAR_SHARED_KEYS.contains(&key),
+                    _ => MPDQN_SHARED_KEYS.contains(&key),
+                }
         })
     });
     diff.sort();
@@ -507,6 +513,12 @@ fn preset_config(family: Family, c: &Config) -> Option<Config> {
             let mp = presets::find_mpdqn(c.domain)?;
             let text = mp.over(pearl).ok()?;
             let origin = Origin::Preset(format!("{} + {}", pearl.name(), mp.name()));
+            Config::resolve(&text, origin, &[]).ok()
+        }
+        Algo::Hyar => {
+            let hy = crate::hyar::find_preset(c.domain)?;
+            let text = hy.over(pearl).ok()?;
+            let origin = Origin::Preset(format!("{} + {}", pearl.name(), hy.name()));
             Config::resolve(&text, origin, &[]).ok()
         }
     }
@@ -667,7 +679,8 @@ fn one_difference(a: &Group, b: &Group) -> Option<(String, String, String)> {
         .chain(&db)
         .map(|(k, _)| k)
         .filter(|k| !cross || (k.as_str() != "variant" && k.as_str() != "β"))
-        // A baseline's own hyperparameters (its `[mpdqn]` table) are part of its method.
+        // A baseline's own hyperparameters (its `[mpdqn]` or `[hyar]` table) are part of its
+        // method.
         .filter(|k| {
             !cross
                 || !k.split_once('.').is_some_and(|(table, _)| {
@@ -1365,6 +1378,7 @@ fn paper_runtime(key: &GroupKey) -> String {
         Algo::Pearl if key.variant == Variant::Flexible => format!("{:.2}", r.1),
         Algo::Pearl => format!("{:.2}", r.2),
         Algo::Mpdqn => r.3.to_string(),
+        Algo::Hyar => r.4.to_string(),
     }
 }
 

@@ -517,7 +517,7 @@ fn report_and_compact_put_mpdqn_beside_pearl() {
         ),
         "{md}"
     );
-    assert!(md.contains("| domain | PEARL-flexible: ours | PEARL-flexible: paper | PEARL-uniform: ours | PEARL-uniform: paper | MP-DQN: ours | MP-DQN: paper |"), "{md}");
+    assert!(md.contains("| domain | PEARL-flexible: ours | PEARL-flexible: paper | PEARL-uniform: ours | PEARL-uniform: paper | MP-DQN: ours | MP-DQN: paper | HyAR: ours | HyAR: paper |"), "{md}");
     // No abstraction sizes for MP-DQN.
     let sizes = md
         .split("## Final abstraction sizes")

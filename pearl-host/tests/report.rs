@@ -146,7 +146,7 @@ fn report_merges_shards_and_writes_tables_and_figures() {
     // Side by side with the paper's four methods, ours where there are runs.
     assert!(
         md.lines().any(|l| l.starts_with("| office | ")
-            && l.ends_with(" (200 ep.) | 3764.67 | no runs | > 345600.0 |")),
+            && l.ends_with(" (200 ep.) | 3764.67 | no runs | > 345600.0 | no runs | > 345600.0 |")),
         "{md}"
     );
     assert!(!md.contains("logical cores"), "{md}");
@@ -194,8 +194,8 @@ fn report_without_ablation_says_so_and_draws_no_ablation_figure() {
             .exists()
     );
     assert_png(&out.join(format!("{}.png", report::CURVES_FIGURE)), 20_000);
-    // 4 domains × (4 PEARL settings + MP-DQN), but the one run.
-    assert!(r.missing.len() == 19, "{:?}", r.missing);
+    // 4 domains × (4 PEARL settings + MP-DQN + HyAR), but the one run.
+    assert!(r.missing.len() == 23, "{:?}", r.missing);
     let _ = fs::remove_dir_all(&dir);
 }
 

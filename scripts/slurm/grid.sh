@@ -34,7 +34,7 @@
 #   TRIALS [50]  PAPER_TRIALS [10]  SHARD [5]  trials per setting; trials per array task
 #   EPISODES []                   a shorter budget (pearl train --episodes); a quick run and a
 #                                 full one must not share RUNS (--resume refuses to mix them)
-#   METHODS [pearl mpdqn]         DOMAINS [office pinball transport soccer]
+#   METHODS [pearl mpdqn hyar]       DOMAINS [office pinball transport soccer]
 #   FAMILIES [reference paper-tables]  VARIANTS [uniform flexible]  ABLATIONS [td v]
 #   CPUS [1]                      CPUs (= pearl threads) per array task
 #   TIME [per method: pearl 00:30:00, others 24:00:00]  a task's time limit (sbatch --time)
@@ -71,7 +71,7 @@ PAPER_TRIALS="${PAPER_TRIALS:-10}"
 SHARD="${SHARD:-5}"
 EPISODES="${EPISODES:-}"
 RUNS="${RUNS:-runs/slurm}"
-METHODS="${METHODS:-pearl mpdqn}"
+METHODS="${METHODS:-pearl mpdqn hyar}"
 DOMAINS="${DOMAINS:-office pinball transport soccer}"
 FAMILIES="${FAMILIES:-reference paper-tables}"
 VARIANTS="${VARIANTS:-uniform flexible}"
