@@ -96,6 +96,67 @@ pub struct EnvOptions {
     pub nonfinite: NonFinite,
 }
 
+/// The `[plus]` table: learning switches beyond the paper and the reference code (issue 15, the
+/// `plus` preset family; docs/results/PLUS.md). Every default is the reference's behaviour, and
+/// the table is written to `config.toml` only when some key differs from its default, so that
+/// every other run directory reads (and fingerprints) as before the table existed. A preset
+/// without the table has the defaults, and `--set plus.KEY=VALUE` works on every preset.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Plus {
+    /// The Q value every abstract (state, action) pair starts with (default 0; pearl-core's
+    /// [`pearl_core::agent::AgentConfig::q_init`]). Finite, within ±1e6.
+    pub q_init: f64,
+    /// The TD step size's decay per training episode: episode `e` (0-based) learns with
+    /// `max(alpha · alpha_decay^e, alpha_min)` (default 1: constant `alpha`). In (0, 1].
+    pub alpha_decay: f64,
+    /// Floor of the decayed step size (default 0). In [0, alpha].
+    pub alpha_min: f64,
+}
+
+impl Default for Plus {
+    fn default() -> Self {
+        Plus {
+            q_init: 0.0,
+            alpha_decay: 1.0,
+            alpha_min: 0.0,
+        }
+    }
+}
+
+impl Plus {
+    /// `true` when every key has its default (the reference's behaviour).
+    pub fn is_default(&self) -> bool {
+        *self == Plus::default()
+    }
+
+    /// The `[plus]` table's checks of [`Config::validate`] (`alpha` is the top-level step size).
+    fn validate(&self, alpha: f64) -> Result<(), ConfigError> {
+        if !(self.q_init.is_finite() && (-1e6..=1e6).contains(&self.q_init)) {
+            return Err(ConfigError::key(
+                "plus.q_init",
+                format!("must be finite and within ±1e6, got {}", self.q_init),
+            ));
+        }
+        if !(self.alpha_decay > 0.0 && self.alpha_decay <= 1.0) {
+            return Err(ConfigError::key(
+                "plus.alpha_decay",
+                format!("must be in (0, 1], got {}", self.alpha_decay),
+            ));
+        }
+        if !(self.alpha_min >= 0.0 && self.alpha_min <= alpha) {
+            return Err(ConfigError::key(
+                "plus.alpha_min",
+                format!(
+                    "must be in [0, alpha] (alpha is {alpha}), got {}",
+                    self.alpha_min
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// The learner a run trains (`pearl train --algo`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
@@ -200,6 +261,9 @@ pub struct Config {
     pub compat: Compat,
     /// Environment options.
     pub env: EnvOptions,
+    /// Learning switches beyond the reference (the `plus` family); absent means the defaults.
+    #[serde(default, skip_serializing_if = "Plus::is_default")]
+    pub plus: Plus,
     /// `algo = "mpdqn"` only: MP-DQN's hyperparameters, pearl-baselines' own
     /// [`baselines::config::MpdqnConfig`] (its `episodes`, `horizon` and `eval_episodes` equal
     /// the top-level keys: the run follows PEARL's protocol; the PEARL keys such as `alpha` are
@@ -592,6 +656,13 @@ impl Config {
             origin: Some(base_origin.clone()),
             message: e.to_string(),
         })?;
+        // A base without the `[plus]` table has its defaults, written out so that
+        // `--set plus.KEY=VALUE` finds the keys.
+        if !table.contains_key("plus")
+            && let Ok(toml::Value::Table(plus)) = toml::Value::try_from(Plus::default())
+        {
+            table.insert("plus".into(), toml::Value::Table(plus));
+        }
         // The base alone must be a complete, well-typed configuration.
         Config::deserialize(table.clone()).map_err(|e| ConfigError {
             key: None,
@@ -866,6 +937,7 @@ impl Config {
             ));
         }
         self.validate_mpdqn()?;
+        self.plus.validate(self.alpha)?;
         at_least("capacity.samples_per_state", c.samples_per_state, 2)?;
         if c.samples_per_state > MAX_SAMPLES_PER_STATE {
             let states = crate::learner::sample_states(c.state_nodes as usize) as u64;

@@ -147,6 +147,9 @@ pub fn agent_config(cfg: &Config) -> AgentConfig {
     a.min_width = cfg.min_width;
     a.kernel = cfg.kernel;
     a.nonfinite = cfg.env.nonfinite;
+    a.q_init = cfg.plus.q_init;
+    a.alpha_decay = cfg.plus.alpha_decay;
+    a.alpha_min = cfg.plus.alpha_min;
     a
 }
 

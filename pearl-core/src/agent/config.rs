@@ -243,12 +243,39 @@ pub struct AgentConfig {
     /// What a NaN or infinite reward or observation from the environment does (default
     /// [`NonFinite::Error`]).
     pub nonfinite: NonFinite,
+    /// The Q value every abstract (state, action) pair starts with (default 0, the paper's and
+    /// the reference's). Children of a split copy their parent's values whatever this is. A
+    /// value below the returns an untried action would earn keeps the greedy choice off untried
+    /// actions (with 0, every untried action beats every tried one whose returns are negative).
+    pub q_init: f64,
+    /// The TD step size's decay per training episode: training episode `e` (0-based) learns
+    /// with `max(alpha · alpha_decay^e, alpha_min)` (default 1: the constant `alpha`). The
+    /// statistics' concrete one-step table (δ̂, paper eq. 2) keeps the constant `alpha`.
+    pub alpha_decay: f64,
+    /// Floor of the decayed step size (unused while `alpha_decay` is 1).
+    pub alpha_min: f64,
 }
 
 impl AgentConfig {
+    /// The TD step size of training episode `episode` (0-based; [`AgentConfig::alpha_decay`]):
+    /// exactly `alpha` while `alpha_decay` is 1, else `max(alpha · alpha_decay^episode,
+    /// alpha_min)`.
+    pub fn alpha_at(&self, episode: u32) -> f64 {
+        if self.alpha_decay == 1.0 {
+            return self.alpha;
+        }
+        let a = self.alpha * crate::math::pow(self.alpha_decay, f64::from(episode));
+        if a > self.alpha_min {
+            a
+        } else {
+            self.alpha_min
+        }
+    }
+
     /// The paper's shared defaults with the given α, γ, λ and ε decay: ε 1 → 0.05,
     /// n_refine 100, evaluations of 100 episodes every 100, β 1 → 0.15 by 0.02, uniform, k caps
-    /// 5/5, 2 variables per split, 3 clusters, uniform parameter draws, horizon 400.
+    /// 5/5, 2 variables per split, 3 clusters, uniform parameter draws, horizon 400; Q starts
+    /// at 0 and α is constant.
     pub const fn new(alpha: f64, gamma: f64, lambda: f64, epsilon_decay: f64) -> Self {
         AgentConfig {
             alpha,
@@ -284,6 +311,9 @@ impl AgentConfig {
             threshold_schedule: ThresholdSchedule::EXACT,
             concrete_q: ConcreteQ::Live,
             nonfinite: NonFinite::Error,
+            q_init: 0.0,
+            alpha_decay: 1.0,
+            alpha_min: 0.0,
         }
     }
 }

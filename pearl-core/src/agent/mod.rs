@@ -126,7 +126,7 @@ fn to_f32(obs: &[f64]) -> ([f32; MAX_STATE_VARS], usize) {
 impl<'a, V: Value> Agent<'a, V> {
     /// An agent with the initial abstraction: the state variables of `initial_split` bisected
     /// once (each inner slice one round, docs/algorithm.md §5) and every abstract action bisected
-    /// `action_bisections` times.
+    /// `action_bisections` times; every Q value is [`AgentConfig::q_init`].
     ///
     /// # Errors
     /// [`AgentError`] when an arena is too small.
@@ -153,6 +153,7 @@ impl<'a, V: Value> Agent<'a, V> {
             stats_rng: Pcg32::from_seed_stream(seed, 2),
             at_boundary: true,
         };
+        let q_init = cfg.q_init;
         Self::assemble(cfg, storage, start, false, |abstraction, rule| {
             let mut abs = Abstraction::with_rule(
                 env.observation_space(),
@@ -163,6 +164,12 @@ impl<'a, V: Value> Agent<'a, V> {
             .map_err(AgentError::New)?;
             abs.initial_split(initial_split, action_bisections)
                 .map_err(AgentError::Initial)?;
+            if q_init != 0.0 {
+                let v = V::from_f64(q_init);
+                for q in abs.q_values_mut() {
+                    *q = v;
+                }
+            }
             Ok(abs)
         })
     }
@@ -602,7 +609,7 @@ impl<'a, V: Value> Agent<'a, V> {
         let (mut s, n) = self.observe(&obs, learn, 0)?;
         let mut leaf = self.abs.state_of(s.get(..n).unwrap_or_default());
         let gamma = V::from_f64(self.cfg.gamma);
-        let alpha = V::from_f64(self.cfg.alpha);
+        let alpha = V::from_f64(self.cfg.alpha_at(self.episodes));
         let gl = V::from_f64(self.cfg.gamma * self.cfg.lambda);
         let horizon = self.cfg.horizon;
         let mut done = false;

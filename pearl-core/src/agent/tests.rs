@@ -449,3 +449,98 @@ fn evaluation_does_not_learn() {
     assert_eq!(agent.epsilon(), eps);
     assert_eq!(agent.episodes(), 30);
 }
+
+// ---------------------------------------------------------------- plus switches (issue 15)
+
+#[test]
+fn q_init_sets_every_initial_q_value_and_the_default_is_zero() {
+    let env = Corridor::new();
+    let mut arenas = uniform_arenas::<f32>(256, 4096);
+    let agent = Agent::new(config(), &env, arenas.lend(), CORRIDOR_SPLIT, 1, 3).unwrap();
+    assert!(agent.abstraction().q_values().iter().all(|&q| q == 0.0));
+    let mut cfg = config();
+    cfg.q_init = -7.5;
+    let mut arenas = uniform_arenas::<f32>(256, 4096);
+    let agent = Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 1, 3).unwrap();
+    let q = agent.abstraction().q_values();
+    // 8 states, one label bisected once: at least 3 APT nodes each (and the copies the
+    // initial splits left behind).
+    assert!(q.len() >= 24);
+    assert!(q.iter().all(|&v| v == -7.5));
+    // Under Fix arithmetic too.
+    let mut arenas = uniform_arenas::<Fix>(256, 4096);
+    let agent = Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 3).unwrap();
+    assert!(
+        agent
+            .abstraction()
+            .q_values()
+            .iter()
+            .all(|&v| v == Fix::from_f64(-7.5))
+    );
+}
+
+#[test]
+fn q_init_is_carried_to_the_children_of_a_refinement() {
+    let mut env = Corridor::new();
+    let mut cfg = config();
+    cfg.q_init = -3.0;
+    cfg.alpha = 1e-9; // learning barely moves the values: the children inherit -3
+    let mut arenas = uniform_arenas::<f32>(256, 4096);
+    let mut agent = Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 5).unwrap();
+    let mut streams = Streams::new(5);
+    let before = agent.abstraction().num_states();
+    agent.run(&mut env, &mut streams, 41, |_, _| {}).unwrap();
+    assert!(agent.abstraction().num_states() > before);
+    assert!(
+        agent
+            .abstraction()
+            .q_values()
+            .iter()
+            .all(|&v| (v - -3.0).abs() < 1e-3)
+    );
+}
+
+#[test]
+fn alpha_at_is_constant_by_default_then_decays_to_its_floor() {
+    let mut cfg = config();
+    assert_eq!(cfg.alpha_at(0), cfg.alpha);
+    assert_eq!(cfg.alpha_at(1_000_000), cfg.alpha);
+    cfg.alpha_decay = 0.5;
+    cfg.alpha_min = 0.01;
+    assert_eq!(cfg.alpha_at(0), 0.1);
+    assert!((cfg.alpha_at(1) - 0.05).abs() < 1e-15);
+    assert!((cfg.alpha_at(3) - 0.0125).abs() < 1e-15);
+    assert_eq!(cfg.alpha_at(4), 0.01);
+    assert_eq!(cfg.alpha_at(u32::MAX), 0.01);
+}
+
+#[test]
+fn a_decayed_alpha_stops_learning_after_the_first_episode() {
+    let mut env = Corridor::new();
+    let mut cfg = config();
+    cfg.alpha = 0.5;
+    cfg.alpha_decay = 1e-300; // episode 0 learns with 0.5, every later one with 0 (in f32)
+    cfg.alpha_min = 0.0;
+    let mut arenas = uniform_arenas::<f32>(256, 4096);
+    let mut agent = Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 9).unwrap();
+    let mut streams = Streams::new(9);
+    agent.train_episode(&mut env, &mut streams.env).unwrap();
+    let after_first: Vec<f32> = agent.abstraction().q_values().to_vec();
+    assert!(after_first.iter().any(|&v| v != 0.0));
+    for _ in 0..5 {
+        agent.train_episode(&mut env, &mut streams.env).unwrap();
+    }
+    assert_eq!(agent.abstraction().q_values(), after_first.as_slice());
+    // With the default (constant alpha) the same later episodes do change the values.
+    let mut arenas = uniform_arenas::<f32>(256, 4096);
+    cfg.alpha_decay = 1.0;
+    let mut agent = Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 9).unwrap();
+    let mut streams = Streams::new(9);
+    agent.train_episode(&mut env, &mut streams.env).unwrap();
+    let first: Vec<f32> = agent.abstraction().q_values().to_vec();
+    assert_eq!(first, after_first);
+    for _ in 0..5 {
+        agent.train_episode(&mut env, &mut streams.env).unwrap();
+    }
+    assert_ne!(agent.abstraction().q_values(), first.as_slice());
+}
