@@ -235,8 +235,9 @@ pub struct TrainArgs {
     #[arg(long)]
     pub resume: bool,
     /// The preset family: `reference` (the reference code's YAML values and behaviour, which
-    /// reproduce the paper's results) or `paper-tables` (the paper's hyperparameter tables taken
-    /// literally; formerly `paper`).
+    /// reproduce the paper's results), `paper-tables` (the paper's hyperparameter tables taken
+    /// literally; formerly `paper`) or `plus` (`reference` with the measured `[plus]` switches,
+    /// docs/results/PLUS.md).
     #[arg(long, value_parser = crate::presets::parse_family, default_value = "reference")]
     pub preset: Family,
     /// The β schedule of the heterogeneity (the paper's ablations): `td-to-v` anneals β from 1

@@ -20,7 +20,8 @@ use serde::{Deserialize, Serialize};
 pub use envs::any::Domain;
 pub use envs::soccer::{KickTo, SoccerVariant};
 pub use pearl_core::agent::{
-    BetaMode, Bootstrap, ClusterPoints, ClusterValue, ConcreteQ, Kernel, NonFinite, Variant,
+    BetaMode, Bootstrap, ClusterPoints, ClusterValue, ConcreteQ, Kernel, NonFinite, StuckTarget,
+    Variant,
 };
 pub use pearl_core::apt::Sampling;
 pub use pearl_core::cluster::NamedSchedule;
@@ -112,6 +113,10 @@ pub struct Plus {
     pub alpha_decay: f64,
     /// Floor of the decayed step size (default 0). In [0, alpha].
     pub alpha_min: f64,
+    /// The TD target after a step that left the concrete state unchanged: `bootstrap` (default)
+    /// or `repeat` (the value of repeating it for ever, r/(1 − γ); pearl-core's
+    /// [`StuckTarget`]).
+    pub stuck_target: StuckTarget,
 }
 
 impl Default for Plus {
@@ -120,6 +125,7 @@ impl Default for Plus {
             q_init: 0.0,
             alpha_decay: 1.0,
             alpha_min: 0.0,
+            stuck_target: StuckTarget::Bootstrap,
         }
     }
 }

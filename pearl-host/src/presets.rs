@@ -7,7 +7,10 @@
 //!   the settings that reproduce the paper's results;
 //! - family `paper-tables`: the paper's tables 1 (flexible) and 2 (uniform) taken literally
 //!   (docs/algorithm.md §5), the paper's side of every difference in docs/algorithm.md §6. It was called
-//!   `paper` before; that name is refused with a message naming the new one ([`parse_family`]).
+//!   `paper` before; that name is refused with a message naming the new one ([`parse_family`]);
+//! - family `plus`: the `reference` family with the `[plus]` table of learning switches beyond
+//!   the paper (issue 15; [`crate::config::Plus`]), each set away from its default only where 50
+//!   paired trials showed that it helps (docs/results/PLUS.md).
 //!
 //! A run directory's `config.toml` holds the resolved configuration, not the family's name, so
 //! run directories written under the old name read as before.
@@ -23,22 +26,25 @@ pub enum Family {
     PaperTables,
     /// The reference code's YAML files and behaviour (`reference`), the default.
     Reference,
+    /// `reference` plus the measured `[plus]` switches (`plus`; docs/results/PLUS.md).
+    Plus,
 }
 
 impl Family {
     /// Every family.
-    pub const ALL: [Family; 2] = [Family::Reference, Family::PaperTables];
+    pub const ALL: [Family; 3] = [Family::Reference, Family::PaperTables, Family::Plus];
 
     /// The directory name under `pearl-host/presets/`, and the name on the command line.
     pub fn as_str(self) -> &'static str {
         match self {
             Family::PaperTables => "paper-tables",
             Family::Reference => "reference",
+            Family::Plus => "plus",
         }
     }
 }
 
-/// Parse a family name as given to `--preset`: `reference` or `paper-tables`. The old name
+/// Parse a family name as given to `--preset`: `reference`, `paper-tables` or `plus`. The old name
 /// `paper` is refused with a message that names `paper-tables`.
 ///
 /// # Errors
@@ -57,8 +63,8 @@ pub fn parse_family(name: &str) -> Result<Family, String> {
         );
     }
     Err(format!(
-        "unknown preset family `{name}`; the families are `reference` (the default) and \
-         `paper-tables`"
+        "unknown preset family `{name}`; the families are `reference` (the default), \
+         `paper-tables` and `plus`"
     ))
 }
 
@@ -201,6 +207,54 @@ pub const PRESETS: &[Preset] = &[
         domain: Domain::Soccer,
         variant: Variant::Flexible,
         text: include_str!("../presets/reference/soccer_flexible.toml"),
+    },
+    Preset {
+        family: Family::Plus,
+        domain: Domain::Office,
+        variant: Variant::Uniform,
+        text: include_str!("../presets/plus/office_uniform.toml"),
+    },
+    Preset {
+        family: Family::Plus,
+        domain: Domain::Office,
+        variant: Variant::Flexible,
+        text: include_str!("../presets/plus/office_flexible.toml"),
+    },
+    Preset {
+        family: Family::Plus,
+        domain: Domain::Pinball,
+        variant: Variant::Uniform,
+        text: include_str!("../presets/plus/pinball_uniform.toml"),
+    },
+    Preset {
+        family: Family::Plus,
+        domain: Domain::Pinball,
+        variant: Variant::Flexible,
+        text: include_str!("../presets/plus/pinball_flexible.toml"),
+    },
+    Preset {
+        family: Family::Plus,
+        domain: Domain::Transport,
+        variant: Variant::Uniform,
+        text: include_str!("../presets/plus/transport_uniform.toml"),
+    },
+    Preset {
+        family: Family::Plus,
+        domain: Domain::Transport,
+        variant: Variant::Flexible,
+        text: include_str!("../presets/plus/transport_flexible.toml"),
+    },
+    Preset {
+        family: Family::Plus,
+        domain: Domain::Soccer,
+        variant: Variant::Uniform,
+        text: include_str!("../presets/plus/soccer_uniform.toml"),
+    },
+    Preset {
+        family: Family::Plus,
+        domain: Domain::Soccer,
+        variant: Variant::Flexible,
+        text: include_str!("../presets/plus/soccer_flexible.toml"),
     },
 ];
 

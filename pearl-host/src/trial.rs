@@ -150,6 +150,7 @@ pub fn agent_config(cfg: &Config) -> AgentConfig {
     a.q_init = cfg.plus.q_init;
     a.alpha_decay = cfg.plus.alpha_decay;
     a.alpha_min = cfg.plus.alpha_min;
+    a.stuck_target = cfg.plus.stuck_target;
     a
 }
 

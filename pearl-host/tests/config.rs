@@ -26,8 +26,8 @@ fn set(args: &[&str]) -> Result<Config, pearl_host::config::ConfigError> {
 
 #[test]
 fn every_preset_parses_and_validates() {
-    assert_eq!(PRESETS.len(), 16, "2 families x 4 domains x 2 variants");
-    for family in [Family::PaperTables, Family::Reference] {
+    assert_eq!(PRESETS.len(), 24, "3 families x 4 domains x 2 variants");
+    for family in Family::ALL {
         for domain in Domain::ALL {
             for variant in Variant::ALL {
                 let p = presets::find(family, domain, variant)

@@ -167,6 +167,22 @@ impl NonFinite {
     }
 }
 
+/// The TD target of an abstract transition whose last primitive step left the concrete state
+/// unchanged (a move into a wall: the macro-action stops there, and a greedy policy, which
+/// decides on the abstract state alone, repeats it until the horizon).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum StuckTarget {
+    /// The ordinary target R̄ + γ·max Q(s̄', ·) (paper and reference; default).
+    #[default]
+    Bootstrap,
+    /// The value of repeating the stuck step for ever: R̄ + γ_boot·r/(1 − γ), with `r` the stuck
+    /// step's reward and no bootstrap from Q (what the greedy policy earns there; with γ = 1 the
+    /// ordinary target).
+    Repeat,
+}
+
 /// The agent's hyperparameters (paper tables 1–2; docs/algorithm.md §5). Build with
 /// [`AgentConfig::new`] and change fields.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -254,6 +270,9 @@ pub struct AgentConfig {
     pub alpha_decay: f64,
     /// Floor of the decayed step size (unused while `alpha_decay` is 1).
     pub alpha_min: f64,
+    /// The TD target after a step that left the concrete state unchanged (default
+    /// [`StuckTarget::Bootstrap`]).
+    pub stuck_target: StuckTarget,
 }
 
 impl AgentConfig {
@@ -314,6 +333,7 @@ impl AgentConfig {
             q_init: 0.0,
             alpha_decay: 1.0,
             alpha_min: 0.0,
+            stuck_target: StuckTarget::Bootstrap,
         }
     }
 }

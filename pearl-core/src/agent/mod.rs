@@ -47,7 +47,7 @@ mod tests;
 
 pub use config::{
     AgentConfig, BetaMode, Bootstrap, ClusterPoints, ClusterValue, ConcreteQ, Kernel, NonFinite,
-    Variant,
+    StuckTarget, Variant,
 };
 #[cfg(any(test, feature = "alloc"))]
 pub use owned::OwnedStorage;
@@ -633,6 +633,7 @@ impl<'a, V: Value> Agent<'a, V> {
             let mut disc = 1.0f64;
             let mut k = 0u32;
             let mut terminal = false;
+            let mut stuck_reward: Option<f64> = None;
             let mut next_leaf = leaf;
             loop {
                 let rng = match policy_rng.as_deref_mut() {
@@ -674,6 +675,9 @@ impl<'a, V: Value> Agent<'a, V> {
                 let unchanged = state_key(s.get(..n).unwrap_or_default())
                     == state_key(s2.get(..n2).unwrap_or_default());
                 s = s2;
+                if unchanged && !done {
+                    stuck_reward = Some(r);
+                }
                 if done || out.steps >= horizon || unchanged || next_leaf != leaf {
                     break;
                 }
@@ -686,13 +690,24 @@ impl<'a, V: Value> Agent<'a, V> {
                     Bootstrap::GammaK => V::from_f64(math::pow(self.cfg.gamma, f64::from(k))),
                 };
                 let rb = V::from_f64(r_bar);
-                let delta = crate::td::td_error(
-                    rb,
-                    g_boot,
-                    self.abs.max_q(next_leaf),
-                    self.abs.q(a),
-                    terminal,
-                );
+                let delta = match stuck_reward {
+                    Some(r_stuck)
+                        if self.cfg.stuck_target == StuckTarget::Repeat
+                            && !terminal
+                            && self.cfg.gamma < 1.0 =>
+                    {
+                        // The greedy policy repeats the stuck step: its value is r/(1 − γ).
+                        let repeat = V::from_f64(r_stuck / (1.0 - self.cfg.gamma));
+                        crate::td::td_error(rb, g_boot, repeat, self.abs.q(a), false)
+                    }
+                    _ => crate::td::td_error(
+                        rb,
+                        g_boot,
+                        self.abs.max_q(next_leaf),
+                        self.abs.q(a),
+                        terminal,
+                    ),
+                };
                 self.traces
                     .step(self.abs.q_values_mut(), a, delta, alpha, gl);
                 if rb.is_saturated() || delta.is_saturated() || self.abs.q(a).is_saturated() {

@@ -544,3 +544,80 @@ fn a_decayed_alpha_stops_learning_after_the_first_episode() {
     }
     assert_ne!(agent.abstraction().q_values(), first.as_slice());
 }
+
+/// A wall at x = 0: the one action moves left by d ∈ [−0.1, 0] from x = 0, so every step leaves
+/// the state unchanged; −1 a step, horizon 60.
+struct Wall {
+    t: u32,
+    obs: StateSpace,
+    act: ActionSpace,
+}
+
+impl Env for Wall {
+    fn id(&self) -> &'static str {
+        "Wall-v0"
+    }
+    fn observation_space(&self) -> &StateSpace {
+        &self.obs
+    }
+    fn action_space(&self) -> &ActionSpace {
+        &self.act
+    }
+    fn reset(&mut self, _rng: &mut Pcg32) -> Obs {
+        self.t = 0;
+        obs_from(&[0.0])
+    }
+    fn reset_from(&mut self, _s: &[f64], rng: &mut Pcg32) -> Result<Obs, StartError> {
+        Ok(self.reset(rng))
+    }
+    fn step(&mut self, _a: &Action, _rng: &mut Pcg32) -> Step {
+        self.t += 1;
+        Step {
+            obs: obs_from(&[0.0]),
+            reward: -1.0,
+            terminated: false,
+            truncated: self.t >= 60,
+            info: Info { success: false },
+        }
+    }
+}
+
+/// Q of the one action at x = 0 after one training episode of [`Wall`] with α = 1, γ = 0.95.
+fn wall_q(stuck: StuckTarget) -> f32 {
+    let mut env = Wall {
+        t: 0,
+        obs: StateSpace::new(&[Var::continuous(0.0, 1.0)]).unwrap(),
+        act: ActionSpace::new(&[ActionSpec::new(&[Param::real(-0.1, 0.0)]).unwrap()]).unwrap(),
+    };
+    let mut cfg = config();
+    cfg.alpha = 1.0;
+    cfg.gamma = 0.95;
+    cfg.lambda = 0.0;
+    cfg.stuck_target = stuck;
+    cfg.timeout_terminal = false;
+    let mut arenas = uniform_arenas::<f32>(256, 4096);
+    let mut agent = Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 1).unwrap();
+    let mut streams = Streams::new(1);
+    let ep = agent.train_episode(&mut env, &mut streams.env).unwrap();
+    // Every step is its own abstract decision: the macro-action stops on the unchanged state.
+    assert_eq!((ep.steps, ep.decisions), (60, 60));
+    let abs = agent.abstraction();
+    let leaf = abs.state_of(&[0.0]);
+    let a = abs.actions(leaf).next().unwrap();
+    abs.q(a)
+}
+
+#[test]
+fn stuck_target_repeat_values_a_stuck_step_as_repeated_for_ever() {
+    // Repeat: every target is −1 + 0.95·(−1/0.05) = −20, whatever Q is.
+    assert!((wall_q(StuckTarget::Repeat) - -20.0).abs() < 1e-4);
+    // Bootstrap (the default): Q_n = −1 + 0.95·Q_{n−1} from 0 over 60 updates (the time limit
+    // bootstraps here), −20·(1 − 0.95^60) ≈ −19.08.
+    assert_eq!(
+        AgentConfig::new(0.1, 0.9, 0.0, 0.9).stuck_target,
+        StuckTarget::Bootstrap
+    );
+    let q = f64::from(wall_q(StuckTarget::Bootstrap));
+    let expected = -20.0 * (1.0 - libm::pow(0.95, 60.0));
+    assert!((q - expected).abs() < 1e-3, "{q} vs {expected}");
+}
