@@ -448,3 +448,78 @@ fn every_mpdqn_preset_runs_pearls_protocol() {
     assert_eq!(scale(Domain::Pinball), 1.0 / 10_000.0);
     assert_eq!(scale(Domain::Soccer), 1.0 / 200.0);
 }
+
+// ---------------------------------------------------------------- the [plus] table (issue 15)
+
+#[test]
+fn plus_table_defaults_are_the_reference_and_are_not_written() {
+    use pearl_host::config::{Plus, StuckTarget};
+    let d = Plus::default();
+    assert_eq!(
+        (d.q_init, d.alpha_decay, d.alpha_min, d.stuck_target),
+        (0.0, 1.0, 0.0, StuckTarget::Bootstrap)
+    );
+    for family in [Family::Reference, Family::PaperTables] {
+        for domain in Domain::ALL {
+            for variant in Variant::ALL {
+                let c = preset(family, domain, variant);
+                assert!(c.plus.is_default());
+                assert!(
+                    !c.to_toml().contains("[plus]"),
+                    "{family}/{domain}_{variant}"
+                );
+                // The agent configuration is the reference's.
+                let a = pearl_host::trial::agent_config(&c);
+                assert_eq!(a.alpha_at(4999), c.alpha);
+                assert_eq!(a.q_init, 0.0);
+                assert_eq!(a.stuck_target, StuckTarget::Bootstrap);
+            }
+        }
+    }
+}
+
+#[test]
+fn plus_keys_set_on_any_family_and_are_validated_by_name() {
+    use pearl_host::config::StuckTarget;
+    let c = set(&[
+        "plus.q_init=-4",
+        "plus.alpha_decay=0.999",
+        "plus.alpha_min=0.01",
+        "plus.stuck_target=repeat",
+    ])
+    .expect("valid plus keys");
+    assert_eq!(c.plus.q_init, -4.0);
+    assert_eq!(c.plus.stuck_target, StuckTarget::Repeat);
+    let text = c.to_toml();
+    assert!(text.contains("[plus]"), "{text}");
+    let back = Config::from_toml_str(&text, Origin::Preset("x".into())).expect("reads back");
+    assert_eq!(back, c);
+    let a = pearl_host::trial::agent_config(&c);
+    assert_eq!((a.q_init, a.alpha_decay, a.alpha_min), (-4.0, 0.999, 0.01));
+    for (arg, key) in [
+        ("plus.q_init=1e9", "plus.q_init"),
+        ("plus.q_init=nan", "plus.q_init"),
+        ("plus.alpha_decay=0", "plus.alpha_decay"),
+        ("plus.alpha_decay=1.5", "plus.alpha_decay"),
+        ("plus.alpha_min=-0.1", "plus.alpha_min"),
+        ("plus.alpha_min=0.9", "plus.alpha_min"),
+        ("plus.stuck_target=wall", "plus.stuck_target"),
+        ("plus.q_inti=1", "plus.q_inti"),
+    ] {
+        let e = set(&[arg]).expect_err(arg);
+        assert_eq!(e.key.as_deref(), Some(key), "{arg}: {e}");
+    }
+}
+
+#[test]
+fn plus_family_is_the_reference_family_plus_its_table() {
+    for domain in Domain::ALL {
+        for variant in Variant::ALL {
+            let mut plus = preset(Family::Plus, domain, variant);
+            let reference = preset(Family::Reference, domain, variant);
+            plus.plus = reference.plus.clone();
+            assert_eq!(plus, reference, "plus/{domain}_{variant}");
+        }
+    }
+    assert_eq!("plus".parse::<Family>().expect("a family"), Family::Plus);
+}
