@@ -47,7 +47,7 @@ mod tests;
 
 pub use config::{
     AgentConfig, BetaMode, Bootstrap, ClusterPoints, ClusterValue, ConcreteQ, Kernel, NonFinite,
-    Variant,
+    StuckTarget, Variant,
 };
 #[cfg(any(test, feature = "alloc"))]
 pub use owned::OwnedStorage;
@@ -126,7 +126,7 @@ fn to_f32(obs: &[f64]) -> ([f32; MAX_STATE_VARS], usize) {
 impl<'a, V: Value> Agent<'a, V> {
     /// An agent with the initial abstraction: the state variables of `initial_split` bisected
     /// once (each inner slice one round, docs/algorithm.md §5) and every abstract action bisected
-    /// `action_bisections` times.
+    /// `action_bisections` times; every Q value is [`AgentConfig::q_init`].
     ///
     /// # Errors
     /// [`AgentError`] when an arena is too small.
@@ -153,6 +153,7 @@ impl<'a, V: Value> Agent<'a, V> {
             stats_rng: Pcg32::from_seed_stream(seed, 2),
             at_boundary: true,
         };
+        let q_init = cfg.q_init;
         Self::assemble(cfg, storage, start, false, |abstraction, rule| {
             let mut abs = Abstraction::with_rule(
                 env.observation_space(),
@@ -163,6 +164,12 @@ impl<'a, V: Value> Agent<'a, V> {
             .map_err(AgentError::New)?;
             abs.initial_split(initial_split, action_bisections)
                 .map_err(AgentError::Initial)?;
+            if q_init != 0.0 {
+                let v = V::from_f64(q_init);
+                for q in abs.q_values_mut() {
+                    *q = v;
+                }
+            }
             Ok(abs)
         })
     }
@@ -602,7 +609,7 @@ impl<'a, V: Value> Agent<'a, V> {
         let (mut s, n) = self.observe(&obs, learn, 0)?;
         let mut leaf = self.abs.state_of(s.get(..n).unwrap_or_default());
         let gamma = V::from_f64(self.cfg.gamma);
-        let alpha = V::from_f64(self.cfg.alpha);
+        let alpha = V::from_f64(self.cfg.alpha_at(self.episodes));
         let gl = V::from_f64(self.cfg.gamma * self.cfg.lambda);
         let horizon = self.cfg.horizon;
         let mut done = false;
@@ -626,6 +633,7 @@ impl<'a, V: Value> Agent<'a, V> {
             let mut disc = 1.0f64;
             let mut k = 0u32;
             let mut terminal = false;
+            let mut stuck_reward: Option<f64> = None;
             let mut next_leaf = leaf;
             loop {
                 let rng = match policy_rng.as_deref_mut() {
@@ -667,6 +675,9 @@ impl<'a, V: Value> Agent<'a, V> {
                 let unchanged = state_key(s.get(..n).unwrap_or_default())
                     == state_key(s2.get(..n2).unwrap_or_default());
                 s = s2;
+                if unchanged && !done {
+                    stuck_reward = Some(r);
+                }
                 if done || out.steps >= horizon || unchanged || next_leaf != leaf {
                     break;
                 }
@@ -679,13 +690,24 @@ impl<'a, V: Value> Agent<'a, V> {
                     Bootstrap::GammaK => V::from_f64(math::pow(self.cfg.gamma, f64::from(k))),
                 };
                 let rb = V::from_f64(r_bar);
-                let delta = crate::td::td_error(
-                    rb,
-                    g_boot,
-                    self.abs.max_q(next_leaf),
-                    self.abs.q(a),
-                    terminal,
-                );
+                let delta = match stuck_reward {
+                    Some(r_stuck)
+                        if self.cfg.stuck_target == StuckTarget::Repeat
+                            && !terminal
+                            && self.cfg.gamma < 1.0 =>
+                    {
+                        // The greedy policy repeats the stuck step: its value is r/(1 − γ).
+                        let repeat = V::from_f64(r_stuck / (1.0 - self.cfg.gamma));
+                        crate::td::td_error(rb, g_boot, repeat, self.abs.q(a), false)
+                    }
+                    _ => crate::td::td_error(
+                        rb,
+                        g_boot,
+                        self.abs.max_q(next_leaf),
+                        self.abs.q(a),
+                        terminal,
+                    ),
+                };
                 self.traces
                     .step(self.abs.q_values_mut(), a, delta, alpha, gl);
                 if rb.is_saturated() || delta.is_saturated() || self.abs.q(a).is_saturated() {

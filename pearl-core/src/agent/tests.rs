@@ -449,3 +449,175 @@ fn evaluation_does_not_learn() {
     assert_eq!(agent.epsilon(), eps);
     assert_eq!(agent.episodes(), 30);
 }
+
+// ---------------------------------------------------------------- plus switches (issue 15)
+
+#[test]
+fn q_init_sets_every_initial_q_value_and_the_default_is_zero() {
+    let env = Corridor::new();
+    let mut arenas = uniform_arenas::<f32>(256, 4096);
+    let agent = Agent::new(config(), &env, arenas.lend(), CORRIDOR_SPLIT, 1, 3).unwrap();
+    assert!(agent.abstraction().q_values().iter().all(|&q| q == 0.0));
+    let mut cfg = config();
+    cfg.q_init = -7.5;
+    let mut arenas = uniform_arenas::<f32>(256, 4096);
+    let agent = Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 1, 3).unwrap();
+    let q = agent.abstraction().q_values();
+    // 8 states, one label bisected once: at least 3 APT nodes each (and the copies the
+    // initial splits left behind).
+    assert!(q.len() >= 24);
+    assert!(q.iter().all(|&v| v == -7.5));
+    // Under Fix arithmetic too.
+    let mut arenas = uniform_arenas::<Fix>(256, 4096);
+    let agent = Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 3).unwrap();
+    assert!(
+        agent
+            .abstraction()
+            .q_values()
+            .iter()
+            .all(|&v| v == Fix::from_f64(-7.5))
+    );
+}
+
+#[test]
+fn q_init_is_carried_to_the_children_of_a_refinement() {
+    let mut env = Corridor::new();
+    let mut cfg = config();
+    cfg.q_init = -3.0;
+    cfg.alpha = 1e-9; // learning barely moves the values: the children inherit -3
+    let mut arenas = uniform_arenas::<f32>(256, 4096);
+    let mut agent = Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 5).unwrap();
+    let mut streams = Streams::new(5);
+    let before = agent.abstraction().num_states();
+    agent.run(&mut env, &mut streams, 41, |_, _| {}).unwrap();
+    assert!(agent.abstraction().num_states() > before);
+    assert!(
+        agent
+            .abstraction()
+            .q_values()
+            .iter()
+            .all(|&v| (v - -3.0).abs() < 1e-3)
+    );
+}
+
+#[test]
+fn alpha_at_is_constant_by_default_then_decays_to_its_floor() {
+    let mut cfg = config();
+    assert_eq!(cfg.alpha_at(0), cfg.alpha);
+    assert_eq!(cfg.alpha_at(1_000_000), cfg.alpha);
+    cfg.alpha_decay = 0.5;
+    cfg.alpha_min = 0.01;
+    assert_eq!(cfg.alpha_at(0), 0.1);
+    assert!((cfg.alpha_at(1) - 0.05).abs() < 1e-15);
+    assert!((cfg.alpha_at(3) - 0.0125).abs() < 1e-15);
+    assert_eq!(cfg.alpha_at(4), 0.01);
+    assert_eq!(cfg.alpha_at(u32::MAX), 0.01);
+}
+
+#[test]
+fn a_decayed_alpha_stops_learning_after_the_first_episode() {
+    let mut env = Corridor::new();
+    let mut cfg = config();
+    cfg.alpha = 0.5;
+    cfg.alpha_decay = 1e-300; // episode 0 learns with 0.5, every later one with 0 (in f32)
+    cfg.alpha_min = 0.0;
+    let mut arenas = uniform_arenas::<f32>(256, 4096);
+    let mut agent = Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 9).unwrap();
+    let mut streams = Streams::new(9);
+    agent.train_episode(&mut env, &mut streams.env).unwrap();
+    let after_first: Vec<f32> = agent.abstraction().q_values().to_vec();
+    assert!(after_first.iter().any(|&v| v != 0.0));
+    for _ in 0..5 {
+        agent.train_episode(&mut env, &mut streams.env).unwrap();
+    }
+    assert_eq!(agent.abstraction().q_values(), after_first.as_slice());
+    // With the default (constant alpha) the same later episodes do change the values.
+    let mut arenas = uniform_arenas::<f32>(256, 4096);
+    cfg.alpha_decay = 1.0;
+    let mut agent = Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 9).unwrap();
+    let mut streams = Streams::new(9);
+    agent.train_episode(&mut env, &mut streams.env).unwrap();
+    let first: Vec<f32> = agent.abstraction().q_values().to_vec();
+    assert_eq!(first, after_first);
+    for _ in 0..5 {
+        agent.train_episode(&mut env, &mut streams.env).unwrap();
+    }
+    assert_ne!(agent.abstraction().q_values(), first.as_slice());
+}
+
+/// A wall at x = 0: the one action moves left by d ∈ [−0.1, 0] from x = 0, so every step leaves
+/// the state unchanged; −1 a step, horizon 60.
+struct Wall {
+    t: u32,
+    obs: StateSpace,
+    act: ActionSpace,
+}
+
+impl Env for Wall {
+    fn id(&self) -> &'static str {
+        "Wall-v0"
+    }
+    fn observation_space(&self) -> &StateSpace {
+        &self.obs
+    }
+    fn action_space(&self) -> &ActionSpace {
+        &self.act
+    }
+    fn reset(&mut self, _rng: &mut Pcg32) -> Obs {
+        self.t = 0;
+        obs_from(&[0.0])
+    }
+    fn reset_from(&mut self, _s: &[f64], rng: &mut Pcg32) -> Result<Obs, StartError> {
+        Ok(self.reset(rng))
+    }
+    fn step(&mut self, _a: &Action, _rng: &mut Pcg32) -> Step {
+        self.t += 1;
+        Step {
+            obs: obs_from(&[0.0]),
+            reward: -1.0,
+            terminated: false,
+            truncated: self.t >= 60,
+            info: Info { success: false },
+        }
+    }
+}
+
+/// Q of the one action at x = 0 after one training episode of [`Wall`] with α = 1, γ = 0.95.
+fn wall_q(stuck: StuckTarget) -> f32 {
+    let mut env = Wall {
+        t: 0,
+        obs: StateSpace::new(&[Var::continuous(0.0, 1.0)]).unwrap(),
+        act: ActionSpace::new(&[ActionSpec::new(&[Param::real(-0.1, 0.0)]).unwrap()]).unwrap(),
+    };
+    let mut cfg = config();
+    cfg.alpha = 1.0;
+    cfg.gamma = 0.95;
+    cfg.lambda = 0.0;
+    cfg.stuck_target = stuck;
+    cfg.timeout_terminal = false;
+    let mut arenas = uniform_arenas::<f32>(256, 4096);
+    let mut agent = Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 1).unwrap();
+    let mut streams = Streams::new(1);
+    let ep = agent.train_episode(&mut env, &mut streams.env).unwrap();
+    // Every step is its own abstract decision: the macro-action stops on the unchanged state.
+    assert_eq!((ep.steps, ep.decisions), (60, 60));
+    let abs = agent.abstraction();
+    let leaf = abs.state_of(&[0.0]);
+    let a = abs.actions(leaf).next().unwrap();
+    abs.q(a)
+}
+
+#[test]
+fn stuck_target_repeat_values_a_stuck_step_as_repeated_for_ever() {
+    // Repeat: every target is −1 + 0.95·(−1/0.05) = −20, whatever Q is.
+    assert!((wall_q(StuckTarget::Repeat) - -20.0).abs() < 1e-4);
+    // Bootstrap (the default): Q_n = −1 + 0.95·Q_{n−1} from 0 over 60 updates (the time limit
+    // bootstraps here), −20·(1 − 0.95^60) ≈ −19.08.
+    assert_eq!(
+        AgentConfig::new(0.1, 0.9, 0.0, 0.9).stuck_target,
+        StuckTarget::Bootstrap
+    );
+    let q = f64::from(wall_q(StuckTarget::Bootstrap));
+    let expected = -20.0 * (1.0 - libm::pow(0.95, 60.0));
+    assert!((q - expected).abs() < 1e-3, "{q} vs {expected}");
+}
