@@ -1218,9 +1218,14 @@ fn curves_section(w: &mut String, groups: &[Group], figure: bool) {
             "Training return (mean of each block of 100 episodes) and greedy success rate, {}: \
              lines are the mean over trials, bands ± 1 (population) standard deviation over \
              trials, clipped to [0, 1] for success; the legend gives each curve's number of \
-             trials. A baseline's training return is that of its exploring policy, on the \
-             domain's own reward scale (before the baseline's reward scaling).{}\n",
+             trials.{}{}\n",
             methods.join(", "),
+            if groups.iter().any(|g| g.key.is_baseline()) {
+                " A baseline's training return is that of its exploring policy, on the domain's \
+                 own reward scale (before the baseline's reward scaling)."
+            } else {
+                ""
+            },
             if absent.is_empty() {
                 String::new()
             } else {
