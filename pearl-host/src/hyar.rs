@@ -16,14 +16,14 @@
 //! column holds the exploration noise's standard deviation.
 
 use baselines::hyar::{Hyar, HyarRunner, streams};
-use pearl_core::agent::{FaultPhase, InputCounts};
+use pearl_core::agent::FaultPhase;
 use pearl_core::rng::Pcg32;
 
-use crate::config::{Config, ConfigError, Domain, Origin};
+use crate::config::{Config, ConfigError, Domain};
 use crate::mpdqn::{Guarded, stopped};
 use crate::output::{WARMUP_FILE, Warmup, json_bytes};
 use crate::presets::Preset;
-use crate::trial::{EpisodeRecord, EvalRecord, Progress, TrialError, TrialOutput};
+use crate::trial::{EpisodeRecord, Progress, TrialError, TrialOutput};
 use baselines::wrap::Scaled;
 
 /// One embedded HyAR preset, `pearl-host/presets/hyar/<domain>.toml`: the `[hyar]` table of
@@ -77,38 +77,14 @@ impl HyarPreset {
     /// Either text is not TOML; this preset has no `[hyar]` table, has other tables or keys
     /// beside it, or sets a shared key itself.
     pub fn over(&self, base: &Preset) -> Result<String, ConfigError> {
-        let err = |key: Option<&str>, message: String| ConfigError {
-            key: key.map(str::to_string),
-            origin: Some(Origin::Preset(self.name())),
-            message,
-        };
-        let mut table: toml::Table =
-            toml::from_str(base.text).map_err(|e| err(None, format!("{}: {e}", base.name())))?;
-        let mut own: toml::Table =
-            toml::from_str(self.text).map_err(|e| err(None, e.to_string()))?;
-        let Some(toml::Value::Table(mut hy)) = own.remove("hyar") else {
-            return Err(err(Some("hyar"), "the preset has no [hyar] table".into()));
-        };
-        if let Some(k) = own.keys().next() {
-            return Err(err(
-                Some(k),
-                "a HyAR preset holds the [hyar] table only".into(),
-            ));
-        }
-        for key in crate::config::HYAR_SHARED_KEYS {
-            if hy.contains_key(key) {
-                return Err(err(
-                    Some(&format!("hyar.{key}")),
-                    format!("taken from PEARL's preset `{key}`; remove it here"),
-                ));
-            }
-            if let Some(v) = table.get(key) {
-                hy.insert(key.to_string(), v.clone());
-            }
-        }
-        table.insert("algo".into(), toml::Value::String("hyar".into()));
-        table.insert("hyar".into(), toml::Value::Table(hy));
-        toml::to_string(&table).map_err(|e| err(None, e.to_string()))
+        crate::presets::baseline_over(
+            base,
+            self.text,
+            &self.name(),
+            crate::config::Algo::Hyar,
+            "a HyAR",
+            &crate::config::HYAR_SHARED_KEYS,
+        )
     }
 }
 
@@ -172,18 +148,7 @@ pub fn run_hyar_trial_with(
     }
     warmup.vae_pretrain_steps = agent.pretrain_vae();
     warmup_done(&warmup);
-    let mut out = TrialOutput {
-        episodes: Vec::with_capacity(cfg.episodes as usize),
-        evals: Vec::new(),
-        abstract_states: 0,
-        abstract_actions: 0,
-        refine_full: 0,
-        inputs: InputCounts::default(),
-        splits_subsampled: 0,
-        interval_states_dropped: 0,
-        best: None,
-        artifacts: Vec::new(),
-    };
+    let mut out = crate::mpdqn::empty_output(cfg);
     for episode in 1..=cfg.episodes {
         let epsilon = agent.expl_noise();
         let te = runner.train_episode(&mut agent, &mut env, &mut rng);
@@ -199,38 +164,18 @@ pub fn run_hyar_trial_with(
             abstract_actions: 0,
             epsilon,
         };
-        out.episodes.push(record);
-        progress(Progress::Episode(record));
-        if cfg.eval_every > 0 && episode % cfg.eval_every == 0 {
-            let (mut successes, mut total) = (0u32, 0.0f64);
-            for k in 1..=cfg.eval_episodes {
-                let e = runner.eval_episode(&mut agent, &mut env, &mut eval_rng);
-                stopped(
-                    &env,
-                    trial,
-                    FaultPhase::Evaluation {
-                        after: episode,
-                        episode: k,
-                    },
-                )?;
-                successes += u32::from(e.success);
-                total += e.ret;
-            }
-            let n = f64::from(cfg.eval_episodes.max(1));
-            let record = EvalRecord {
-                episode,
-                success_rate: f64::from(successes) / n,
-                mean_return: total / n,
-            };
-            out.evals.push(record);
-            if out
-                .best
-                .is_none_or(|b| record.success_rate > b.success_rate)
-            {
-                out.best = Some(record);
-            }
-            progress(Progress::Eval(record));
-        }
+        crate::mpdqn::record_episode(cfg, &mut out, progress, record, |k| {
+            let e = runner.eval_episode(&mut agent, &mut env, &mut eval_rng);
+            stopped(
+                &env,
+                trial,
+                FaultPhase::Evaluation {
+                    after: episode,
+                    episode: k,
+                },
+            )?;
+            Ok((e.success, e.ret))
+        })?;
     }
     out.inputs.nonfinite = env.env().clamped;
     out.artifacts

@@ -264,6 +264,62 @@ pub fn make_scaled_env(cfg: &Config) -> Result<(Scaled<Guarded>, bool), TrialErr
     ))
 }
 
+/// A baseline trial's output before its first episode: no abstraction, nothing recorded.
+pub(crate) fn empty_output(cfg: &Config) -> TrialOutput {
+    TrialOutput {
+        episodes: Vec::with_capacity(cfg.episodes as usize),
+        evals: Vec::new(),
+        abstract_states: 0,
+        abstract_actions: 0,
+        refine_full: 0,
+        inputs: InputCounts::default(),
+        splits_subsampled: 0,
+        interval_states_dropped: 0,
+        best: None,
+        artifacts: Vec::new(),
+    }
+}
+
+/// Records a baseline's training episode `record` into `out` (and reports it), then, after
+/// every `eval_every`-th one (PEARL's schedule), its evaluation: `play(k)` runs greedy episode
+/// `k` (1-based) of `eval_episodes` and returns its success and return. The evaluation's
+/// record is kept as the trial's best when its success rate is higher than every earlier one.
+///
+/// # Errors
+/// The first error of `play`.
+pub(crate) fn record_episode(
+    cfg: &Config,
+    out: &mut TrialOutput,
+    progress: &mut dyn FnMut(Progress),
+    record: EpisodeRecord,
+    mut play: impl FnMut(u32) -> Result<(bool, f64), TrialError>,
+) -> Result<(), TrialError> {
+    out.episodes.push(record);
+    progress(Progress::Episode(record));
+    let episode = record.episode;
+    if cfg.eval_every == 0 || !episode.is_multiple_of(cfg.eval_every) {
+        return Ok(());
+    }
+    let (mut successes, mut total) = (0u32, 0.0f64);
+    for k in 1..=cfg.eval_episodes {
+        let (success, ret) = play(k)?;
+        successes += u32::from(success);
+        total += ret;
+    }
+    let n = f64::from(cfg.eval_episodes.max(1));
+    let eval = EvalRecord {
+        episode,
+        success_rate: f64::from(successes) / n,
+        mean_return: total / n,
+    };
+    out.evals.push(eval);
+    if out.best.is_none_or(|b| eval.success_rate > b.success_rate) {
+        out.best = Some(eval);
+    }
+    progress(Progress::Eval(eval));
+    Ok(())
+}
+
 /// Trial `trial`'s agent (seed `trial`) for its wrapped environment `env`.
 ///
 /// # Errors
@@ -296,18 +352,7 @@ pub fn run_mpdqn_trial(
     let mut runner = Runner::new(env.obs_dim(), agent.param_dim());
     let mut rng = Pcg32::from_seed_stream(trial, streams::ENV);
     let mut eval_rng = Pcg32::from_seed_stream(trial, streams::EVAL);
-    let mut out = TrialOutput {
-        episodes: Vec::with_capacity(cfg.episodes as usize),
-        evals: Vec::new(),
-        abstract_states: 0,
-        abstract_actions: 0,
-        refine_full: 0,
-        inputs: InputCounts::default(),
-        splits_subsampled: 0,
-        interval_states_dropped: 0,
-        best: None,
-        artifacts: Vec::new(),
-    };
+    let mut out = empty_output(cfg);
     for episode in 1..=cfg.episodes {
         let epsilon = agent.epsilon();
         let ep = runner.train_episode(&mut agent, &mut env, &mut rng);
@@ -321,38 +366,18 @@ pub fn run_mpdqn_trial(
             abstract_actions: 0,
             epsilon,
         };
-        out.episodes.push(record);
-        progress(Progress::Episode(record));
-        if cfg.eval_every > 0 && episode % cfg.eval_every == 0 {
-            let (mut successes, mut total) = (0u32, 0.0f64);
-            for k in 1..=cfg.eval_episodes {
-                let e = runner.eval_episode(&mut agent, &mut env, &mut eval_rng);
-                stopped(
-                    &env,
-                    trial,
-                    FaultPhase::Evaluation {
-                        after: episode,
-                        episode: k,
-                    },
-                )?;
-                successes += u32::from(e.success);
-                total += e.ret;
-            }
-            let n = f64::from(cfg.eval_episodes.max(1));
-            let record = EvalRecord {
-                episode,
-                success_rate: f64::from(successes) / n,
-                mean_return: total / n,
-            };
-            out.evals.push(record);
-            if out
-                .best
-                .is_none_or(|b| record.success_rate > b.success_rate)
-            {
-                out.best = Some(record);
-            }
-            progress(Progress::Eval(record));
-        }
+        record_episode(cfg, &mut out, progress, record, |k| {
+            let e = runner.eval_episode(&mut agent, &mut env, &mut eval_rng);
+            stopped(
+                &env,
+                trial,
+                FaultPhase::Evaluation {
+                    after: episode,
+                    episode: k,
+                },
+            )?;
+            Ok((e.success, e.ret))
+        })?;
     }
     out.inputs.nonfinite = env.env().clamped;
     let networks = NetworksFile::of(&agent, &env, cfg.episodes);

@@ -317,37 +317,64 @@ impl MpdqnPreset {
     /// Either text is not TOML; this preset has no `[mpdqn]` table, has other tables or keys
     /// beside it, or sets a shared key itself.
     pub fn over(&self, base: &Preset) -> Result<String, ConfigError> {
-        let err = |key: Option<&str>, message: String| ConfigError {
-            key: key.map(str::to_string),
-            origin: Some(Origin::Preset(self.name())),
-            message,
-        };
-        let mut table: toml::Table =
-            toml::from_str(base.text).map_err(|e| err(None, format!("{}: {e}", base.name())))?;
-        let mut own: toml::Table =
-            toml::from_str(self.text).map_err(|e| err(None, e.to_string()))?;
-        let Some(toml::Value::Table(mut mp)) = own.remove("mpdqn") else {
-            return Err(err(Some("mpdqn"), "the preset has no [mpdqn] table".into()));
-        };
-        if let Some(k) = own.keys().next() {
+        baseline_over(
+            base,
+            self.text,
+            &self.name(),
+            crate::config::Algo::Mpdqn,
+            "an MP-DQN",
+            &crate::config::MPDQN_SHARED_KEYS,
+        )
+    }
+}
+
+/// The complete configuration text of a baseline's run on `base`, the domain's PEARL preset
+/// (what [`MpdqnPreset::over`] and [`crate::hyar::HyarPreset::over`] return): `base`'s keys,
+/// `algo`, and the baseline preset `own`'s one table, named after `algo`, with the `shared`
+/// keys copied from `base`. `name` is the baseline preset's name in errors, `article` its
+/// learner with its article (`an MP-DQN`).
+///
+/// # Errors
+/// Either text is not TOML; `own` has no such table, has other tables or keys beside it, or
+/// sets a shared key itself.
+pub(crate) fn baseline_over(
+    base: &Preset,
+    own: &str,
+    name: &str,
+    algo: crate::config::Algo,
+    article: &str,
+    shared: &[&str],
+) -> Result<String, ConfigError> {
+    let err = |key: Option<&str>, message: String| ConfigError {
+        key: key.map(str::to_string),
+        origin: Some(Origin::Preset(name.to_string())),
+        message,
+    };
+    let t = algo.as_str();
+    let mut table: toml::Table =
+        toml::from_str(base.text).map_err(|e| err(None, format!("{}: {e}", base.name())))?;
+    let mut own: toml::Table = toml::from_str(own).map_err(|e| err(None, e.to_string()))?;
+    let Some(toml::Value::Table(mut hyper)) = own.remove(t) else {
+        return Err(err(Some(t), format!("the preset has no [{t}] table")));
+    };
+    if let Some(k) = own.keys().next() {
+        return Err(err(
+            Some(k),
+            format!("{article} preset holds the [{t}] table only"),
+        ));
+    }
+    for key in shared {
+        if hyper.contains_key(*key) {
             return Err(err(
-                Some(k),
-                "an MP-DQN preset holds the [mpdqn] table only".into(),
+                Some(&format!("{t}.{key}")),
+                format!("taken from PEARL's preset `{key}`; remove it here"),
             ));
         }
-        for key in crate::config::MPDQN_SHARED_KEYS {
-            if mp.contains_key(key) {
-                return Err(err(
-                    Some(&format!("mpdqn.{key}")),
-                    format!("taken from PEARL's preset `{key}`; remove it here"),
-                ));
-            }
-            if let Some(v) = table.get(key) {
-                mp.insert(key.to_string(), v.clone());
-            }
+        if let Some(v) = table.get(*key) {
+            hyper.insert((*key).to_string(), v.clone());
         }
-        table.insert("algo".into(), toml::Value::String("mpdqn".into()));
-        table.insert("mpdqn".into(), toml::Value::Table(mp));
-        toml::to_string(&table).map_err(|e| err(None, e.to_string()))
     }
+    table.insert("algo".into(), toml::Value::String(t.into()));
+    table.insert(t.into(), toml::Value::Table(hyper));
+    toml::to_string(&table).map_err(|e| err(None, e.to_string()))
 }
