@@ -13,14 +13,16 @@
 //! stream ([`baselines::hyar::streams::EVAL`]), the schedule of PEARL's trials. The authors'
 //! own in-training evaluation is off (`hyar.periodic_eval_every = 0`, checked) and there is no
 //! step budget (`hyar.train_steps = 0`): the budget is PEARL's, in episodes. The `epsilon`
-//! column holds the exploration noise's standard deviation.
+//! column holds the exploration noise's standard deviation. The trial's artifacts are
+//! `warmup.json` and [`NETWORKS_FILE`] ([`HyarNetworksFile`]), the trained policy's weights.
 
 use baselines::hyar::{Hyar, HyarRunner, streams};
 use pearl_core::agent::FaultPhase;
+use pearl_core::env::Env;
 use pearl_core::rng::Pcg32;
 
 use crate::config::{Config, ConfigError, Domain};
-use crate::mpdqn::{Guarded, stopped};
+use crate::mpdqn::{Guarded, NETWORKS_FILE, NetworkRecord, stopped};
 use crate::output::{WARMUP_FILE, Warmup, json_bytes};
 use crate::presets::Preset;
 use crate::trial::{EpisodeRecord, Progress, TrialError, TrialOutput};
@@ -85,6 +87,79 @@ impl HyarPreset {
             "a HyAR",
             &crate::config::HYAR_SHARED_KEYS,
         )
+    }
+}
+
+/// The `format` of a HyAR trial's [`NETWORKS_FILE`] ([`HyarNetworksFile`]).
+pub const HYAR_NETWORKS_FORMAT: &str = "pearl-hyar-networks/1";
+
+/// What a HyAR trial leaves of its agent (`trial_<k>/networks.json`): the networks that choose
+/// a greedy action at the end of training, enough to act outside pearl (e.g. in PyTorch). It
+/// is a policy, not a checkpoint: the critics, the VAE's encoder and state head, the optimisers
+/// and the buffers are not kept.
+///
+/// A greedy action for an observation, scaled to `[−1, 1]` by the observation space's bounds
+/// (on gym-goal: the authors' 17 features, scaled likewise), is:
+/// 1. `[e, z] = actor(s)`: the first `emb_dim` outputs are `e`, the next `latent_dim` are `z`;
+/// 2. the action `a` whose embedding `tanh(embedding row a)` is nearest to `e` (Euclidean; the
+///    first on a tie);
+/// 3. the latent mapped into the VAE's range by `latent_bounds`: for each `j` with
+///    `[up, down] = latent_bounds[j]`, `m = (up − down)/2`, `zᵥ = z·m + (up − m)`;
+/// 4. the decoder: `v = dec(relu(dec_se([s, tanh(row a)])) ⊙ relu(dec_z(zᵥ)))` (`dec_se` and
+///    `dec_z` end in ReLU, the product is elementwise), the parameters `dec_c(v)`; action `a`
+///    takes the first `param_sizes[a]` of them, each scaled to `[−1, 1]` by its bounds.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct HyarNetworksFile {
+    /// [`HYAR_NETWORKS_FORMAT`].
+    pub format: String,
+    /// The domain's environment id.
+    pub env: String,
+    /// The actor's and the decoder's state inputs.
+    pub obs_dim: usize,
+    /// Each action's number of parameters, in action order.
+    pub param_sizes: Vec<usize>,
+    /// TD3-phase training episodes behind these weights (the warm-up not counted).
+    pub episodes: u32,
+    /// Width of an action's embedding, `E`.
+    pub emb_dim: usize,
+    /// Width of the parameter latent, `L`.
+    pub latent_dim: usize,
+    /// The embedding table, `K × E` row-major, before the `tanh`.
+    pub embedding: Vec<f32>,
+    /// Per latent variable `[up, down]`, the bounds the normalised latent maps between.
+    pub latent_bounds: Vec<[f32; 2]>,
+    /// The actor: `s → [e, z]`.
+    pub actor: NetworkRecord,
+    /// The decoder's state-and-embedding layer: `[s, e] → H`.
+    pub dec_se: NetworkRecord,
+    /// The decoder's latent layer: `zᵥ → H`.
+    pub dec_z: NetworkRecord,
+    /// The decoder's trunk: `H → H`, to `v`.
+    pub dec: NetworkRecord,
+    /// The parameter head: `v →` the widest action's parameters (`tanh`).
+    pub dec_c: NetworkRecord,
+}
+
+impl HyarNetworksFile {
+    /// The record of `agent` on `env` after `episodes` training episodes.
+    pub fn of(agent: &Hyar, env: &Scaled<Guarded>, episodes: u32) -> Self {
+        let vae = &agent.vae;
+        HyarNetworksFile {
+            format: HYAR_NETWORKS_FORMAT.into(),
+            env: env.env().id().into(),
+            obs_dim: env.obs_dim(),
+            param_sizes: env.param_sizes().to_vec(),
+            episodes,
+            emb_dim: vae.emb_dim(),
+            latent_dim: vae.latent_dim(),
+            embedding: vae.emb.clone(),
+            latent_bounds: agent.c_rate().to_vec(),
+            actor: NetworkRecord::of(&agent.actor),
+            dec_se: NetworkRecord::of(&vae.dec_se),
+            dec_z: NetworkRecord::of(&vae.dec_z),
+            dec: NetworkRecord::of(&vae.dec),
+            dec_c: NetworkRecord::of(&vae.dec_c),
+        }
     }
 }
 
@@ -180,5 +255,10 @@ pub fn run_hyar_trial_with(
     out.inputs.nonfinite = env.env().clamped;
     out.artifacts
         .push((WARMUP_FILE.to_string(), json_bytes(&warmup)));
+    let networks = HyarNetworksFile::of(&agent, &env, cfg.episodes);
+    let bytes = serde_json::to_vec(&networks).map_err(|e| TrialError {
+        message: format!("trial {trial}: {NETWORKS_FILE}: {e}"),
+    })?;
+    out.artifacts.push((NETWORKS_FILE.to_string(), bytes));
     Ok(out)
 }

@@ -49,7 +49,8 @@ pub struct NetworkRecord {
 }
 
 impl NetworkRecord {
-    fn of(net: &baselines::nn::Mlp) -> Self {
+    /// The record of `net`: its sizes, activations and parameters.
+    pub fn of(net: &baselines::nn::Mlp) -> Self {
         let (hidden, output) = net.activations();
         NetworkRecord {
             sizes: net.sizes().to_vec(),

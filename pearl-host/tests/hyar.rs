@@ -120,7 +120,13 @@ fn hyar_writes_the_files_of_a_pearl_run_and_the_warmup_in_done_json() {
     assert_eq!((hy.train_steps, hy.periodic_eval_every), (0, 0));
     for k in 0..2 {
         let t = out.join(format!("trial_{k}"));
-        for f in ["episodes.csv", "eval.csv", "done.json", "warmup.json"] {
+        for f in [
+            "episodes.csv",
+            "eval.csv",
+            "done.json",
+            "warmup.json",
+            "networks.json",
+        ] {
             assert!(t.join(f).is_file(), "trial {k}: {f} missing");
         }
         let episodes = read(&t.join("episodes.csv"));
@@ -362,4 +368,93 @@ fn the_host_trial_is_the_baselines_loop() {
     }
     assert_eq!(host.episodes.len(), 30);
     assert!(agent.updates() > 0 && agent.vae_steps() > 20);
+}
+
+#[test]
+fn networks_json_reproduces_the_final_evaluation() {
+    use baselines::hyar::{HyarRunner, streams};
+    use pearl_core::rng::Pcg32;
+    use pearl_host::hyar::{HYAR_NETWORKS_FORMAT, HyarNetworksFile};
+
+    let dir = scratch("networks");
+    let out = dir.join("run");
+    // One evaluation, at the end: its episodes come from a fresh evaluation stream.
+    let o = train(
+        &dir,
+        &out,
+        "office",
+        &[
+            "--trials",
+            "1",
+            "--episodes",
+            "12",
+            "--set",
+            "eval_every=12",
+            "--set",
+            "eval_episodes=4",
+            "--set",
+            "horizon=40",
+        ],
+    );
+    ok(&o);
+    let t = out.join("trial_0");
+    let file: HyarNetworksFile =
+        serde_json::from_str(&read(&t.join("networks.json"))).expect("networks.json parses");
+    assert_eq!(file.format, HYAR_NETWORKS_FORMAT);
+    assert_eq!(file.episodes, 12);
+    let k = file.param_sizes.len();
+    assert_eq!(file.embedding.len(), k * file.emb_dim);
+    assert_eq!(file.latent_bounds.len(), file.latent_dim);
+    assert_eq!(
+        file.actor.sizes,
+        vec![file.obs_dim, 16, 16, file.emb_dim + file.latent_dim]
+    );
+    assert_eq!(file.actor.output, "tanh");
+    assert_eq!(file.dec_se.sizes, vec![file.obs_dim + file.emb_dim, 16]);
+    assert_eq!(file.dec_z.sizes, vec![file.latent_dim, 16]);
+    assert_eq!(
+        file.dec_c.sizes,
+        vec![16, *file.param_sizes.iter().max().unwrap()]
+    );
+
+    // An agent given these weights plays the trial's final evaluation again.
+    let cfg = pearl_host::config::Config::from_toml_str(
+        &read(&out.join("config.toml")),
+        pearl_host::config::Origin::Preset("test".into()),
+    )
+    .unwrap();
+    let (mut env, _) = pearl_host::mpdqn::make_scaled_env(&cfg).unwrap();
+    let mut agent = pearl_host::hyar::make_agent(&cfg, &env, 0).unwrap();
+    assert_ne!(
+        agent.actor.params, file.actor.params,
+        "training changed the actor"
+    );
+    assert_ne!(agent.vae.emb, file.embedding, "training changed the table");
+    agent.actor.params.clone_from(&file.actor.params);
+    agent.vae.emb.clone_from(&file.embedding);
+    agent.vae.dec_se.params.clone_from(&file.dec_se.params);
+    agent.vae.dec_z.params.clone_from(&file.dec_z.params);
+    agent.vae.dec.params.clone_from(&file.dec.params);
+    agent.vae.dec_c.params.clone_from(&file.dec_c.params);
+    let recon_s = agent.recon_s();
+    agent.set_bounds(&file.latent_bounds, recon_s);
+    let mut runner = HyarRunner::new(env.obs_dim());
+    let mut rng = Pcg32::from_seed_stream(0, streams::EVAL);
+    let (mut successes, mut total) = (0u32, 0.0f64);
+    for _ in 0..4 {
+        let e = runner.eval_episode(&mut agent, &mut env, &mut rng);
+        successes += u32::from(e.success);
+        total += e.ret;
+    }
+    let eval = read(&t.join("eval.csv"));
+    let last: Vec<f64> = eval
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .map(|x| x.parse().unwrap())
+        .collect();
+    assert_eq!(last[0], 12.0);
+    assert_eq!(last[1], f64::from(successes) / 4.0);
+    assert_eq!(last[2], total / 4.0, "{eval}");
 }
