@@ -789,6 +789,7 @@ pub struct Hyar {
     /// The twin critics: `[s, e, z] → Q`.
     pub critics: [Mlp; 2],
     critic_targets: [Mlp; 2],
+    critic_losses: [f64; 2],
     actor_adam: Adam,
     critic_adams: [Adam; 2],
     actor_grad: Vec<f32>,
@@ -892,6 +893,7 @@ impl Hyar {
             p_dim,
             actor_target: actor.clone(),
             critic_targets: [c1.clone(), c2.clone()],
+            critic_losses: [0.0; 2],
             actor_adam: Adam::new(actor.len(), la),
             critic_adams: [Adam::new(c1.len(), lc), Adam::new(c2.len(), lc)],
             actor_grad: vec![0.0; actor.len()],
@@ -991,6 +993,36 @@ impl Hyar {
     /// The VAE's state-change error on the last bounds sample (`recon_s`).
     pub fn recon_s(&self) -> f32 {
         self.recon_s
+    }
+    /// The target actor (moved towards [`Hyar::actor`] by the soft updates).
+    pub fn actor_target(&self) -> &Mlp {
+        &self.actor_target
+    }
+    /// The target critics (moved towards [`Hyar::critics`] by the soft updates).
+    pub fn critic_targets(&self) -> &[Mlp; 2] {
+        &self.critic_targets
+    }
+    /// The twin critics' MSE losses at the last TD3 update, before its step (0 before the
+    /// first); the authors' `critic_loss` is their sum.
+    pub fn critic_losses(&self) -> [f64; 2] {
+        self.critic_losses
+    }
+    /// The actor's gradient at the last update with an actor step, as that step used it
+    /// (inverted and clipped).
+    pub fn last_actor_grad(&self) -> &[f32] {
+        &self.actor_grad
+    }
+    /// The twin critics' gradients at the last TD3 update.
+    pub fn last_critic_grads(&self) -> [&[f32]; 2] {
+        [&self.critic_grads[0], &self.critic_grads[1]]
+    }
+    /// The agent's generator, read-only: a test hook for `examples/dump_hyar_update.rs`, which
+    /// replays on a clone the draws the next update will make (replay indices, relabelling and
+    /// smoothing noise) so that `reference/compare_hyar_update.py` can feed the same draws to
+    /// the authors' code. Reading it changes nothing.
+    #[doc(hidden)]
+    pub fn rng(&self) -> &Pcg32 {
+        &self.rng
     }
 
     /// The exploration std after the episodes done so far (`expl_noise_initial` annealed
@@ -1403,7 +1435,7 @@ impl Hyar {
         }
         for i in 0..2 {
             self.critic_grads[i].fill(0.0);
-            critic_loss_grad(
+            self.critic_losses[i] = critic_loss_grad(
                 &self.critics[i],
                 &mut self.t_critics[i],
                 &self.q_in,

@@ -409,6 +409,65 @@ fn relabelling_replaces_latents_the_representation_no_longer_gives() {
     assert!(pe2[0] != pe2[2] || pe2[2] != pe2[4]);
 }
 
+/// What `examples/dump_hyar_update.rs` relies on: a TD3 update draws, from the agent's
+/// generator, `b` replay indices then `b·E` discrete relabelling draws, `b·L` encoder draws and
+/// `b·(E + L)` smoothing draws, and nothing else; the targets move only at actor steps, by
+/// `θ' ← τθ + (1 − τ)θ'`; the losses and gradients read back are those of the last update.
+#[test]
+fn an_update_makes_the_draws_the_step_by_step_check_replays() {
+    let (mut agent, _, _) = one_transition(1, 0.0);
+    agent.set_bounds(&[[1.0, -1.0], [1.0, -1.0]], 0.01);
+    let cfg = agent.config().clone();
+    let (b, e, l) = (cfg.batch_size, cfg.discrete_emb_dim, cfg.parameter_emb_dim);
+    assert_eq!(agent.critic_losses(), [0.0, 0.0]);
+    let (a0, c0) = (agent.actor_target().clone(), agent.critic_targets().clone());
+    assert_eq!(a0, agent.actor);
+    assert_eq!(c0, agent.critics);
+    for u in 1..=2u64 {
+        let mut g = agent.rng().clone();
+        for _ in 0..b {
+            g.below(1);
+        }
+        for _ in 0..b * (e + l + e + l) {
+            baselines::nn::normal(&mut g);
+        }
+        let (net, crit) = (agent.actor.clone(), agent.critics.clone());
+        let (ta, tc) = (agent.actor_target().clone(), agent.critic_targets().clone());
+        agent.train_step();
+        assert_eq!(agent.rng(), &g, "update {u} drew other than the replay");
+        assert!(agent.critic_losses().iter().all(|&x| x > 0.0));
+        assert!(
+            agent
+                .last_critic_grads()
+                .iter()
+                .all(|g| g.iter().any(|&x| x != 0.0))
+        );
+        if u == 1 {
+            // No actor step: the actor and every target are untouched.
+            assert_eq!(agent.actor, net);
+            assert_eq!(agent.actor_target(), &ta);
+            assert_eq!(agent.critic_targets(), &tc);
+            assert!(agent.last_actor_grad().iter().all(|&x| x == 0.0));
+        } else {
+            assert_ne!(agent.actor, net);
+            assert!(agent.last_actor_grad().iter().any(|&x| x != 0.0));
+            let tau = cfg.tau as f32;
+            let moved = |t: &Mlp, old: &Mlp, src: &Mlp| {
+                t.params
+                    .iter()
+                    .zip(&old.params)
+                    .zip(&src.params)
+                    .all(|((&t, &o), &s)| t == tau * s + (1.0 - tau) * o)
+            };
+            assert!(moved(agent.actor_target(), &ta, &agent.actor));
+            for i in 0..2 {
+                assert_ne!(agent.critics[i], crit[i]);
+                assert!(moved(&agent.critic_targets()[i], &tc[i], &agent.critics[i]));
+            }
+        }
+    }
+}
+
 fn small_goal_cfg() -> HyarConfig {
     let mut cfg = HyarConfig::goal();
     cfg.vae_hidden = 16;
