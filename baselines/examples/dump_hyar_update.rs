@@ -15,9 +15,18 @@
 //!   relabelling (128 × 6) and the target-smoothing noise (128 × 12); then the critics'
 //!   losses and gradients (and the actor's, at its steps), the relabelled latents, and the
 //!   weights of the actor, the critics and their targets after the update.
+//! * **Greedy actions** of the updated agent (`Hyar::act` without exploration, which draws
+//!   nothing) on 16 states: labels and parameters.
+//! * **`Hyar::vae_train(12)` then `Hyar::update_c_rate`** (what the VAE schedule runs) on the
+//!   embedding buffer, which holds the 128 transitions above, from the initial VAE: the steps
+//!   it ran (the stopping rule decides), its draws replayed as above (per step 64 indices and
+//!   64 × 6 reparameterisation draws; then the bounds sample's 5 000 indices and, per row and
+//!   latent, the sampled latent's draw and the decoded latent's), the VAE's weights, the
+//!   bounds and `recon_s`.
 //!
-//! If the replayed draws were not the ones the update made, the check fails (the smoothing
-//! noise enters every critic's target), so the draw order written here is checked too.
+//! Each replay is checked here: after the call, the agent's generator must equal the clone
+//! that replayed its draws (and a wrong order would fail the comparison: the smoothing noise
+//! enters every critic's target).
 //!
 //! `cargo run --release -p pearl-baselines --example dump_hyar_update -- OUT.json`
 
@@ -266,6 +275,72 @@ fn main() {
         arr(&format!("pe2_{u}"), pe2, &mut s);
         td3_params(&agent, &format!("td{u}"), &mut s);
     }
+
+    // ---- Greedy actions of the updated agent (no draws), with the bounds set above. ----
+    let n_act = 16;
+    let a_s = r(n_act * sd, -1.0, 1.0);
+    let mut a_labels = Vec::with_capacity(n_act);
+    let mut a_params = vec![0.0f32; n_act * p];
+    for i in 0..n_act {
+        let a = agent.act(&a_s[i * sd..(i + 1) * sd], false);
+        a_labels.push(f32::from(a));
+        let ps = agent.action_params();
+        a_params[i * p..i * p + ps.len()].copy_from_slice(ps);
+    }
+    arr("act_s", &a_s, &mut s);
+    arr("act_labels", &a_labels, &mut s);
+    arr("act_params", &a_params, &mut s);
+
+    // ---- `vae_train` then `update_c_rate` (the VAE schedule's pair) on the embedding buffer
+    // (the 128 transitions stored above), with every draw replayed: per step 64 indices and
+    // 64 × 6 reparameterisation draws; then per chunk of at most 128 rows the indices and, per
+    // row and latent, a draw for the bounds' sample and one for the decoded latent. ----
+    let vae_steps = 12u64;
+    let mut g = agent.rng().clone();
+    let m = agent.embedding_buffer_len();
+    // Cannot truncate: 128 stored rows.
+    let below = |g: &mut Pcg32, k: usize| -> Vec<f32> {
+        (0..k).map(|_| g.below(m as u32) as f32).collect()
+    };
+    let (mut v_idx, mut v_eps, mut after) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..vae_steps + 10 {
+        v_idx.push(below(&mut g, vb));
+        v_eps.push(tw_draws(&mut g, vb * l));
+        after.push(g.clone());
+    }
+    let run = agent.vae_train(vae_steps);
+    if run == 0 || agent.rng() != &after[run as usize - 1] {
+        fail("the replayed draws of vae_train are not the ones it made");
+    }
+    let mut g = agent.rng().clone();
+    let (ns, chunk) = (cfg.c_rate_samples, agent.vae.max_batch());
+    let (mut c_idx, mut c_z, mut c_dec) = (Vec::new(), Vec::new(), Vec::new());
+    let mut done = 0;
+    while done < ns {
+        let k = chunk.min(ns - done);
+        c_idx.extend(below(&mut g, k));
+        for _ in 0..k * l {
+            c_z.push(normal(&mut g) as f32);
+            c_dec.push(normal(&mut g) as f32);
+        }
+        done += k;
+    }
+    agent.update_c_rate();
+    if agent.rng() != &g {
+        fail("the replayed draws of update_c_rate are not the ones it made");
+    }
+    let _ = writeln!(s, "\"vt_steps\": {vae_steps}, \"vt_run\": {run},");
+    // Cannot truncate: `run` is at most vae_steps + 10.
+    let run = run as usize;
+    arr("vt_idx", &v_idx[..run].concat(), &mut s);
+    arr("vt_eps", &v_eps[..run].concat(), &mut s);
+    vae_params(&mut agent.vae, "vt", &mut s);
+    arr("cr_idx", &c_idx, &mut s);
+    arr("cr_z", &c_z, &mut s);
+    arr("cr_dec", &c_dec, &mut s);
+    let flat: Vec<f32> = agent.c_rate().iter().flatten().copied().collect();
+    arr("cr_c_rate", &flat, &mut s);
+    num("cr_recon_s", f64::from(agent.recon_s()), &mut s);
     s.push_str("\"updates\": 6}\n");
     if let Err(e) = std::fs::write(&path, s) {
         fail(&format!("cannot write {path}: {e}"))

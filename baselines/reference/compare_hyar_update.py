@@ -14,7 +14,14 @@ and then
   * reloads the initial VAE and runs the authors' `TD3.train` six times (three actor steps and
     soft updates with policy_freq 2), each on the minibatch the Rust update sampled and with
     every draw the Rust update made injected (relabelling noise, encoder draws, target-policy
-    smoothing noise).
+    smoothing noise);
+  * runs the authors' `evaluate` (HyAR_RL/main_embedding_goal_td3.py) for one episode on a
+    stand-in environment that plays 16 dumped states, with the Rust actor after the sixth
+    update, and compares the actions (labels and parameters) with the Rust agent's greedy ones;
+  * reloads the initial VAE and runs the authors' `vae_train(train_step=12)` of that script
+    (VAE steps until its stopping rule, then `get_c_rate` on 5000 samples) on the stored
+    transitions, with the Rust indices and draws, and compares the steps run, the weights, the
+    latent bounds and `recon_s`.
 Each step it prints the loss values of both sides; the gradient the step used (read from
 `.grad` when the optimiser's `step()` is called), relative to the torch one in L1; and, per
 network, how far the weights are from the Rust ones after the same step, as the L1 norm of the
@@ -28,14 +35,16 @@ the stored ones).
 (the second argument: that folder of a checkout at ece95621b8c4, e.g. extracted with `git
 archive`).
 
-Needs numpy and torch (CPU is enough); matplotlib, imported but unused by the authors' VAE
-module, is stubbed. The draws are injected by replacing `torch.randn_like` (the only sampling
-call in the code the updates run) with a function that returns the dumped draws in order, and
-checks each call's shape; the replay buffer is a stand-in whose `sample` returns the Rust
-minibatch. The losses are observed by wrapping `torch.nn.functional.mse_loss` and the critic's
-`forward` (both pass their arguments and results through unchanged). Exits 1 if a relative
-difference exceeds 1e-4, if a relabelled latent differs by more than 1e-4, or if the
-relabelling kept other rows than the Rust code did.
+Needs numpy and torch (CPU is enough); modules the authors' files import but that nothing run
+here uses (matplotlib, gym, click, gym_goal, numba) are stubbed. The draws are injected by
+replacing `torch.randn_like` (the only sampling call in the code run here) with a function that
+returns the dumped draws in order and checks each call's shape; the replay buffers are
+stand-ins whose `sample` returns the rows at the Rust indices. Losses, gradients and the
+critics' inputs are observed by wrapping `torch.nn.functional.mse_loss`, the optimisers'
+`step` and the critic's `forward` (each passes its arguments and result through unchanged).
+Exits 1 if a relative difference exceeds 1e-4, if a relabelled latent or a greedy action's
+parameter differs by more than 1e-4, or if the relabelling kept other rows, a greedy action
+has another label, or vae_train ran another number of steps than the Rust code.
 """
 import contextlib
 import io
@@ -50,13 +59,32 @@ import torch.nn.functional as F
 
 dump, repo = sys.argv[1], sys.argv[2]
 sys.path.insert(0, repo)
-# embedding/Utils/utils.py imports matplotlib.pyplot at the top and never uses it here.
-mpl = types.ModuleType('matplotlib')
-mpl.pyplot = types.ModuleType('matplotlib.pyplot')
-sys.modules.setdefault('matplotlib', mpl)
-sys.modules.setdefault('matplotlib.pyplot', mpl.pyplot)
+
+
+class Stub(types.ModuleType):
+    """A module whose every attribute is a new empty class."""
+
+    def __getattr__(self, name):
+        if name.startswith('__'):
+            raise AttributeError(name)
+        v = type(name, (), {})
+        setattr(self, name, v)
+        return v
+
+
+# Imported at the top of the authors' files but not used by what runs here: matplotlib
+# (embedding/Utils/utils.py, agents/pdqn.py), and for the Goal script's own module
+# (HyAR_RL/main_embedding_goal_td3.py, for its vae_train and evaluate) gym, click, gym_goal
+# and numba (agents/basis/fourier_basis.py decorates with numba.jit: the stub's jit returns
+# the function unchanged).
+for m in ('matplotlib', 'matplotlib.pyplot', 'gym', 'gym.spaces', 'click', 'gym_goal',
+          'gym_goal.envs', 'gym_goal.envs.config', 'numba'):
+    if m.split('.')[0] == 'matplotlib' or m not in sys.modules:
+        sys.modules[m] = Stub(m)
+sys.modules['numba'].jit = lambda *a, **k: (lambda fn: fn)
 from embedding.ActionRepresentation_vae import Action_representation  # noqa: E402
 from agents.P_TD3_relable import TD3  # noqa: E402
+import HyAR_RL.main_embedding_goal_td3 as main  # noqa: E402
 
 torch.set_num_threads(1)
 # The authors' loss calls F.mse_loss(..., size_average=True), which torch warns is deprecated
@@ -332,6 +360,102 @@ for u in range(1, 7):
         bad.append(f"update {u}: the authors' code took an actor step")
     for what, (parts, key) in NETS.items():
         rel_report(what, flat(parts()), f(f'td{u}_{key}'), td0[key])
+
+# ---- Greedy actions: the authors' evaluate() on a stand-in environment. ----
+print("greedy actions (main_embedding_goal_td3.evaluate: actor, bounds, nearest embedding, "
+      "decoder)")
+load(actor_parts(policy.actor), f('td6_actor'))
+AS = f('act_s').reshape(-1, SD)
+
+
+class Env:
+    """Plays the dumped states in turn and records the actions it is given."""
+
+    def __init__(self):
+        self.t, self.actions = 0, []
+
+    def reset(self):
+        self.t = 0
+        return AS[0], 0
+
+    def step(self, action):
+        self.actions.append(action)
+        self.t += 1
+        done = self.t == len(AS)
+        return (AS[min(self.t, len(AS) - 1)], self.t), 0.0, done, {}
+
+
+env = Env()
+with contextlib.redirect_stdout(io.StringIO()):
+    main.evaluate(env, policy, action_rep, c_rate, episodes=1)
+lab_r, par_r = f('act_labels').astype(int), f('act_params').reshape(-1, P)
+lab_t = np.array([int(a) for a, _ in env.actions])
+par_t = np.zeros_like(par_r)
+for i, (a, ps) in enumerate(env.actions):
+    v = np.atleast_1d(np.asarray(ps[int(a)], dtype=np.float32))
+    par_t[i, :len(v)] = v
+same = int((lab_t == lab_r).sum())
+print(f"  labels equal in {same} of {len(AS)} states (labels used: {sorted(set(lab_r.tolist()))}); "
+      f"parameters |torch - rust| max {np.abs(par_t - par_r).max():.3e}")
+if same != len(AS):
+    bad.append("greedy actions: other labels")
+if np.abs(par_t - par_r).max() > LIMIT:
+    bad.append("greedy actions: other parameters")
+
+# ---- The authors' vae_train (steps with the stopping rule, then get_c_rate). ----
+print("main_embedding_goal_td3.vae_train(train_step=%d): VAE steps until the stopping rule, "
+      "then get_c_rate on 5000 samples" % d['vt_steps'])
+for name, parts in VAE_PARTS.items():
+    load(parts, f(f'vae0_{name}'))
+run = d['vt_run']
+VI, VE = f('vt_idx').astype(np.int64).reshape(run, VB), f('vt_eps').reshape(run, VB, L)
+CI = f('cr_idx').astype(np.int64)
+
+
+class Buffer:
+    """The embedding buffer: the stored rows, sampled at the Rust indices."""
+
+    def __init__(self):
+        self.steps = 0
+
+    def sample(self, batch_size):
+        if batch_size == VB:
+            if self.steps == run:
+                raise RuntimeError(f'the authors\' vae_train runs more than {run} steps')
+            i = VI[self.steps]
+            self.steps += 1
+            draws.queue.append(('reparameterisation', VE[self.steps - 1]))
+        else:
+            assert batch_size == len(CI)
+            i = CI
+            # get_c_rate: the VAE forward's latent (decoded, for recon_s), then the sample.
+            draws.queue += [('get_c_rate forward latent', f('cr_dec').reshape(-1, L)),
+                            ('get_c_rate latent sample', f('cr_z').reshape(-1, L))]
+        t = torch.FloatTensor
+        return (t(S[i]), t(LAB[i]), t(C[i]), t(C[i]), t(DE[i]), t(PE[i]), t(S2[i]), t(DS[i]),
+                t(R[i]), t(ND[i]))
+
+
+buf = Buffer()
+draws.queue = []
+with contextlib.redirect_stdout(io.StringIO()):
+    c_t, rs_t = main.vae_train(action_rep=action_rep, train_step=d['vt_steps'],
+                               replay_buffer=buf, batch_size=VB, save_dir=None,
+                               vae_save_model=False, embed_lr=EMBED_LR)
+assert not draws.queue
+print(f"  steps run: torch {buf.steps}, rust {run}")
+if buf.steps != run:
+    bad.append("vae_train: another number of steps")
+t_all = np.concatenate([flat(parts) for parts in VAE_PARTS.values()])
+rel_report('VAE, all weights', t_all, np.concatenate([f(f'vt_{n}') for n in VAE_PARTS]),
+           np.concatenate([v0[n] for n in VAE_PARTS]))
+c_t = np.array(c_t, dtype=np.float64)
+c_r = f('cr_c_rate').reshape(L, 2).astype(np.float64)
+rel = np.abs(c_t - c_r).max() / (c_t[:, 0] - c_t[:, 1]).min()
+worst = max(worst, rel)
+print(f"  c_rate (up, down) |torch - rust| max {np.abs(c_t - c_r).max():.3e}, relative to the "
+      f"narrowest range {rel:.2e}")
+loss_report('recon_s', float(rs_t), d['cr_recon_s'])
 
 print(f"worst relative difference {worst:.2e}")
 for b in bad:
