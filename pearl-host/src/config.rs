@@ -117,6 +117,18 @@ pub struct Plus {
     /// or `repeat` (the value of repeating it for ever, r/(1 − γ); pearl-core's
     /// [`StuckTarget`]).
     pub stuck_target: StuckTarget,
+    /// In greedy episodes, one uniformly random primitive action right after a step that left
+    /// the concrete state unchanged (default `false`; pearl-core's
+    /// [`pearl_core::agent::AgentConfig::stuck_escape`]). A table from before the key reads
+    /// as `false`.
+    #[serde(default)]
+    pub stuck_escape: bool,
+    /// In greedy episodes, the probability that a decision takes one uniformly random
+    /// primitive action (default 0; pearl-core's
+    /// [`pearl_core::agent::AgentConfig::eval_epsilon`]). In [0, 1]; a table from before the
+    /// key reads as 0.
+    #[serde(default)]
+    pub eval_epsilon: f64,
 }
 
 impl Default for Plus {
@@ -126,6 +138,8 @@ impl Default for Plus {
             alpha_decay: 1.0,
             alpha_min: 0.0,
             stuck_target: StuckTarget::Bootstrap,
+            stuck_escape: false,
+            eval_epsilon: 0.0,
         }
     }
 }
@@ -148,6 +162,12 @@ impl Plus {
             return Err(ConfigError::key(
                 "plus.alpha_decay",
                 format!("must be in (0, 1], got {}", self.alpha_decay),
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.eval_epsilon) {
+            return Err(ConfigError::key(
+                "plus.eval_epsilon",
+                format!("must be in [0, 1], got {}", self.eval_epsilon),
             ));
         }
         if !(self.alpha_min >= 0.0 && self.alpha_min <= alpha) {

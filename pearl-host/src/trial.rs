@@ -151,6 +151,8 @@ pub fn agent_config(cfg: &Config) -> AgentConfig {
     a.alpha_decay = cfg.plus.alpha_decay;
     a.alpha_min = cfg.plus.alpha_min;
     a.stuck_target = cfg.plus.stuck_target;
+    a.stuck_escape = cfg.plus.stuck_escape;
+    a.eval_epsilon = cfg.plus.eval_epsilon;
     a
 }
 

@@ -273,6 +273,21 @@ pub struct AgentConfig {
     /// The TD target after a step that left the concrete state unchanged (default
     /// [`StuckTarget::Bootstrap`]).
     pub stuck_target: StuckTarget,
+    /// In greedy episodes (evaluation), the decision right after a step that left the concrete
+    /// state unchanged takes one uniformly random primitive action instead of the leaf's greedy
+    /// one: a label uniform over the action space, each of its parameters uniform in its bounds
+    /// (an integer parameter uniform over the integers in them), drawn from the policy stream;
+    /// then the agent decides again (default `false`: the reference's greedy policy, which
+    /// decides on the abstract state alone and repeats a move into a wall until the horizon).
+    /// Training episodes themselves are unchanged; the evaluation's success rate, which sets
+    /// the next refinement's fraction, is the one measured with the escape.
+    pub stuck_escape: bool,
+    /// In greedy episodes (evaluation), the probability that a decision takes one uniformly
+    /// random primitive action (as [`AgentConfig::stuck_escape`]'s) instead of the leaf's
+    /// greedy one, the evaluation ε of DQN's Atari protocol; drawn from the policy stream only
+    /// when above 0 (default 0: the reference's greedy policy). Training episodes themselves are
+    /// unchanged (the evaluation's success rate still sets the next refinement's fraction).
+    pub eval_epsilon: f64,
 }
 
 impl AgentConfig {
@@ -334,6 +349,8 @@ impl AgentConfig {
             alpha_decay: 1.0,
             alpha_min: 0.0,
             stuck_target: StuckTarget::Bootstrap,
+            stuck_escape: false,
+            eval_epsilon: 0.0,
         }
     }
 }

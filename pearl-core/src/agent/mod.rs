@@ -66,7 +66,7 @@ use crate::env::Env;
 use crate::math::{self, Value};
 use crate::refine::{self, ActionCandidate, SelectConfig, StateCandidate};
 use crate::rng::Pcg32;
-use crate::space::MAX_STATE_VARS;
+use crate::space::{Action, ActionSpace, MAX_STATE_VARS, ParamKind};
 use crate::stats::{
     ConcreteMemo, IntervalStates, LeafStats, MemoSlot, PairStats, Sample, SamplePool,
     reference_concrete_step, state_key,
@@ -121,6 +121,35 @@ fn to_f32(obs: &[f64]) -> ([f32; MAX_STATE_VARS], usize) {
         *d = x as f32;
     }
     (s, n)
+}
+
+/// A uniformly random primitive action of `space` ([`AgentConfig::stuck_escape`]): the label
+/// uniform, then each of its parameters in order, a real one uniform in `[low, high)`, an integer
+/// one uniform over the integers in `[low, high]` (the lower bound when there is none).
+pub fn uniform_action(space: &ActionSpace, rng: &mut Pcg32) -> Action {
+    let k = u32::try_from(space.len()).unwrap_or(u32::MAX).max(1);
+    // Cannot truncate: below(k) < k <= MAX_ACTIONS <= 256.
+    let label = rng.below(k) as u8;
+    let mut out = Action::new(label);
+    if let Some(spec) = space.get(label) {
+        for (d, p) in out.params.iter_mut().zip(spec.params.iter()) {
+            *d = match p.kind {
+                ParamKind::Real => rng.uniform(p.low, p.high),
+                ParamKind::Integer => {
+                    let first = math::ceil(p.low);
+                    let last = math::floor(p.high);
+                    if last > first {
+                        // Cannot truncate: the count is clamped to 2^31.
+                        let count = (last - first + 1.0).min(2_147_483_648.0) as u32;
+                        first + f64::from(rng.below(count))
+                    } else {
+                        first.min(p.high).max(p.low)
+                    }
+                }
+            };
+        }
+    }
+    out
 }
 
 impl<'a, V: Value> Agent<'a, V> {
@@ -613,7 +642,36 @@ impl<'a, V: Value> Agent<'a, V> {
         let gl = V::from_f64(self.cfg.gamma * self.cfg.lambda);
         let horizon = self.cfg.horizon;
         let mut done = false;
+        // The last macro-action ended on a step that left the concrete state unchanged.
+        let mut stuck = false;
         while !done && out.steps < horizon {
+            // ---- a greedy episode's escape from a stuck step (AgentConfig::stuck_escape)
+            let eval_epsilon = self.cfg.eval_epsilon;
+            if let Some(prng) = policy_rng.as_deref_mut()
+                && ((stuck && self.cfg.stuck_escape)
+                    || (eval_epsilon > 0.0 && prng.next_f64() < eval_epsilon))
+            {
+                let action = uniform_action(env.action_space(), prng);
+                out.decisions += 1;
+                let step = env.step(&action, env_rng);
+                let r = self.bound_input(
+                    step.reward,
+                    learn,
+                    out.steps.saturating_add(1),
+                    FaultSource::Reward,
+                )?;
+                let (s2, n2) = self.observe(&step.obs, learn, out.steps.saturating_add(1))?;
+                out.steps += 1;
+                out.ret += r;
+                out.success |= step.info.success;
+                done = step.done();
+                stuck = !done
+                    && state_key(s.get(..n).unwrap_or_default())
+                        == state_key(s2.get(..n2).unwrap_or_default());
+                s = s2;
+                leaf = self.abs.state_of(s.get(..n).unwrap_or_default());
+                continue;
+            }
             // ---- choose an abstract action
             let chosen = match policy_rng.as_deref_mut() {
                 Some(prng) => self.abs.greedy(leaf, prng),
@@ -682,6 +740,7 @@ impl<'a, V: Value> Agent<'a, V> {
                     break;
                 }
             }
+            stuck = stuck_reward.is_some();
             // ---- learn from the abstract transition
             if learn {
                 let r_bar = if r_disc != 0.0 { r_disc } else { r_total };

@@ -621,3 +621,188 @@ fn stuck_target_repeat_values_a_stuck_step_as_repeated_for_ever() {
     let expected = -20.0 * (1.0 - libm::pow(0.95, 60.0));
     assert!((q - expected).abs() < 1e-3, "{q} vs {expected}");
 }
+
+/// A pin at x = 0: label 0 (`push`, d ∈ [−0.1, 0]) leaves the state unchanged; label 1 (`jump`,
+/// an integer parameter in [0, 3]) reaches the goal (+10, done). −1 a push; horizon 60.
+struct Pin {
+    t: u32,
+    obs: StateSpace,
+    act: ActionSpace,
+    labels: Vec<u8>,
+}
+
+impl Pin {
+    fn new() -> Self {
+        Pin {
+            t: 0,
+            obs: StateSpace::new(&[Var::continuous(0.0, 1.0)]).unwrap(),
+            act: ActionSpace::new(&[
+                ActionSpec::new(&[Param::real(-0.1, 0.0)]).unwrap(),
+                ActionSpec::new(&[Param::integer(0.0, 3.0)]).unwrap(),
+            ])
+            .unwrap(),
+            labels: Vec::new(),
+        }
+    }
+}
+
+impl Env for Pin {
+    fn id(&self) -> &'static str {
+        "Pin-v0"
+    }
+    fn observation_space(&self) -> &StateSpace {
+        &self.obs
+    }
+    fn action_space(&self) -> &ActionSpace {
+        &self.act
+    }
+    fn reset(&mut self, _rng: &mut Pcg32) -> Obs {
+        self.t = 0;
+        obs_from(&[0.0])
+    }
+    fn reset_from(&mut self, _s: &[f64], rng: &mut Pcg32) -> Result<Obs, StartError> {
+        Ok(self.reset(rng))
+    }
+    fn step(&mut self, a: &Action, _rng: &mut Pcg32) -> Step {
+        self.t += 1;
+        self.labels.push(a.label);
+        let goal = a.label == 1;
+        Step {
+            obs: obs_from(&[if goal { 1.0 } else { 0.0 }]),
+            reward: if goal { 10.0 } else { -1.0 },
+            terminated: goal,
+            truncated: self.t >= 60,
+            info: Info { success: goal },
+        }
+    }
+}
+
+/// Greedy episodes of [`Pin`] with the leaf at x = 0 preferring `push` (its Q 0, `jump`'s −5):
+/// (successes, steps, every label played) over `episodes` episodes.
+fn pin_greedy(stuck_escape: bool, eval_epsilon: f64, episodes: u32) -> (u32, u32, Vec<u8>) {
+    let mut env = Pin::new();
+    let mut cfg = config();
+    cfg.stuck_escape = stuck_escape;
+    cfg.eval_epsilon = eval_epsilon;
+    let mut arenas = uniform_arenas::<f32>(256, 4096);
+    let mut agent = Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 3).unwrap();
+    let leaf = agent.abs.state_of(&[0.0]);
+    let jumps: Vec<ActionId> = agent
+        .abs
+        .actions(leaf)
+        .filter(|&a| agent.abs.apts().param_box(a).unwrap().label == 1)
+        .collect();
+    assert!(!jumps.is_empty());
+    for a in jumps {
+        agent.abs.q_values_mut()[a.index()] = -5.0;
+    }
+    let mut streams = Streams::new(3);
+    let (mut successes, mut steps) = (0, 0);
+    for _ in 0..episodes {
+        let ep = agent
+            .greedy_episode(&mut env, &mut streams.eval_env, &mut streams.eval)
+            .unwrap();
+        successes += u32::from(ep.success);
+        steps += ep.steps;
+    }
+    (successes, steps, env.labels)
+}
+
+#[test]
+fn stuck_escape_takes_a_random_primitive_action_after_a_stuck_step() {
+    // The reference's greedy policy pushes into the pin until the horizon.
+    assert!(!AgentConfig::new(0.1, 0.9, 0.0, 0.9).stuck_escape);
+    let (successes, steps, labels) = pin_greedy(false, 0.0, 20);
+    assert_eq!((successes, steps), (0, 20 * 60));
+    assert!(labels.iter().all(|&l| l == 0));
+    // With the escape every decision after a stuck push is a uniform label: each episode
+    // starts with the greedy push and ends at the first escape that jumps.
+    let (successes, steps, labels) = pin_greedy(true, 0.0, 200);
+    assert_eq!(successes, 200);
+    let mut pos = 0;
+    let mut lengths = Vec::new();
+    for _ in 0..200 {
+        let n = labels[pos..].iter().position(|&l| l == 1).unwrap() + 1;
+        assert_eq!(labels[pos], 0, "the first decision is the greedy push");
+        lengths.push(n);
+        pos += n;
+    }
+    assert_eq!(pos, labels.len());
+    assert_eq!(steps as usize, labels.len());
+    // Escapes until the first jump: geometric with p = 1/2, mean 2 (plus the greedy push).
+    let mean = lengths.iter().sum::<usize>() as f64 / 200.0;
+    assert!((2.6..3.4).contains(&mean), "mean episode length {mean}");
+}
+
+#[test]
+fn eval_epsilon_takes_random_actions_at_that_rate_and_zero_is_greedy() {
+    let (successes, steps, _) = pin_greedy(false, 0.0, 5);
+    assert_eq!((successes, steps), (0, 5 * 60));
+    // ε = 1: every decision is a uniform label, so the first one jumps half the time.
+    let (_, _, labels) = pin_greedy(false, 1.0, 400);
+    let mut firsts = 0;
+    let mut episodes = 0;
+    let mut first = true;
+    for &l in &labels {
+        if first {
+            episodes += 1;
+            firsts += u32::from(l == 1);
+        }
+        first = l == 1;
+    }
+    assert_eq!(episodes, 400);
+    assert!((160..240).contains(&firsts), "{firsts} first jumps of 400");
+    // ε = 0.1 without the escape: a pushing episode jumps at rate 0.1 · 1/2 a step, so it
+    // succeeds within the 60 steps with probability 1 − 0.95^60 ≈ 0.954, in about
+    // (1 − 0.95^60)/0.05 ≈ 19.1 steps on average.
+    let (successes, steps, _) = pin_greedy(false, 0.1, 400);
+    assert!((360..=397).contains(&successes), "{successes} of 400");
+    let mean = f64::from(steps) / 400.0;
+    assert!((16.0..22.5).contains(&mean), "mean episode length {mean}");
+}
+
+#[test]
+fn the_greedy_switches_leave_training_unchanged() {
+    let run = |escape: bool, eps: f64| {
+        let mut env = Corridor::new();
+        let mut cfg = config();
+        cfg.stuck_escape = escape;
+        cfg.eval_epsilon = eps;
+        let mut arenas = uniform_arenas::<f32>(256, 4096);
+        let mut agent = Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 5).unwrap();
+        let mut streams = Streams::new(5);
+        let mut out = Vec::new();
+        for _ in 0..30 {
+            let ep = agent.train_episode(&mut env, &mut streams.env).unwrap();
+            out.push((ep.ret.to_bits(), ep.steps));
+        }
+        (out, agent.abstraction().q_values().to_vec())
+    };
+    let reference = run(false, 0.0);
+    assert_eq!(run(true, 0.3), reference);
+}
+
+#[test]
+fn uniform_action_covers_the_labels_and_bounds() {
+    let space = Pin::new().act;
+    let mut rng = Pcg32::new(11, 2);
+    let mut counts = [0u32; 2];
+    let mut ints = [0u32; 4];
+    for _ in 0..4000 {
+        let a = uniform_action(&space, &mut rng);
+        counts[usize::from(a.label)] += 1;
+        let p = a.params[0];
+        if a.label == 0 {
+            assert!((-0.1..0.0).contains(&p), "{p}");
+        } else {
+            assert_eq!(p, libm::floor(p), "integer parameter {p}");
+            ints[p as usize] += 1;
+        }
+        assert!(a.params[1..].iter().all(|&x| x == 0.0));
+    }
+    assert!(
+        counts.iter().all(|&c| (1800..2200).contains(&c)),
+        "{counts:?}"
+    );
+    assert!(ints.iter().all(|&c| (400..600).contains(&c)), "{ints:?}");
+}
