@@ -617,6 +617,27 @@ impl<'a, V: Value> Agent<'a, V> {
         Ok(to_f32(bounded.get(..n).unwrap_or_default()))
     }
 
+    /// One primitive step of `action`: the environment's step, its reward and observation as
+    /// the learner takes them ([`Agent::bound_input`], [`Agent::observe`]), counted into `out`
+    /// (steps, return, success).
+    fn primitive_step<E: Env>(
+        &mut self,
+        env: &mut E,
+        action: &Action,
+        env_rng: &mut Pcg32,
+        learn: bool,
+        out: &mut EpisodeStats,
+    ) -> Result<(crate::env::Step, f64, [f32; MAX_STATE_VARS], usize), EnvFault> {
+        let step = env.step(action, env_rng);
+        let at = out.steps.saturating_add(1);
+        let r = self.bound_input(step.reward, learn, at, FaultSource::Reward)?;
+        let (s2, n2) = self.observe(&step.obs, learn, at)?;
+        out.steps += 1;
+        out.ret += r;
+        out.success |= step.info.success;
+        Ok((step, r, s2, n2))
+    }
+
     /// One episode. With `learn`, ε-greedy on the agent's own stream with TD(λ) and statistics;
     /// without, greedy on `policy_rng` (ties, parameter draws) and nothing changes.
     ///
@@ -653,17 +674,8 @@ impl<'a, V: Value> Agent<'a, V> {
             {
                 let action = uniform_action(env.action_space(), prng);
                 out.decisions += 1;
-                let step = env.step(&action, env_rng);
-                let r = self.bound_input(
-                    step.reward,
-                    learn,
-                    out.steps.saturating_add(1),
-                    FaultSource::Reward,
-                )?;
-                let (s2, n2) = self.observe(&step.obs, learn, out.steps.saturating_add(1))?;
-                out.steps += 1;
-                out.ret += r;
-                out.success |= step.info.success;
+                let (step, _, s2, n2) =
+                    self.primitive_step(env, &action, env_rng, learn, &mut out)?;
                 done = step.done();
                 stuck = !done
                     && state_key(s.get(..n).unwrap_or_default())
@@ -702,22 +714,13 @@ impl<'a, V: Value> Agent<'a, V> {
                     done = true;
                     break;
                 };
-                let step = env.step(&action, env_rng);
-                let r = self.bound_input(
-                    step.reward,
-                    learn,
-                    out.steps.saturating_add(1),
-                    FaultSource::Reward,
-                )?;
-                let (s2, n2) = self.observe(&step.obs, learn, out.steps.saturating_add(1))?;
+                let (step, r, s2, n2) =
+                    self.primitive_step(env, &action, env_rng, learn, &mut out)?;
                 next_leaf = self.abs.state_of(s2.get(..n2).unwrap_or_default());
                 r_total += r;
                 r_disc += disc * r;
                 disc *= self.cfg.gamma;
                 k += 1;
-                out.steps += 1;
-                out.ret += r;
-                out.success |= step.info.success;
                 done = step.done();
                 terminal = step.terminated || (step.truncated && self.cfg.timeout_terminal);
                 if learn {
