@@ -129,6 +129,11 @@ pub struct Plus {
     /// key reads as 0.
     #[serde(default)]
     pub eval_epsilon: f64,
+    /// In greedy episodes, the loop breaker's window (default 0: off; pearl-core's
+    /// [`pearl_core::agent::AgentConfig::loop_escape`]). At most 16; a table from before the key
+    /// reads as 0.
+    #[serde(default)]
+    pub loop_escape: u8,
 }
 
 impl Default for Plus {
@@ -140,6 +145,7 @@ impl Default for Plus {
             stuck_target: StuckTarget::Bootstrap,
             stuck_escape: false,
             eval_epsilon: 0.0,
+            loop_escape: 0,
         }
     }
 }
@@ -162,6 +168,16 @@ impl Plus {
             return Err(ConfigError::key(
                 "plus.alpha_decay",
                 format!("must be in (0, 1], got {}", self.alpha_decay),
+            ));
+        }
+        if self.loop_escape > pearl_core::agent::MAX_LOOP_ESCAPE {
+            return Err(ConfigError::key(
+                "plus.loop_escape",
+                format!(
+                    "must be at most {}, got {}",
+                    pearl_core::agent::MAX_LOOP_ESCAPE,
+                    self.loop_escape
+                ),
             ));
         }
         if !(0.0..=1.0).contains(&self.eval_epsilon) {

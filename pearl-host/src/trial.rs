@@ -153,6 +153,7 @@ pub fn agent_config(cfg: &Config) -> AgentConfig {
     a.stuck_target = cfg.plus.stuck_target;
     a.stuck_escape = cfg.plus.stuck_escape;
     a.eval_epsilon = cfg.plus.eval_epsilon;
+    a.loop_escape = cfg.plus.loop_escape;
     a
 }
 

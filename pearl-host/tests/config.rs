@@ -541,7 +541,10 @@ fn plus_table_defaults_are_the_reference_and_are_not_written() {
         (d.q_init, d.alpha_decay, d.alpha_min, d.stuck_target),
         (0.0, 1.0, 0.0, StuckTarget::Bootstrap)
     );
-    assert_eq!((d.stuck_escape, d.eval_epsilon), (false, 0.0));
+    assert_eq!(
+        (d.stuck_escape, d.eval_epsilon, d.loop_escape),
+        (false, 0.0, 0)
+    );
     for family in [Family::Reference, Family::PaperTables] {
         for domain in Domain::ALL {
             for variant in Variant::ALL {
@@ -556,7 +559,10 @@ fn plus_table_defaults_are_the_reference_and_are_not_written() {
                 assert_eq!(a.alpha_at(4999), c.alpha);
                 assert_eq!(a.q_init, 0.0);
                 assert_eq!(a.stuck_target, StuckTarget::Bootstrap);
-                assert_eq!((a.stuck_escape, a.eval_epsilon), (false, 0.0));
+                assert_eq!(
+                    (a.stuck_escape, a.eval_epsilon, a.loop_escape),
+                    (false, 0.0, 0)
+                );
             }
         }
     }
@@ -572,6 +578,7 @@ fn plus_keys_set_on_any_family_and_are_validated_by_name() {
         "plus.stuck_target=repeat",
         "plus.stuck_escape=true",
         "plus.eval_epsilon=0.05",
+        "plus.loop_escape=8",
     ])
     .expect("valid plus keys");
     assert_eq!(c.plus.q_init, -4.0);
@@ -582,17 +589,28 @@ fn plus_keys_set_on_any_family_and_are_validated_by_name() {
     assert_eq!(back, c);
     let a = pearl_host::trial::agent_config(&c);
     assert_eq!((a.q_init, a.alpha_decay, a.alpha_min), (-4.0, 0.999, 0.01));
-    assert_eq!((a.stuck_escape, a.eval_epsilon), (true, 0.05));
-    // A [plus] table written before the two greedy switches existed reads as their defaults.
+    assert_eq!(
+        (a.stuck_escape, a.eval_epsilon, a.loop_escape),
+        (true, 0.05, 8)
+    );
+    // A [plus] table written before the greedy switches existed reads as their defaults.
     let old = text
         .lines()
-        .filter(|l| !l.starts_with("stuck_escape") && !l.starts_with("eval_epsilon"))
+        .filter(|l| {
+            !l.starts_with("stuck_escape")
+                && !l.starts_with("eval_epsilon")
+                && !l.starts_with("loop_escape")
+        })
         .collect::<Vec<_>>()
         .join("\n");
     let back = Config::from_toml_str(&old, Origin::Preset("x".into())).expect("old table reads");
     assert_eq!(
-        (back.plus.stuck_escape, back.plus.eval_epsilon),
-        (false, 0.0)
+        (
+            back.plus.stuck_escape,
+            back.plus.eval_epsilon,
+            back.plus.loop_escape
+        ),
+        (false, 0.0, 0)
     );
     for (arg, key) in [
         ("plus.q_init=1e9", "plus.q_init"),
@@ -605,6 +623,8 @@ fn plus_keys_set_on_any_family_and_are_validated_by_name() {
         ("plus.stuck_escape=1", "plus.stuck_escape"),
         ("plus.eval_epsilon=1.5", "plus.eval_epsilon"),
         ("plus.eval_epsilon=-0.1", "plus.eval_epsilon"),
+        ("plus.loop_escape=17", "plus.loop_escape"),
+        ("plus.loop_escape=-1", "plus.loop_escape"),
         ("plus.q_inti=1", "plus.q_inti"),
     ] {
         let e = set(&[arg]).expect_err(arg);

@@ -288,7 +288,16 @@ pub struct AgentConfig {
     /// when above 0 (default 0: the reference's greedy policy). Training episodes themselves are
     /// unchanged (the evaluation's success rate still sets the next refinement's fraction).
     pub eval_epsilon: f64,
+    /// In greedy episodes (evaluation), a loop breaker: a greedy decision in an abstract state
+    /// that was one of the last `loop_escape` greedy decisions' states takes one uniformly
+    /// random primitive action instead (as [`AgentConfig::stuck_escape`]'s) and forgets those
+    /// states; at most [`MAX_LOOP_ESCAPE`] (default 0: off, the reference's greedy policy).
+    /// Training episodes themselves are unchanged.
+    pub loop_escape: u8,
 }
+
+/// The largest [`AgentConfig::loop_escape`] window.
+pub const MAX_LOOP_ESCAPE: u8 = 16;
 
 impl AgentConfig {
     /// The TD step size of training episode `episode` (0-based; [`AgentConfig::alpha_decay`]):
@@ -351,6 +360,7 @@ impl AgentConfig {
             stuck_target: StuckTarget::Bootstrap,
             stuck_escape: false,
             eval_epsilon: 0.0,
+            loop_escape: 0,
         }
     }
 }

@@ -46,8 +46,8 @@ mod storage;
 mod tests;
 
 pub use config::{
-    AgentConfig, BetaMode, Bootstrap, ClusterPoints, ClusterValue, ConcreteQ, Kernel, NonFinite,
-    StuckTarget, Variant,
+    AgentConfig, BetaMode, Bootstrap, ClusterPoints, ClusterValue, ConcreteQ, Kernel,
+    MAX_LOOP_ESCAPE, NonFinite, StuckTarget, Variant,
 };
 #[cfg(any(test, feature = "alloc"))]
 pub use owned::OwnedStorage;
@@ -665,11 +665,29 @@ impl<'a, V: Value> Agent<'a, V> {
         let mut done = false;
         // The last macro-action ended on a step that left the concrete state unchanged.
         let mut stuck = false;
+        // The abstract states of the last greedy decisions (AgentConfig::loop_escape).
+        let window = usize::from(self.cfg.loop_escape.min(MAX_LOOP_ESCAPE));
+        let mut recent = [NodeId(u16::MAX); MAX_LOOP_ESCAPE as usize];
+        let mut n_recent = 0usize;
+        let mut next_recent = 0usize;
         while !done && out.steps < horizon {
+            let mut looped = false;
+            if window > 0 && !learn {
+                if recent[..n_recent].contains(&leaf) {
+                    looped = true;
+                    n_recent = 0;
+                    next_recent = 0;
+                } else {
+                    recent[next_recent] = leaf;
+                    next_recent = (next_recent + 1) % window;
+                    n_recent = (n_recent + 1).min(window);
+                }
+            }
             // ---- a greedy episode's escape from a stuck step (AgentConfig::stuck_escape)
             let eval_epsilon = self.cfg.eval_epsilon;
             if let Some(prng) = policy_rng.as_deref_mut()
-                && ((stuck && self.cfg.stuck_escape)
+                && (looped
+                    || (stuck && self.cfg.stuck_escape)
                     || (eval_epsilon > 0.0 && prng.next_f64() < eval_epsilon))
             {
                 let action = uniform_action(env.action_space(), prng);

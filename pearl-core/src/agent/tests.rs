@@ -761,6 +761,127 @@ fn eval_epsilon_takes_random_actions_at_that_rate_and_zero_is_greedy() {
     assert!((16.0..22.5).contains(&mean), "mean episode length {mean}");
 }
 
+/// A shuttle between x = 0.1 and x = 0.3 (two abstract states of [`CORRIDOR_SPLIT`]): `toggle`
+/// moves to the other point, `jump` succeeds and ends the episode; −1 a step, horizon 60. A
+/// greedy policy that prefers `toggle` in both states loops without ever being stuck.
+struct Shuttle {
+    x: f64,
+    t: u32,
+    obs: StateSpace,
+    act: ActionSpace,
+    labels: Vec<u8>,
+}
+
+impl Env for Shuttle {
+    fn id(&self) -> &'static str {
+        "Shuttle-v0"
+    }
+    fn observation_space(&self) -> &StateSpace {
+        &self.obs
+    }
+    fn action_space(&self) -> &ActionSpace {
+        &self.act
+    }
+    fn reset(&mut self, _rng: &mut Pcg32) -> Obs {
+        self.t = 0;
+        self.x = 0.1;
+        obs_from(&[self.x])
+    }
+    fn reset_from(&mut self, _s: &[f64], rng: &mut Pcg32) -> Result<Obs, StartError> {
+        Ok(self.reset(rng))
+    }
+    fn step(&mut self, a: &Action, _rng: &mut Pcg32) -> Step {
+        self.t += 1;
+        self.labels.push(a.label);
+        let goal = a.label == 1;
+        if !goal {
+            self.x = if self.x < 0.2 { 0.3 } else { 0.1 };
+        }
+        Step {
+            obs: obs_from(&[self.x]),
+            reward: if goal { 10.0 } else { -1.0 },
+            terminated: goal,
+            truncated: self.t >= 60,
+            info: Info { success: goal },
+        }
+    }
+}
+
+/// Greedy episodes of [`Shuttle`] with both states preferring `toggle` (`jump`'s Q −5):
+/// (successes, steps, every label played).
+fn shuttle_greedy(stuck_escape: bool, loop_escape: u8, episodes: u32) -> (u32, u32, Vec<u8>) {
+    let mut env = Shuttle {
+        x: 0.1,
+        t: 0,
+        obs: StateSpace::new(&[Var::continuous(0.0, 1.0)]).unwrap(),
+        act: ActionSpace::new(&[
+            ActionSpec::new(&[Param::real(0.0, 1.0)]).unwrap(),
+            ActionSpec::new(&[Param::real(0.0, 1.0)]).unwrap(),
+        ])
+        .unwrap(),
+        labels: Vec::new(),
+    };
+    let mut cfg = config();
+    cfg.stuck_escape = stuck_escape;
+    cfg.loop_escape = loop_escape;
+    let mut arenas = uniform_arenas::<f32>(256, 4096);
+    let mut agent = Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 3).unwrap();
+    let (a, b) = (agent.abs.state_of(&[0.1]), agent.abs.state_of(&[0.3]));
+    assert_ne!(a, b);
+    for leaf in [a, b] {
+        let jumps: Vec<ActionId> = agent
+            .abs
+            .actions(leaf)
+            .filter(|&a| agent.abs.apts().param_box(a).unwrap().label == 1)
+            .collect();
+        for j in jumps {
+            agent.abs.q_values_mut()[j.index()] = -5.0;
+        }
+    }
+    let mut streams = Streams::new(3);
+    let (mut successes, mut steps) = (0, 0);
+    for _ in 0..episodes {
+        let ep = agent
+            .greedy_episode(&mut env, &mut streams.eval_env, &mut streams.eval)
+            .unwrap();
+        successes += u32::from(ep.success);
+        steps += ep.steps;
+    }
+    (successes, steps, env.labels)
+}
+
+#[test]
+fn loop_escape_breaks_a_loop_that_the_stuck_escape_does_not_see() {
+    assert_eq!(AgentConfig::new(0.1, 0.9, 0.0, 0.9).loop_escape, 0);
+    // Off, and with the stuck escape alone (no step is stuck): toggles to the horizon.
+    for stuck in [false, true] {
+        let (successes, steps, labels) = shuttle_greedy(stuck, 0, 10);
+        assert_eq!((successes, steps), (0, 10 * 60));
+        assert!(labels.iter().all(|&l| l == 0));
+    }
+    // A window of 1 sees only a decision repeated in the same state, which a toggle never is.
+    assert_eq!(shuttle_greedy(false, 1, 10).0, 0);
+    // A window of 2: decisions in A, B, then A again is a loop: one random action (a jump half
+    // the time), and the window starts afresh. Episodes are cycles of two greedy toggles and a
+    // random action until the first jump: 3 × 2 = 6 steps on average.
+    let (successes, steps, labels) = shuttle_greedy(false, 2, 200);
+    assert_eq!(successes, 200);
+    let mut pos = 0;
+    for _ in 0..200 {
+        let n = labels[pos..].iter().position(|&l| l == 1).unwrap() + 1;
+        assert_eq!(n % 3, 0, "a jump only as every third decision");
+        pos += n;
+    }
+    assert_eq!(pos, labels.len());
+    let mean = f64::from(steps) / 200.0;
+    assert!((5.0..7.0).contains(&mean), "mean episode length {mean}");
+    // The window is capped at MAX_LOOP_ESCAPE.
+    assert_eq!(
+        shuttle_greedy(false, 200, 50),
+        shuttle_greedy(false, MAX_LOOP_ESCAPE, 50)
+    );
+}
+
 #[test]
 fn the_greedy_switches_leave_training_unchanged() {
     let run = |escape: bool, eps: f64| {
@@ -768,6 +889,7 @@ fn the_greedy_switches_leave_training_unchanged() {
         let mut cfg = config();
         cfg.stuck_escape = escape;
         cfg.eval_epsilon = eps;
+        cfg.loop_escape = if escape { 8 } else { 0 };
         let mut arenas = uniform_arenas::<f32>(256, 4096);
         let mut agent = Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 5).unwrap();
         let mut streams = Streams::new(5);
