@@ -130,9 +130,15 @@ fn header_errors() {
         DecodeError::BadMagic
     );
     assert_eq!(
-        Policy::from_bytes(&with(GOLDEN, 4, 4)).unwrap_err(),
-        DecodeError::UnsupportedVersion(4)
+        Policy::from_bytes(&with(GOLDEN, 4, 5)).unwrap_err(),
+        DecodeError::UnsupportedVersion(5)
     );
+    // Version 4 (the greedy byte) is read now: the version-3 golden relabelled 4 fails its
+    // checksum before anything else.
+    assert!(matches!(
+        Policy::from_bytes(&with(GOLDEN, 4, 4)).unwrap_err(),
+        DecodeError::ChecksumMismatch { .. }
+    ));
     // Version 3 without a (valid) trailer.
     assert!(matches!(
         Policy::from_bytes(&with(GOLDEN, 4, 3)).unwrap_err(),

@@ -20,7 +20,9 @@ use pearl_core::abstraction::Abstraction;
 use pearl_core::agent::Agent;
 use pearl_core::apt::{ActionId, Sampling};
 use pearl_core::math::{self as pmath, Value};
-use pearl_core::policy::{MAGIC, MAX_SETTINGS, VERSION};
+use pearl_core::policy::{
+    CHECKSUM_VERSION, GREEDY_STUCK_ESCAPE, GREEDY_VERSION, MAGIC, MAX_SETTINGS,
+};
 use pearl_core::space::{ActionSpace, ParamKind, StateSpace, VarKind};
 use pearl_core::tree::{MAX_AXIS_VARS, Node, NodeId};
 use serde::Serialize;
@@ -155,6 +157,9 @@ pub struct PolicyDraft {
     pub classifiers: Vec<DraftClassifier>,
     /// The classifiers of RFF nodes (a non-empty list makes the blob format version 2).
     pub rff: Vec<DraftRff>,
+    /// The greedy episode escapes a stuck step ([`pearl_core::policy::Policy::stuck_escape`]):
+    /// true makes the blob format version 4, false leaves it version 3.
+    pub stuck_escape: bool,
 }
 
 /// Why a policy could not be exported.
@@ -334,11 +339,13 @@ impl PolicyDraft {
             nodes,
             classifiers,
             rff,
+            stuck_escape: false,
         })
     }
 
     /// The postcard blob (format: [`pearl_core::policy`]): version 3, the RFF section (empty
-    /// without RFF classifiers) and the CRC-32 trailer ([`pearl_core::checksum`]).
+    /// without RFF classifiers) and the CRC-32 trailer ([`pearl_core::checksum`]); version 4,
+    /// with its `greedy` byte, when [`PolicyDraft::stuck_escape`] is set.
     ///
     /// # Errors
     /// [`ExportError::SettingsTooLong`], [`ExportError::TooManyNodes`], or a postcard error.
@@ -351,7 +358,11 @@ impl PolicyDraft {
         }
         let mut wire = Wire {
             magic: MAGIC,
-            version: VERSION,
+            version: if self.stuck_escape {
+                GREEDY_VERSION
+            } else {
+                CHECKSUM_VERSION
+            },
             domain: self.domain,
             settings: self.settings.clone(),
             horizon: self.horizon,
@@ -359,6 +370,7 @@ impl PolicyDraft {
                 Sampling::Uniform => 0,
                 Sampling::Midpoint => 1,
             },
+            greedy: self.stuck_escape.then_some(GREEDY_STUCK_ESCAPE),
             vars: self
                 .vars
                 .iter()
@@ -507,7 +519,7 @@ impl PolicyDraft {
 
 /// A policy blob of an older format version (1 or 2, no checksum) rewritten as version 3 with
 /// the same content: the version byte, the (empty) RFF section a version 1 blob lacks, and the
-/// CRC-32 trailer. Version 3 blobs are returned unchanged. Only the framing changes, so the
+/// CRC-32 trailer. Version 3 and 4 blobs are returned unchanged. Only the framing changes, so the
 /// policy acts exactly as before (the committed firmware blobs were upgraded this way).
 ///
 /// # Errors
@@ -520,7 +532,7 @@ pub fn upgrade_policy(bytes: &[u8]) -> Result<Vec<u8>, pearl_core::policy::Decod
     // Versions 1..=3 are the one-byte varints 0x01..=0x03 right after the magic.
     let mut out = bytes.to_vec();
     if let Some(v) = out.get_mut(MAGIC.len()) {
-        *v = VERSION as u8;
+        *v = CHECKSUM_VERSION as u8;
     }
     if policy.version() == 1 {
         out.push(0);
@@ -531,7 +543,8 @@ pub fn upgrade_policy(bytes: &[u8]) -> Result<Vec<u8>, pearl_core::policy::Decod
 }
 
 /// The deployable policy of a trained agent over `domain` with `opts` (recorded in the blob so
-/// that `pearl rollout` needs nothing else), using the agent's horizon and sampling rule.
+/// that `pearl rollout` needs nothing else), using the agent's horizon and sampling rule and its
+/// [`pearl_core::agent::AgentConfig::stuck_escape`] (format version 4 when it is on).
 ///
 /// # Errors
 /// See [`PolicyDraft::from_abstraction`] and [`PolicyDraft::to_bytes`].
@@ -543,7 +556,7 @@ pub fn export_policy<V: Value>(
     actions: &ActionSpace,
 ) -> Result<Vec<u8>, ExportError> {
     let cfg = agent.config();
-    PolicyDraft::from_abstraction(
+    let mut draft = PolicyDraft::from_abstraction(
         agent.abstraction(),
         state,
         actions,
@@ -551,14 +564,16 @@ pub fn export_policy<V: Value>(
         opts.settings_bytes().to_vec(),
         cfg.horizon,
         cfg.sampling,
-    )?
-    .to_bytes()
+    )?;
+    draft.stuck_escape = cfg.stuck_escape;
+    draft.to_bytes()
 }
 
 // ------------------------------------------------------------------------------ wire mirror
 
-/// The postcard mirror of format version 3 up to its RFF section and trailer, which
-/// [`PolicyDraft::to_bytes`] appends (field order is the wire order).
+/// The postcard mirror of format versions 3 and 4 up to the RFF section and trailer, which
+/// [`PolicyDraft::to_bytes`] appends (field order is the wire order; `greedy` is written in
+/// version 4 only, as one raw byte).
 #[derive(Serialize)]
 struct Wire {
     magic: [u8; 4],
@@ -567,6 +582,8 @@ struct Wire {
     settings: Vec<u8>,
     horizon: u32,
     sampling: u8,
+    #[serde(skip_serializing_if = "Option::is_none", serialize_with = "raw_u8")]
+    greedy: Option<u8>,
     vars: Vec<WireBound>,
     actions: Vec<Vec<WireBound>>,
     nodes: Vec<WireNode>,
@@ -575,6 +592,11 @@ struct Wire {
     classifiers: Vec<WireClassifier>,
     cvars: Vec<u8>,
     cvalues: Vec<f32>,
+}
+
+/// `Some(b)` as the byte `b` (postcard would tag an `Option`); `None` is skipped before this.
+fn raw_u8<S: serde::Serializer>(v: &Option<u8>, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_u8(v.unwrap_or(0))
 }
 
 #[derive(Serialize)]

@@ -96,6 +96,14 @@ impl Policy {
         }
     }
 
+    /// Whether the policy's rollout escapes a stuck step (format version 4): after a step that
+    /// left the observation unchanged, one uniformly random action. `rollout` plays it; `act`,
+    /// which sees one observation, does not.
+    #[getter]
+    fn stuck_escape(&self) -> bool {
+        self.blob.borrow_dependent().stuck_escape()
+    }
+
     /// The step cap of one episode the policy was trained with.
     #[getter]
     fn horizon(&self) -> u32 {

@@ -82,6 +82,8 @@ def test_policy_round_trips_and_refuses_bad_input(trained, tmp_path):
     q = pearl_rs.Policy.from_bytes(p.to_bytes())
     assert p.to_bytes() == path.read_bytes() == q.to_bytes()
     assert "Policy(" in repr(p) and p.num_leaves >= 1
+    # Trained without plus.stuck_escape: a version-3 blob whose rollout is the plain greedy one.
+    assert p.stuck_escape is False
     with pytest.raises(OSError, match="path"):
         pearl_rs.Policy.load(tmp_path / "missing.bin")
     with pytest.raises(ValueError, match="not a valid policy blob"):

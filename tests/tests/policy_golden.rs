@@ -9,10 +9,12 @@
 //! empty RFF section for the former, and the trailer, whose value was checked against Python's
 //! `zlib.crc32` of the bytes before it. The earlier goldens are kept as [`golden_v1`] and
 //! [`golden_v2`]: the reader still takes them, and [`upgrade_policy`] turns them into these.
+//! Version 4 (a policy with the stuck escape on) is version 3 with one `greedy` byte after
+//! `sampling`: [`golden_v4_escape`].
 
 use envs::any::{Domain, DomainOptions};
 use pearl_core::apt::Sampling;
-use pearl_core::policy::{Arith, Policy};
+use pearl_core::policy::{Arith, DecodeError, Policy, Section};
 use pearl_core::space::{Action, ParamKind, VarKind};
 use pearl_host::export::{DraftClassifier, DraftNode, DraftRff, PolicyDraft, upgrade_policy};
 
@@ -69,6 +71,7 @@ pub fn small_policy() -> PolicyDraft {
             bias: vec![0.0, -0.5],
         }],
         rff: vec![],
+        stuck_escape: false,
     }
 }
 
@@ -125,6 +128,50 @@ pub fn golden_v1() -> Vec<u8> {
 fn writer_matches_golden_bytes() {
     let bytes = small_policy().to_bytes().unwrap();
     assert_eq!(bytes, GOLDEN);
+}
+
+/// [`GOLDEN`] as format version 4 with the stuck escape on: version byte 4, the `greedy`
+/// byte 1 after `sampling` (byte 12), the rest as version 3 and the CRC-32 of the new bytes.
+pub fn golden_v4_escape() -> Vec<u8> {
+    let mut v = GOLDEN[..GOLDEN.len() - 4].to_vec();
+    v[4] = 4;
+    v.insert(13, 0x01);
+    let crc = pearl_core::checksum::trailer(&v);
+    v.extend_from_slice(&crc);
+    v
+}
+
+#[test]
+fn stuck_escape_writes_version_4_with_the_greedy_byte() {
+    let mut draft = small_policy();
+    draft.stuck_escape = true;
+    let bytes = draft.to_bytes().unwrap();
+    assert_eq!(bytes, golden_v4_escape());
+    let p = Policy::from_bytes(&bytes).unwrap();
+    assert_eq!(p.version(), 4);
+    assert!(p.stuck_escape());
+    assert!(!Policy::from_bytes(GOLDEN).unwrap().stuck_escape());
+    // The same tree acts the same way: the switch is a rollout's, not a decision's.
+    let v3 = Policy::from_bytes(GOLDEN).unwrap();
+    for o in [[0.75, 0.0], [0.25, 1.0], [0.4, 0.0]] {
+        assert_eq!(p.act(&o), v3.act(&o));
+    }
+    // Unknown greedy bits are refused, as is a version-4 blob without its byte.
+    let mut bad = golden_v4_escape();
+    bad[13] = 0x03;
+    let n = bad.len() - 4;
+    bad.truncate(n);
+    bad.extend_from_slice(&pearl_core::checksum::trailer(&bad));
+    assert_eq!(
+        Policy::from_bytes(&bad).unwrap_err(),
+        DecodeError::BadValue(Section::Header, 1)
+    );
+    let mut short = GOLDEN[..GOLDEN.len() - 4].to_vec();
+    short[4] = 4;
+    short.extend_from_slice(&pearl_core::checksum::trailer(&short));
+    assert!(Policy::from_bytes(&short).is_err());
+    // upgrade_policy leaves version 4 alone.
+    assert_eq!(pearl_host::export::upgrade_policy(&bytes).unwrap(), bytes);
 }
 
 #[test]
@@ -189,6 +236,7 @@ pub fn small_rff_policy() -> PolicyDraft {
             weights: vec![vec![1.0], vec![-1.0]],
             bias: vec![0.0, 0.0],
         }],
+        stuck_escape: false,
     }
 }
 
@@ -278,7 +326,7 @@ fn header(blob: &[u8]) -> (u8, &[u8]) {
     );
     assert_eq!(
         blob.get(magic.len()).copied(),
-        Some(pearl_core::policy::VERSION as u8)
+        Some(pearl_core::policy::CHECKSUM_VERSION as u8)
     );
     let domain = blob[magic.len() + 1];
     let n = usize::from(blob[magic.len() + 2]);

@@ -106,3 +106,148 @@ fn reseal(v: &mut [u8]) {
     let t = pearl_core::checksum::trailer(&v[..n]);
     v[n..].copy_from_slice(&t);
 }
+
+/// A corridor x ∈ [0, 1] with a wall at 0 and the start there: `move(d)`, d ∈ [−1, 1];
+/// success (and done) at x ≥ 0.5.
+struct WallCorridor {
+    x: f64,
+    obs: pearl_core::space::StateSpace,
+    act: pearl_core::space::ActionSpace,
+}
+
+impl WallCorridor {
+    fn new() -> Self {
+        use pearl_core::space::{ActionSpace, ActionSpec, Param, StateSpace, Var};
+        WallCorridor {
+            x: 0.0,
+            obs: StateSpace::new(&[Var::continuous(0.0, 1.0)]).unwrap(),
+            act: ActionSpace::new(&[ActionSpec::new(&[Param::real(-1.0, 1.0)]).unwrap()]).unwrap(),
+        }
+    }
+}
+
+impl Env for WallCorridor {
+    fn id(&self) -> &'static str {
+        "WallCorridor-v0"
+    }
+    fn observation_space(&self) -> &pearl_core::space::StateSpace {
+        &self.obs
+    }
+    fn action_space(&self) -> &pearl_core::space::ActionSpace {
+        &self.act
+    }
+    fn reset(&mut self, _rng: &mut pearl_core::rng::Pcg32) -> pearl_core::space::Obs {
+        self.x = 0.0;
+        pearl_core::space::obs_from(&[self.x])
+    }
+    fn reset_from(
+        &mut self,
+        _s: &[f64],
+        rng: &mut pearl_core::rng::Pcg32,
+    ) -> Result<pearl_core::space::Obs, pearl_core::env::StartError> {
+        Ok(self.reset(rng))
+    }
+    fn step(
+        &mut self,
+        a: &pearl_core::space::Action,
+        _rng: &mut pearl_core::rng::Pcg32,
+    ) -> pearl_core::env::Step {
+        self.x = (self.x + a.params[0]).clamp(0.0, 1.0);
+        let goal = self.x >= 0.5;
+        pearl_core::env::Step {
+            obs: pearl_core::space::obs_from(&[self.x]),
+            reward: if goal { 1.0 } else { 0.0 },
+            terminated: goal,
+            truncated: false,
+            info: pearl_core::env::Info { success: goal },
+        }
+    }
+}
+
+/// A one-leaf policy over [`WallCorridor`] that always moves by `d ∈ [lo, hi)`.
+fn corridor_policy(lo: f32, hi: f32, stuck_escape: bool) -> Vec<u8> {
+    use pearl_core::space::{ParamKind, VarKind};
+    use pearl_host::export::{DraftNode, PolicyDraft};
+    PolicyDraft {
+        domain: 0,
+        settings: vec![],
+        horizon: 40,
+        sampling: Sampling::Uniform,
+        vars: vec![(VarKind::Continuous, 0.0, 1.0)],
+        actions: vec![vec![(ParamKind::Real, -1.0, 1.0)]],
+        nodes: vec![DraftNode::Leaf {
+            label: 0,
+            lo: vec![lo],
+            hi: vec![hi],
+            closed: vec![false],
+        }],
+        classifiers: vec![],
+        rff: vec![],
+        stuck_escape,
+    }
+    .to_bytes()
+    .unwrap()
+}
+
+#[test]
+fn a_version_4_policy_escapes_the_wall_and_a_version_3_one_stays() {
+    use pearl_core::policy::{Arith, Policy, rollout};
+    // Into the wall: the plain policy never moves; with the escape, a random move after each
+    // stuck step reaches x ≥ 0.5 with probability 1/4.
+    let plain = corridor_policy(-1.0, -0.9, false);
+    let escape = corridor_policy(-1.0, -0.9, true);
+    let plain = Policy::from_bytes(&plain).unwrap();
+    let escape = Policy::from_bytes(&escape).unwrap();
+    assert_eq!((plain.version(), escape.version()), (3, 4));
+    for arith in [Arith::F32, Arith::Fixed] {
+        let a = rollout(&plain, &mut WallCorridor::new(), 20, 7, arith);
+        assert_eq!((a.successes, a.steps), (0, 20 * 40), "{arith:?}");
+        let b = rollout(&escape, &mut WallCorridor::new(), 20, 7, arith);
+        assert!(b.successes >= 15, "{arith:?}: {b}");
+        assert!(b.steps < 20 * 40, "{arith:?}: {b}");
+        assert_eq!(b, rollout(&escape, &mut WallCorridor::new(), 20, 7, arith));
+    }
+    // Away from the wall nothing is ever stuck, and the escape changes nothing (same draws).
+    let plain = corridor_policy(0.9, 1.0, false);
+    let escape = corridor_policy(0.9, 1.0, true);
+    let (plain, escape) = (
+        Policy::from_bytes(&plain).unwrap(),
+        Policy::from_bytes(&escape).unwrap(),
+    );
+    let a = rollout(&plain, &mut WallCorridor::new(), 20, 7, Arith::F32);
+    assert_eq!(a.successes, 20);
+    assert_eq!(
+        a,
+        rollout(&escape, &mut WallCorridor::new(), 20, 7, Arith::F32)
+    );
+}
+
+#[test]
+fn an_agent_trained_with_the_stuck_escape_exports_it() {
+    use pearl_core::policy::Policy;
+    let domain = Domain::Office;
+    let opts = DomainOptions::default();
+    for escape in [false, true] {
+        let mut env = AnyEnv::new(domain, &opts).unwrap();
+        let state = env.observation_space().clone();
+        let actions = env.action_space().clone();
+        let mut cfg = AgentConfig::new(0.05, 0.99, 0.1, 0.995);
+        cfg.eval_every = 0;
+        cfg.stuck_escape = escape;
+        let blob = run_agent::<f32, _>(
+            &mut env,
+            cfg,
+            &Capacity::default(),
+            1,
+            50,
+            |_, _| {},
+            |agent| export_policy(agent, domain, &opts, &state, &actions).unwrap(),
+        )
+        .unwrap();
+        let p = Policy::from_bytes(&blob).unwrap();
+        assert_eq!(
+            (p.version(), p.stuck_escape()),
+            (if escape { 4 } else { 3 }, escape)
+        );
+    }
+}

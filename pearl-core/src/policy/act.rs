@@ -1,11 +1,13 @@
 //! The walk to a leaf, the concrete action of a leaf, and the greedy rollout shared by the
 //! host's `pearl rollout` and the firmware.
 
+use crate::agent::uniform_action;
 use crate::apt::Sampling;
 use crate::env::Env;
 use crate::math::Fix;
 use crate::rng::{FNV_OFFSET, Pcg32, fnv1a as fnv};
 use crate::space::{Action, MAX_PARAMS, MAX_STATE_VARS, ParamKind};
+use crate::stats::state_key;
 #[cfg(feature = "policy-rff")]
 use crate::svm::MAX_RFF;
 use crate::tree::MAX_AXIS_VARS;
@@ -339,6 +341,13 @@ pub fn checksum_action(h: u64, action: &Action, n_params: usize) -> u64 {
 /// greedy episode re-decides every step while the abstract state is unchanged too, and with a
 /// per-leaf fixed greedy action that is the same thing). An episode succeeds if any step reports
 /// success.
+///
+/// With [`Policy::stuck_escape`] (format version 4), the step after one that left the
+/// observation's [`crate::stats::state_key`] unchanged (and did not end the episode) is a
+/// uniformly random primitive action ([`crate::agent::uniform_action`] over the environment's
+/// action space, drawn from the parameter stream) instead of the policy's: the behaviour of the
+/// learner's greedy episode under [`crate::agent::AgentConfig::stuck_escape`] (the draws are
+/// not the learner's: its evaluation also draws its greedy ties from that stream).
 pub fn rollout<E: Env>(
     policy: &Policy<'_>,
     env: &mut E,
@@ -389,16 +398,24 @@ fn rollout_by<E: Env>(
         ..RolloutReport::default()
     };
     let sampling = policy.sampling();
+    let escape = policy.stuck_escape();
     for _ in 0..episodes {
         let mut obs = env.reset(&mut env_rng);
         let mut success = false;
+        // The last step left the observation unchanged (Policy::stuck_escape).
+        let mut stuck = false;
         for _ in 0..policy.horizon() {
-            let action = act(&obs, sampling, &mut policy_rng);
+            let action = if stuck {
+                uniform_action(env.action_space(), &mut policy_rng)
+            } else {
+                act(&obs, sampling, &mut policy_rng)
+            };
             out.checksum = checksum_action(out.checksum, &action, policy.n_params(action.label));
             let step = env.step(&action, &mut env_rng);
             out.steps += 1;
             success |= step.info.success;
             let done = step.done();
+            stuck = escape && !done && obs_key(&obs) == obs_key(&step.obs);
             obs = step.obs;
             if done {
                 break;
@@ -407,6 +424,16 @@ fn rollout_by<E: Env>(
         out.successes += u32::from(success);
     }
     out
+}
+
+/// The [`state_key`] of an observation's `f32` values (the learner's stuck test compares the
+/// keys of its `f32` states).
+fn obs_key(obs: &[f64]) -> u64 {
+    let mut s = [0.0f32; MAX_STATE_VARS];
+    for (d, &x) in s.iter_mut().zip(obs.iter()) {
+        *d = x as f32;
+    }
+    state_key(s.get(..obs.len().min(MAX_STATE_VARS)).unwrap_or_default())
 }
 
 /// An observation value's type: `f64` (host, simulated environments) or `f32` (a device).

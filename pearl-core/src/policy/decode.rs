@@ -167,6 +167,15 @@ impl<'a> Policy<'a> {
             1 => Sampling::Midpoint,
             _ => return Err(DecodeError::BadValue(Section::Header, 0)),
         };
+        let stuck_escape = if version >= GREEDY_VERSION {
+            let greedy = r.u8()?;
+            if greedy & !GREEDY_STUCK_ESCAPE != 0 {
+                return Err(DecodeError::BadValue(Section::Header, 1));
+            }
+            greedy & GREEDY_STUCK_ESCAPE != 0
+        } else {
+            false
+        };
 
         // State space.
         r.section = Section::Vars;
@@ -249,6 +258,7 @@ impl<'a> Policy<'a> {
             settings,
             horizon,
             sampling,
+            stuck_escape,
             n_vars: n_vars as u8,
             vars,
             n_labels: n_labels as u8,

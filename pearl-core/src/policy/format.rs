@@ -9,12 +9,17 @@ use super::Policy;
 /// The blob's first four bytes.
 pub const MAGIC: [u8; 4] = *b"PRLP";
 /// The newest format version this module reads and the host writes (bumped deliberately when
-/// the layout changes): version 2 added RFF splits, version 3 the CRC-32 trailer.
-pub const VERSION: u16 = 3;
+/// the layout changes): version 2 added RFF splits, version 3 the CRC-32 trailer, version 4 the
+/// `greedy` byte (written only when a greedy switch is on; [`GREEDY_VERSION`]).
+pub const VERSION: u16 = 4;
 /// The oldest format version this module reads (version 1: no RFF section, no checksum).
 pub const MIN_VERSION: u16 = 1;
 /// The first format version with the CRC-32 trailer ([`crate::checksum`]).
 pub const CHECKSUM_VERSION: u16 = 3;
+/// The first format version with the `greedy` byte after `sampling` ([`Policy::stuck_escape`]).
+pub const GREEDY_VERSION: u16 = 4;
+/// The `greedy` byte's bit of [`Policy::stuck_escape`].
+pub const GREEDY_STUCK_ESCAPE: u8 = 1;
 /// Most bytes of opaque domain settings.
 pub const MAX_SETTINGS: usize = 16;
 /// Deepest tree accepted (a leaf's depth, the root being 0).
@@ -33,7 +38,7 @@ pub const RFF_BYTES: usize = 11;
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
 pub enum Section {
-    /// Magic, version, domain, horizon, sampling.
+    /// Magic, version, domain, horizon, sampling, greedy switches.
     Header,
     /// The opaque domain settings.
     Settings,

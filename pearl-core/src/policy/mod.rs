@@ -21,7 +21,7 @@
 //! # Wire format (versions [`MIN_VERSION`] ..= [`VERSION`])
 //!
 //! The blob is the [postcard](https://postcard.jamesmunns.com/wire-format) encoding of the
-//! following structure, followed (version 3) by a checksum trailer (host side: serde mirror
+//! following structure, followed (versions 3 and 4) by a checksum trailer (host side: serde mirror
 //! structs; here: a hand-written reader). `u8` and `[u8; N]` are raw bytes, `u16`/`u32` are
 //! LEB128 varints, `f32` is 4 bytes little-endian, `Vec<T>` is a varint length then the
 //! elements. Multi-byte indices inside records are `[u8; N]` little-endian so that every record
@@ -29,11 +29,13 @@
 //!
 //! ```text
 //! magic:       [u8; 4]  = b"PRLP"
-//! version:     u16      = 1, 2 or 3    1: no `rffs` section; 3: `rffs` always, then `crc`
+//! version:     u16      = 1, 2, 3 or 4 1: no `rffs` section; 3, 4: `rffs` always, then `crc`
 //! domain:      u8                       opaque domain tag (interpreted by envs / host / firmware)
 //! settings:    Vec<u8>  (≤ 16)          opaque domain settings
 //! horizon:     u32                      step cap of one episode (the agent's `horizon`)
 //! sampling:    u8                       0 = uniform draws, 1 = midpoints (the training's rule)
+//! greedy:      u8       version 4 only: the greedy episode's switches, bit 0 = stuck escape
+//!                                       (the other bits 0; [`Policy::stuck_escape`])
 //! vars:        Vec<{ kind: u8, low: f32, high: f32 }>              the state space (kind 0/1/2 =
 //!                                                                  continuous/integer/flag)
 //! actions:     Vec<Vec<{ kind: u8, low: f32, high: f32 }>>         per label its parameters
@@ -57,18 +59,23 @@
 //!                                       offset[nf], scale[nf], projection[D][nf], phase[D],
 //!                                       amplitude (√(2/D)), weights[nc][D], bias[nc]
 //!                                       (versions 2 and 3; empty when the tree has no RFF split)
-//! crc:         [u8; 4]  version 3 only: CRC-32/ISO-HDLC of every byte before it, little-endian
+//! crc:         [u8; 4]  versions 3, 4: CRC-32/ISO-HDLC of every byte before it, little-endian
 //!                                       ([`crate::checksum`])
 //! ```
 //!
-//! The host writes version 3, with or without RFF splits. This reader also takes the versions
+//! The host writes version 3, with or without RFF splits, and version 4 (version 3 plus the
+//! `greedy` byte) only for a policy trained with a greedy-episode switch that the rollout must
+//! play too (pearl-host's `plus.stuck_escape`), so a policy without one is the same bytes as
+//! before version 4 existed; pearl-core's own writer ([`write_policy`]) writes version 3.
+//! This reader also takes the versions
 //! written before it, 1 (a policy without RFF splits) and 2 (with them), which have no checksum:
 //! they are validated as before, but a flipped bit that leaves them well-formed is not detected
 //! (re-export such a policy to get the checksum). A version-3 blob is refused with
 //! [`DecodeError::ChecksumMismatch`] before anything else is read from it when its trailer is
-//! not the CRC-32 of its bytes; a flipped bit in the version byte itself turns 3 into 1 or 2
-//! (the blob then has trailing bytes) or into an unsupported version, so every single flipped bit
-//! of a version-3 blob is refused.
+//! not the CRC-32 of its bytes, and so is a version-4 blob; a flipped bit in the version byte
+//! itself turns 3 into 1 or 2 (the blob then has trailing bytes) or into an unsupported version,
+//! and 4 into an unsupported version, so every single flipped bit of a version-3 or version-4
+//! blob is refused.
 //! RFF splits are read only with the `policy-rff` feature (about 1.2 KB of flash on a
 //! Cortex-M0); without it a blob with RFF classifiers is refused with
 //! [`DecodeError::RffNotEnabled`].
@@ -148,8 +155,8 @@ pub use arith::Arith;
 pub use arith::fix_cos;
 pub use arith::fix_of_f32;
 pub use format::{
-    CHECKSUM_VERSION, CLASSIFIER_BYTES, DecodeError, MAGIC, MAX_DEPTH, MAX_SETTINGS, MIN_VERSION,
-    NODE_BYTES, RFF_BYTES, SPLIT_BYTES, Section, VERSION,
+    CHECKSUM_VERSION, CLASSIFIER_BYTES, DecodeError, GREEDY_STUCK_ESCAPE, GREEDY_VERSION, MAGIC,
+    MAX_DEPTH, MAX_SETTINGS, MIN_VERSION, NODE_BYTES, RFF_BYTES, SPLIT_BYTES, Section, VERSION,
 };
 pub use write::{BlobHeader, WriteError, write_policy};
 
@@ -181,6 +188,7 @@ pub struct Policy<'a> {
     settings: Span,
     horizon: u32,
     sampling: Sampling,
+    stuck_escape: bool,
     n_vars: u8,
     vars: [VarRec; MAX_STATE_VARS],
     n_labels: u8,
@@ -215,6 +223,15 @@ impl<'a> Policy<'a> {
     /// How the training drew concrete parameters (what [`rollout`] uses).
     pub fn sampling(&self) -> Sampling {
         self.sampling
+    }
+    /// Whether a greedy episode escapes a stuck step (format version 4's `greedy` bit 0; false
+    /// before version 4): after a step that left the observation unchanged (the same
+    /// [`crate::stats::state_key`] of its `f32` values), the next step is one uniformly random
+    /// primitive action ([`crate::agent::uniform_action`]) instead of the policy's, as the
+    /// learner's evaluation does with [`crate::agent::AgentConfig::stuck_escape`]. [`rollout`]
+    /// plays it; [`Policy::act`], which sees one observation, cannot.
+    pub fn stuck_escape(&self) -> bool {
+        self.stuck_escape
     }
     /// Number of state variables.
     pub fn n_vars(&self) -> usize {

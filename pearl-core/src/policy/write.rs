@@ -1,6 +1,7 @@
 //! The policy blob written without allocation, for a device that learned its own policy: the
 //! bytes pearl-host's `export::export_policy` writes for the same agent (format version 3, see
-//! the module documentation), streamed to a sink piece by piece.
+//! the module documentation), streamed to a sink piece by piece. It writes no greedy switches
+//! (format version 4's `greedy` byte): a device-learned policy plays the plain greedy rollout.
 //!
 //! The export rules are the host's: the SPA-CAT renumbered breadth-first, and for every leaf
 //! the first maximum of Q in [`Abstraction::actions`] order. The breadth-first order needs
@@ -15,7 +16,7 @@ use crate::math::Value;
 use crate::space::{ActionSpace, ParamKind, StateSpace, VarKind};
 use crate::tree::{MAX_AXIS_VARS, Node, NodeId};
 
-use super::format::{MAGIC, MAX_SETTINGS, VERSION};
+use super::format::{CHECKSUM_VERSION, MAGIC, MAX_SETTINGS};
 
 /// Why [`write_policy`] could not write a blob.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -166,7 +167,7 @@ pub fn write_policy<V: Value>(
         len: 0,
     };
     out.bytes(&MAGIC);
-    out.varint(u64::from(VERSION));
+    out.varint(u64::from(CHECKSUM_VERSION));
     out.bytes(&[header.domain]);
     out.varint(header.settings.len() as u64);
     out.bytes(header.settings);
