@@ -229,6 +229,15 @@ pub fn colour(i: usize) -> RGBColor {
     COLOURS[i % COLOURS.len()]
 }
 
+/// `c` mixed with white: shade 0 is `c` itself, and each further shade moves 40 % of the
+/// remaining way towards white (shade 1: 40 % white, 2: 64 %, …), so the shades of one colour
+/// stay apart from each other and keep its hue.
+pub fn tint(c: RGBColor, shade: usize) -> RGBColor {
+    let keep = 0.6f64.powi(i32::try_from(shade).unwrap_or(i32::MAX));
+    let mix = |x: u8| (255.0 - (255.0 - f64::from(x)) * keep).round() as u8;
+    RGBColor(mix(c.0), mix(c.1), mix(c.2))
+}
+
 /// One curve of a [`draw_panel`]: a legend label, a band, the metric's range and its colour.
 #[derive(Clone, Copy, Debug)]
 pub struct Curve<'a> {
@@ -580,6 +589,21 @@ pub fn run(args: &PlotArgs) -> Result<PathBuf, HostError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn tints_keep_the_colour_at_shade_0_and_move_towards_white() {
+        let c = colour(0);
+        assert_eq!(tint(c, 0), c);
+        assert_eq!(tint(RGBColor(0, 0, 0), 1), RGBColor(102, 102, 102));
+        assert_eq!(tint(RGBColor(0, 0, 0), 2), RGBColor(163, 163, 163));
+        assert_eq!(tint(RGBColor(255, 255, 255), 3), RGBColor(255, 255, 255));
+        // No tint of a palette colour is another palette colour.
+        for i in 0..COLOURS.len() {
+            for shade in 1..4 {
+                assert!(!COLOURS.contains(&tint(colour(i), shade)), "{i} {shade}");
+            }
+        }
+    }
 
     #[test]
     fn band_edges_are_clipped_to_the_range() {

@@ -841,9 +841,10 @@ const ROWS: [(&str, &str, bool); 2] = [
 ];
 
 impl CurvesFigure<'_> {
-    /// A fixed colour per PEARL (variant, β) and per baseline, shifted per label, so that one
-    /// method has one colour in every figure.
-    fn colour(&self, k: &GroupKey) -> usize {
+    /// A fixed colour per PEARL (variant, β) and per baseline, so that one method has one
+    /// colour in every figure; the groups of a second, third, … label (another preset family,
+    /// a changed key) get lighter tints of it ([`plot::tint`]), never another method's colour.
+    fn colour(&self, k: &GroupKey) -> plotters::style::RGBColor {
         let base = match (k.variant, k.beta) {
             _ if k.is_baseline() => 5 + algo_rank(k.algo),
             (Variant::Flexible, BetaMode::TdToV) => 0,
@@ -854,7 +855,7 @@ impl CurvesFigure<'_> {
             (Variant::Uniform, BetaMode::V) => 5,
         };
         let shift = self.labels.iter().position(|l| *l == k.label).unwrap_or(0);
-        base + (6 + Algo::ALL.len()) * shift
+        plot::tint(plot::colour(base), shift)
     }
 
     /// The figure's title with what the bands are over how many trials.
@@ -908,7 +909,7 @@ impl Figure for CurvesFigure<'_> {
                         } else {
                             plot::RETURN_RANGE
                         },
-                        colour: plot::colour(self.colour(&g.key)),
+                        colour: self.colour(&g.key),
                     })
                     .collect();
                 let Some(area) = areas.get(r * n + c) else {
