@@ -3,7 +3,9 @@
 //! the authors' in-training evaluation, then P(goal) over greedy episodes.
 //!
 //! `cargo run --release -p pearl-baselines --example goal_hyar -- [SEED] [STEPS] [EVAL]
-//! [WARMUP]` (defaults 0, 300000, 1000, 20000). Prints the warm-up's and the pre-training's
+//! [WARMUP]` (defaults 0, 300000, 1000, 20000). The TD3 phase runs until STEPS environment
+//! steps, however many episodes that takes, as the authors' loop does (the preset's `episodes`
+//! bounds it only with STEPS = 0). Prints the warm-up's and the pre-training's
 //! summary, each in-training evaluation (every 500 steps, 100 greedy episodes), every 100
 //! episodes the mean return and the fraction of goals so far, then the greedy P(goal), the
 //! steps, and the CPU time of the TD3 phase per step.
@@ -82,7 +84,13 @@ fn main() {
     let t1 = Instant::now();
     let (mut total, mut goals, mut episodes) = (0.0, 0u64, 0u64);
     let mut last_evals: Vec<f64> = Vec::new();
-    while episodes < cfg.episodes && (cfg.train_steps == 0 || agent.steps() < cfg.train_steps) {
+    // The authors' loop is bounded by the step budget alone (`while total_timesteps <
+    // max_timesteps`); `episodes` bounds it only without one (STEPS = 0).
+    while if cfg.train_steps > 0 {
+        agent.steps() < cfg.train_steps
+    } else {
+        episodes < cfg.episodes
+    } {
         let te = runner.train_episode(&mut agent, &mut env, &mut rng);
         episodes += 1;
         total += te.episode.ret;
