@@ -687,25 +687,37 @@ fn pin_greedy(stuck_escape: bool, eval_epsilon: f64, episodes: u32) -> (u32, u32
     let mut arenas = uniform_arenas::<f32>(256, 4096);
     let mut agent = Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 3).unwrap();
     let leaf = agent.abs.state_of(&[0.0]);
-    let jumps: Vec<ActionId> = agent
+    assert!(demote(&mut agent, leaf, 1) > 0);
+    let (successes, steps) = greedy_tally(&mut agent, &mut env, episodes);
+    (successes, steps, env.labels)
+}
+
+/// Sets Q of every abstract action of `label` in `leaf` to −5, below the others' 0, so that
+/// the greedy choice avoids them; returns how many there are.
+fn demote(agent: &mut Agent<'_, f32>, leaf: NodeId, label: u8) -> usize {
+    let low: Vec<ActionId> = agent
         .abs
         .actions(leaf)
-        .filter(|&a| agent.abs.apts().param_box(a).unwrap().label == 1)
+        .filter(|&a| agent.abs.apts().param_box(a).unwrap().label == label)
         .collect();
-    assert!(!jumps.is_empty());
-    for a in jumps {
+    for a in &low {
         agent.abs.q_values_mut()[a.index()] = -5.0;
     }
+    low.len()
+}
+
+/// `episodes` greedy episodes on the evaluation streams of seed 3: (successes, steps).
+fn greedy_tally<E: Env>(agent: &mut Agent<'_, f32>, env: &mut E, episodes: u32) -> (u32, u32) {
     let mut streams = Streams::new(3);
     let (mut successes, mut steps) = (0, 0);
     for _ in 0..episodes {
         let ep = agent
-            .greedy_episode(&mut env, &mut streams.eval_env, &mut streams.eval)
+            .greedy_episode(env, &mut streams.eval_env, &mut streams.eval)
             .unwrap();
         successes += u32::from(ep.success);
         steps += ep.steps;
     }
-    (successes, steps, env.labels)
+    (successes, steps)
 }
 
 #[test]
@@ -829,24 +841,9 @@ fn shuttle_greedy(stuck_escape: bool, loop_escape: u8, episodes: u32) -> (u32, u
     let (a, b) = (agent.abs.state_of(&[0.1]), agent.abs.state_of(&[0.3]));
     assert_ne!(a, b);
     for leaf in [a, b] {
-        let jumps: Vec<ActionId> = agent
-            .abs
-            .actions(leaf)
-            .filter(|&a| agent.abs.apts().param_box(a).unwrap().label == 1)
-            .collect();
-        for j in jumps {
-            agent.abs.q_values_mut()[j.index()] = -5.0;
-        }
+        assert!(demote(&mut agent, leaf, 1) > 0);
     }
-    let mut streams = Streams::new(3);
-    let (mut successes, mut steps) = (0, 0);
-    for _ in 0..episodes {
-        let ep = agent
-            .greedy_episode(&mut env, &mut streams.eval_env, &mut streams.eval)
-            .unwrap();
-        successes += u32::from(ep.success);
-        steps += ep.steps;
-    }
+    let (successes, steps) = greedy_tally(&mut agent, &mut env, episodes);
     (successes, steps, env.labels)
 }
 
