@@ -114,7 +114,7 @@ pub struct Agent<'a, V: Value> {
 const INPUT_LIMIT: f64 = f32::MAX as f64;
 
 /// The concrete state as `f32`, and how many variables it has.
-fn to_f32(obs: &[f64]) -> ([f32; MAX_STATE_VARS], usize) {
+pub(crate) fn to_f32(obs: &[f64]) -> ([f32; MAX_STATE_VARS], usize) {
     let mut s = [0.0f32; MAX_STATE_VARS];
     let n = obs.len().min(MAX_STATE_VARS);
     for (d, &x) in s.iter_mut().zip(obs.iter()) {

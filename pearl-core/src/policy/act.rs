@@ -1,7 +1,7 @@
 //! The walk to a leaf, the concrete action of a leaf, and the greedy rollout shared by the
 //! host's `pearl rollout` and the firmware.
 
-use crate::agent::uniform_action;
+use crate::agent::{to_f32, uniform_action};
 use crate::apt::Sampling;
 use crate::env::Env;
 use crate::math::Fix;
@@ -373,12 +373,8 @@ pub fn rollout_f32<E: Env>(
     arith: Arith,
 ) -> RolloutReport {
     rollout_by(policy, env, episodes, seed, |obs, sampling, rng| {
-        let mut o = [0.0f32; MAX_STATE_VARS];
-        for (d, &s) in o.iter_mut().zip(obs.iter()) {
-            *d = s as f32;
-        }
-        let n = obs.len().min(MAX_STATE_VARS);
-        policy.act_with_f32(&o[..n], arith, sampling, Some(rng))
+        let (o, n) = to_f32(obs);
+        policy.act_with_f32(o.get(..n).unwrap_or_default(), arith, sampling, Some(rng))
     })
 }
 
@@ -429,11 +425,8 @@ fn rollout_by<E: Env>(
 /// The [`state_key`] of an observation's `f32` values (the learner's stuck test compares the
 /// keys of its `f32` states).
 fn obs_key(obs: &[f64]) -> u64 {
-    let mut s = [0.0f32; MAX_STATE_VARS];
-    for (d, &x) in s.iter_mut().zip(obs.iter()) {
-        *d = x as f32;
-    }
-    state_key(s.get(..obs.len().min(MAX_STATE_VARS)).unwrap_or_default())
+    let (s, n) = to_f32(obs);
+    state_key(s.get(..n).unwrap_or_default())
 }
 
 /// An observation value's type: `f64` (host, simulated environments) or `f32` (a device).
