@@ -46,7 +46,7 @@ pub fn band_caption(n: Option<usize>) -> String {
 const MAX_POINTS: usize = 1000;
 
 /// Colours of the curves (matplotlib's tab10).
-const COLOURS: [RGBColor; 10] = [
+pub const COLOURS: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),

@@ -73,6 +73,14 @@ pub const PAPER_TRIALS: usize = 50;
 /// The greedy success rates whose first crossing the report tabulates.
 pub const SUCCESS_THRESHOLDS: [f64; 2] = [0.5, 0.9];
 
+/// The greedy success rate after which the report watches a trial for a fall ([`falls`]), and
+/// that it counts trials ending at or above (the Office target of docs/results/PLUS.md).
+pub const STABLE_LEVEL: f64 = 0.9;
+
+/// How far below its running best an evaluation must be, after the trial first reached
+/// [`STABLE_LEVEL`], to count as a fall ([`falls`]).
+pub const FALL_DROP: f64 = 0.3;
+
 /// The identity of an experiment in the report: domain, learner, variant, β and the label of
 /// what else its configuration changes (empty when nothing distinguishes it from the others).
 ///
@@ -303,6 +311,10 @@ pub struct Group {
     pub final_success: Option<Stat>,
     /// Per [`SUCCESS_THRESHOLDS`], when it is reached.
     pub reach: Vec<Reach>,
+    /// Trials whose final greedy success is at least [`STABLE_LEVEL`].
+    pub ended_stable: usize,
+    /// Trials that fall ([`falls`] with [`STABLE_LEVEL`] and [`FALL_DROP`]).
+    pub falling: usize,
     /// Per trial index, what the paired tests need.
     pub trials: BTreeMap<u64, TrialData>,
     /// The git commits of its `summary.json` files (split at ","), and whether any was dirty.
@@ -315,6 +327,24 @@ pub fn episodes_to_reach(evals: &[EvalRecord], threshold: f64) -> Option<u32> {
         .iter()
         .find(|e| e.success_rate >= threshold)
         .map(|e| e.episode)
+}
+
+/// Whether a trial's greedy curve falls: an evaluation more than `drop` below the best
+/// evaluation before it, after an evaluation first reached `level` (the report uses
+/// [`STABLE_LEVEL`] and [`FALL_DROP`]). The evaluation that first reaches `level` is not itself
+/// a fall, and success rates that are multiples of 1/100 apart compare exactly (a tolerance of
+/// 1e-9 absorbs the decimal parse: a best of 1.0 then 0.7 is not a fall of more than 0.3).
+pub fn falls(evals: &[EvalRecord], level: f64, drop: f64) -> bool {
+    let mut best = f64::NEG_INFINITY;
+    let mut reached = false;
+    for e in evals {
+        if reached && e.success_rate < best - drop - 1e-9 {
+            return true;
+        }
+        best = best.max(e.success_rate);
+        reached |= best >= level;
+    }
+    false
 }
 
 fn series_label(key: &GroupKey) -> String {
@@ -344,9 +374,11 @@ impl Group {
         };
         let mut first: Vec<Vec<f64>> = vec![Vec::new(); SUCCESS_THRESHOLDS.len()];
         let mut trials = BTreeMap::new();
+        let mut falling = 0;
         for (rec, tdir) in &exp.trials {
             let path = tdir.join(output::EVAL_FILE);
             let evals = output::read_evals(&path)?;
+            falling += usize::from(falls(&evals, STABLE_LEVEL, FALL_DROP));
             for (i, &t) in SUCCESS_THRESHOLDS.iter().enumerate() {
                 if let Some(e) = episodes_to_reach(&evals, t) {
                     first[i].push(f64::from(e));
@@ -395,6 +427,11 @@ impl Group {
             actions: f(|r| Some(f64::from(r.abstract_actions))),
             wall_s: f(|r| Some(r.wall_s)),
             final_success: f(|r| r.final_success),
+            ended_stable: recs
+                .iter()
+                .filter(|r| r.final_success.is_some_and(|x| x >= STABLE_LEVEL))
+                .count(),
+            falling,
             reach,
             trials,
             commits: (commits, dirty),
@@ -841,11 +878,10 @@ const ROWS: [(&str, &str, bool); 2] = [
 ];
 
 impl CurvesFigure<'_> {
-    /// A fixed colour per PEARL (variant, β) and per baseline, so that one method has one
-    /// colour in every figure; the groups of a second, third, … label (another preset family,
-    /// a changed key) get lighter tints of it ([`plot::tint`]), never another method's colour.
-    fn colour(&self, k: &GroupKey) -> plotters::style::RGBColor {
-        let base = match (k.variant, k.beta) {
+    /// The palette index of a method: a fixed one per PEARL (variant, β) and per baseline, so
+    /// that one method has one colour in every figure.
+    fn method_colour(k: &GroupKey) -> usize {
+        match (k.variant, k.beta) {
             _ if k.is_baseline() => 5 + algo_rank(k.algo),
             (Variant::Flexible, BetaMode::TdToV) => 0,
             (Variant::Uniform, BetaMode::TdToV) => 1,
@@ -853,9 +889,27 @@ impl CurvesFigure<'_> {
             (Variant::Flexible, BetaMode::V) => 3,
             (Variant::Uniform, BetaMode::Td) => 4,
             (Variant::Uniform, BetaMode::V) => 5,
-        };
+        }
+    }
+
+    /// A curve's colour. With several methods in the figure, the method's colour
+    /// ([`CurvesFigure::method_colour`]), and the groups of a second, third, … label (another
+    /// preset family, a changed key) get lighter tints of it ([`plot::tint`]), never another
+    /// method's colour. With one method only (a sweep of one setting's keys), the labels walk
+    /// the palette backwards from the method's colour, so that up to ten labels stay apart.
+    fn colour(&self, k: &GroupKey) -> plotters::style::RGBColor {
+        let base = Self::method_colour(k);
         let shift = self.labels.iter().position(|l| *l == k.label).unwrap_or(0);
-        plot::tint(plot::colour(base), shift)
+        let one_method = self
+            .columns
+            .iter()
+            .flat_map(|(_, gs)| gs.iter())
+            .all(|g| Self::method_colour(&g.key) == base);
+        if one_method {
+            plot::colour(base + (plot::COLOURS.len() - 1) * shift)
+        } else {
+            plot::tint(plot::colour(base), shift)
+        }
     }
 
     /// The figure's title with what the bands are over how many trials.
@@ -1523,19 +1577,25 @@ fn success_section(w: &mut String, groups: &[Group]) {
         w,
         "Final greedy success rate (last evaluation), and the training episodes at the first \
          evaluation whose greedy success rate reaches 0.5 and 0.9: mean ± std over the trials \
-         that reach it, and how many do. The paper reports these only as curves.\n"
+         that reach it, and how many do. The paper reports these only as curves. \"end ≥ 0.9\": \
+         trials whose final success is at least 0.9; \"fell\": trials with an evaluation more \
+         than 0.3 below their best so far after they first reached 0.9 (a collapse the final \
+         number can hide).\n"
     );
     let _ = writeln!(
         w,
-        "| domain | variant | β | trials | final success | episodes to 0.5 | reached 0.5 | episodes to 0.9 | reached 0.9 |"
+        "| domain | variant | β | trials | final success | episodes to 0.5 | reached 0.5 | episodes to 0.9 | reached 0.9 | end ≥ 0.9 | fell |"
     );
-    let _ = writeln!(w, "|---|---|---|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(w, "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|");
     for g in groups {
         let mut cells = Vec::new();
         for r in &g.reach {
             cells.push(pm(r.episodes, 0));
             cells.push(format!("{}/{}", r.reached, r.trials));
         }
+        let n = g.exp.trials.len();
+        cells.push(format!("{}/{n}", g.ended_stable));
+        cells.push(format!("{}/{n}", g.falling));
         let _ = writeln!(
             w,
             "| {} | {} | {} | {} | {} | {} |",
@@ -1670,6 +1730,31 @@ mod tests {
         assert_eq!(episodes_to_reach(&evals, 0.5), Some(200));
         assert_eq!(episodes_to_reach(&evals, 0.9), Some(400));
         assert_eq!(episodes_to_reach(&evals, 0.99), None);
+    }
+
+    #[test]
+    fn a_fall_is_more_than_the_drop_after_the_level() {
+        let curve = |xs: &[f64]| -> Vec<EvalRecord> {
+            xs.iter()
+                .zip(1..)
+                .map(|(&success_rate, k)| EvalRecord {
+                    episode: 100 * k,
+                    success_rate,
+                    mean_return: 0.0,
+                })
+                .collect()
+        };
+        let f = |xs: &[f64]| falls(&curve(xs), STABLE_LEVEL, FALL_DROP);
+        // Dropping before reaching 0.9 is not watched.
+        assert!(!f(&[0.8, 0.1, 0.95, 0.9]));
+        // After 0.9: more than 0.3 below the running best falls, exactly 0.3 does not.
+        assert!(f(&[0.2, 0.95, 0.64]));
+        assert!(!f(&[0.2, 1.0, 0.7, 1.0]));
+        assert!(f(&[0.2, 1.0, 0.69]));
+        // The running best counts, not the first value at the level.
+        assert!(f(&[0.9, 1.0, 0.65]));
+        assert!(!f(&[0.9, 0.61]));
+        assert!(!f(&[]));
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! `pearl report` on tiny runs made here (Office, uniform, 2 trials × 200 episodes, as two
 //! shards of one experiment): the Markdown and its tables, the figures (PNG and SVG), shard
 //! merging, and missing experiments said plainly; the compact copy (`pearl compact`) gives the
-//! same report byte for byte; two preset families side by side, labelled and paired.
+//! same report byte for byte; two preset families side by side, labelled, paired and coloured.
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use pearl_host::compact;
 use pearl_host::config::{Config, Domain, Override, Variant};
 use pearl_host::output;
+use pearl_host::plot;
 use pearl_host::presets::{self, Family};
 use pearl_host::report;
 use pearl_host::runner::{self, Plan};
@@ -168,7 +169,17 @@ fn report_merges_shards_and_writes_tables_and_figures() {
         .find(|l| l.starts_with(&success_row))
         .unwrap_or_else(|| panic!("no `{success_row}` in\n{md}"));
     assert!(line.contains(&format!("{}/2", reached(0.5))), "{line}");
-    assert!(line.ends_with(&format!("{}/2 |", reached(0.9))), "{line}");
+    let (mut ended, mut fell) = (0, 0);
+    for (d, k) in [(&a, 0), (&b, 1)] {
+        let ev = output::read_evals(&output::trial_dir(d, k).join(output::EVAL_FILE))
+            .expect("eval.csv");
+        ended += usize::from(ev.last().is_some_and(|e| e.success_rate >= 0.9));
+        fell += usize::from(report::falls(&ev, 0.9, 0.3));
+    }
+    assert!(
+        line.ends_with(&format!("{}/2 | {ended}/2 | {fell}/2 |", reached(0.9))),
+        "{line}"
+    );
 
     // Figures: both, PNG and SVG, non-trivial.
     for stem in [report::CURVES_FIGURE, report::ABLATION_FIGURE] {
@@ -371,5 +382,30 @@ fn two_preset_families_side_by_side() {
         row.contains(&format!("| {} | {} |", w.n, w.n_nonzero)),
         "{row}"
     );
+    // Colours. One method (flexible TD-to-V) under two labels: the labels walk the palette
+    // backwards from the method's colour, no tints.
+    let hex = |c: plotters::style::RGBColor| format!("stroke=\"#{:02X}{:02X}{:02X}\"", c.0, c.1, c.2);
+    let svg = |out: &Path| {
+        fs::read_to_string(out.join(format!("{}.svg", report::CURVES_FIGURE))).expect("svg")
+    };
+    let one = svg(&out);
+    for c in [plot::colour(0), plot::colour(9)] {
+        assert!(one.contains(&hex(c)), "{} missing", hex(c));
+    }
+    assert!(!one.contains(&hex(plot::tint(plot::colour(0), 1))));
+    // Two methods (uniform too): the second label's curves are tints of their method's colour.
+    let u = dir.join("uniform");
+    train(&office_uniform(&[]), &u, 0, 2);
+    let out2 = dir.join("out2");
+    report::write_report(&[p.clone(), r.clone(), u], &out2).unwrap_or_else(|e| panic!("{e}"));
+    let two = svg(&out2);
+    for c in [
+        plot::colour(0),
+        plot::colour(1),
+        plot::tint(plot::colour(0), 1),
+    ] {
+        assert!(two.contains(&hex(c)), "{} missing", hex(c));
+    }
+    assert!(!two.contains(&hex(plot::colour(9))));
     let _ = fs::remove_dir_all(&dir);
 }
