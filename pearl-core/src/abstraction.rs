@@ -454,6 +454,56 @@ impl<'a, V: Value> Abstraction<'a, V> {
             .filter(|&a| self.q(a) == best)
             .nth(k as usize)
     }
+    /// The greedy abstract action of `leaf` among its tried actions: arg-max of Q over the
+    /// actions whose Q is not `untried` (the value every pair starts with), ties broken
+    /// uniformly at random with one draw from `rng`; when every action of `leaf` still holds
+    /// `untried`, [`Abstraction::greedy`] (`AgentConfig::greedy_tried`). `None` when `leaf` is
+    /// not a current abstract state.
+    pub fn greedy_tried(&self, leaf: NodeId, rng: &mut Pcg32, untried: V) -> Option<ActionId> {
+        let mut best: Option<V> = None;
+        let mut ties = 0u32;
+        for a in self.actions(leaf) {
+            let v = self.q(a);
+            if v == untried {
+                continue;
+            }
+            if best.is_none_or(|b| v > b) {
+                best = Some(v);
+                ties = 1;
+            } else if best == Some(v) {
+                ties += 1;
+            }
+        }
+        let Some(best) = best else {
+            return self.greedy(leaf, rng);
+        };
+        let k = rng.below(ties);
+        self.actions(leaf)
+            .filter(|&a| self.q(a) == best)
+            .nth(k as usize)
+    }
+    /// The first (in [`Abstraction::actions`] order) maximum of Q of `leaf`, over its tried
+    /// actions (Q not `untried`) when `untried` is given and `leaf` has one, else over all:
+    /// the deterministic choice an exported policy stores. `None` when `leaf` has no action.
+    pub fn greedy_first(&self, leaf: NodeId, untried: Option<V>) -> Option<ActionId> {
+        let pick = |skip: Option<V>| {
+            let mut best: Option<(ActionId, V)> = None;
+            for a in self.actions(leaf) {
+                let v = self.q(a);
+                if Some(v) == skip {
+                    continue;
+                }
+                if best.is_none_or(|(_, b)| v > b) {
+                    best = Some((a, v));
+                }
+            }
+            best.map(|(a, _)| a)
+        };
+        match untried {
+            Some(u) => pick(Some(u)).or_else(|| pick(None)),
+            None => pick(None),
+        }
+    }
     /// An exploratory abstract action of `leaf`: a label uniformly, then one of its abstract
     /// actions uniformly (docs/algorithm.md §2; reference `get_random_action`). Two draws from
     /// `rng`. `None` when `leaf` is not a current abstract state.
@@ -867,6 +917,50 @@ mod tests {
         assert_eq!(ab.q(y), 2.5);
         assert_eq!(ab.greedy(leaf, &mut rng), Some(x));
         assert_eq!(ab.action_of(leaf, &Action::new(9)), None);
+    }
+
+    #[test]
+    fn greedy_tried_skips_untried_actions_and_falls_back() {
+        let (s, a) = spaces();
+        let mut b = Bufs::<f32>::new(8, 0, 64);
+        let mut ab = Abstraction::new(&s, &a, b.storage()).unwrap();
+        ab.initial_split(&[], 1).unwrap();
+        let all: Vec<ActionId> = ab.actions(NodeId::ROOT).collect();
+        assert_eq!(all.len(), 7);
+        let mut rng = Pcg32::new(5, 5);
+        // Nothing tried: the plain arg-max (every action, ties uniform) and its first maximum.
+        let mut seen = [false; 7];
+        for _ in 0..200 {
+            let g = ab.greedy_tried(NodeId::ROOT, &mut rng, 0.0).unwrap();
+            seen[all.iter().position(|&x| x == g).unwrap()] = true;
+        }
+        assert!(seen.iter().all(|&x| x), "{seen:?}");
+        assert_eq!(ab.greedy_first(NodeId::ROOT, Some(0.0)), Some(all[0]));
+        // Tried ones below the untried value: the plain arg-max takes an untried action, the
+        // tried arg-max the best tried one; ties among the tried are uniform.
+        ab.set_q(all[2], -5.0);
+        ab.set_q(all[4], -3.0);
+        ab.set_q(all[6], -3.0);
+        let mut hits = [0u32; 2];
+        for _ in 0..2000 {
+            let g = ab.greedy_tried(NodeId::ROOT, &mut rng, 0.0).unwrap();
+            assert!(g == all[4] || g == all[6], "{g:?}");
+            hits[usize::from(g == all[6])] += 1;
+            let plain = ab.greedy(NodeId::ROOT, &mut rng).unwrap();
+            assert!(ab.q(plain) == 0.0);
+        }
+        assert!(hits.iter().all(|&h| (850..1150).contains(&h)), "{hits:?}");
+        assert_eq!(ab.greedy_first(NodeId::ROOT, Some(0.0)), Some(all[4]));
+        assert_eq!(ab.greedy_first(NodeId::ROOT, None), Some(all[0]));
+        // "Untried" is whatever value the pairs started with.
+        assert_eq!(ab.greedy_first(NodeId::ROOT, Some(-3.0)), Some(all[0]));
+        assert_eq!(
+            ab.greedy_tried(NodeId::ROOT, &mut rng, 1.0)
+                .map(|g| ab.q(g)),
+            Some(0.0)
+        );
+        // Not a current abstract state.
+        assert_eq!(ab.greedy_first(NodeId(999), Some(0.0)), None);
     }
 
     #[test]

@@ -134,6 +134,13 @@ pub struct Plus {
     /// reads as 0.
     #[serde(default)]
     pub loop_escape: u8,
+    /// In greedy episodes, the arg-max over the leaf's tried actions only (Q not `q_init`)
+    /// when it has one (default `false`; pearl-core's
+    /// [`pearl_core::agent::AgentConfig::greedy_tried`]); the exported policy stores that
+    /// choice. Written to `config.toml` only when `true`, so that every `[plus]` table written
+    /// before the key existed reads, and fingerprints, as before.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub greedy_tried: bool,
 }
 
 impl Default for Plus {
@@ -146,6 +153,7 @@ impl Default for Plus {
             stuck_escape: false,
             eval_epsilon: 0.0,
             loop_escape: 0,
+            greedy_tried: false,
         }
     }
 }
@@ -795,6 +803,11 @@ impl Config {
             && let Ok(toml::Value::Table(plus)) = toml::Value::try_from(Plus::default())
         {
             table.insert("plus".into(), toml::Value::Table(plus));
+        }
+        // Keys that `config.toml` leaves out at their default, written out for `--set` too.
+        if let Some(toml::Value::Table(plus)) = table.get_mut("plus") {
+            plus.entry("greedy_tried")
+                .or_insert(toml::Value::Boolean(false));
         }
         // The base alone must be a complete, well-typed configuration.
         Config::deserialize(table.clone()).map_err(|e| ConfigError {

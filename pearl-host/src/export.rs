@@ -174,6 +174,9 @@ pub enum ExportError {
     SettingsTooLong(usize),
     /// postcard failed.
     Encode(postcard::Error),
+    /// [`PolicyDraft::with_tried_leaves`] got an abstraction other than the draft's: the
+    /// draft's node count, then the abstraction's.
+    NotTheDraftsAbstraction(usize, usize),
 }
 
 impl std::fmt::Display for ExportError {
@@ -185,6 +188,11 @@ impl std::fmt::Display for ExportError {
                 write!(f, "{n} settings bytes (at most {MAX_SETTINGS})")
             }
             ExportError::Encode(e) => write!(f, "postcard: {e}"),
+            ExportError::NotTheDraftsAbstraction(d, a) => write!(
+                f,
+                "the draft has {d} nodes and the abstraction {a}: pass the abstraction the \
+                 draft was made from"
+            ),
         }
     }
 }
@@ -194,14 +202,41 @@ impl std::error::Error for ExportError {}
 /// The deterministic greedy abstract action of `leaf`: the first maximum of Q in
 /// [`Abstraction::actions`] order (the learner's `greedy` when the maximum is unique).
 pub fn greedy_first<V: Value>(abs: &Abstraction<'_, V>, leaf: NodeId) -> Option<ActionId> {
-    let mut best: Option<(ActionId, V)> = None;
-    for a in abs.actions(leaf) {
-        let v = abs.q(a);
-        if best.is_none_or(|(_, b)| v > b) {
-            best = Some((a, v));
+    abs.greedy_first(leaf, None)
+}
+
+/// The leaf record of `leaf`: the box of its first maximum of Q ([`Abstraction::greedy_first`],
+/// over the tried actions when `untried` is given).
+fn leaf_node<V: Value>(
+    abs: &Abstraction<'_, V>,
+    leaf: NodeId,
+    untried: Option<V>,
+) -> Result<DraftNode, ExportError> {
+    let b = abs
+        .greedy_first(leaf, untried)
+        .and_then(|a| abs.action_box(a))
+        .ok_or(ExportError::LeafWithoutAction(leaf.0))?;
+    let k = usize::from(b.n);
+    Ok(DraftNode::Leaf {
+        label: b.label,
+        lo: b.lo[..k].to_vec(),
+        hi: b.hi[..k].to_vec(),
+        closed: b.closed[..k].to_vec(),
+    })
+}
+
+/// The tree's nodes in breadth-first order: the new index of a node is its position.
+fn breadth_first<V: Value>(abs: &Abstraction<'_, V>) -> Vec<NodeId> {
+    let tree = abs.tree();
+    let mut order: Vec<NodeId> = Vec::with_capacity(tree.len());
+    let mut queue = VecDeque::from([NodeId::ROOT]);
+    while let Some(id) = queue.pop_front() {
+        order.push(id);
+        if let Some(ch) = tree.children(id) {
+            queue.extend(ch.iter());
         }
     }
-    best.map(|(a, _)| a)
+    order
 }
 
 fn space_vars(space: &StateSpace) -> Vec<(VarKind, f32, f32)> {
@@ -241,15 +276,7 @@ impl PolicyDraft {
         sampling: Sampling,
     ) -> Result<PolicyDraft, ExportError> {
         let tree = abs.tree();
-        // Breadth-first order: the new index of a node is its position in `order`.
-        let mut order: Vec<NodeId> = Vec::with_capacity(tree.len());
-        let mut queue = VecDeque::from([NodeId::ROOT]);
-        while let Some(id) = queue.pop_front() {
-            order.push(id);
-            if let Some(ch) = tree.children(id) {
-                queue.extend(ch.iter());
-            }
-        }
+        let order = breadth_first(abs);
         if order.len() > usize::from(u16::MAX) {
             return Err(ExportError::TooManyNodes(order.len()));
         }
@@ -313,19 +340,7 @@ impl PolicyDraft {
                     next_child += usize::from(n_children);
                     d
                 }
-                _ => {
-                    let a = greedy_first(abs, id).ok_or(ExportError::LeafWithoutAction(id.0))?;
-                    let b = abs
-                        .action_box(a)
-                        .ok_or(ExportError::LeafWithoutAction(id.0))?;
-                    let k = usize::from(b.n);
-                    DraftNode::Leaf {
-                        label: b.label,
-                        lo: b.lo[..k].to_vec(),
-                        hi: b.hi[..k].to_vec(),
-                        closed: b.closed[..k].to_vec(),
-                    }
-                }
+                _ => leaf_node(abs, id, None)?,
             };
             nodes.push(draft);
         }
@@ -341,6 +356,34 @@ impl PolicyDraft {
             rff,
             stuck_escape: false,
         })
+    }
+
+    /// The same policy with every leaf playing its best *tried* action, the choice of
+    /// [`pearl_core::agent::AgentConfig::greedy_tried`]: the first maximum of Q over the leaf's
+    /// actions whose Q is not `untried` (the agent's `q_init`), or over all of them when none
+    /// is. `abs` must be the abstraction the draft was made from.
+    ///
+    /// # Errors
+    /// [`ExportError::LeafWithoutAction`]; [`ExportError::NotTheDraftsAbstraction`] when the
+    /// node counts differ.
+    pub fn with_tried_leaves<V: Value>(
+        mut self,
+        abs: &Abstraction<'_, V>,
+        untried: V,
+    ) -> Result<PolicyDraft, ExportError> {
+        let order = breadth_first(abs);
+        if order.len() != self.nodes.len() {
+            return Err(ExportError::NotTheDraftsAbstraction(
+                self.nodes.len(),
+                order.len(),
+            ));
+        }
+        for (slot, &id) in self.nodes.iter_mut().zip(&order) {
+            if matches!(slot, DraftNode::Leaf { .. }) {
+                *slot = leaf_node(abs, id, Some(untried))?;
+            }
+        }
+        Ok(self)
     }
 
     /// The postcard blob (format: [`pearl_core::policy`]): version 3, the RFF section (empty
@@ -543,8 +586,9 @@ pub fn upgrade_policy(bytes: &[u8]) -> Result<Vec<u8>, pearl_core::policy::Decod
 }
 
 /// The deployable policy of a trained agent over `domain` with `opts` (recorded in the blob so
-/// that `pearl rollout` needs nothing else), using the agent's horizon and sampling rule and its
-/// [`pearl_core::agent::AgentConfig::stuck_escape`] (format version 4 when it is on).
+/// that `pearl rollout` needs nothing else), using the agent's horizon and sampling rule, its
+/// [`pearl_core::agent::AgentConfig::stuck_escape`] (format version 4 when it is on) and its
+/// [`pearl_core::agent::AgentConfig::greedy_tried`] (leaves play their best tried action).
 ///
 /// # Errors
 /// See [`PolicyDraft::from_abstraction`] and [`PolicyDraft::to_bytes`].
@@ -565,6 +609,9 @@ pub fn export_policy<V: Value>(
         cfg.horizon,
         cfg.sampling,
     )?;
+    if cfg.greedy_tried {
+        draft = draft.with_tried_leaves(agent.abstraction(), V::from_f64(cfg.q_init))?;
+    }
     draft.stuck_escape = cfg.stuck_escape;
     draft.to_bytes()
 }

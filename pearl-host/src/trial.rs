@@ -154,6 +154,7 @@ pub fn agent_config(cfg: &Config) -> AgentConfig {
     a.stuck_escape = cfg.plus.stuck_escape;
     a.eval_epsilon = cfg.plus.eval_epsilon;
     a.loop_escape = cfg.plus.loop_escape;
+    a.greedy_tried = cfg.plus.greedy_tried;
     a
 }
 

@@ -542,8 +542,13 @@ fn plus_table_defaults_are_the_reference_and_are_not_written() {
         (0.0, 1.0, 0.0, StuckTarget::Bootstrap)
     );
     assert_eq!(
-        (d.stuck_escape, d.eval_epsilon, d.loop_escape),
-        (false, 0.0, 0)
+        (
+            d.stuck_escape,
+            d.eval_epsilon,
+            d.loop_escape,
+            d.greedy_tried
+        ),
+        (false, 0.0, 0, false)
     );
     for family in [Family::Reference, Family::PaperTables] {
         for domain in Domain::ALL {
@@ -560,8 +565,13 @@ fn plus_table_defaults_are_the_reference_and_are_not_written() {
                 assert_eq!(a.q_init, 0.0);
                 assert_eq!(a.stuck_target, StuckTarget::Bootstrap);
                 assert_eq!(
-                    (a.stuck_escape, a.eval_epsilon, a.loop_escape),
-                    (false, 0.0, 0)
+                    (
+                        a.stuck_escape,
+                        a.eval_epsilon,
+                        a.loop_escape,
+                        a.greedy_tried
+                    ),
+                    (false, 0.0, 0, false)
                 );
             }
         }
@@ -579,6 +589,7 @@ fn plus_keys_set_on_any_family_and_are_validated_by_name() {
         "plus.stuck_escape=true",
         "plus.eval_epsilon=0.05",
         "plus.loop_escape=8",
+        "plus.greedy_tried=true",
     ])
     .expect("valid plus keys");
     assert_eq!(c.plus.q_init, -4.0);
@@ -593,6 +604,15 @@ fn plus_keys_set_on_any_family_and_are_validated_by_name() {
         (a.stuck_escape, a.eval_epsilon, a.loop_escape),
         (true, 0.05, 8)
     );
+    assert!(
+        a.greedy_tried && text.contains("greedy_tried = true"),
+        "{text}"
+    );
+    // greedy_tried is written only when on: a [plus] table from before the key reads, and
+    // writes back, the same.
+    let off = set(&["plus.loop_escape=8", "plus.greedy_tried=false"]).expect("valid");
+    assert!(!off.plus.greedy_tried && !off.to_toml().contains("greedy_tried"));
+    assert_eq!(off, set(&["plus.loop_escape=8"]).expect("valid"));
     // A [plus] table written before the greedy switches existed reads as their defaults.
     let old = text
         .lines()
@@ -600,6 +620,7 @@ fn plus_keys_set_on_any_family_and_are_validated_by_name() {
             !l.starts_with("stuck_escape")
                 && !l.starts_with("eval_epsilon")
                 && !l.starts_with("loop_escape")
+                && !l.starts_with("greedy_tried")
         })
         .collect::<Vec<_>>()
         .join("\n");
@@ -608,9 +629,10 @@ fn plus_keys_set_on_any_family_and_are_validated_by_name() {
         (
             back.plus.stuck_escape,
             back.plus.eval_epsilon,
-            back.plus.loop_escape
+            back.plus.loop_escape,
+            back.plus.greedy_tried
         ),
-        (false, 0.0, 0)
+        (false, 0.0, 0, false)
     );
     for (arg, key) in [
         ("plus.q_init=1e9", "plus.q_init"),
@@ -625,6 +647,7 @@ fn plus_keys_set_on_any_family_and_are_validated_by_name() {
         ("plus.eval_epsilon=-0.1", "plus.eval_epsilon"),
         ("plus.loop_escape=17", "plus.loop_escape"),
         ("plus.loop_escape=-1", "plus.loop_escape"),
+        ("plus.greedy_tried=yes", "plus.greedy_tried"),
         ("plus.q_inti=1", "plus.q_inti"),
     ] {
         let e = set(&[arg]).expect_err(arg);

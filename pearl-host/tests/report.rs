@@ -171,8 +171,8 @@ fn report_merges_shards_and_writes_tables_and_figures() {
     assert!(line.contains(&format!("{}/2", reached(0.5))), "{line}");
     let (mut ended, mut fell) = (0, 0);
     for (d, k) in [(&a, 0), (&b, 1)] {
-        let ev = output::read_evals(&output::trial_dir(d, k).join(output::EVAL_FILE))
-            .expect("eval.csv");
+        let ev =
+            output::read_evals(&output::trial_dir(d, k).join(output::EVAL_FILE)).expect("eval.csv");
         ended += usize::from(ev.last().is_some_and(|e| e.success_rate >= 0.9));
         fell += usize::from(report::falls(&ev, 0.9, 0.3));
     }
@@ -384,7 +384,8 @@ fn two_preset_families_side_by_side() {
     );
     // Colours. One method (flexible TD-to-V) under two labels: the labels walk the palette
     // backwards from the method's colour, no tints.
-    let hex = |c: plotters::style::RGBColor| format!("stroke=\"#{:02X}{:02X}{:02X}\"", c.0, c.1, c.2);
+    let hex =
+        |c: plotters::style::RGBColor| format!("stroke=\"#{:02X}{:02X}{:02X}\"", c.0, c.1, c.2);
     let svg = |out: &Path| {
         fs::read_to_string(out.join(format!("{}.svg", report::CURVES_FIGURE))).expect("svg")
     };

@@ -251,3 +251,90 @@ fn an_agent_trained_with_the_stuck_escape_exports_it() {
         );
     }
 }
+
+/// `greedy_tried` (docs/results/PLUS.md): the exported leaves play their best tried action,
+/// checked leaf by leaf against the agent's values; a short Soccer run leaves untried actions
+/// (Q = 0) above tried ones (negative returns), so the choice differs from the plain arg-max.
+#[test]
+fn an_agent_with_greedy_tried_exports_its_best_tried_actions() {
+    use pearl_host::export::{DraftNode, PolicyDraft};
+    use std::collections::VecDeque;
+    let domain = Domain::Soccer;
+    let opts = DomainOptions::default();
+    let mut env = AnyEnv::new(domain, &opts).unwrap();
+    let state = env.observation_space().clone();
+    let actions = env.action_space().clone();
+    let mut cfg = AgentConfig::new(0.05, 0.99, 0.1, 0.995);
+    cfg.eval_every = 0;
+    cfg.sampling = Sampling::Midpoint;
+    cfg.greedy_tried = true;
+    let (blob, plain, tried, leaves, differ) = run_agent::<f32, _>(
+        &mut env,
+        cfg,
+        &Capacity::default(),
+        1,
+        300,
+        |_, _| {},
+        |agent| {
+            let abs = agent.abstraction();
+            let c = agent.config();
+            let plain = PolicyDraft::from_abstraction(
+                abs,
+                &state,
+                &actions,
+                domain.tag(),
+                opts.settings_bytes().to_vec(),
+                c.horizon,
+                c.sampling,
+            )
+            .unwrap();
+            let tried = plain.clone().with_tried_leaves(abs, 0.0).unwrap();
+            // Breadth-first, as the draft's nodes.
+            let mut order = Vec::new();
+            let mut queue = VecDeque::from([pearl_core::tree::NodeId::ROOT]);
+            while let Some(id) = queue.pop_front() {
+                order.push(id);
+                if let Some(ch) = abs.tree().children(id) {
+                    queue.extend(ch.iter());
+                }
+            }
+            let (mut leaves, mut differ) = (0, 0);
+            for (node, &id) in tried.nodes.iter().zip(&order) {
+                let DraftNode::Leaf { label, lo, .. } = node else {
+                    continue;
+                };
+                leaves += 1;
+                let qs: Vec<(pearl_core::apt::ActionId, f32)> =
+                    abs.actions(id).map(|a| (a, abs.q(a))).collect();
+                let tried_q: Vec<f32> = qs.iter().map(|x| x.1).filter(|&v| v != 0.0).collect();
+                let want = if tried_q.is_empty() {
+                    qs.iter().map(|x| x.1).fold(f32::NEG_INFINITY, f32::max)
+                } else {
+                    tried_q.iter().copied().fold(f32::NEG_INFINITY, f32::max)
+                };
+                // The first action (in order) with that value, among the tried ones if any.
+                let (a, _) = *qs
+                    .iter()
+                    .find(|x| x.1 == want && (tried_q.is_empty() || x.1 != 0.0))
+                    .unwrap();
+                let b = abs.action_box(a).unwrap();
+                assert_eq!(
+                    (*label, lo.as_slice()),
+                    (b.label, &b.lo[..usize::from(b.n)])
+                );
+                if !tried_q.is_empty() && qs.iter().any(|x| x.1 > want) {
+                    differ += 1;
+                }
+            }
+            let blob = export_policy(agent, domain, &opts, &state, &actions).unwrap();
+            (blob, plain, tried, leaves, differ)
+        },
+    )
+    .unwrap();
+    assert_eq!(blob, tried.to_bytes().unwrap());
+    assert_ne!(plain, tried);
+    assert!(
+        leaves >= 100 && differ >= 10,
+        "{leaves} leaves, {differ} differ"
+    );
+}

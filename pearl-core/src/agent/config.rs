@@ -294,6 +294,15 @@ pub struct AgentConfig {
     /// states; at most [`MAX_LOOP_ESCAPE`] (default 0: off, the reference's greedy policy).
     /// Training episodes themselves are unchanged.
     pub loop_escape: u8,
+    /// In greedy episodes (evaluation), the arg-max ranges over the leaf's *tried* abstract
+    /// actions only, those whose Q differs from [`AgentConfig::q_init`], when the leaf has one;
+    /// a leaf with none keeps the plain arg-max ([`crate::abstraction::Abstraction::greedy_tried`]).
+    /// Training's ε-greedy is unchanged, so an optimistic `q_init` still drives exploration, but
+    /// the evaluated (and exported) policy plays what it has evidence for instead of an
+    /// untried action that only the optimism makes look best. "Tried" is read off the value:
+    /// a pair updated by exactly nothing, and an action child that copied an untried parent,
+    /// count as untried (default `false`: the reference's greedy policy).
+    pub greedy_tried: bool,
 }
 
 /// The largest [`AgentConfig::loop_escape`] window.
@@ -361,6 +370,7 @@ impl AgentConfig {
             stuck_escape: false,
             eval_epsilon: 0.0,
             loop_escape: 0,
+            greedy_tried: false,
         }
     }
 }

@@ -704,6 +704,10 @@ impl<'a, V: Value> Agent<'a, V> {
             }
             // ---- choose an abstract action
             let chosen = match policy_rng.as_deref_mut() {
+                Some(prng) if self.cfg.greedy_tried => {
+                    self.abs
+                        .greedy_tried(leaf, prng, V::from_f64(self.cfg.q_init))
+                }
                 Some(prng) => self.abs.greedy(leaf, prng),
                 None => {
                     if self.rng.next_f64() < self.epsilon {

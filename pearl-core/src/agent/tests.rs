@@ -887,6 +887,7 @@ fn the_greedy_switches_leave_training_unchanged() {
         cfg.stuck_escape = escape;
         cfg.eval_epsilon = eps;
         cfg.loop_escape = if escape { 8 } else { 0 };
+        cfg.greedy_tried = escape;
         let mut arenas = uniform_arenas::<f32>(256, 4096);
         let mut agent = Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 5).unwrap();
         let mut streams = Streams::new(5);

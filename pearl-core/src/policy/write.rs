@@ -105,14 +105,7 @@ impl Out<'_> {
 /// The deterministic greedy abstract action of `leaf`: the first maximum of Q in
 /// [`Abstraction::actions`] order (pearl-host's `export::greedy_first`).
 fn greedy_first<V: Value>(abs: &Abstraction<'_, V>, leaf: NodeId) -> Option<ActionId> {
-    let mut best: Option<(ActionId, V)> = None;
-    for a in abs.actions(leaf) {
-        let v = abs.q(a);
-        if best.is_none_or(|(_, b)| v > b) {
-            best = Some((a, v));
-        }
-    }
-    best.map(|(a, _)| a)
+    abs.greedy_first(leaf, None)
 }
 
 /// Writes the greedy policy of `abs` over the given spaces as a policy blob (format version
