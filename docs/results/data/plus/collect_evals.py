@@ -12,36 +12,18 @@ import csv
 import pathlib
 import sys
 
+from run_dirs import append, finished_trials
+
 OUT = pathlib.Path(__file__).with_name("greedy_evals.csv")
 
 
 def main(dirs):
-    have = set()
-    if OUT.exists():
-        with open(OUT, newline="") as f:
-            have = {row["run"] for row in csv.DictReader(f)}
     rows = []
-    for d in map(pathlib.Path, dirs):
-        name = d.name
-        if name in have:
-            sys.exit(f"{name}: already in {OUT}; delete its rows to collect it again")
-        trials = sorted(
-            (int(t.name.split("_")[1]), t) for t in d.glob("trial_*") if t.is_dir()
-        )
-        if not trials:
-            sys.exit(f"{d}: no trial_* directories; pass a run directory of `pearl train`")
-        for k, t in trials:
-            if not (t / "done.json").exists():
-                sys.exit(f"{t}: trial {k} is not finished (no done.json)")
-            with open(t / "eval.csv", newline="") as f:
-                for row in csv.DictReader(f):
-                    rows.append((name, k, int(row["episode"]), row["success_rate"]))
-    new = not OUT.exists()
-    with open(OUT, "a", newline="") as f:
-        w = csv.writer(f, lineterminator="\n")
-        if new:
-            w.writerow(["run", "trial", "episode", "success_rate"])
-        w.writerows(rows)
+    for name, k, t in finished_trials(OUT, dirs):
+        with open(t / "eval.csv", newline="") as f:
+            for row in csv.DictReader(f):
+                rows.append((name, k, int(row["episode"]), row["success_rate"]))
+    append(OUT, ["run", "trial", "episode", "success_rate"], rows)
     print(f"{len(rows)} rows from {len(dirs)} runs appended to {OUT}")
 
 

@@ -10,45 +10,26 @@ A run already in the file is refused (delete its rows first); a run with an unfi
 rows against their domain's `__ref` run.
 """
 
-import csv
 import json
 import pathlib
 import sys
+
+from run_dirs import append, finished_trials
 
 OUT = pathlib.Path(__file__).with_name("final_success.csv")
 FIELDS = ["final_success", "best_success", "best_episode", "abstract_states"]
 
 
 def main(dirs):
-    have = set()
-    if OUT.exists():
-        with open(OUT, newline="") as f:
-            have = {row["run"] for row in csv.DictReader(f)}
     rows = []
-    for d in map(pathlib.Path, dirs):
-        name = d.name
-        if name in have:
-            sys.exit(f"{name}: already in {OUT}; delete its rows to collect it again")
-        trials = sorted(
-            (int(t.name.split("_")[1]), t) for t in d.glob("trial_*") if t.is_dir()
-        )
-        if not trials:
-            sys.exit(f"{d}: no trial_* directories; pass a run directory of `pearl train`")
-        for k, t in trials:
-            done = t / "done.json"
-            if not done.exists():
-                sys.exit(f"{t}: trial {k} is not finished (no done.json)")
-            j = json.loads(done.read_text())
-            missing = [key for key in FIELDS if key not in j]
-            if missing:
-                sys.exit(f"{done}: no {', '.join(missing)}; is this a pearl train trial?")
-            rows.append([name, k] + [j[key] for key in FIELDS])
-    new = not OUT.exists()
-    with open(OUT, "a", newline="") as f:
-        w = csv.writer(f, lineterminator="\n")
-        if new:
-            w.writerow(["run", "trial"] + FIELDS)
-        w.writerows(rows)
+    for name, k, t in finished_trials(OUT, dirs):
+        done = t / "done.json"
+        j = json.loads(done.read_text())
+        missing = [key for key in FIELDS if key not in j]
+        if missing:
+            sys.exit(f"{done}: no {', '.join(missing)}; is this a pearl train trial?")
+        rows.append([name, k] + [j[key] for key in FIELDS])
+    append(OUT, ["run", "trial"] + FIELDS, rows)
     print(f"{len(rows)} rows from {len(dirs)} runs appended to {OUT}")
 
 
