@@ -12,7 +12,9 @@ import csv
 import pathlib
 import sys
 
-from run_dirs import append, finished_trials
+sys.dont_write_bytecode = True  # importing run_dirs writes no __pycache__ here
+
+from run_dirs import append, finished_trials  # noqa: E402
 
 OUT = pathlib.Path(__file__).with_name("greedy_evals.csv")
 

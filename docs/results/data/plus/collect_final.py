@@ -14,7 +14,9 @@ import json
 import pathlib
 import sys
 
-from run_dirs import append, finished_trials
+sys.dont_write_bytecode = True  # importing run_dirs writes no __pycache__ here
+
+from run_dirs import append, finished_trials  # noqa: E402
 
 OUT = pathlib.Path(__file__).with_name("final_success.csv")
 FIELDS = ["final_success", "best_success", "best_episode", "abstract_states"]
