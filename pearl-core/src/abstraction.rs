@@ -437,22 +437,8 @@ impl<'a, V: Value> Abstraction<'a, V> {
     /// one draw from `rng` (docs/algorithm.md §2; reference `Qtable.get_best_action`). `None` when
     /// `leaf` is not a current abstract state.
     pub fn greedy(&self, leaf: NodeId, rng: &mut Pcg32) -> Option<ActionId> {
-        let mut best: Option<V> = None;
-        let mut ties = 0u32;
-        for a in self.actions(leaf) {
-            let v = self.q(a);
-            if best.is_none_or(|b| v > b) {
-                best = Some(v);
-                ties = 1;
-            } else if best == Some(v) {
-                ties += 1;
-            }
-        }
-        let best = best?;
-        let k = rng.below(ties);
-        self.actions(leaf)
-            .filter(|&a| self.q(a) == best)
-            .nth(k as usize)
+        let (best, ties) = self.max_and_ties(leaf, None)?;
+        self.nth_with_q(leaf, best, rng.below(ties))
     }
     /// The greedy abstract action of `leaf` among its tried actions: arg-max of Q over the
     /// actions whose Q is not `untried` (the value every pair starts with), ties broken
@@ -460,11 +446,19 @@ impl<'a, V: Value> Abstraction<'a, V> {
     /// `untried`, [`Abstraction::greedy`] (`AgentConfig::greedy_tried`). `None` when `leaf` is
     /// not a current abstract state.
     pub fn greedy_tried(&self, leaf: NodeId, rng: &mut Pcg32, untried: V) -> Option<ActionId> {
+        match self.max_and_ties(leaf, Some(untried)) {
+            Some((best, ties)) => self.nth_with_q(leaf, best, rng.below(ties)),
+            None => self.greedy(leaf, rng),
+        }
+    }
+    /// The maximum of Q over the actions of `leaf` whose Q is not `skip`, and how many of them
+    /// hold it; `None` when there is no such action.
+    fn max_and_ties(&self, leaf: NodeId, skip: Option<V>) -> Option<(V, u32)> {
         let mut best: Option<V> = None;
         let mut ties = 0u32;
         for a in self.actions(leaf) {
             let v = self.q(a);
-            if v == untried {
+            if Some(v) == skip {
                 continue;
             }
             if best.is_none_or(|b| v > b) {
@@ -474,12 +468,12 @@ impl<'a, V: Value> Abstraction<'a, V> {
                 ties += 1;
             }
         }
-        let Some(best) = best else {
-            return self.greedy(leaf, rng);
-        };
-        let k = rng.below(ties);
+        best.map(|b| (b, ties))
+    }
+    /// The `k`-th (0-based, in [`Abstraction::actions`] order) action of `leaf` whose Q is `q`.
+    fn nth_with_q(&self, leaf: NodeId, q: V, k: u32) -> Option<ActionId> {
         self.actions(leaf)
-            .filter(|&a| self.q(a) == best)
+            .filter(|&a| self.q(a) == q)
             .nth(k as usize)
     }
     /// The first (in [`Abstraction::actions`] order) maximum of Q of `leaf`, over its tried

@@ -10,7 +10,7 @@
 //! [`WriteError::ClassifierSplit`]; the host writes those.
 
 use crate::abstraction::Abstraction;
-use crate::apt::{ActionId, Sampling};
+use crate::apt::Sampling;
 use crate::checksum::Crc32Stream;
 use crate::math::Value;
 use crate::space::{ActionSpace, ParamKind, StateSpace, VarKind};
@@ -100,12 +100,6 @@ impl Out<'_> {
     fn f32(&mut self, x: f32) {
         self.bytes(&x.to_le_bytes());
     }
-}
-
-/// The deterministic greedy abstract action of `leaf`: the first maximum of Q in
-/// [`Abstraction::actions`] order (pearl-host's `export::greedy_first`).
-fn greedy_first<V: Value>(abs: &Abstraction<'_, V>, leaf: NodeId) -> Option<ActionId> {
-    abs.greedy_first(leaf, None)
 }
 
 /// Writes the greedy policy of `abs` over the given spaces as a policy blob (format version
@@ -207,7 +201,8 @@ pub fn write_policy<V: Value>(
                 n_splits += m;
             }
             _ => {
-                let b = greedy_first(abs, id)
+                let b = abs
+                    .greedy_first(id, None)
                     .and_then(|a| abs.action_box(a))
                     .ok_or(WriteError::LeafWithoutAction(id.0))?;
                 let k = usize::from(b.n);
@@ -241,7 +236,8 @@ pub fn write_policy<V: Value>(
             .node(id)
             .is_some_and(|n| !matches!(n, Node::Axis { .. }))
         {
-            let b = greedy_first(abs, id)
+            let b = abs
+                .greedy_first(id, None)
                 .and_then(|a| abs.action_box(a))
                 .ok_or(WriteError::LeafWithoutAction(id.0))?;
             for (&lo, &hi) in b.lo.iter().zip(b.hi.iter()).take(usize::from(b.n)) {
