@@ -383,7 +383,7 @@ fn help_texts_cite_no_file_outside_the_repository() {
     let missing_docs = [
         ["algorithm", ".md"].concat(),
         ["domains", ".md"].concat(),
-        ["sty", "le.md"].concat(),
+        ["style", ".md"].concat(),
         ["../sha", "red"].concat(),
     ];
     for cmd in [

@@ -56,20 +56,34 @@ fn bad_blobs_are_errors() {
     ));
 }
 
+/// A default-options environment of `domain`, its spaces, and the agent configuration the
+/// tests here train with (no evaluations; Pinball and Soccer sample the interval midpoint).
+fn setup(
+    domain: Domain,
+) -> (
+    AnyEnv,
+    pearl_core::space::StateSpace,
+    pearl_core::space::ActionSpace,
+    AgentConfig,
+) {
+    let env = AnyEnv::new(domain, &DomainOptions::default()).unwrap();
+    let state = env.observation_space().clone();
+    let actions = env.action_space().clone();
+    let mut cfg = AgentConfig::new(0.05, 0.99, 0.1, 0.995);
+    cfg.eval_every = 0;
+    if matches!(domain, Domain::Pinball | Domain::Soccer) {
+        cfg.sampling = Sampling::Midpoint;
+    }
+    (env, state, actions, cfg)
+}
+
 /// The fixed-point policy picks the same leaf as the `f32` one on nearly every state of every
 /// domain (it can differ only within Q16.16 rounding, 2⁻¹⁶, of a threshold).
 #[test]
 fn fixed_point_agrees_with_f32_on_all_domains() {
     for domain in Domain::ALL {
         let opts = DomainOptions::default();
-        let mut env = AnyEnv::new(domain, &opts).unwrap();
-        let state = env.observation_space().clone();
-        let actions = env.action_space().clone();
-        let mut cfg = AgentConfig::new(0.05, 0.99, 0.1, 0.995);
-        cfg.eval_every = 0;
-        if matches!(domain, Domain::Pinball | Domain::Soccer) {
-            cfg.sampling = Sampling::Midpoint;
-        }
+        let (mut env, state, actions, cfg) = setup(domain);
         let cap = Capacity {
             actions: 1 << 17,
             memo: 1 << 14,
@@ -228,11 +242,7 @@ fn an_agent_trained_with_the_stuck_escape_exports_it() {
     let domain = Domain::Office;
     let opts = DomainOptions::default();
     for escape in [false, true] {
-        let mut env = AnyEnv::new(domain, &opts).unwrap();
-        let state = env.observation_space().clone();
-        let actions = env.action_space().clone();
-        let mut cfg = AgentConfig::new(0.05, 0.99, 0.1, 0.995);
-        cfg.eval_every = 0;
+        let (mut env, state, actions, mut cfg) = setup(domain);
         cfg.stuck_escape = escape;
         let blob = run_agent::<f32, _>(
             &mut env,
@@ -261,12 +271,7 @@ fn an_agent_with_greedy_tried_exports_its_best_tried_actions() {
     use std::collections::VecDeque;
     let domain = Domain::Soccer;
     let opts = DomainOptions::default();
-    let mut env = AnyEnv::new(domain, &opts).unwrap();
-    let state = env.observation_space().clone();
-    let actions = env.action_space().clone();
-    let mut cfg = AgentConfig::new(0.05, 0.99, 0.1, 0.995);
-    cfg.eval_every = 0;
-    cfg.sampling = Sampling::Midpoint;
+    let (mut env, state, actions, mut cfg) = setup(domain);
     cfg.greedy_tried = true;
     let (blob, plain, tried, leaves, differ) = run_agent::<f32, _>(
         &mut env,
