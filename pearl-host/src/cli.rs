@@ -259,6 +259,10 @@ pub struct TrainArgs {
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
+    /// When standard error is not a terminal (a log file, a batch job), progress comes as plain
+    /// lines: one per finished trial, and a status line at most every SECONDS between.
+    #[arg(long, value_name = "SECONDS", default_value_t = 60)]
+    pub log_every: u64,
 }
 
 /// `pearl plot`.

@@ -13,10 +13,11 @@
 use std::collections::BTreeMap;
 use std::fmt::Display;
 use std::fs;
+use std::io::IsTerminal;
 use std::panic::{self, AssertUnwindSafe};
 use std::path::PathBuf;
 use std::sync::Mutex;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
@@ -41,8 +42,13 @@ pub struct Plan {
     pub resume: bool,
     /// The command line, recorded in `summary.json`.
     pub command: String,
-    /// Draw a progress bar on standard error (it is hidden anyway when that is not a terminal).
+    /// Show progress on standard error: a bar when it is a terminal; when it is not (a log
+    /// file, a batch job), plain lines instead, one per finished trial and a status line at most
+    /// every [`Plan::log_every`].
     pub progress: bool,
+    /// How often the plain-line progress (standard error not a terminal) prints a status line
+    /// between trial ends (`pearl train --log-every`).
+    pub log_every: Duration,
 }
 
 /// What a run did.
@@ -156,6 +162,9 @@ where
         done: Mutex::new((skipped.len(), BTreeMap::new())),
     };
     bar.set_message(shown.message());
+    // indicatif draws nothing when standard error is not a terminal: plain lines there.
+    let log = (plan.progress && !std::io::stderr().is_terminal())
+        .then(|| LogLines::new(plan.log_every, total_episodes));
 
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(plan.threads.max(1))
@@ -168,7 +177,12 @@ where
             .par_iter()
             .map(|&k| {
                 let result = run_one(cfg, k, plan, &trial_fn, &mut |p| match p {
-                    Progress::Episode(_) => bar.inc(1),
+                    Progress::Episode(_) => {
+                        bar.inc(1);
+                        if let Some(log) = &log {
+                            log.tick(&shown);
+                        }
+                    }
                     Progress::Eval(e) => {
                         shown.eval(k, e.success_rate);
                         bar.set_message(shown.message());
@@ -176,6 +190,9 @@ where
                 });
                 shown.finish();
                 bar.set_message(shown.message());
+                if let Some(log) = &log {
+                    log.trial_end(k, &result, &shown);
+                }
                 (k, result)
             })
             .collect()
@@ -280,6 +297,70 @@ where
         Ok(rec)
     };
     write().map_err(|e| e.to_string())
+}
+
+/// Progress as plain lines on standard error, for when it is not a terminal: one line per
+/// finished trial and, between those, a status line at most every `every`.
+struct LogLines {
+    start: Instant,
+    every: Duration,
+    total: u64,
+    /// Episodes run so far, and when the next status line is due (time since `start`).
+    state: Mutex<(u64, Duration)>,
+}
+
+impl LogLines {
+    fn new(every: Duration, total: u64) -> LogLines {
+        LogLines {
+            start: Instant::now(),
+            every,
+            total,
+            state: Mutex::new((0, every)),
+        }
+    }
+
+    /// One episode ended (in any trial).
+    fn tick(&self, shown: &ProgressShared) {
+        let Ok(mut g) = self.state.lock() else {
+            return;
+        };
+        g.0 += 1;
+        let now = self.start.elapsed();
+        if now >= g.1 {
+            g.1 = now + self.every;
+            eprintln!(
+                "[{}] {}/{} episodes, {}",
+                clock(now),
+                g.0,
+                self.total,
+                shown.message()
+            );
+        }
+    }
+
+    /// Trial `k` ended with `result`.
+    fn trial_end(&self, k: u64, result: &Result<DoneRecord, String>, shown: &ProgressShared) {
+        let now = clock(self.start.elapsed());
+        match result {
+            Ok(rec) => {
+                let success = rec
+                    .final_success
+                    .map_or_else(|| "-".to_string(), |s| format!("{s:.3}"));
+                eprintln!(
+                    "[{now}] trial {k} finished in {:.1} s, final greedy success {success}; {}",
+                    rec.wall_s,
+                    shown.message()
+                );
+            }
+            Err(m) => eprintln!("[{now}] trial {k} failed: {m}; {}", shown.message()),
+        }
+    }
+}
+
+/// `d` as `HH:MM:SS`, as the progress bar's `elapsed_precise`.
+fn clock(d: Duration) -> String {
+    let s = d.as_secs();
+    format!("{:02}:{:02}:{:02}", s / 3600, s / 60 % 60, s % 60)
 }
 
 /// What the progress bar's message shows.

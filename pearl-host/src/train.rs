@@ -200,6 +200,7 @@ pub fn run(args: &TrainArgs) -> Result<RunReport, HostError> {
         resume: args.resume,
         command: output::command_line(),
         progress: !args.quiet,
+        log_every: std::time::Duration::from_secs(args.log_every),
     };
     let learner = match cfg.algo {
         Algo::Pearl => cfg.variant.to_string(),

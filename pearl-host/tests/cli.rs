@@ -399,3 +399,67 @@ fn help_texts_cite_no_file_outside_the_repository() {
         }
     }
 }
+
+#[test]
+fn progress_on_a_log_file_comes_as_plain_lines() {
+    // Standard error is a pipe here, so no bar: a line per finished trial, and with
+    // --log-every 0 a status line after every episode.
+    let dir = scratch("log-lines");
+    let mut args = vec![
+        "train",
+        "--trials",
+        "2",
+        "--threads",
+        "1",
+        "--out",
+        "run",
+        "--no-plot",
+        "--log-every",
+        "0",
+    ];
+    args.extend_from_slice(&TINY);
+    let o = pearl(&args, &dir);
+    ok(&o);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    for k in 0..2 {
+        let line = stderr
+            .lines()
+            .find(|l| l.contains(&format!("trial {k} finished in ")))
+            .unwrap_or_else(|| panic!("no end line for trial {k}:\n{stderr}"));
+        assert!(line.contains("final greedy success "), "{line}");
+    }
+    assert!(stderr.contains("trials 2/2"), "{stderr}");
+    let status = stderr
+        .lines()
+        .filter(|l| l.contains(" episodes, trials "))
+        .count();
+    assert_eq!(
+        status, 60,
+        "one status line per episode of 2 x 30:\n{stderr}"
+    );
+    assert!(stderr.contains("] 60/60 episodes, "), "{stderr}");
+
+    // -q: none of it.
+    let q = pearl(
+        &[
+            "train",
+            "--trials",
+            "1",
+            "--out",
+            "quiet",
+            "--no-plot",
+            "-q",
+            "--log-every",
+            "0",
+            "--episodes",
+            "5",
+        ],
+        &dir,
+    );
+    ok(&q);
+    let stderr = String::from_utf8_lossy(&q.stderr);
+    assert!(
+        !stderr.contains("finished in") && !stderr.contains(" episodes, "),
+        "{stderr}"
+    );
+}

@@ -48,6 +48,7 @@ fn tiny_run(name: &str) -> PathBuf {
         resume: false,
         command: "pearl train (map test)".into(),
         progress: false,
+        log_every: std::time::Duration::from_secs(60),
     };
     runner::run(&cfg, &plan, trial::run_trial).unwrap_or_else(|e| panic!("{e}"));
     run

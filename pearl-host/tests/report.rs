@@ -44,6 +44,7 @@ fn train(cfg: &Config, out: &Path, first: u64, trials: u64) {
         resume: false,
         command: "pearl train (report test)".into(),
         progress: false,
+        log_every: std::time::Duration::from_secs(60),
     };
     runner::run(cfg, &plan, trial::run_trial).unwrap_or_else(|e| panic!("{e}"));
 }

@@ -54,6 +54,7 @@ fn plan(out: &Path, first: u64, trials: u64, threads: usize, resume: bool) -> Pl
         resume,
         command: COMMAND.into(),
         progress: false,
+        log_every: std::time::Duration::from_secs(60),
     }
 }
 

@@ -87,6 +87,9 @@ pub fn train<'py>(
         set,
         no_plot,
         quiet,
+        // The CLI's default: a status line a minute when standard error is not a terminal (a
+        // notebook's usually is not).
+        log_every: 60,
     };
     // The run directory is decided before the run (the CLI's default uses the clock).
     let mut args = args;
