@@ -22,6 +22,7 @@ fn exercise(data: &[u8]) {
             DotOptions {
                 max_leaves: Some(3),
                 max_depth: Some(2),
+                greedy_tried: Some(0.0),
             },
         ] {
             let dot = tree_dot::to_dot(&m, &opts);

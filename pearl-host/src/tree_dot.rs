@@ -237,9 +237,25 @@ fn apt_leaves_under(model: &ModelDump, root: usize, out: &mut Vec<usize>) {
 /// The greedy abstract action of SPA-CAT leaf `leaf`: the first maximum of Q over
 /// [`leaf_actions`] (as `export::greedy_first`, i.e. the deployed policy's choice).
 pub fn greedy_action(model: &ModelDump, leaf: usize) -> Option<usize> {
+    first_max(model, leaf, None)
+}
+
+/// The greedy abstract action of leaf `leaf` under `plus.greedy_tried` (pearl-core's
+/// `Abstraction::greedy_first` with `untried = Some(q_init)`, the exported policy's choice for
+/// such a run): the first maximum of Q over the leaf's *tried* actions, those whose Q is not
+/// `q_init`; [`greedy_action`] when no action of the leaf is tried.
+pub fn greedy_tried_action(model: &ModelDump, leaf: usize, q_init: f32) -> Option<usize> {
+    first_max(model, leaf, Some(q_init)).or_else(|| greedy_action(model, leaf))
+}
+
+/// The first maximum of Q over the leaf's actions, those with Q = `untried` left out.
+fn first_max(model: &ModelDump, leaf: usize, untried: Option<f32>) -> Option<usize> {
     let mut best: Option<(usize, f32)> = None;
     for a in leaf_actions(model, leaf) {
         let q = model.q.get(a).copied().unwrap_or(f32::NAN);
+        if untried == Some(q) {
+            continue;
+        }
         if best.is_none_or(|(_, b)| q > b) {
             best = Some((a, q));
         }
@@ -248,12 +264,16 @@ pub fn greedy_action(model: &ModelDump, leaf: usize) -> Option<usize> {
 }
 
 /// Options of [`to_dot`].
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct DotOptions {
     /// Keep only the first N SPA-CAT leaves by node id (and their ancestors).
     pub max_leaves: Option<usize>,
     /// Keep only SPA-CAT nodes down to this depth (root 0).
     pub max_depth: Option<usize>,
+    /// The run's `plus.q_init` when its `plus.greedy_tried` is on: the highlighted greedy
+    /// action is then [`greedy_tried_action`]'s, as in the exported policy. `None`:
+    /// [`greedy_action`]'s.
+    pub greedy_tried: Option<f32>,
 }
 
 /// The DOT graph and what it holds.
@@ -520,7 +540,7 @@ pub fn to_dot(model: &ModelDump, opts: &DotOptions) -> Dot {
                     "  n{id} [shape=ellipse, style=filled, fillcolor=\"#dbe9f6\", label=\"{}\"];",
                     esc(&lines.join("\n")).replace('\n', "\\n")
                 );
-                shown_actions += write_apts(&mut t, model, id);
+                shown_actions += write_apts(&mut t, model, id, opts.greedy_tried);
             }
             Node::Empty => {}
         }
@@ -548,14 +568,17 @@ pub fn to_dot(model: &ModelDump, opts: &DotOptions) -> Dot {
 }
 
 /// Write the APTs of leaf `leaf`; returns the number of APT leaves written.
-fn write_apts(t: &mut String, model: &ModelDump, leaf: usize) -> usize {
+fn write_apts(t: &mut String, model: &ModelDump, leaf: usize, tried: Option<f32>) -> usize {
     let Some(Node::Leaf { data, .. }) = model.nodes.get(leaf) else {
         return 0;
     };
     if data.first_action.0 == u32::MAX {
         return 0;
     }
-    let greedy = greedy_action(model, leaf);
+    let greedy = match tried {
+        Some(q_init) => greedy_tried_action(model, leaf, q_init),
+        None => greedy_action(model, leaf),
+    };
     let mut count = 0;
     for l in 0..model.action_space.len() {
         let root = data.first_action.index().saturating_add(l);
@@ -636,11 +659,20 @@ pub fn read_model(run: &Path, trial: u64) -> Result<ModelDump, HostError> {
 /// The model cannot be read or the DOT file cannot be written.
 pub fn run(args: &TreeArgs) -> Result<Dot, HostError> {
     let model = read_model(&args.run, args.trial)?;
+    // The run's greedy rule, from its config.toml (a model without one beside it: the plain
+    // arg-max).
+    let greedy_tried = if args.run.join(output::CONFIG_FILE).is_file() {
+        let cfg = output::read_config(&args.run)?;
+        cfg.plus.greedy_tried.then_some(cfg.plus.q_init as f32)
+    } else {
+        None
+    };
     let dot = to_dot(
         &model,
         &DotOptions {
             max_leaves: args.max_leaves,
             max_depth: args.max_depth,
+            greedy_tried,
         },
     );
     output::write_atomic(&args.out, dot.text.as_bytes())?;

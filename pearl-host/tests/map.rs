@@ -283,6 +283,7 @@ fn tree_names_every_leaf_and_every_abstract_action() {
         &DotOptions {
             max_leaves: Some(3),
             max_depth: None,
+            greedy_tried: None,
         },
     );
     assert!(cut.cut && cut.text.contains("cut: 3 of"));
@@ -292,6 +293,67 @@ fn tree_names_every_leaf_and_every_abstract_action() {
         assert!(cut.text.contains(&format!("label=\"leaf {l}\\n")));
     }
     assert!(!cut.text.contains(&format!("label=\"leaf {}\\n", leaves[3])));
+    let _ = fs::remove_dir_all(run.parent().expect("dir"));
+}
+
+#[test]
+fn tree_highlights_the_tried_arg_max_when_the_run_skips_untried_actions() {
+    let run = tiny_run("tree-tried");
+    let m = model(&run, 0);
+    let leaves: Vec<usize> = (0..m.nodes.len())
+        .filter(|&i| m.nodes[i].is_leaf())
+        .collect();
+    let mut differ = 0;
+    for &l in &leaves {
+        let acts = tree_dot::leaf_actions(&m, l);
+        let plain = tree_dot::greedy_action(&m, l).expect("a leaf has actions");
+        // Every action is tried after 200 Office episodes, so the test takes the plain
+        // arg-max's own Q as the "untried" value: the rule must then skip it (and its ties).
+        for u in [m.q[plain], f32::NAN] {
+            let tried = tree_dot::greedy_tried_action(&m, l, u);
+            // The first maximum over the actions whose Q is not u, from the raw arrays; the
+            // plain arg-max when there is none.
+            let rest: Vec<usize> = acts.iter().copied().filter(|&a| m.q[a] != u).collect();
+            let expect = if rest.is_empty() {
+                Some(plain)
+            } else {
+                let best = rest
+                    .iter()
+                    .map(|&a| m.q[a])
+                    .fold(f32::NEG_INFINITY, f32::max);
+                rest.iter().copied().find(|&a| m.q[a] == best)
+            };
+            assert_eq!(tried, expect, "leaf {l}, untried {u}");
+        }
+        let Some(tried) = tree_dot::greedy_tried_action(&m, l, m.q[plain]) else {
+            continue;
+        };
+        if tried == plain {
+            continue; // every action of the leaf has the same Q
+        }
+        differ += 1;
+        // The picture highlights the rule it is given, in this leaf.
+        for (opt, a) in [(None, plain), (Some(m.q[plain]), tried)] {
+            let dot = tree_dot::to_dot(
+                &m,
+                &DotOptions {
+                    greedy_tried: opt,
+                    ..DotOptions::default()
+                },
+            );
+            let line = dot
+                .text
+                .lines()
+                .find(|x| x.trim_start().starts_with(&format!("a{a} [")))
+                .expect("the action's node");
+            assert!(line.contains("#f4c542"), "{opt:?}: {line}");
+        }
+    }
+    assert!(differ > 0, "no leaf with two distinct Q values");
+
+    // `pearl tree` takes the rule from the run's config.toml: off by default, and not written.
+    let cfg = fs::read_to_string(run.join("config.toml")).expect("config");
+    assert!(!cfg.contains("greedy_tried"), "{cfg}");
     let _ = fs::remove_dir_all(run.parent().expect("dir"));
 }
 
