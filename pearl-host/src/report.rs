@@ -290,6 +290,18 @@ pub struct TrialData {
     pub to_0_9: Option<u32>,
     /// The bytes of `eval.csv` (two trials with equal bytes learned the same greedy curve).
     pub eval_bytes: Vec<u8>,
+    /// Every evaluation: (training episode, greedy success rate).
+    pub evals: Vec<(u32, f64)>,
+}
+
+impl TrialData {
+    /// The greedy success of the evaluation at training episode `episode`, if there is one.
+    pub fn success_at(&self, episode: u32) -> Option<f64> {
+        self.evals
+            .iter()
+            .find(|(e, _)| *e == episode)
+            .map(|&(_, s)| s)
+    }
 }
 
 /// One experiment of the report: its key, directories, curves and statistics over trials.
@@ -391,6 +403,7 @@ impl Group {
                     final_success: rec.final_success,
                     to_0_9: episodes_to_reach(&evals, 0.9),
                     eval_bytes,
+                    evals: evals.iter().map(|e| (e.episode, e.success_rate)).collect(),
                 },
             );
         }
@@ -702,6 +715,15 @@ fn full_description(g: &Group) -> Vec<(String, String)> {
 /// protocol preset nor the baseline's own hyperparameters (its table's keys, which are part of
 /// its method) are compared.
 fn one_difference(a: &Group, b: &Group) -> Option<(String, String, String)> {
+    match differences(a, b)?.as_slice() {
+        [one] => Some(one.clone()),
+        _ => None,
+    }
+}
+
+/// Every key in which `a` and `b` differ (as [`one_difference`] counts them), with both
+/// values; `None` for a PEARL experiment at another β than TD-to-V against a baseline.
+fn differences(a: &Group, b: &Group) -> Option<Vec<(String, String, String)>> {
     let cross = a.key.algo != b.key.algo;
     if cross
         && [&a.key, &b.key]
@@ -747,28 +769,41 @@ fn one_difference(a: &Group, b: &Group) -> Option<(String, String, String)> {
         .map(|k| (k.clone(), value(&da, a, k), value(&db, b, k)))
         .filter(|(_, va, vb)| va != vb)
         .collect();
-    match differing.as_slice() {
-        [one] => Some(one.clone()),
-        _ => None,
-    }
+    Some(differing)
 }
+
+/// When `b` is a baseline's experiment that differs from PEARL's `a` in the method and a
+/// shorter budget alone: `b`'s number of training episodes, at which `a` is then compared.
+fn shortened_budget(a: &Group, b: &Group) -> Option<u32> {
+    if a.key.is_baseline() || !b.key.is_baseline() || b.exp.config.episodes >= a.exp.config.episodes
+    {
+        return None;
+    }
+    let d = differences(a, b)?;
+    let keys: Vec<&str> = d.iter().map(|(k, _, _)| k.as_str()).collect();
+    (keys == ["episodes", "method"]).then_some(b.exp.config.episodes)
+}
+
+/// A per-trial value of a paired test (A's and B's may differ).
+type Metric<'a> = &'a dyn Fn(&TrialData) -> Option<f64>;
 
 fn paired_test(
     metric: &'static str,
     a: &Group,
     b: &Group,
-    get: fn(&TrialData) -> Option<f64>,
+    get: (Metric<'_>, Metric<'_>),
     better: Better,
     require_all: bool,
 ) -> PairedTest {
+    let (get_a, get_b) = get;
     let common: Vec<(&TrialData, &TrialData)> = a
         .trials
         .iter()
         .filter_map(|(k, ta)| b.trials.get(k).map(|tb| (ta, tb)))
         .collect();
     let n_common = common.len();
-    let missing_a = common.iter().filter(|(ta, _)| get(ta).is_none()).count();
-    let missing_b = common.iter().filter(|(_, tb)| get(tb).is_none()).count();
+    let missing_a = common.iter().filter(|(ta, _)| get_a(ta).is_none()).count();
+    let missing_b = common.iter().filter(|(_, tb)| get_b(tb).is_none()).count();
     if require_all && (missing_a > 0 || missing_b > 0) {
         return PairedTest {
             metric,
@@ -782,7 +817,7 @@ fn paired_test(
     }
     let d: Vec<f64> = common
         .iter()
-        .filter_map(|(ta, tb)| Some(get(ta)? - get(tb)?))
+        .filter_map(|(ta, tb)| Some(get_a(ta)? - get_b(tb)?))
         .collect();
     let result = match (stats::wilcoxon(&d), output::mean_std(&d), stats::median(&d)) {
         (Some(w), Some((mean, _)), Some(median)) => Ok(PairedResult {
@@ -803,6 +838,10 @@ fn paired_test(
 /// The metric names of the paired tests.
 pub const PAIRED_METRICS: [&str; 2] = ["final greedy success", "episodes to success 0.9"];
 
+/// The metric of a comparison at a baseline's shortened budget: A's greedy success at the
+/// evaluation at B's last training episode against B's final greedy success.
+pub const AT_BUDGET_METRIC: &str = "greedy success at B's budget";
+
 /// Every pair of experiments of one domain that differ in exactly one thing (variant, β, preset
 /// family or one key) and share trial indices, with their paired tests; A is the one first in
 /// paper order (flexible before uniform, TD-to-V before TD before V).
@@ -811,6 +850,28 @@ pub fn comparisons(groups: &[Group]) -> Vec<Comparison> {
     for (i, a) in groups.iter().enumerate() {
         for b in groups.iter().skip(i + 1) {
             if a.key.domain != b.key.domain {
+                continue;
+            }
+            if let Some(e) = shortened_budget(a, b) {
+                out.push(Comparison {
+                    domain: a.key.domain,
+                    a: a.key.clone(),
+                    b: b.key.clone(),
+                    differs: (
+                        "method".into(),
+                        format!("{} at episode {e}", series_label(&a.key)),
+                        series_label(&b.key),
+                    ),
+                    identical: 0,
+                    tests: vec![paired_test(
+                        AT_BUDGET_METRIC,
+                        a,
+                        b,
+                        (&|t| t.success_at(e), &|t| t.final_success),
+                        Better::Higher,
+                        false,
+                    )],
+                });
                 continue;
             }
             let Some(differs) = one_difference(a, b) else {
@@ -830,7 +891,7 @@ pub fn comparisons(groups: &[Group]) -> Vec<Comparison> {
                     PAIRED_METRICS[0],
                     a,
                     b,
-                    |t| t.final_success,
+                    (&|t| t.final_success, &|t| t.final_success),
                     Better::Higher,
                     false,
                 ),
@@ -838,7 +899,7 @@ pub fn comparisons(groups: &[Group]) -> Vec<Comparison> {
                     PAIRED_METRICS[1],
                     a,
                     b,
-                    |t| t.to_0_9.map(f64::from),
+                    (&|t| t.to_0_9.map(f64::from), &|t| t.to_0_9.map(f64::from)),
                     Better::Lower,
                     true,
                 ),
@@ -1068,7 +1129,10 @@ fn paired_section(w: &mut String, groups: &[Group]) {
          with B: \"better\" or \"worse\" at p < {ALPHA}, else \"no significant difference\". \
          Episodes to success 0.9 are tested only when every paired trial of both reaches it. \
          A PEARL experiment at β = TD-to-V and a baseline's (MP-DQN, HyAR) under the same \
-         protocol are compared as differing in the method. Their trials are paired by index \
+         protocol are compared as differing in the method; when the baseline ran a shortened \
+         budget (fewer training episodes), on PEARL's greedy success at the evaluation at the \
+         baseline's last episode against the baseline's final one (\"{AT_BUDGET_METRIC}\"). \
+         Their trials are paired by index \
          as well; for two different learners that pairs independent runs, for which the test \
          is still valid (under equal distributions the differences are symmetric about 0) but \
          less powerful than an unpaired one. With n pairs the smallest p the exact test can give is 2/2ⁿ (0.25 for 3 \
@@ -1118,7 +1182,7 @@ fn paired_section(w: &mut String, groups: &[Group]) {
             parts.join(", ")
         };
         for t in &c.tests {
-            let digits = if t.metric == PAIRED_METRICS[0] { 3 } else { 1 };
+            let digits = if t.metric == PAIRED_METRICS[1] { 1 } else { 3 };
             let cells = match &t.result {
                 Ok(r) => format!(
                     "{} | {} | {:+.*} | {:+.*} | {} | {} | {} | {}",

@@ -649,3 +649,83 @@ fn networks_json_reproduces_the_final_evaluation() {
     assert_eq!(last[1], f64::from(successes) / 4.0);
     assert_eq!(last[2], total / 4.0, "{eval}");
 }
+
+#[test]
+fn report_compares_a_shortened_baseline_with_pearl_at_its_budget() {
+    use pearl_host::report;
+    let dir = scratch("shortened");
+    let (mp, pf) = (dir.join("mp"), dir.join("pf"));
+    // PEARL: 20 episodes, evaluated at 10 and 20; MP-DQN: 10 episodes (a shortened budget).
+    let every = ["--trials", "2", "--set", "eval_every=10"];
+    let mut mp_args = every.to_vec();
+    mp_args.extend(["--episodes", "10"]);
+    ok(&train(&dir, &mp, "office", &mp_args));
+    let mut args = vec![
+        "train",
+        "--domain",
+        "office",
+        "--out",
+        pf.to_str().unwrap(),
+        "--no-plot",
+        "-q",
+        "--set",
+        "eval_episodes=3",
+        "--episodes",
+        "20",
+    ];
+    args.extend_from_slice(&every);
+    ok(&pearl(&args, &dir));
+
+    let groups = report::load_groups(&[pf.clone(), mp.clone()]).unwrap_or_else(|e| panic!("{e}"));
+    let cmps = report::comparisons(&groups);
+    assert_eq!(cmps.len(), 1, "{cmps:?}");
+    let c = &cmps[0];
+    assert_eq!(c.differs.0, "method");
+    assert_eq!(
+        c.differs.1,
+        "PEARL-flexible TD-to-V [episodes=20] at episode 10"
+    );
+    assert!(
+        c.differs.2.starts_with("MP-DQN [episodes=10"),
+        "{:?}",
+        c.differs
+    );
+    assert_eq!(c.tests.len(), 1);
+    let t = &c.tests[0];
+    assert_eq!(t.metric, report::AT_BUDGET_METRIC);
+    assert_eq!(t.n_common, 2);
+    // The differences, from the files: PEARL's evaluation at episode 10 (not its final one at
+    // 20) minus MP-DQN's final success.
+    let at = |run: &Path, k: u64, episode: &str| -> f64 {
+        let csv = read(&run.join(format!("trial_{k}/eval.csv")));
+        let row = csv
+            .lines()
+            .find(|l| l.split(',').next() == Some(episode))
+            .unwrap_or_else(|| panic!("no evaluation at {episode} in\n{csv}"));
+        row.split(',').nth(1).unwrap().parse().unwrap()
+    };
+    let d: Vec<f64> = (0..2)
+        .map(|k| at(&pf, k, "10") - at(&mp, k, "10"))
+        .collect();
+    let r = t.result.as_ref().expect("tested");
+    assert!((r.mean - (d[0] + d[1]) / 2.0).abs() < 1e-12, "{r:?} {d:?}");
+    assert_eq!(r.w.n, 2);
+    let g = &groups[0];
+    assert!(!g.key.is_baseline(), "PEARL first: {:?}", g.key);
+    for k in 0..2 {
+        assert_eq!(g.trials[&k].success_at(10), Some(at(&pf, k, "10")));
+        assert_eq!(g.trials[&k].success_at(20), g.trials[&k].final_success);
+        assert_eq!(g.trials[&k].success_at(15), None);
+    }
+
+    // The report's table has the row.
+    let out = dir.join("report");
+    report::write_report(&[pf, mp], &out).unwrap_or_else(|e| panic!("{e}"));
+    let md = read(&out.join("README.md"));
+    assert!(
+        md.lines().any(|l| l.starts_with(
+            "| office | PEARL-flexible TD-to-V [episodes=20] at episode 10 vs MP-DQN [episodes=10"
+        ) && l.contains(&format!("| {} | 2 |", report::AT_BUDGET_METRIC))),
+        "{md}"
+    );
+}
