@@ -1,5 +1,6 @@
 """Paired Wilcoxon tests of every run in final_success.csv against its domain's reference run
 (`<domain>_flexible__ref`), trials paired by seed: the p-values of docs/results/PLUS.md.
+Domains: `soccer`, `office`, and `gymgoal` (Soccer with `env.soccer_variant = "gym-goal"`).
 
 The test is pearl report's: scipy.stats.wilcoxon(ref, run, correction=True, method="auto")
 (zero differences dropped). Needs scipy (1.17.1 gave the page's numbers):
@@ -18,9 +19,9 @@ with open(pathlib.Path(__file__).with_name("final_success.csv"), newline="") as 
     for row in csv.DictReader(f):
         runs[row["run"]][int(row["trial"])] = float(row["final_success"])
 
-for domain in ("soccer", "office"):
+for domain in ("soccer", "office", "gymgoal"):
     ref = runs[f"{domain}_flexible__ref"]
-    for name in sorted(r for r in runs if r.startswith(domain) and not r.endswith("__ref")):
+    for name in sorted(r for r in runs if r.startswith(domain + "_") and not r.endswith("__ref")):
         trials = sorted(set(ref) & set(runs[name]))
         a = [ref[k] for k in trials]
         b = [runs[name][k] for k in trials]
