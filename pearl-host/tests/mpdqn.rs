@@ -66,6 +66,23 @@ fn train(cwd: &Path, out: &Path, domain: &str, extra: &[&str]) -> Output {
     pearl(&args, cwd)
 }
 
+/// PEARL-flexible on Office into `out`, 3 evaluation episodes, then `extra`.
+fn train_pearl_office(cwd: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "train",
+        "--domain",
+        "office",
+        "--out",
+        out.to_str().expect("utf-8 path"),
+        "--no-plot",
+        "-q",
+        "--set",
+        "eval_episodes=3",
+    ];
+    args.extend_from_slice(extra);
+    pearl(&args, cwd)
+}
+
 fn read(p: &Path) -> String {
     fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
@@ -457,19 +474,7 @@ fn report_and_compact_put_mpdqn_beside_pearl() {
         "eval_every=10",
     ];
     ok(&train(&dir, &mp, "office", &short));
-    let mut args = vec![
-        "train",
-        "--domain",
-        "office",
-        "--out",
-        pf.to_str().unwrap(),
-        "--no-plot",
-        "-q",
-        "--set",
-        "eval_episodes=3",
-    ];
-    args.extend_from_slice(&short);
-    ok(&pearl(&args, &dir));
+    ok(&train_pearl_office(&dir, &pf, &short));
     // A baseline has no abstraction: no size means in its summary, none in its text.
     let summary: serde_json::Value = serde_json::from_str(&read(&mp.join("summary.json"))).unwrap();
     assert!(summary["abstract_states_mean"].is_null(), "{summary}");
@@ -660,21 +665,9 @@ fn report_compares_a_shortened_baseline_with_pearl_at_its_budget() {
     let mut mp_args = every.to_vec();
     mp_args.extend(["--episodes", "10"]);
     ok(&train(&dir, &mp, "office", &mp_args));
-    let mut args = vec![
-        "train",
-        "--domain",
-        "office",
-        "--out",
-        pf.to_str().unwrap(),
-        "--no-plot",
-        "-q",
-        "--set",
-        "eval_episodes=3",
-        "--episodes",
-        "20",
-    ];
-    args.extend_from_slice(&every);
-    ok(&pearl(&args, &dir));
+    let mut pf_args = every.to_vec();
+    pf_args.extend(["--episodes", "20"]);
+    ok(&train_pearl_office(&dir, &pf, &pf_args));
 
     let groups = report::load_groups(&[pf.clone(), mp.clone()]).unwrap_or_else(|e| panic!("{e}"));
     let cmps = report::comparisons(&groups);
