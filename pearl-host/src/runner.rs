@@ -180,7 +180,7 @@ where
                     Progress::Episode(_) => {
                         bar.inc(1);
                         if let Some(log) = &log {
-                            log.tick(&shown);
+                            log.tick(bar.position(), &shown);
                         }
                     }
                     Progress::Eval(e) => {
@@ -305,8 +305,8 @@ struct LogLines {
     start: Instant,
     every: Duration,
     total: u64,
-    /// Episodes run so far, and when the next status line is due (time since `start`).
-    state: Mutex<(u64, Duration)>,
+    /// When the next status line is due (time since `start`).
+    next: Mutex<Duration>,
 }
 
 impl LogLines {
@@ -315,23 +315,21 @@ impl LogLines {
             start: Instant::now(),
             every,
             total,
-            state: Mutex::new((0, every)),
+            next: Mutex::new(every),
         }
     }
 
-    /// One episode ended (in any trial).
-    fn tick(&self, shown: &ProgressShared) {
-        let Ok(mut g) = self.state.lock() else {
+    /// One episode ended (in any trial); `done` episodes have run (the bar's position).
+    fn tick(&self, done: u64, shown: &ProgressShared) {
+        let Ok(mut next) = self.next.lock() else {
             return;
         };
-        g.0 += 1;
         let now = self.start.elapsed();
-        if now >= g.1 {
-            g.1 = now + self.every;
+        if now >= *next {
+            *next = now + self.every;
             eprintln!(
-                "[{}] {}/{} episodes, {}",
+                "[{}] {done}/{} episodes, {}",
                 clock(now),
-                g.0,
                 self.total,
                 shown.message()
             );
