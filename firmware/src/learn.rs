@@ -170,6 +170,7 @@ fn take() -> Option<(AgentStorage<'static, V>, &'static mut [NodeId])> {
             svm: arena!(SvmScratch, Z.flex_svm, SvmScratch::EMPTY),
             features: arena!(f32, Z.flex_features, 0.0),
         },
+        visits: arena!(u32, Z.visits, 0),
     };
     Some((storage, arena!(NodeId, Z.nodes, NodeId::NONE)))
 }

@@ -141,6 +141,12 @@ pub struct Plus {
     /// before the key existed reads, and fingerprints, as before.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub greedy_tried: bool,
+    /// Each abstract (state, action) pair's `n`-th TD update learns with `max(1/n, α)`
+    /// (default `false`: the constant step; pearl-core's
+    /// [`pearl_core::agent::AgentConfig::alpha_visits`]). Written to `config.toml` only when
+    /// `true`, as `greedy_tried`.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub alpha_visits: bool,
 }
 
 impl Default for Plus {
@@ -154,6 +160,7 @@ impl Default for Plus {
             eval_epsilon: 0.0,
             loop_escape: 0,
             greedy_tried: false,
+            alpha_visits: false,
         }
     }
 }
@@ -806,8 +813,9 @@ impl Config {
         }
         // Keys that `config.toml` leaves out at their default, written out for `--set` too.
         if let Some(toml::Value::Table(plus)) = table.get_mut("plus") {
-            plus.entry("greedy_tried")
-                .or_insert(toml::Value::Boolean(false));
+            for key in ["greedy_tried", "alpha_visits"] {
+                plus.entry(key).or_insert(toml::Value::Boolean(false));
+            }
         }
         // The base alone must be a complete, well-typed configuration.
         Config::deserialize(table.clone()).map_err(|e| ConfigError {

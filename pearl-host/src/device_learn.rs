@@ -104,6 +104,7 @@ pub fn learn_with<V: Value>(episodes: u32, seed: u64, cap: &Capacity) -> Result<
         // The end of a run is not a refinement boundary: no memo (as `ModelDump::from_agent`).
         memo: Vec::new(),
         rff: abs.tree().rff_classifiers().to_vec(),
+        visits: Vec::new(),
     };
     let model = model.to_bytes().map_err(|e| e.to_string())?;
     Ok(DeviceRun {

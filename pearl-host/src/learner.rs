@@ -127,6 +127,7 @@ mod tests {
             flex_svm: st.flex.svm.len(),
             flex_features: st.flex.features.len(),
             rff: st.abstraction.rff.len(),
+            visits: st.visits.len(),
         };
         assert_eq!(got, z);
     }

@@ -8,6 +8,10 @@
 //!
 //! # Format versions
 //!
+//! - Version 5 (written for a trial with `plus.alpha_visits`): version 4's layout with the
+//!   pairs' update counts ([`ModelDump::visits`], the postcard form of `Vec<u32>`) between
+//!   the RFF section and the trailer. Every other trial is still written as version 4, byte
+//!   for byte as before.
 //! - Version 4 (written): version 3's layout, the RFF section always present (empty without RFF
 //!   splits), then a CRC-32/ISO-HDLC trailer of every byte before it, little-endian
 //!   ([`pearl_core::checksum`]). A damaged file (a flipped bit anywhere) is refused with a
@@ -53,6 +57,9 @@ use crate::learner::{OwnedStorage, StorageSizes};
 pub const MODEL_MAGIC: [u8; 4] = *b"PRLM";
 /// The model format version written (4: the RFF section always, then the CRC-32 trailer).
 pub const MODEL_VERSION: u16 = 4;
+/// The model format version with the update counts of `plus.alpha_visits` (written only for
+/// such a trial; every other model is [`MODEL_VERSION`]).
+pub const MODEL_VERSION_VISITS: u16 = 5;
 /// The older model format version with a trailing section of RFF classifiers and no checksum
 /// (still read).
 pub const MODEL_VERSION_RFF: u16 = 3;
@@ -93,6 +100,7 @@ pub struct ModelDump {
     /// [`MODEL_MAGIC`].
     pub magic: [u8; 4],
     /// The format version: [`MODEL_VERSION`] for every model pearl writes now
+    /// ([`MODEL_VERSION_VISITS`] for a trial with `plus.alpha_visits`)
     /// ([`MODEL_VERSION_LINEAR`] or [`MODEL_VERSION_RFF`] for one read from an older file).
     pub version: u16,
     /// The domain's name (`office`, …).
@@ -129,6 +137,11 @@ pub struct ModelDump {
     /// serde form: [`ModelDump::to_bytes`] appends them after it (versions 3 and 4).
     #[serde(skip)]
     pub rff: Vec<RffClassifier>,
+    /// The update count of every APT node (index = `ActionId`) of a trial with
+    /// `plus.alpha_visits`, empty otherwise. Not part of the serde form:
+    /// [`ModelDump::to_bytes`] appends them after the RFF section (version 5).
+    #[serde(skip)]
+    pub visits: Vec<u32>,
 }
 
 /// A fingerprint of everything in `cfg` that decides learning, i.e. all of it except the
@@ -167,9 +180,15 @@ impl ModelDump {
             Vec::new()
         };
         let rff = abs.tree().rff_classifiers().to_vec();
+        let n_apt = abs.apts().nodes().len();
+        let visits = agent.visits().get(..n_apt).unwrap_or_default().to_vec();
         ModelDump {
             magic: MODEL_MAGIC,
-            version: MODEL_VERSION,
+            version: if visits.is_empty() {
+                MODEL_VERSION
+            } else {
+                MODEL_VERSION_VISITS
+            },
             domain: cfg.domain.name().to_string(),
             variant: cfg.variant.name().to_string(),
             trial,
@@ -186,6 +205,7 @@ impl ModelDump {
             streams: streams.clone(),
             memo,
             rff,
+            visits,
         }
     }
 
@@ -239,11 +259,22 @@ impl ModelDump {
         fill("APT nodes", st.abstraction.actions.len(), self.apt.len())?;
         fill("RFF classifiers", st.abstraction.rff.len(), self.rff.len())?;
         fill("Q values", st.abstraction.q.len(), self.q.len())?;
+        if cfg.plus.alpha_visits && self.visits.len() != self.apt.len() {
+            return Err(format!(
+                "the model has {} update counts for {} APT nodes: a checkpoint of a run with \
+                 plus.alpha_visits needs one per node (format version {MODEL_VERSION_VISITS}); \
+                 export it again with this pearl",
+                self.visits.len(),
+                self.apt.len()
+            ));
+        }
+        fill("update counts", st.visits.len(), self.visits.len())?;
         st.abstraction.nodes[..self.nodes.len()].copy_from_slice(&self.nodes);
         st.abstraction.classifiers[..self.classifiers.len()].clone_from_slice(&self.classifiers);
         st.abstraction.actions[..self.apt.len()].copy_from_slice(&self.apt);
         st.abstraction.q[..self.q.len()].copy_from_slice(&self.q);
         st.abstraction.rff[..self.rff.len()].clone_from_slice(&self.rff);
+        st.visits[..self.visits.len()].copy_from_slice(&self.visits);
         let mut last = None;
         for &(i, slot) in &self.memo {
             let dst = usize::try_from(i)
@@ -270,7 +301,8 @@ impl ModelDump {
     }
 
     /// The file's bytes in the layout of [`ModelDump::version`] (module documentation):
-    /// version 4, with the RFF section and the CRC-32 trailer, for every model
+    /// version 4 (5 with the update counts of `plus.alpha_visits`), with the RFF section and
+    /// the CRC-32 trailer, for every model
     /// [`ModelDump::from_agent`] makes; the older layouts only for a dump whose version was set
     /// to one (tests of the reader of older files).
     ///
@@ -281,6 +313,9 @@ impl ModelDump {
         let mut bytes = postcard::to_stdvec(self).map_err(err)?;
         if self.version >= MODEL_VERSION_RFF {
             bytes.extend(postcard::to_stdvec(&self.rff).map_err(err)?);
+        }
+        if self.version >= MODEL_VERSION_VISITS {
+            bytes.extend(postcard::to_stdvec(&self.visits).map_err(err)?);
         }
         if self.version >= MODEL_VERSION {
             let crc = pearl_core::checksum::trailer(&bytes);
@@ -301,10 +336,10 @@ impl ModelDump {
         }
         let version = header_version(bytes)
             .ok_or_else(|| "malformed model file: its version is not a u16 varint".to_string())?;
-        if !(MODEL_VERSION_LINEAR..=MODEL_VERSION).contains(&version) {
+        if !(MODEL_VERSION_LINEAR..=MODEL_VERSION_VISITS).contains(&version) {
             return Err(format!(
                 "model file version {version} (this pearl reads {MODEL_VERSION_LINEAR} to \
-                 {MODEL_VERSION})"
+                 {MODEL_VERSION_VISITS})"
             ));
         }
         let body = if version >= MODEL_VERSION {
@@ -332,6 +367,13 @@ impl ModelDump {
         } else {
             rest
         };
+        let rest = if version >= MODEL_VERSION_VISITS {
+            let (visits, rest) = postcard::take_from_bytes(rest).map_err(malformed)?;
+            m.visits = visits;
+            rest
+        } else {
+            rest
+        };
         if !rest.is_empty() {
             return Err(format!(
                 "malformed model file: {} bytes after its end",
@@ -354,6 +396,13 @@ impl ModelDump {
             return Err(format!(
                 "malformed model file: {} Q values for {} APT nodes",
                 self.q.len(),
+                self.apt.len()
+            ));
+        }
+        if !self.visits.is_empty() && self.visits.len() != self.apt.len() {
+            return Err(format!(
+                "malformed model file: {} update counts for {} APT nodes",
+                self.visits.len(),
                 self.apt.len()
             ));
         }

@@ -155,6 +155,7 @@ pub fn agent_config(cfg: &Config) -> AgentConfig {
     a.eval_epsilon = cfg.plus.eval_epsilon;
     a.loop_escape = cfg.plus.loop_escape;
     a.greedy_tried = cfg.plus.greedy_tried;
+    a.alpha_visits = cfg.plus.alpha_visits;
     a
 }
 

@@ -546,9 +546,10 @@ fn plus_table_defaults_are_the_reference_and_are_not_written() {
             d.stuck_escape,
             d.eval_epsilon,
             d.loop_escape,
-            d.greedy_tried
+            d.greedy_tried,
+            d.alpha_visits
         ),
-        (false, 0.0, 0, false)
+        (false, 0.0, 0, false, false)
     );
     for family in [Family::Reference, Family::PaperTables] {
         for domain in Domain::ALL {
@@ -569,9 +570,10 @@ fn plus_table_defaults_are_the_reference_and_are_not_written() {
                         a.stuck_escape,
                         a.eval_epsilon,
                         a.loop_escape,
-                        a.greedy_tried
+                        a.greedy_tried,
+                        a.alpha_visits
                     ),
-                    (false, 0.0, 0, false)
+                    (false, 0.0, 0, false, false)
                 );
             }
         }
@@ -590,6 +592,7 @@ fn plus_keys_set_on_any_family_and_are_validated_by_name() {
         "plus.eval_epsilon=0.05",
         "plus.loop_escape=8",
         "plus.greedy_tried=true",
+        "plus.alpha_visits=true",
     ])
     .expect("valid plus keys");
     assert_eq!(c.plus.q_init, -4.0);
@@ -608,10 +611,20 @@ fn plus_keys_set_on_any_family_and_are_validated_by_name() {
         a.greedy_tried && text.contains("greedy_tried = true"),
         "{text}"
     );
-    // greedy_tried is written only when on: a [plus] table from before the key reads, and
-    // writes back, the same.
-    let off = set(&["plus.loop_escape=8", "plus.greedy_tried=false"]).expect("valid");
+    assert!(
+        a.alpha_visits && text.contains("alpha_visits = true"),
+        "{text}"
+    );
+    // greedy_tried and alpha_visits are written only when on: a [plus] table from before the
+    // keys reads, and writes back, the same.
+    let off = set(&[
+        "plus.loop_escape=8",
+        "plus.greedy_tried=false",
+        "plus.alpha_visits=false",
+    ])
+    .expect("valid");
     assert!(!off.plus.greedy_tried && !off.to_toml().contains("greedy_tried"));
+    assert!(!off.plus.alpha_visits && !off.to_toml().contains("alpha_visits"));
     assert_eq!(off, set(&["plus.loop_escape=8"]).expect("valid"));
     // A [plus] table written before the greedy switches existed reads as their defaults.
     let old = text
@@ -621,6 +634,7 @@ fn plus_keys_set_on_any_family_and_are_validated_by_name() {
                 && !l.starts_with("eval_epsilon")
                 && !l.starts_with("loop_escape")
                 && !l.starts_with("greedy_tried")
+                && !l.starts_with("alpha_visits")
         })
         .collect::<Vec<_>>()
         .join("\n");
@@ -630,9 +644,10 @@ fn plus_keys_set_on_any_family_and_are_validated_by_name() {
             back.plus.stuck_escape,
             back.plus.eval_epsilon,
             back.plus.loop_escape,
-            back.plus.greedy_tried
+            back.plus.greedy_tried,
+            back.plus.alpha_visits
         ),
-        (false, 0.0, 0, false)
+        (false, 0.0, 0, false, false)
     );
     for (arg, key) in [
         ("plus.q_init=1e9", "plus.q_init"),
@@ -648,6 +663,7 @@ fn plus_keys_set_on_any_family_and_are_validated_by_name() {
         ("plus.loop_escape=17", "plus.loop_escape"),
         ("plus.loop_escape=-1", "plus.loop_escape"),
         ("plus.greedy_tried=yes", "plus.greedy_tried"),
+        ("plus.alpha_visits=1", "plus.alpha_visits"),
         ("plus.q_inti=1", "plus.q_inti"),
     ] {
         let e = set(&[arg]).expect_err(arg);

@@ -1,4 +1,5 @@
-//! Resumable learning state (model format version 4; versions 2 and 3 of older files): a trial
+//! Resumable learning state (model format version 4, 5 with `plus.alpha_visits`; versions 2
+//! and 3 of older files): a trial
 //! stopped at a refinement boundary,
 //! saved to `model.bin` bytes, restored into fresh arenas and continued is bit for bit the
 //! uninterrupted trial; corrupted model files are errors, never panics.
@@ -6,7 +7,9 @@
 use pearl_core::tree::Node;
 use pearl_host::config::{Config, Domain, Kernel, Variant};
 use pearl_host::learner::OwnedStorage;
-use pearl_host::model::{MODEL_VERSION, MODEL_VERSION_LINEAR, MODEL_VERSION_RFF, ModelDump};
+use pearl_host::model::{
+    MODEL_VERSION, MODEL_VERSION_LINEAR, MODEL_VERSION_RFF, MODEL_VERSION_VISITS, ModelDump,
+};
 use pearl_host::presets::{self, Family};
 use pearl_host::trial::{
     MODEL_FILE, POLICY_FILE, Progress, TrialOutput, make_env, resume_trial, run_trial,
@@ -156,6 +159,57 @@ fn office_flexible_rff_resumes_exactly() {
     check_resume_is_exact_with(cfg, 2);
 }
 
+/// With `plus.alpha_visits`: the checkpoint carries every pair's update count (version 5),
+/// the trial resumes exactly, and a checkpoint without the counts is refused by name.
+#[test]
+fn office_alpha_visits_resumes_exactly_with_its_update_counts() {
+    let mut cfg = config(Variant::Uniform);
+    cfg.plus.alpha_visits = true;
+    let first = run_trial_until(&cfg, 4, 300, &mut |_| {}).expect("first half");
+    let m = ModelDump::from_bytes(artifact(&first, MODEL_FILE)).expect("decodes");
+    assert_eq!(m.version, MODEL_VERSION_VISITS);
+    assert_eq!(m.visits.len(), m.apt.len());
+    assert!(
+        m.visits.iter().any(|&n| n > 1),
+        "pairs were updated more than once"
+    );
+    let env = make_env(&cfg).expect("env");
+    // Counts dropped (as a version 4 file of the same trial): refused, naming them.
+    let mut v4 = m.clone();
+    v4.version = MODEL_VERSION;
+    v4.visits.clear();
+    let back = ModelDump::from_bytes(&v4.to_bytes().expect("bytes")).expect("decodes");
+    let mut storage = OwnedStorage::<f32>::new(&storage_sizes(&cfg));
+    let e = back
+        .restore(&cfg, &env, &mut storage)
+        .err()
+        .expect("refused");
+    assert!(e.contains("update counts"), "{e}");
+    // Counts of the wrong length: a malformed file.
+    let mut short = m.clone();
+    short.visits.pop();
+    let e = ModelDump::from_bytes(&short.to_bytes().expect("bytes")).unwrap_err();
+    assert!(e.contains("update counts"), "{e}");
+    check_resume_is_exact_with(cfg.clone(), 4);
+    // Resuming with the counts zeroed would not be exact: they matter.
+    let mut zeroed = m.clone();
+    zeroed.visits.iter_mut().for_each(|n| *n = 0);
+    let full = run_trial(&cfg, 4, &mut |_| {}).expect("full run");
+    let wrong = resume_trial(
+        &cfg,
+        4,
+        &zeroed.to_bytes().expect("bytes"),
+        300,
+        &mut |_| {},
+    )
+    .expect("resumes");
+    assert_ne!(wrong.episodes, full.episodes[300..]);
+    // Without the switch the model stays version 4, without counts.
+    let plain = run_trial_until(&config(Variant::Uniform), 4, 300, &mut |_| {}).expect("plain");
+    let p = ModelDump::from_bytes(artifact(&plain, MODEL_FILE)).expect("decodes");
+    assert_eq!((p.version, p.visits.len()), (MODEL_VERSION, 0));
+}
+
 /// The boundary model of Office uniform trial 3 after 200 episodes (computed once).
 fn boundary_model() -> &'static (Config, Vec<u8>) {
     static M: std::sync::OnceLock<(Config, Vec<u8>)> = std::sync::OnceLock::new();
@@ -194,8 +248,8 @@ fn boundary_model_restores_and_targeted_corruptions_are_errors() {
     let e = restore_dump(cfg, &m).unwrap_err();
     assert!(e.contains("version 1"), "{e}");
     let mut m = good.clone();
-    m.version = MODEL_VERSION + 1;
-    assert!(restore_dump(cfg, &m).unwrap_err().contains("version 5"));
+    m.version = MODEL_VERSION_VISITS + 1;
+    assert!(restore_dump(cfg, &m).unwrap_err().contains("version 6"));
     // A byte appended to a version 4 model: the trailer no longer matches.
     let mut long = bytes.clone();
     long.push(0);

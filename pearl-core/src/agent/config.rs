@@ -303,6 +303,15 @@ pub struct AgentConfig {
     /// a pair updated by exactly nothing, and an action child that copied an untried parent,
     /// count as untried (default `false`: the reference's greedy policy).
     pub greedy_tried: bool,
+    /// The TD step size of each abstract (state, action) pair falls with its own updates: the
+    /// `n`-th update of a pair learns with `max(1/n, α)`, α the episode's step size
+    /// ([`AgentConfig::alpha_at`]), so a pair's first updates average its targets (the first
+    /// one replaces the initial value) before the constant step takes over. A pair made by a
+    /// split starts its count afresh (its Q is still copied from the parent). With λ > 0 the
+    /// step of the pair just updated scales the whole trace's update. Needs
+    /// [`AgentStorage::visits`](super::AgentStorage::visits) as long as the Q values
+    /// (default `false`: the constant step of the paper and the reference).
+    pub alpha_visits: bool,
 }
 
 /// The largest [`AgentConfig::loop_escape`] window.
@@ -371,6 +380,7 @@ impl AgentConfig {
             eval_epsilon: 0.0,
             loop_escape: 0,
             greedy_tried: false,
+            alpha_visits: false,
         }
     }
 }

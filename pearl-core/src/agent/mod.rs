@@ -58,7 +58,7 @@ pub use report::{
 pub use storage::{
     AgentError, AgentStorage, Capacity, FEATURES_PER_SAMPLE, FlexStorage, StorageSizes,
 };
-use storage::{check_optional_storage, check_stat_sizes};
+use storage::{check_optional_storage, check_stat_sizes, check_visits};
 
 use crate::abstraction::{Abstraction, Storage};
 use crate::apt::ActionId;
@@ -108,6 +108,7 @@ pub struct Agent<'a, V: Value> {
     inputs: InputCounts,
     splits_subsampled: u32,
     points_dropped: u64,
+    visits: &'a mut [u32],
 }
 
 /// The largest reward or observation magnitude that enters the learner (the `f32` range).
@@ -245,9 +246,20 @@ impl<'a, V: Value> Agent<'a, V> {
         self.memo.slots()
     }
 
+    /// The update count of every APT slot under [`AgentConfig::alpha_visits`] (empty
+    /// otherwise): save them with the state and lend them back to [`Agent::restore`].
+    pub fn visits(&self) -> &[u32] {
+        if self.cfg.alpha_visits {
+            self.visits
+        } else {
+            &[]
+        }
+    }
+
     /// An agent around restored arenas: `storage.abstraction` holds the saved SPA-CAT nodes,
-    /// classifiers, APT nodes and Q values in its first `used` slots, and `storage.memo` the
-    /// saved memo slots; `state` is what [`Agent::state`] returned.
+    /// classifiers, APT nodes and Q values in its first `used` slots, `storage.memo` the
+    /// saved memo slots and `storage.visits` the saved update counts
+    /// ([`AgentConfig::alpha_visits`]); `state` is what [`Agent::state`] returned.
     ///
     /// Restore is defined only at a refinement boundary (right after [`Agent::new`] or
     /// [`Agent::refine`], before the next training episode): there the statistics (TD errors,
@@ -322,8 +334,13 @@ impl<'a, V: Value> Agent<'a, V> {
             state_candidates,
             action_candidates,
             flex,
+            visits,
         } = storage;
         check_optional_storage(&cfg, memo.len(), memo_frozen.len(), interval_states.len())?;
+        check_visits(&cfg, &abstraction, visits.len())?;
+        if !restored {
+            visits.fill(0);
+        }
         check_stat_sizes(
             &abstraction,
             snapshot.len(),
@@ -378,6 +395,7 @@ impl<'a, V: Value> Agent<'a, V> {
             inputs: InputCounts::default(),
             splits_subsampled: 0,
             points_dropped: 0,
+            visits,
         };
         agent.take_snapshot();
         Ok(agent)
@@ -453,6 +471,17 @@ impl<'a, V: Value> Agent<'a, V> {
             h = crate::rng::fnv1a(h, &hi.to_bits().to_le_bytes());
         }
         (state ^ crate::rng::splitmix64(h), u32::from(b.label))
+    }
+
+    /// [`AgentConfig::alpha_visits`]: counts one more update of `a` and returns its step,
+    /// `max(1/n, alpha)` after `n` updates (a slot beyond the counts learns with `alpha`).
+    fn visit_step(&mut self, a: ActionId, alpha: f64) -> V {
+        let Some(n) = self.visits.get_mut(a.index()) else {
+            return V::from_f64(alpha);
+        };
+        *n = n.saturating_add(1);
+        let inv = 1.0 / f64::from(*n);
+        V::from_f64(if inv > alpha { inv } else { alpha })
     }
 
     fn snap(&self, a: ActionId) -> V {
@@ -792,8 +821,13 @@ impl<'a, V: Value> Agent<'a, V> {
                         terminal,
                     ),
                 };
+                let step = if self.cfg.alpha_visits {
+                    self.visit_step(a, self.cfg.alpha_at(self.episodes))
+                } else {
+                    alpha
+                };
                 self.traces
-                    .step(self.abs.q_values_mut(), a, delta, alpha, gl);
+                    .step(self.abs.q_values_mut(), a, delta, step, gl);
                 if rb.is_saturated() || delta.is_saturated() || self.abs.q(a).is_saturated() {
                     self.inputs.saturated_updates = self.inputs.saturated_updates.saturating_add(1);
                 }

@@ -44,6 +44,7 @@ pub struct OwnedStorage<V> {
     pub(crate) flex_svm: Vec<SvmScratch>,
     pub(crate) flex_features: Vec<f32>,
     pub(crate) rff: Vec<RffClassifier>,
+    pub(crate) visits: Vec<u32>,
 }
 
 impl<V: Value> OwnedStorage<V> {
@@ -76,6 +77,7 @@ impl<V: Value> OwnedStorage<V> {
             flex_svm: vec![SvmScratch::EMPTY; z.flex_svm],
             flex_features: vec![0.0; z.flex_features],
             rff: vec![RffClassifier::EMPTY; z.rff],
+            visits: vec![0; z.visits],
         }
     }
 
@@ -115,6 +117,7 @@ impl<V: Value> OwnedStorage<V> {
                 svm: &mut self.flex_svm,
                 features: &mut self.flex_features,
             },
+            visits: &mut self.visits,
         }
     }
 }

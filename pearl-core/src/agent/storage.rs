@@ -50,6 +50,10 @@ pub struct AgentStorage<'a, V> {
     pub action_candidates: &'a mut [ActionCandidate],
     /// Working storage of flexible splits (empty slices for the uniform variant).
     pub flex: FlexStorage<'a>,
+    /// Update counts, one per APT slot (as long as `abstraction.q`) with
+    /// [`AgentConfig::alpha_visits`](super::AgentConfig::alpha_visits), otherwise unused (may
+    /// be empty).
+    pub visits: &'a mut [u32],
 }
 
 /// SVM feature entries a flexible split needs per sample: `max(MAX_STATE_VARS, MAX_RFF)` (the
@@ -135,7 +139,8 @@ impl Default for Capacity {
 /// with [`ClusterPoints::Reservoir`], or `interval_states` table slots (and no pool) with
 /// [`ClusterPoints::IntervalStates`], and one row of every [`FlexStorage`] slice per reservoir
 /// slot ([`FEATURES_PER_SAMPLE`] feature entries each); the frozen memo is as long as the memo
-/// with [`ConcreteQ::Frozen`], empty otherwise; the Q values, their snapshot and the TD
+/// with [`ConcreteQ::Frozen`], empty otherwise; the update counts as long as the APT arena with
+/// [`AgentConfig::alpha_visits`], empty otherwise; the Q values, their snapshot and the TD
 /// statistics are as long as the APT arena, the leaf statistics and reservoir handles as the
 /// SPA-CAT arena.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -188,6 +193,8 @@ pub struct StorageSizes {
     pub flex_features: usize,
     /// [`Storage::rff`](crate::abstraction::Storage::rff).
     pub rff: usize,
+    /// [`AgentStorage::visits`].
+    pub visits: usize,
 }
 
 impl StorageSizes {
@@ -236,6 +243,7 @@ impl StorageSizes {
             flex_svm: flex,
             flex_features: flex.saturating_mul(FEATURES_PER_SAMPLE),
             rff: classifiers,
+            visits: if cfg.alpha_visits { cap.actions } else { 0 },
         }
     }
 }
@@ -318,7 +326,8 @@ impl core::error::Error for AgentError {}
 
 /// The storage that only some configurations need is there when they need it: the frozen memo
 /// as long as the memo ([`ConcreteQ::Frozen`]), and an interval-state table for a flexible
-/// agent with [`ClusterPoints::IntervalStates`].
+/// agent with [`ClusterPoints::IntervalStates`]. (The update counts of
+/// [`AgentConfig::alpha_visits`] are checked against the Q values by [`check_visits`].)
 pub(super) fn check_optional_storage(
     cfg: &AgentConfig,
     memo: usize,
@@ -333,6 +342,18 @@ pub(super) fn check_optional_storage(
         && interval_states == 0
     {
         return Err(AgentError::StorageTooSmall("interval_states"));
+    }
+    Ok(())
+}
+
+/// With [`AgentConfig::alpha_visits`], one update count per Q value.
+pub(super) fn check_visits<V>(
+    cfg: &AgentConfig,
+    abstraction: &Storage<'_, V>,
+    visits: usize,
+) -> Result<(), AgentError> {
+    if cfg.alpha_visits && visits < abstraction.q.len() {
+        return Err(AgentError::StorageTooSmall("visits"));
     }
     Ok(())
 }

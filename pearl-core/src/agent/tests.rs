@@ -926,3 +926,130 @@ fn uniform_action_covers_the_labels_and_bounds() {
     );
     assert!(ints.iter().all(|&c| (400..600).contains(&c)), "{ints:?}");
 }
+
+/// One state, one parameterless action, one step: the reward is drawn at the start, uniform
+/// in [1, 3).
+struct Bandit {
+    r: f64,
+    obs: StateSpace,
+    act: ActionSpace,
+}
+
+impl Bandit {
+    fn new() -> Self {
+        Bandit {
+            r: 0.0,
+            obs: StateSpace::new(&[Var::continuous(0.0, 1.0)]).unwrap(),
+            act: ActionSpace::new(&[ActionSpec::new(&[]).unwrap()]).unwrap(),
+        }
+    }
+}
+
+impl Env for Bandit {
+    fn id(&self) -> &'static str {
+        "Bandit-v0"
+    }
+    fn observation_space(&self) -> &StateSpace {
+        &self.obs
+    }
+    fn action_space(&self) -> &ActionSpace {
+        &self.act
+    }
+    fn reset(&mut self, rng: &mut Pcg32) -> Obs {
+        self.r = rng.uniform(1.0, 3.0);
+        obs_from(&[0.5])
+    }
+    fn reset_from(&mut self, _s: &[f64], rng: &mut Pcg32) -> Result<Obs, StartError> {
+        Ok(self.reset(rng))
+    }
+    fn step(&mut self, _a: &Action, _rng: &mut Pcg32) -> Step {
+        Step {
+            obs: obs_from(&[0.5]),
+            reward: self.r,
+            terminated: true,
+            truncated: false,
+            info: Info { success: false },
+        }
+    }
+}
+
+/// 40 training episodes of [`Bandit`] with α = 0.01: the returns, the one pair's Q value and
+/// the agent's update counts.
+fn bandit_run(alpha_visits: bool) -> (Vec<f64>, f32, Vec<u32>) {
+    let mut env = Bandit::new();
+    let mut cfg = config();
+    cfg.alpha = 0.01;
+    cfg.lambda = 0.0;
+    cfg.n_refine = 1_000;
+    cfg.eval_every = 1_000;
+    cfg.alpha_visits = alpha_visits;
+    let mut arenas = uniform_arenas::<f32>(16, 64);
+    if alpha_visits {
+        // Stale counts in the arena: a new agent starts them at 0.
+        arenas.visits = vec![7; arenas.q.len()];
+    }
+    let mut agent = Agent::new(cfg, &env, arenas.lend(), &[], 0, 3).unwrap();
+    let mut streams = Streams::new(3);
+    let rets = (0..40)
+        .map(|_| agent.train_episode(&mut env, &mut streams.env).unwrap().ret)
+        .collect();
+    let abs = agent.abstraction();
+    let mut actions = abs.actions(abs.state_of(&[0.5]));
+    let a = actions.next().unwrap();
+    assert!(actions.next().is_none());
+    (rets, abs.q(a), agent.visits().to_vec())
+}
+
+#[test]
+fn alpha_visits_averages_the_first_targets_of_a_pair() {
+    let (rets, q, visits) = bandit_run(true);
+    let mean = rets.iter().sum::<f64>() / rets.len() as f64;
+    // Steps 1, 1/2, …, 1/40 (all above α = 0.01): Q is the mean of the 40 rewards.
+    assert!((f64::from(q) - mean).abs() < 1e-5, "Q {q}, mean {mean}");
+    assert_eq!(visits.iter().sum::<u32>(), 40);
+    assert!(visits.contains(&40));
+    // The constant step of the reference has moved Q only part of the way from 0.
+    let (rets_const, q_const, visits_const) = bandit_run(false);
+    assert_eq!(rets_const, rets);
+    assert!(visits_const.is_empty());
+    assert!(mean - f64::from(q_const) > 1.0, "Q {q_const}, mean {mean}");
+}
+
+#[test]
+fn alpha_visits_falls_to_alpha_and_needs_its_storage() {
+    // With α = 0.25 the steps are 1, 1/2, 1/3, 1/4, then 1/4 for ever: after the 4th update
+    // Q is the 4-reward mean, and later ones follow the constant-step rule.
+    let mut env = Bandit::new();
+    let mut cfg = config();
+    cfg.alpha = 0.25;
+    cfg.lambda = 0.0;
+    cfg.n_refine = 1_000;
+    cfg.eval_every = 1_000;
+    cfg.alpha_visits = true;
+    let mut arenas = uniform_arenas::<f32>(16, 64);
+    arenas.visits = vec![0; arenas.q.len()];
+    let mut agent = Agent::new(cfg, &env, arenas.lend(), &[], 0, 8).unwrap();
+    let mut streams = Streams::new(8);
+    let mut expect = 0.0f64;
+    for n in 1..=10u32 {
+        let r = agent.train_episode(&mut env, &mut streams.env).unwrap().ret;
+        let step = (1.0 / f64::from(n)).max(0.25);
+        expect += step * (r - expect);
+    }
+    let abs = agent.abstraction();
+    let a = abs.actions(abs.state_of(&[0.5])).next().unwrap();
+    assert!((f64::from(abs.q(a)) - expect).abs() < 1e-5);
+    // The sizes: one count per APT slot with the switch, none without.
+    let cap = Capacity {
+        actions: 700,
+        ..Capacity::DEFAULT
+    };
+    assert_eq!(StorageSizes::new(&cfg, &cap).visits, 700);
+    assert_eq!(StorageSizes::new(&config(), &cap).visits, 0);
+    // Without the counts: an error naming them.
+    let mut arenas = uniform_arenas::<f32>(16, 64);
+    assert_eq!(
+        Agent::new(cfg, &env, arenas.lend(), &[], 0, 8).err(),
+        Some(AgentError::StorageTooSmall("visits"))
+    );
+}
