@@ -186,6 +186,43 @@ impl<'a, V: Value> Traces<'a, V> {
         }
     }
 
+    /// One TD(λ) step on a traced pair with a step size per traced pair
+    /// ([`crate::agent::AgentConfig::alpha_visits`]): [`Traces::visit`]`(a)`, then
+    /// Q(x) += min(step(x)·e(x), 1)·δ for every traced x (ids past `q` are skipped) and
+    /// e(x) *= γλ, dropping traces as [`Traces::update`] does. The cap at 1 keeps an
+    /// accumulating trace from moving a value past its target. Returns the evicted pair, if
+    /// any.
+    pub fn step_each(
+        &mut self,
+        q: &mut [V],
+        a: ActionId,
+        delta: V,
+        gamma_lambda: V,
+        mut step: impl FnMut(ActionId) -> V,
+    ) -> Option<ActionId> {
+        let evicted = self.visit(a);
+        let mut i = 0;
+        while i < self.len {
+            let Some(t) = self.entries.get_mut(i) else {
+                break;
+            };
+            if let Some(v) = q.get_mut(t.action.index()) {
+                let se = step(t.action).mul(t.e);
+                let se = if se > V::ONE { V::ONE } else { se };
+                *v = v.add(se.mul(delta));
+            }
+            t.e = t.e.mul(gamma_lambda);
+            if t.e <= self.threshold {
+                let last = self.len - 1;
+                self.entries.swap(i, last);
+                self.len = last;
+            } else {
+                i += 1;
+            }
+        }
+        evicted
+    }
+
     /// One TD(λ) step on a traced pair: [`Traces::visit`]`(a)` then [`Traces::update`]. Returns
     /// the evicted pair, if any.
     pub fn step(
@@ -206,6 +243,41 @@ impl<'a, V: Value> Traces<'a, V> {
 mod tests {
     use super::*;
     use crate::math::Fix;
+
+    #[test]
+    fn step_each_gives_every_traced_pair_its_own_capped_step() {
+        let mut slots = [TraceEntry::<f32>::EMPTY; 4];
+        let mut tr = Traces::new(&mut slots, 0.001).unwrap();
+        let mut q = [0.0f32; 3];
+        let (a, b) = (ActionId(0), ActionId(1));
+        // Pair a: step 0.5; pair b: step 0.25; γλ = 0.5.
+        let step = |x: ActionId| if x == a { 0.5 } else { 0.25 };
+        tr.step_each(&mut q, a, 2.0, 0.5, step);
+        assert_eq!(q, [1.0, 0.0, 0.0]); // 0.5 · 1 · 2
+        tr.step_each(&mut q, b, 4.0, 0.5, step);
+        // a: e = 0.5, 0.5 · 0.5 · 4 = 1; b: e = 1, 0.25 · 1 · 4 = 1.
+        assert_eq!(q, [2.0, 1.0, 0.0]);
+        // a again with step 1: e(a) = 0.25 + 1 = 1.25, capped at step·e = 1: Q(a) moves by δ
+        // exactly, not past it; b (e 0.5, step 0.25) by 0.125·δ.
+        tr.step_each(&mut q, a, 8.0, 0.5, |x| if x == a { 1.0 } else { 0.25 });
+        assert_eq!(q, [10.0, 2.0, 0.0]);
+        // With one step for all and no cap reached, it is `step` (up to the order of the
+        // products: one rounding).
+        let mut s1 = [TraceEntry::<f32>::EMPTY; 4];
+        let mut s2 = [TraceEntry::<f32>::EMPTY; 4];
+        let (mut t1, mut t2) = (
+            Traces::new(&mut s1, 0.001).unwrap(),
+            Traces::new(&mut s2, 0.001).unwrap(),
+        );
+        let (mut q1, mut q2) = ([0.0f32; 3], [0.0f32; 3]);
+        for (k, d) in [(0u32, 1.0f32), (1, -2.0), (0, 0.5), (2, 3.0)] {
+            t1.step(&mut q1, ActionId(k), d, 0.1, 0.9);
+            t2.step_each(&mut q2, ActionId(k), d, 0.9, |_| 0.1);
+        }
+        for (x, y) in q1.iter().zip(&q2) {
+            assert!((x - y).abs() <= 1e-6 * x.abs().max(1.0), "{q1:?} {q2:?}");
+        }
+    }
 
     #[test]
     fn sizes() {

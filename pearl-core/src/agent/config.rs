@@ -307,8 +307,9 @@ pub struct AgentConfig {
     /// `n`-th update of a pair learns with `max(1/n, α)`, α the episode's step size
     /// ([`AgentConfig::alpha_at`]), so a pair's first updates average its targets (the first
     /// one replaces the initial value) before the constant step takes over. A pair made by a
-    /// split starts its count afresh (its Q is still copied from the parent). With λ > 0 the
-    /// step of the pair just updated scales the whole trace's update. Needs
+    /// split starts its count afresh (its Q is still copied from the parent). With λ > 0 every
+    /// traced pair learns with its own step, `min(step · e, 1)` of the TD error for trace `e`
+    /// ([`crate::td::Traces::step_each`]). Needs
     /// [`AgentStorage::visits`](super::AgentStorage::visits) as long as the Q values
     /// (default `false`: the constant step of the paper and the reference).
     pub alpha_visits: bool,

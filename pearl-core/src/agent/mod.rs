@@ -114,6 +114,14 @@ pub struct Agent<'a, V: Value> {
 /// The largest reward or observation magnitude that enters the learner (the `f32` range).
 const INPUT_LIMIT: f64 = f32::MAX as f64;
 
+/// [`AgentConfig::alpha_visits`]: the step of pair `a` after `visits[a]` updates,
+/// `max(1/n, alpha)` (`alpha` for a pair not counted yet or beyond the counts).
+fn visit_step<V: Value>(visits: &[u32], a: ActionId, alpha: f64) -> V {
+    let n = visits.get(a.index()).copied().unwrap_or(0);
+    let inv = if n == 0 { 0.0 } else { 1.0 / f64::from(n) };
+    V::from_f64(if inv > alpha { inv } else { alpha })
+}
+
 /// The concrete state as `f32`, and how many variables it has.
 pub(crate) fn to_f32(obs: &[f64]) -> ([f32; MAX_STATE_VARS], usize) {
     let mut s = [0.0f32; MAX_STATE_VARS];
@@ -473,17 +481,6 @@ impl<'a, V: Value> Agent<'a, V> {
         (state ^ crate::rng::splitmix64(h), u32::from(b.label))
     }
 
-    /// [`AgentConfig::alpha_visits`]: counts one more update of `a` and returns its step,
-    /// `max(1/n, alpha)` after `n` updates (a slot beyond the counts learns with `alpha`).
-    fn visit_step(&mut self, a: ActionId, alpha: f64) -> V {
-        let Some(n) = self.visits.get_mut(a.index()) else {
-            return V::from_f64(alpha);
-        };
-        *n = n.saturating_add(1);
-        let inv = 1.0 / f64::from(*n);
-        V::from_f64(if inv > alpha { inv } else { alpha })
-    }
-
     fn snap(&self, a: ActionId) -> V {
         self.snapshot.get(a.index()).copied().unwrap_or(V::ZERO)
     }
@@ -821,13 +818,20 @@ impl<'a, V: Value> Agent<'a, V> {
                         terminal,
                     ),
                 };
-                let step = if self.cfg.alpha_visits {
-                    self.visit_step(a, self.cfg.alpha_at(self.episodes))
+                if self.cfg.alpha_visits {
+                    if let Some(n) = self.visits.get_mut(a.index()) {
+                        *n = n.saturating_add(1);
+                    }
+                    let alpha_f = self.cfg.alpha_at(self.episodes);
+                    let visits = &*self.visits;
+                    self.traces
+                        .step_each(self.abs.q_values_mut(), a, delta, gl, |x| {
+                            visit_step(visits, x, alpha_f)
+                        });
                 } else {
-                    alpha
-                };
-                self.traces
-                    .step(self.abs.q_values_mut(), a, delta, step, gl);
+                    self.traces
+                        .step(self.abs.q_values_mut(), a, delta, alpha, gl);
+                }
                 if rb.is_saturated() || delta.is_saturated() || self.abs.q(a).is_saturated() {
                     self.inputs.saturated_updates = self.inputs.saturated_updates.saturating_add(1);
                 }
