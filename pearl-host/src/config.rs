@@ -147,6 +147,12 @@ pub struct Plus {
     /// `true`, as `greedy_tried`.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub alpha_visits: bool,
+    /// Training's exploratory decisions take, within a uniformly random label, an abstract
+    /// action with the fewest updates (default `false`: uniformly random; pearl-core's
+    /// [`pearl_core::agent::AgentConfig::explore_visits`]). Written to `config.toml` only
+    /// when `true`, as `greedy_tried`.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub explore_visits: bool,
 }
 
 impl Default for Plus {
@@ -161,6 +167,7 @@ impl Default for Plus {
             loop_escape: 0,
             greedy_tried: false,
             alpha_visits: false,
+            explore_visits: false,
         }
     }
 }
@@ -813,7 +820,7 @@ impl Config {
         }
         // Keys that `config.toml` leaves out at their default, written out for `--set` too.
         if let Some(toml::Value::Table(plus)) = table.get_mut("plus") {
-            for key in ["greedy_tried", "alpha_visits"] {
+            for key in ["greedy_tried", "alpha_visits", "explore_visits"] {
                 plus.entry(key).or_insert(toml::Value::Boolean(false));
             }
         }

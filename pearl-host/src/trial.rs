@@ -156,6 +156,7 @@ pub fn agent_config(cfg: &Config) -> AgentConfig {
     a.loop_escape = cfg.plus.loop_escape;
     a.greedy_tried = cfg.plus.greedy_tried;
     a.alpha_visits = cfg.plus.alpha_visits;
+    a.explore_visits = cfg.plus.explore_visits;
     a
 }
 

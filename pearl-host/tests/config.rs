@@ -547,9 +547,10 @@ fn plus_table_defaults_are_the_reference_and_are_not_written() {
             d.eval_epsilon,
             d.loop_escape,
             d.greedy_tried,
-            d.alpha_visits
+            d.alpha_visits,
+            d.explore_visits
         ),
-        (false, 0.0, 0, false, false)
+        (false, 0.0, 0, false, false, false)
     );
     for family in [Family::Reference, Family::PaperTables] {
         for domain in Domain::ALL {
@@ -571,9 +572,10 @@ fn plus_table_defaults_are_the_reference_and_are_not_written() {
                         a.eval_epsilon,
                         a.loop_escape,
                         a.greedy_tried,
-                        a.alpha_visits
+                        a.alpha_visits,
+                        a.explore_visits
                     ),
-                    (false, 0.0, 0, false, false)
+                    (false, 0.0, 0, false, false, false)
                 );
             }
         }
@@ -593,6 +595,7 @@ fn plus_keys_set_on_any_family_and_are_validated_by_name() {
         "plus.loop_escape=8",
         "plus.greedy_tried=true",
         "plus.alpha_visits=true",
+        "plus.explore_visits=true",
     ])
     .expect("valid plus keys");
     assert_eq!(c.plus.q_init, -4.0);
@@ -625,6 +628,9 @@ fn plus_keys_set_on_any_family_and_are_validated_by_name() {
     .expect("valid");
     assert!(!off.plus.greedy_tried && !off.to_toml().contains("greedy_tried"));
     assert!(!off.plus.alpha_visits && !off.to_toml().contains("alpha_visits"));
+    assert!(a.explore_visits && text.contains("explore_visits = true"));
+    let off_ev = set(&["plus.loop_escape=8", "plus.explore_visits=false"]).expect("valid");
+    assert!(!off_ev.to_toml().contains("explore_visits"));
     assert_eq!(off, set(&["plus.loop_escape=8"]).expect("valid"));
     // A [plus] table written before the greedy switches existed reads as their defaults.
     let old = text
@@ -635,6 +641,7 @@ fn plus_keys_set_on_any_family_and_are_validated_by_name() {
                 && !l.starts_with("loop_escape")
                 && !l.starts_with("greedy_tried")
                 && !l.starts_with("alpha_visits")
+                && !l.starts_with("explore_visits")
         })
         .collect::<Vec<_>>()
         .join("\n");
@@ -645,9 +652,10 @@ fn plus_keys_set_on_any_family_and_are_validated_by_name() {
             back.plus.eval_epsilon,
             back.plus.loop_escape,
             back.plus.greedy_tried,
-            back.plus.alpha_visits
+            back.plus.alpha_visits,
+            back.plus.explore_visits
         ),
-        (false, 0.0, 0, false, false)
+        (false, 0.0, 0, false, false, false)
     );
     for (arg, key) in [
         ("plus.q_init=1e9", "plus.q_init"),
@@ -664,6 +672,7 @@ fn plus_keys_set_on_any_family_and_are_validated_by_name() {
         ("plus.loop_escape=-1", "plus.loop_escape"),
         ("plus.greedy_tried=yes", "plus.greedy_tried"),
         ("plus.alpha_visits=1", "plus.alpha_visits"),
+        ("plus.explore_visits=1", "plus.explore_visits"),
         ("plus.q_inti=1", "plus.q_inti"),
     ] {
         let e = set(&[arg]).expect_err(arg);

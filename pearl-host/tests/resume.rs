@@ -204,7 +204,17 @@ fn office_alpha_visits_resumes_exactly_with_its_update_counts() {
     )
     .expect("resumes");
     assert_ne!(wrong.episodes, full.episodes[300..]);
-    // Without the switch the model stays version 4, without counts.
+    // explore_visits alone counts the updates too: version 5, and exact.
+    let mut ev = config(Variant::Uniform);
+    ev.plus.explore_visits = true;
+    let first = run_trial_until(&ev, 4, 300, &mut |_| {}).expect("first half");
+    let m = ModelDump::from_bytes(artifact(&first, MODEL_FILE)).expect("decodes");
+    assert_eq!(
+        (m.version, m.visits.len()),
+        (MODEL_VERSION_VISITS, m.apt.len())
+    );
+    check_resume_is_exact_with(ev, 4);
+    // Without the switches the model stays version 4, without counts.
     let plain = run_trial_until(&config(Variant::Uniform), 4, 300, &mut |_| {}).expect("plain");
     let p = ModelDump::from_bytes(artifact(&plain, MODEL_FILE)).expect("decodes");
     assert_eq!((p.version, p.visits.len()), (MODEL_VERSION, 0));

@@ -313,12 +313,26 @@ pub struct AgentConfig {
     /// [`AgentStorage::visits`](super::AgentStorage::visits) as long as the Q values
     /// (default `false`: the constant step of the paper and the reference).
     pub alpha_visits: bool,
+    /// Training's exploratory decisions (probability ε) take a uniformly random label, then
+    /// among that label's abstract actions of the state one with the fewest updates (uniform
+    /// among ties) instead of a uniformly random one: every pair is tried before any is tried
+    /// twice. Counts the updates as [`AgentConfig::alpha_visits`] does, in
+    /// [`AgentStorage::visits`](super::AgentStorage::visits) (default `false`: uniform
+    /// exploration, the paper's and the reference's).
+    pub explore_visits: bool,
 }
 
 /// The largest [`AgentConfig::loop_escape`] window.
 pub const MAX_LOOP_ESCAPE: u8 = 16;
 
 impl AgentConfig {
+    /// Whether the agent counts each pair's updates in
+    /// [`AgentStorage::visits`](super::AgentStorage::visits):
+    /// [`AgentConfig::alpha_visits`] or [`AgentConfig::explore_visits`].
+    pub const fn counts_visits(&self) -> bool {
+        self.alpha_visits || self.explore_visits
+    }
+
     /// The TD step size of training episode `episode` (0-based; [`AgentConfig::alpha_decay`]):
     /// exactly `alpha` while `alpha_decay` is 1, else `max(alpha · alpha_decay^episode,
     /// alpha_min)`.
@@ -382,6 +396,7 @@ impl AgentConfig {
             loop_escape: 0,
             greedy_tried: false,
             alpha_visits: false,
+            explore_visits: false,
         }
     }
 }

@@ -122,6 +122,31 @@ fn visit_step<V: Value>(visits: &[u32], a: ActionId, alpha: f64) -> V {
     V::from_f64(if inv > alpha { inv } else { alpha })
 }
 
+/// [`AgentConfig::explore_visits`]: a uniformly random label, then among that label's abstract
+/// actions of `leaf` one with the fewest updates (uniform among ties): one draw for the label
+/// and one for the tie, as [`Abstraction::random_action`] draws.
+fn least_visited_action<V: Value>(
+    abs: &Abstraction<'_, V>,
+    visits: &[u32],
+    leaf: NodeId,
+    rng: &mut Pcg32,
+) -> Option<ActionId> {
+    if !abs.tree().is_leaf(leaf) {
+        return None;
+    }
+    let label = rng.below(abs.num_labels() as u32) as u8;
+    let n_of = |a: ActionId| visits.get(a.index()).copied().unwrap_or(0);
+    let fewest = abs.actions_of_label(leaf, label).map(n_of).min()?;
+    let ties = abs
+        .actions_of_label(leaf, label)
+        .filter(|&a| n_of(a) == fewest)
+        .count() as u32;
+    let k = rng.below(ties);
+    abs.actions_of_label(leaf, label)
+        .filter(|&a| n_of(a) == fewest)
+        .nth(k as usize)
+}
+
 /// The concrete state as `f32`, and how many variables it has.
 pub(crate) fn to_f32(obs: &[f64]) -> ([f32; MAX_STATE_VARS], usize) {
     let mut s = [0.0f32; MAX_STATE_VARS];
@@ -254,10 +279,10 @@ impl<'a, V: Value> Agent<'a, V> {
         self.memo.slots()
     }
 
-    /// The update count of every APT slot under [`AgentConfig::alpha_visits`] (empty
-    /// otherwise): save them with the state and lend them back to [`Agent::restore`].
+    /// The update count of every APT slot when the configuration counts them
+    /// ([`AgentConfig::counts_visits`]; empty otherwise): save them with the state and lend them back to [`Agent::restore`].
     pub fn visits(&self) -> &[u32] {
-        if self.cfg.alpha_visits {
+        if self.cfg.counts_visits() {
             self.visits
         } else {
             &[]
@@ -737,7 +762,11 @@ impl<'a, V: Value> Agent<'a, V> {
                 Some(prng) => self.abs.greedy(leaf, prng),
                 None => {
                     if self.rng.next_f64() < self.epsilon {
-                        self.abs.random_action(leaf, &mut self.rng)
+                        if self.cfg.explore_visits {
+                            least_visited_action(&self.abs, self.visits, leaf, &mut self.rng)
+                        } else {
+                            self.abs.random_action(leaf, &mut self.rng)
+                        }
                     } else {
                         self.abs.greedy(leaf, &mut self.rng)
                     }
@@ -818,10 +847,12 @@ impl<'a, V: Value> Agent<'a, V> {
                         terminal,
                     ),
                 };
+                if self.cfg.counts_visits()
+                    && let Some(n) = self.visits.get_mut(a.index())
+                {
+                    *n = n.saturating_add(1);
+                }
                 if self.cfg.alpha_visits {
-                    if let Some(n) = self.visits.get_mut(a.index()) {
-                        *n = n.saturating_add(1);
-                    }
                     let alpha_f = self.cfg.alpha_at(self.episodes);
                     let visits = &*self.visits;
                     self.traces

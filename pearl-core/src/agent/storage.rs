@@ -51,8 +51,9 @@ pub struct AgentStorage<'a, V> {
     /// Working storage of flexible splits (empty slices for the uniform variant).
     pub flex: FlexStorage<'a>,
     /// Update counts, one per APT slot (as long as `abstraction.q`) with
-    /// [`AgentConfig::alpha_visits`](super::AgentConfig::alpha_visits), otherwise unused (may
-    /// be empty).
+    /// [`AgentConfig::alpha_visits`](super::AgentConfig::alpha_visits) or
+    /// [`AgentConfig::explore_visits`](super::AgentConfig::explore_visits), otherwise unused
+    /// (may be empty).
     pub visits: &'a mut [u32],
 }
 
@@ -140,7 +141,7 @@ impl Default for Capacity {
 /// [`ClusterPoints::IntervalStates`], and one row of every [`FlexStorage`] slice per reservoir
 /// slot ([`FEATURES_PER_SAMPLE`] feature entries each); the frozen memo is as long as the memo
 /// with [`ConcreteQ::Frozen`], empty otherwise; the update counts as long as the APT arena with
-/// [`AgentConfig::alpha_visits`], empty otherwise; the Q values, their snapshot and the TD
+/// [`AgentConfig::counts_visits`], empty otherwise; the Q values, their snapshot and the TD
 /// statistics are as long as the APT arena, the leaf statistics and reservoir handles as the
 /// SPA-CAT arena.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -243,7 +244,7 @@ impl StorageSizes {
             flex_svm: flex,
             flex_features: flex.saturating_mul(FEATURES_PER_SAMPLE),
             rff: classifiers,
-            visits: if cfg.alpha_visits { cap.actions } else { 0 },
+            visits: if cfg.counts_visits() { cap.actions } else { 0 },
         }
     }
 }
@@ -327,7 +328,7 @@ impl core::error::Error for AgentError {}
 /// The storage that only some configurations need is there when they need it: the frozen memo
 /// as long as the memo ([`ConcreteQ::Frozen`]), and an interval-state table for a flexible
 /// agent with [`ClusterPoints::IntervalStates`]. (The update counts of
-/// [`AgentConfig::alpha_visits`] are checked against the Q values by [`check_visits`].)
+/// [`AgentConfig::counts_visits`] are checked against the Q values by [`check_visits`].)
 pub(super) fn check_optional_storage(
     cfg: &AgentConfig,
     memo: usize,
@@ -346,13 +347,13 @@ pub(super) fn check_optional_storage(
     Ok(())
 }
 
-/// With [`AgentConfig::alpha_visits`], one update count per Q value.
+/// With [`AgentConfig::counts_visits`], one update count per Q value.
 pub(super) fn check_visits<V>(
     cfg: &AgentConfig,
     abstraction: &Storage<'_, V>,
     visits: usize,
 ) -> Result<(), AgentError> {
-    if cfg.alpha_visits && visits < abstraction.q.len() {
+    if cfg.counts_visits() && visits < abstraction.q.len() {
         return Err(AgentError::StorageTooSmall("visits"));
     }
     Ok(())

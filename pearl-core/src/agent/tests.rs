@@ -1053,3 +1053,54 @@ fn alpha_visits_falls_to_alpha_and_needs_its_storage() {
         Some(AgentError::StorageTooSmall("visits"))
     );
 }
+
+/// [`Bandit`] with one real parameter: its action space bisected 3 times gives 8 abstract
+/// actions of one label in the one state.
+fn spread_run(explore_visits: bool, episodes: u32) -> Vec<u32> {
+    let mut env = Bandit::new();
+    env.act = ActionSpace::new(&[ActionSpec::new(&[Param::real(0.0, 1.0)]).unwrap()]).unwrap();
+    let mut cfg = config();
+    cfg.epsilon_start = 1.0;
+    cfg.epsilon_decay = 1.0;
+    cfg.lambda = 0.0;
+    cfg.n_refine = 1_000;
+    cfg.eval_every = 1_000;
+    // Count the updates in both runs (alpha_visits), so only the exploration differs.
+    cfg.alpha_visits = true;
+    cfg.explore_visits = explore_visits;
+    let mut arenas = uniform_arenas::<f32>(16, 64);
+    arenas.visits = vec![0; arenas.q.len()];
+    let mut agent = Agent::new(cfg, &env, arenas.lend(), &[], 3, 4).unwrap();
+    let mut streams = Streams::new(4);
+    for _ in 0..episodes {
+        agent.train_episode(&mut env, &mut streams.env).unwrap();
+    }
+    let abs = agent.abstraction();
+    let leaf = abs.state_of(&[0.5]);
+    abs.actions(leaf)
+        .map(|a| agent.visits()[a.index()])
+        .collect()
+}
+
+#[test]
+fn explore_visits_tries_every_action_before_any_twice() {
+    // ε = 1: every decision explores. Least-visited: after 8 episodes each of the 8 actions
+    // once, after 20 each 2 or 3 times.
+    assert_eq!(spread_run(true, 8), vec![1; 8]);
+    let spread = spread_run(true, 20);
+    assert_eq!(spread.iter().sum::<u32>(), 20);
+    assert!(spread.iter().all(|&n| n == 2 || n == 3), "{spread:?}");
+    // Uniform exploration (the default) on the same seed leaves some action untried after 8.
+    let uniform = spread_run(false, 8);
+    assert_eq!((uniform.len(), uniform.iter().sum::<u32>()), (8, 8));
+    assert!(uniform.contains(&0), "{uniform:?}");
+    // The counts need their storage with explore_visits alone too.
+    let mut cfg = config();
+    cfg.explore_visits = true;
+    assert!(cfg.counts_visits());
+    let mut arenas = uniform_arenas::<f32>(16, 64);
+    assert_eq!(
+        Agent::new(cfg, &Bandit::new(), arenas.lend(), &[], 0, 4).err(),
+        Some(AgentError::StorageTooSmall("visits"))
+    );
+}
