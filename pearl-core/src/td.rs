@@ -166,24 +166,7 @@ impl<'a, V: Value> Traces<'a, V> {
     /// that fall to `≤ threshold` are dropped (docs/algorithm.md §2).
     pub fn update(&mut self, q: &mut [V], delta: V, alpha: V, gamma_lambda: V) {
         let ad = alpha.mul(delta);
-        let mut i = 0;
-        while i < self.len {
-            let Some(t) = self.entries.get_mut(i) else {
-                break;
-            };
-            if let Some(v) = q.get_mut(t.action.index()) {
-                *v = v.add(ad.mul(t.e));
-            }
-            t.e = t.e.mul(gamma_lambda);
-            if t.e <= self.threshold {
-                // Swap-remove: deterministic, order of the rest is irrelevant to the update.
-                let last = self.len - 1;
-                self.entries.swap(i, last);
-                self.len = last;
-            } else {
-                i += 1;
-            }
-        }
+        self.update_with(q, gamma_lambda, |_, e| ad.mul(e));
     }
 
     /// One TD(λ) step on a traced pair with a step size per traced pair
@@ -201,18 +184,33 @@ impl<'a, V: Value> Traces<'a, V> {
         mut step: impl FnMut(ActionId) -> V,
     ) -> Option<ActionId> {
         let evicted = self.visit(a);
+        self.update_with(q, gamma_lambda, |x, e| {
+            let se = step(x).mul(e);
+            let se = if se > V::ONE { V::ONE } else { se };
+            se.mul(delta)
+        });
+        evicted
+    }
+
+    /// Q(x) += change(x, e(x)) for every traced x (ids past `q` are skipped), then e(x) *= γλ;
+    /// traces that fall to `≤ threshold` are dropped.
+    fn update_with(
+        &mut self,
+        q: &mut [V],
+        gamma_lambda: V,
+        mut change: impl FnMut(ActionId, V) -> V,
+    ) {
         let mut i = 0;
         while i < self.len {
             let Some(t) = self.entries.get_mut(i) else {
                 break;
             };
             if let Some(v) = q.get_mut(t.action.index()) {
-                let se = step(t.action).mul(t.e);
-                let se = if se > V::ONE { V::ONE } else { se };
-                *v = v.add(se.mul(delta));
+                *v = v.add(change(t.action, t.e));
             }
             t.e = t.e.mul(gamma_lambda);
             if t.e <= self.threshold {
+                // Swap-remove: deterministic, order of the rest is irrelevant to the update.
                 let last = self.len - 1;
                 self.entries.swap(i, last);
                 self.len = last;
@@ -220,7 +218,6 @@ impl<'a, V: Value> Traces<'a, V> {
                 i += 1;
             }
         }
-        evicted
     }
 
     /// One TD(λ) step on a traced pair: [`Traces::visit`]`(a)` then [`Traces::update`]. Returns
