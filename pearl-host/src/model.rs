@@ -9,9 +9,8 @@
 //! # Format versions
 //!
 //! - Version 5 (written for a trial with `plus.alpha_visits` or `plus.explore_visits`):
-//!   version 4's layout with the
-//!   pairs' update counts ([`ModelDump::visits`], the postcard form of `Vec<u32>`) between
-//!   the RFF section and the trailer. Every other trial is still written as version 4, byte
+//!   version 4's layout with the pairs' update counts ([`ModelDump::visits`], the postcard
+//!   form of `Vec<u32>`) between the RFF section and the trailer. Every other trial is still written as version 4, byte
 //!   for byte as before.
 //! - Version 4 (written): version 3's layout, the RFF section always present (empty without RFF
 //!   splits), then a CRC-32/ISO-HDLC trailer of every byte before it, little-endian
@@ -101,10 +100,10 @@ impl ArenaSizes {
 pub struct ModelDump {
     /// [`MODEL_MAGIC`].
     pub magic: [u8; 4],
-    /// The format version: [`MODEL_VERSION`] for every model pearl writes now
-    /// ([`MODEL_VERSION_VISITS`] for a trial that counts updates: `plus.alpha_visits` or
-    /// `plus.explore_visits`)
-    /// ([`MODEL_VERSION_LINEAR`] or [`MODEL_VERSION_RFF`] for one read from an older file).
+    /// The format version: [`MODEL_VERSION`] for every model pearl writes now, or
+    /// [`MODEL_VERSION_VISITS`] for a trial that counts updates (`plus.alpha_visits` or
+    /// `plus.explore_visits`); [`MODEL_VERSION_LINEAR`] or [`MODEL_VERSION_RFF`] for one read
+    /// from an older file.
     pub version: u16,
     /// The domain's name (`office`, …).
     pub domain: String,
@@ -145,6 +144,19 @@ pub struct ModelDump {
     /// [`ModelDump::to_bytes`] appends them after the RFF section (version 5).
     #[serde(skip)]
     pub visits: Vec<u32>,
+}
+
+/// The postcard section at the start of `rest` and the bytes after it when the file's version
+/// has the section (`present`), else an empty one and `rest` unread.
+fn section<T: serde::de::DeserializeOwned + Default>(
+    rest: &[u8],
+    present: bool,
+) -> Result<(T, &[u8]), postcard::Error> {
+    if present {
+        postcard::take_from_bytes(rest)
+    } else {
+        Ok((T::default(), rest))
+    }
 }
 
 /// A fingerprint of everything in `cfg` that decides learning, i.e. all of it except the
@@ -262,11 +274,12 @@ impl ModelDump {
         fill("APT nodes", st.abstraction.actions.len(), self.apt.len())?;
         fill("RFF classifiers", st.abstraction.rff.len(), self.rff.len())?;
         fill("Q values", st.abstraction.q.len(), self.q.len())?;
-        if crate::trial::agent_config(cfg).counts_visits() && self.visits.len() != self.apt.len() {
+        let acfg = crate::trial::agent_config(cfg);
+        if acfg.counts_visits() && self.visits.len() != self.apt.len() {
             return Err(format!(
                 "the model has {} update counts for {} APT nodes: a checkpoint of a run with \
-                 plus.alpha_visits or plus.explore_visits needs one per node (format version {MODEL_VERSION_VISITS}); \
-                 export it again with this pearl",
+                 plus.alpha_visits or plus.explore_visits needs one per node (format version \
+                 {MODEL_VERSION_VISITS}); export it again with this pearl",
                 self.visits.len(),
                 self.apt.len()
             ));
@@ -288,7 +301,6 @@ impl ModelDump {
             *dst = slot;
             last = Some(i);
         }
-        let acfg = crate::trial::agent_config(cfg);
         let used = UsedCounts {
             nodes: self.nodes.len(),
             classifiers: self.classifiers.len(),
@@ -304,9 +316,9 @@ impl ModelDump {
     }
 
     /// The file's bytes in the layout of [`ModelDump::version`] (module documentation):
-    /// version 4 (5 with the update counts of `plus.alpha_visits` or `plus.explore_visits`), with the RFF section and
-    /// the CRC-32 trailer, for every model
-    /// [`ModelDump::from_agent`] makes; the older layouts only for a dump whose version was set
+    /// version 4 (5 with the update counts of `plus.alpha_visits` or `plus.explore_visits`),
+    /// with the RFF section and the CRC-32 trailer, for every model [`ModelDump::from_agent`]
+    /// makes; the older layouts only for a dump whose version was set
     /// to one (tests of the reader of older files).
     ///
     /// # Errors
@@ -363,20 +375,10 @@ impl ModelDump {
         if m.version != version {
             return Err("malformed model file: its version is not a u16 varint".into());
         }
-        let rest = if version >= MODEL_VERSION_RFF {
-            let (rff, rest) = postcard::take_from_bytes(rest).map_err(malformed)?;
-            m.rff = rff;
-            rest
-        } else {
-            rest
-        };
-        let rest = if version >= MODEL_VERSION_VISITS {
-            let (visits, rest) = postcard::take_from_bytes(rest).map_err(malformed)?;
-            m.visits = visits;
-            rest
-        } else {
-            rest
-        };
+        let (rff, rest) = section(rest, version >= MODEL_VERSION_RFF).map_err(malformed)?;
+        let (visits, rest) = section(rest, version >= MODEL_VERSION_VISITS).map_err(malformed)?;
+        m.rff = rff;
+        m.visits = visits;
         if !rest.is_empty() {
             return Err(format!(
                 "malformed model file: {} bytes after its end",

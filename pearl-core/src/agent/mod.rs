@@ -114,10 +114,15 @@ pub struct Agent<'a, V: Value> {
 /// The largest reward or observation magnitude that enters the learner (the `f32` range).
 const INPUT_LIMIT: f64 = f32::MAX as f64;
 
+/// The update count of pair `a` (0 beyond the counts).
+fn count_of(visits: &[u32], a: ActionId) -> u32 {
+    visits.get(a.index()).copied().unwrap_or(0)
+}
+
 /// [`AgentConfig::alpha_visits`]: the step of pair `a` after `visits[a]` updates,
 /// `max(1/n, alpha)` (`alpha` for a pair not counted yet or beyond the counts).
 fn visit_step<V: Value>(visits: &[u32], a: ActionId, alpha: f64) -> V {
-    let n = visits.get(a.index()).copied().unwrap_or(0);
+    let n = count_of(visits, a);
     let inv = if n == 0 { 0.0 } else { 1.0 / f64::from(n) };
     V::from_f64(if inv > alpha { inv } else { alpha })
 }
@@ -135,15 +140,21 @@ fn least_visited_action<V: Value>(
         return None;
     }
     let label = rng.below(abs.num_labels() as u32) as u8;
-    let n_of = |a: ActionId| visits.get(a.index()).copied().unwrap_or(0);
-    let fewest = abs.actions_of_label(leaf, label).map(n_of).min()?;
-    let ties = abs
-        .actions_of_label(leaf, label)
-        .filter(|&a| n_of(a) == fewest)
-        .count() as u32;
+    let (mut fewest, mut ties) = (u32::MAX, 0u32);
+    for a in abs.actions_of_label(leaf, label) {
+        let n = count_of(visits, a);
+        if n < fewest {
+            (fewest, ties) = (n, 1);
+        } else if n == fewest {
+            ties += 1;
+        }
+    }
+    if ties == 0 {
+        return None;
+    }
     let k = rng.below(ties);
     abs.actions_of_label(leaf, label)
-        .filter(|&a| n_of(a) == fewest)
+        .filter(|&a| count_of(visits, a) == fewest)
         .nth(k as usize)
 }
 
@@ -280,7 +291,8 @@ impl<'a, V: Value> Agent<'a, V> {
     }
 
     /// The update count of every APT slot when the configuration counts them
-    /// ([`AgentConfig::counts_visits`]; empty otherwise): save them with the state and lend them back to [`Agent::restore`].
+    /// ([`AgentConfig::counts_visits`]; empty otherwise): save them with the state and lend
+    /// them back to [`Agent::restore`].
     pub fn visits(&self) -> &[u32] {
         if self.cfg.counts_visits() {
             self.visits
@@ -292,7 +304,7 @@ impl<'a, V: Value> Agent<'a, V> {
     /// An agent around restored arenas: `storage.abstraction` holds the saved SPA-CAT nodes,
     /// classifiers, APT nodes and Q values in its first `used` slots, `storage.memo` the
     /// saved memo slots and `storage.visits` the saved update counts
-    /// ([`AgentConfig::alpha_visits`]); `state` is what [`Agent::state`] returned.
+    /// ([`AgentConfig::counts_visits`]); `state` is what [`Agent::state`] returned.
     ///
     /// Restore is defined only at a refinement boundary (right after [`Agent::new`] or
     /// [`Agent::refine`], before the next training episode): there the statistics (TD errors,
@@ -710,7 +722,8 @@ impl<'a, V: Value> Agent<'a, V> {
         let (mut s, n) = self.observe(&obs, learn, 0)?;
         let mut leaf = self.abs.state_of(s.get(..n).unwrap_or_default());
         let gamma = V::from_f64(self.cfg.gamma);
-        let alpha = V::from_f64(self.cfg.alpha_at(self.episodes));
+        let alpha_f = self.cfg.alpha_at(self.episodes);
+        let alpha = V::from_f64(alpha_f);
         let gl = V::from_f64(self.cfg.gamma * self.cfg.lambda);
         let horizon = self.cfg.horizon;
         let mut done = false;
@@ -853,7 +866,6 @@ impl<'a, V: Value> Agent<'a, V> {
                     *n = n.saturating_add(1);
                 }
                 if self.cfg.alpha_visits {
-                    let alpha_f = self.cfg.alpha_at(self.episodes);
                     let visits = &*self.visits;
                     self.traces
                         .step_each(self.abs.q_values_mut(), a, delta, gl, |x| {
