@@ -258,6 +258,8 @@ struct LabelSpec {
     kinds: [ParamKind; MAX_PARAMS],
     lo: [f32; MAX_PARAMS],
     hi: [f32; MAX_PARAMS],
+    /// Bit `j` set: parameter `j` is never cut ([`AptForest::freeze_params`]).
+    frozen: u8,
 }
 
 /// All APTs of all abstract states, in one caller-lent arena.
@@ -294,6 +296,7 @@ impl<'a> AptForest<'a> {
             kinds: [ParamKind::Real; MAX_PARAMS],
             lo: [0.0; MAX_PARAMS],
             hi: [0.0; MAX_PARAMS],
+            frozen: 0,
         }; MAX_ACTIONS];
         for (l, spec) in actions.actions().iter().enumerate().take(MAX_ACTIONS) {
             let ls = &mut labels[l];
@@ -505,11 +508,36 @@ impl<'a> AptForest<'a> {
         })
     }
 
-    /// The split values of node `a` per parameter (`None` where the parameter cannot be cut).
+    /// Marks parameters that no bisection cuts from now on: bit `j` of `masks[l]` freezes
+    /// parameter `j` of label `l` (`plus.frozen_params`; for a parameter the environment
+    /// ignores, such as Soccer's kick-to `y`, so that the action tree spends its resolution
+    /// on the ones that matter). A frozen parameter keeps its whole range in every node made
+    /// afterwards. Bits beyond a label's parameters, and labels beyond the forest's, are
+    /// ignored; all zero (the default) cuts every parameter, as the paper and the reference.
+    pub fn freeze_params(&mut self, masks: [u8; MAX_ACTIONS]) {
+        for (spec, m) in self.labels.iter_mut().zip(masks) {
+            let all = if spec.n >= 8 {
+                u8::MAX
+            } else {
+                (1u8 << spec.n) - 1
+            };
+            spec.frozen = m & all;
+        }
+    }
+
+    /// The split values of node `a` per parameter (`None` where the parameter cannot be cut,
+    /// or is frozen).
     fn split_values(&self, a: ActionId) -> Option<[Option<f32>; MAX_PARAMS]> {
         let b = self.param_box(a)?;
+        let frozen = self
+            .labels
+            .get(usize::from(b.label))
+            .map_or(0, |l| l.frozen);
         let mut out = [None; MAX_PARAMS];
         for (j, o) in out.iter_mut().enumerate().take(usize::from(b.n)) {
+            if frozen & (1 << j) != 0 {
+                continue;
+            }
             let integer = matches!(b.kinds[j], ParamKind::Integer);
             *o = split_value(integer, b.lo[j], b.hi[j], b.closed[j], &self.rule);
         }
@@ -921,6 +949,43 @@ mod tests {
     #[test]
     fn size_of_node() {
         assert_eq!(core::mem::size_of::<AptNode>(), 28);
+    }
+
+    #[test]
+    fn frozen_parameters_keep_their_range_and_the_others_are_cut() {
+        let s = space();
+        let mut nodes = vec![AptNode::EMPTY; 64];
+        let mut f = AptForest::new(&s, &mut nodes, SplitRule::DEFAULT).unwrap();
+        // Freeze label 2's second parameter (bit 1) and label 1's only one; bits beyond a
+        // label's parameters and labels beyond the space are ignored.
+        f.freeze_params([0xff, 0b1, 0b1110, 0, 0, 0, 0, 0xff]);
+        let base = f.add_roots(NodeId(0)).unwrap();
+        let shoot = ActionId(base.0 + 1);
+        let kick = ActionId(base.0 + 2);
+        assert!(!f.is_refinable(shoot));
+        assert_eq!(f.bisect(shoot), Err(RefineError::NotRefinable));
+        let ch = f.bisect(kick).unwrap();
+        assert_eq!(ch.len, 2, "only the first parameter is cut");
+        for (c, lo) in ch.iter().zip([0.0, 2.0]) {
+            let b = f.param_box(c).unwrap();
+            assert_eq!((b.lo[0], b.lo[1], b.hi[1]), (lo, 0.0, 40.0));
+            assert!(b.closed[1], "the frozen range stays closed at its top");
+        }
+        // Cut again until the free parameter is down to single integers: 4 leaves, each still
+        // over the whole frozen range.
+        for c in ch.iter() {
+            f.bisect(c).unwrap();
+        }
+        let leaves: Vec<_> = f.leaves(kick, 1).collect();
+        assert_eq!(leaves.len(), 4);
+        for a in &leaves {
+            let b = f.param_box(*a).unwrap();
+            assert_eq!((b.lo[1], b.hi[1]), (0.0, 40.0));
+            assert_eq!(f.bisect(*a), Err(RefineError::NotRefinable));
+        }
+        // Unfrozen again, the same leaves cut the second parameter.
+        f.freeze_params([0; MAX_ACTIONS]);
+        assert_eq!(f.bisect(leaves[0]).map(|r| r.len), Ok(2));
     }
 
     #[test]

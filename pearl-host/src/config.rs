@@ -153,6 +153,13 @@ pub struct Plus {
     /// when `true`, as `greedy_tried`.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub explore_visits: bool,
+    /// Action parameters that no bisection cuts, as `[label, parameter]` pairs, e.g.
+    /// `[[0, 1]]` for Soccer's kick-to `y`, which the environment ignores (default empty:
+    /// every parameter is cut; pearl-core's
+    /// [`pearl_core::agent::AgentConfig::frozen_params`]). Written to `config.toml` only when
+    /// not empty, as `greedy_tried`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub frozen_params: Vec<[u32; 2]>,
 }
 
 impl Default for Plus {
@@ -168,11 +175,26 @@ impl Default for Plus {
             greedy_tried: false,
             alpha_visits: false,
             explore_visits: false,
+            frozen_params: Vec::new(),
         }
     }
 }
 
 impl Plus {
+    /// [`Plus::frozen_params`] as pearl-core's per-label bit masks (valid pairs only; the
+    /// configuration's validation refuses the others).
+    pub fn frozen_masks(&self) -> [u8; pearl_core::space::MAX_ACTIONS] {
+        let mut m = [0u8; pearl_core::space::MAX_ACTIONS];
+        for &[label, param] in &self.frozen_params {
+            if let Some(x) = m.get_mut(label as usize)
+                && param < 8
+            {
+                *x |= 1 << param;
+            }
+        }
+        m
+    }
+
     /// `true` when every key has its default (the reference's behaviour).
     pub fn is_default(&self) -> bool {
         *self == Plus::default()
@@ -624,6 +646,49 @@ fn set_key(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<(),
 
 impl Config {
     /// The `algo` and `[mpdqn]` checks of [`Config::validate`].
+    /// `plus.frozen_params` names labels and parameters of the domain's actions, each once.
+    fn validate_frozen_params(&self) -> Result<(), ConfigError> {
+        use pearl_core::env::Env;
+        let pairs = &self.plus.frozen_params;
+        if pairs.is_empty() {
+            return Ok(());
+        }
+        let key = "plus.frozen_params";
+        let env = envs::any::AnyEnv::new(self.domain, &envs::any::DomainOptions::default())
+            .map_err(|e| ConfigError::key(key, format!("cannot build {}: {e}", self.domain)))?;
+        let space = env.action_space();
+        for (i, &[label, param]) in pairs.iter().enumerate() {
+            let spec = u8::try_from(label).ok().and_then(|l| space.get(l));
+            let Some(spec) = spec else {
+                return Err(ConfigError::key(
+                    key,
+                    format!(
+                        "entry {i} names label {label}, but {} has labels 0..{}",
+                        self.domain,
+                        space.len()
+                    ),
+                ));
+            };
+            if param as usize >= spec.params.len() {
+                return Err(ConfigError::key(
+                    key,
+                    format!(
+                        "entry {i} names parameter {param} of label {label}, which has \
+                         parameters 0..{}",
+                        spec.params.len()
+                    ),
+                ));
+            }
+            if pairs[..i].contains(&[label, param]) {
+                return Err(ConfigError::key(
+                    key,
+                    format!("entry {i} repeats [{label}, {param}]"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     fn validate_mpdqn(&self) -> Result<(), ConfigError> {
         let mp = match (self.algo, &self.mpdqn) {
             (Algo::Pearl | Algo::Hyar, None) => return Ok(()),
@@ -823,6 +888,8 @@ impl Config {
             for key in ["greedy_tried", "alpha_visits", "explore_visits"] {
                 plus.entry(key).or_insert(toml::Value::Boolean(false));
             }
+            plus.entry("frozen_params")
+                .or_insert(toml::Value::Array(Vec::new()));
         }
         // The base alone must be a complete, well-typed configuration.
         Config::deserialize(table.clone()).map_err(|e| ConfigError {
@@ -1110,6 +1177,7 @@ impl Config {
         self.validate_mpdqn()?;
         self.validate_hyar()?;
         self.plus.validate(self.alpha)?;
+        self.validate_frozen_params()?;
         at_least("capacity.samples_per_state", c.samples_per_state, 2)?;
         if c.samples_per_state > MAX_SAMPLES_PER_STATE {
             let states = crate::learner::sample_states(c.state_nodes as usize) as u64;

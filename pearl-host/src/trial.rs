@@ -157,6 +157,7 @@ pub fn agent_config(cfg: &Config) -> AgentConfig {
     a.greedy_tried = cfg.plus.greedy_tried;
     a.alpha_visits = cfg.plus.alpha_visits;
     a.explore_visits = cfg.plus.explore_visits;
+    a.frozen_params = cfg.plus.frozen_masks();
     a
 }
 

@@ -681,12 +681,98 @@ fn plus_keys_set_on_any_family_and_are_validated_by_name() {
 }
 
 #[test]
+fn plus_frozen_params_reach_the_agent_and_are_validated_by_name() {
+    let resolve = |domain: Domain, args: &[&str]| {
+        let overrides: Vec<Override> = args
+            .iter()
+            .map(|a| Override::from_set(a).expect("KEY=VALUE"))
+            .collect();
+        presets::find(Family::Reference, domain, Variant::Flexible)
+            .expect("preset")
+            .resolve(&overrides)
+    };
+    let c = resolve(Domain::Soccer, &["plus.frozen_params=[[0, 1], [2, 0]]"]).expect("valid");
+    assert_eq!(c.plus.frozen_params, vec![[0, 1], [2, 0]]);
+    let a = pearl_host::trial::agent_config(&c);
+    assert_eq!(a.frozen_params, [0b10, 0, 0b01, 0, 0, 0, 0, 0]);
+    let text = c.to_toml();
+    assert!(text.contains("frozen_params = [[0, 1], [2, 0]]"), "{text}");
+    assert_eq!(
+        Config::from_toml_str(&text, Origin::Preset("x".into())).expect("reads back"),
+        c
+    );
+    // The initial abstraction: 3 bisections give kick-to 8 x intervals (not 8 x 8), each
+    // shoot 8, in each of Soccer's 512 initial states.
+    let count = |c: &Config| {
+        pearl_host::trial::with_agent(c, 0, |agent, _, _| agent.abstraction().num_actions())
+            .expect("agent")
+    };
+    let frozen = resolve(Domain::Soccer, &["plus.frozen_params=[[0, 1]]"]).expect("valid");
+    assert_eq!(count(&frozen), 512 * (8 + 8 + 8));
+    assert_eq!(
+        count(&resolve(Domain::Soccer, &[]).expect("valid")),
+        512 * (64 + 8 + 8)
+    );
+    // Empty (the default) is not written, so every earlier config.toml reads the same.
+    let off = resolve(Domain::Soccer, &["plus.frozen_params=[]"]).expect("valid");
+    assert!(!off.to_toml().contains("frozen_params"));
+    assert_eq!(off, resolve(Domain::Soccer, &[]).expect("valid"));
+    assert_eq!(
+        pearl_host::trial::agent_config(&off).frozen_params,
+        [0; pearl_core::space::MAX_ACTIONS]
+    );
+    for (domain, arg, what) in [
+        (Domain::Soccer, "plus.frozen_params=[[3, 0]]", "label 3"),
+        (
+            Domain::Soccer,
+            "plus.frozen_params=[[1, 1]]",
+            "parameter 1 of label 1",
+        ),
+        (
+            Domain::Soccer,
+            "plus.frozen_params=[[0, 1], [0, 1]]",
+            "repeats [0, 1]",
+        ),
+        (Domain::Soccer, "plus.frozen_params=[[0]]", ""),
+        (Domain::Soccer, "plus.frozen_params=[[-1, 0]]", ""),
+        (
+            Domain::Office,
+            "plus.frozen_params=[[0, 2]]",
+            "parameter 2 of label 0",
+        ),
+    ] {
+        let e = resolve(domain, &[arg]).expect_err(arg);
+        assert_eq!(e.key.as_deref(), Some("plus.frozen_params"), "{arg}: {e}");
+        assert!(e.to_string().contains(what), "{arg}: {e}");
+    }
+}
+
+#[test]
 fn plus_family_is_the_reference_family_plus_its_table() {
     for domain in Domain::ALL {
         for variant in Variant::ALL {
             let mut plus = preset(Family::Plus, domain, variant);
             let reference = preset(Family::Reference, domain, variant);
             plus.plus = reference.plus.clone();
+            // Soccer's finer initial action resolution goes with its frozen kick-to y
+            // (docs/results/PLUS.md, "Action resolution"): the only keys outside `[plus]`
+            // that a `plus` preset changes.
+            if domain == Domain::Soccer {
+                assert_eq!(
+                    (plus.initial_action_bisections, plus.capacity.apt_nodes),
+                    (5, 524_288),
+                    "plus/{domain}_{variant}"
+                );
+                assert_eq!(
+                    (
+                        reference.initial_action_bisections,
+                        reference.capacity.apt_nodes
+                    ),
+                    (3, 262_144)
+                );
+                plus.initial_action_bisections = reference.initial_action_bisections;
+                plus.capacity.apt_nodes = reference.capacity.apt_nodes;
+            }
             assert_eq!(plus, reference, "plus/{domain}_{variant}");
         }
     }

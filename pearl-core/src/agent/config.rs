@@ -4,6 +4,7 @@
 use crate::apt::Sampling;
 use crate::cluster::ThresholdSchedule;
 use crate::refine::Dispersion;
+use crate::space::MAX_ACTIONS;
 
 /// Which refinement paradigm splits abstract states.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -320,6 +321,13 @@ pub struct AgentConfig {
     /// [`AgentStorage::visits`](super::AgentStorage::visits) (default `false`: uniform
     /// exploration, the paper's and the reference's).
     pub explore_visits: bool,
+    /// Action parameters that no bisection cuts, initial or refining: bit `j` of entry `l`
+    /// freezes parameter `j` of label `l` ([`crate::apt::AptForest::freeze_params`]). Meant
+    /// for a parameter the environment ignores (Soccer's kick-to `y`, which upstream
+    /// gym-goal's `kick_to` never reads), whose bisections would only multiply identical
+    /// abstract actions (default all zero: every parameter is cut, as in the paper and the
+    /// reference).
+    pub frozen_params: [u8; MAX_ACTIONS],
 }
 
 /// The largest [`AgentConfig::loop_escape`] window.
@@ -397,6 +405,7 @@ impl AgentConfig {
             greedy_tried: false,
             alpha_visits: false,
             explore_visits: false,
+            frozen_params: [0; MAX_ACTIONS],
         }
     }
 }

@@ -228,6 +228,7 @@ impl<'a, V: Value> Agent<'a, V> {
             at_boundary: true,
         };
         let q_init = cfg.q_init;
+        let frozen = cfg.frozen_params;
         Self::assemble(cfg, storage, start, false, |abstraction, rule| {
             let mut abs = Abstraction::with_rule(
                 env.observation_space(),
@@ -236,6 +237,7 @@ impl<'a, V: Value> Agent<'a, V> {
                 rule,
             )
             .map_err(AgentError::New)?;
+            abs.freeze_params(frozen);
             abs.initial_split(initial_split, action_bisections)
                 .map_err(AgentError::Initial)?;
             if q_init != 0.0 {
@@ -340,15 +342,18 @@ impl<'a, V: Value> Agent<'a, V> {
         if !unit(state.last_success) {
             return Err(AgentError::Restore(RestoreError::Value("last_success")));
         }
+        let frozen = cfg.frozen_params;
         Self::assemble(cfg, storage, state.clone(), true, |abstraction, rule| {
-            Abstraction::from_parts(
+            let mut abs = Abstraction::from_parts(
                 env.observation_space(),
                 env.action_space(),
                 abstraction,
                 used,
                 rule,
             )
-            .map_err(AgentError::Restore)
+            .map_err(AgentError::Restore)?;
+            abs.freeze_params(frozen);
+            Ok(abs)
         })
     }
 
