@@ -266,10 +266,6 @@ impl<'a, V: Value> Abstraction<'a, V> {
     pub fn apts(&self) -> &AptForest<'a> {
         &self.apts
     }
-    /// Freezes action parameters from now on ([`AptForest::freeze_params`]).
-    pub fn freeze_params(&mut self, masks: [u8; crate::space::MAX_ACTIONS]) {
-        self.apts.freeze_params(masks);
-    }
     /// The split rule.
     pub fn rule(&self) -> &SplitRule {
         self.tree.rule()

@@ -307,13 +307,15 @@ impl<'a> AptForest<'a> {
                 ls.n = (j + 1) as u8;
             }
         }
-        Ok(AptForest {
+        let mut forest = AptForest {
             nodes,
             len: 0,
             n_labels: actions.len().min(MAX_ACTIONS) as u8,
             labels,
             rule,
-        })
+        };
+        forest.freeze_params(rule.frozen_params);
+        Ok(forest)
     }
 
     /// A forest over a pre-filled arena (restoring saved learning state): the first `used`
@@ -514,6 +516,8 @@ impl<'a> AptForest<'a> {
     /// on the ones that matter). A frozen parameter keeps its whole range in every node made
     /// afterwards. Bits beyond a label's parameters, and labels beyond the forest's, are
     /// ignored; all zero (the default) cuts every parameter, as the paper and the reference.
+    /// [`AptForest::new`] starts from the rule's [`SplitRule::frozen_params`], so that a
+    /// restored forest ([`AptForest::from_parts`]) checks its boxes against the same cuts.
     pub fn freeze_params(&mut self, masks: [u8; MAX_ACTIONS]) {
         for (spec, m) in self.labels.iter_mut().zip(masks) {
             let all = if spec.n >= 8 {

@@ -159,6 +159,39 @@ fn office_flexible_rff_resumes_exactly() {
     check_resume_is_exact_with(cfg, 2);
 }
 
+/// With `plus.frozen_params` (the Soccer `plus` preset: kick-to's `y` frozen): a resumed trial
+/// is exact, and no kick-to node is ever cut on `y`, before or after the resume (a cut on both
+/// parameters would make 4 children, on `x` alone 2).
+#[test]
+fn soccer_frozen_params_resume_exactly_and_stay_frozen() {
+    let mut cfg = presets::find(Family::Plus, Domain::Soccer, Variant::Uniform)
+        .expect("preset")
+        .resolve(&[])
+        .expect("valid preset");
+    assert_eq!(cfg.plus.frozen_params, vec![[0, 1]]);
+    cfg.episodes = 600;
+    cfg.eval_every = 100;
+    cfg.eval_episodes = 20;
+    check_resume_is_exact_with(cfg.clone(), 1);
+    let full = run_trial(&cfg, 1, &mut |_| {}).expect("full run");
+    let m = ModelDump::from_bytes(artifact(&full, MODEL_FILE)).expect("decodes");
+    let kick_splits: Vec<u32> = m
+        .apt
+        .iter()
+        .filter(|n| n.is_used() && n.label() == 0)
+        .filter_map(|n| n.children().map(|c| c.len))
+        .collect();
+    assert!(
+        kick_splits.len() > 512 * 31,
+        "the initial bisections and some refinements: {}",
+        kick_splits.len()
+    );
+    assert!(
+        kick_splits.iter().all(|&n| n == 2),
+        "a kick-to node cut on y"
+    );
+}
+
 /// With `plus.alpha_visits`: the checkpoint carries every pair's update count (version 5),
 /// the trial resumes exactly, and a checkpoint without the counts is refused by name.
 #[test]

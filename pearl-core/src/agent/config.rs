@@ -322,7 +322,8 @@ pub struct AgentConfig {
     /// exploration, the paper's and the reference's).
     pub explore_visits: bool,
     /// Action parameters that no bisection cuts, initial or refining: bit `j` of entry `l`
-    /// freezes parameter `j` of label `l` ([`crate::apt::AptForest::freeze_params`]). Meant
+    /// freezes parameter `j` of label `l` (the agent's [`crate::tree::SplitRule::frozen_params`],
+    /// [`crate::apt::AptForest::freeze_params`]). Meant
     /// for a parameter the environment ignores (Soccer's kick-to `y`, which upstream
     /// gym-goal's `kick_to` never reads), whose bisections would only multiply identical
     /// abstract actions (default all zero: every parameter is cut, as in the paper and the

@@ -228,7 +228,6 @@ impl<'a, V: Value> Agent<'a, V> {
             at_boundary: true,
         };
         let q_init = cfg.q_init;
-        let frozen = cfg.frozen_params;
         Self::assemble(cfg, storage, start, false, |abstraction, rule| {
             let mut abs = Abstraction::with_rule(
                 env.observation_space(),
@@ -237,7 +236,6 @@ impl<'a, V: Value> Agent<'a, V> {
                 rule,
             )
             .map_err(AgentError::New)?;
-            abs.freeze_params(frozen);
             abs.initial_split(initial_split, action_bisections)
                 .map_err(AgentError::Initial)?;
             if q_init != 0.0 {
@@ -342,18 +340,15 @@ impl<'a, V: Value> Agent<'a, V> {
         if !unit(state.last_success) {
             return Err(AgentError::Restore(RestoreError::Value("last_success")));
         }
-        let frozen = cfg.frozen_params;
         Self::assemble(cfg, storage, state.clone(), true, |abstraction, rule| {
-            let mut abs = Abstraction::from_parts(
+            Abstraction::from_parts(
                 env.observation_space(),
                 env.action_space(),
                 abstraction,
                 used,
                 rule,
             )
-            .map_err(AgentError::Restore)?;
-            abs.freeze_params(frozen);
-            Ok(abs)
+            .map_err(AgentError::Restore)
         })
     }
 
@@ -397,7 +392,8 @@ impl<'a, V: Value> Agent<'a, V> {
             pair_stats.len(),
             leaf_stats.len(),
         )?;
-        let rule = SplitRule::new(cfg.min_width as f32, Midpoint::Exact);
+        let rule = SplitRule::new(cfg.min_width as f32, Midpoint::Exact)
+            .with_frozen_params(cfg.frozen_params);
         let abs = build(abstraction, rule)?;
         let traces = Traces::new(traces, V::from_f32(crate::td::F32_THRESHOLD))
             .map_err(|_| AgentError::StorageTooSmall("traces"))?;

@@ -1,7 +1,7 @@
 //! Boxes and where they are cut: the [`SplitRule`] (with its [`Midpoint`] rounding), a node's
 //! [`StateBox`], and the split value of one interval (integer or real, docs/algorithm.md §1).
 
-use crate::space::{MAX_STATE_VARS, VarKind};
+use crate::space::{MAX_ACTIONS, MAX_STATE_VARS, VarKind};
 
 /// How boxes are cut.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -13,19 +13,33 @@ pub struct SplitRule {
     pub min_width: f32,
     /// Where a real interval is cut.
     pub midpoint: Midpoint,
+    /// Action parameters that no bisection cuts: bit `j` of entry `l` freezes parameter `j`
+    /// of label `l` (`AgentConfig::frozen_params`; the APT forest reads it, the SPA-CAT
+    /// ignores it). All zero by default: every parameter is cut.
+    pub frozen_params: [u8; MAX_ACTIONS],
 }
 
 impl SplitRule {
-    /// `min_width` 0.001, exact midpoints.
+    /// `min_width` 0.001, exact midpoints, no frozen parameter.
     pub const DEFAULT: SplitRule = SplitRule {
         min_width: 0.001,
         midpoint: Midpoint::Exact,
+        frozen_params: [0; MAX_ACTIONS],
     };
-    /// A rule with the given minimum width and midpoint.
+    /// A rule with the given minimum width and midpoint (no frozen parameter).
     pub const fn new(min_width: f32, midpoint: Midpoint) -> Self {
         SplitRule {
             min_width,
             midpoint,
+            frozen_params: [0; MAX_ACTIONS],
+        }
+    }
+    /// This rule with the action parameters of `masks` frozen
+    /// ([`SplitRule::frozen_params`]).
+    pub const fn with_frozen_params(self, masks: [u8; MAX_ACTIONS]) -> Self {
+        SplitRule {
+            frozen_params: masks,
+            ..self
         }
     }
 }
