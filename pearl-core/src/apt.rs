@@ -520,12 +520,7 @@ impl<'a> AptForest<'a> {
     /// restored forest ([`AptForest::from_parts`]) checks its boxes against the same cuts.
     pub fn freeze_params(&mut self, masks: [u8; MAX_ACTIONS]) {
         for (spec, m) in self.labels.iter_mut().zip(masks) {
-            let all = if spec.n >= 8 {
-                u8::MAX
-            } else {
-                (1u8 << spec.n) - 1
-            };
-            spec.frozen = m & all;
+            spec.frozen = m;
         }
     }
 

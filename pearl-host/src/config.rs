@@ -645,7 +645,6 @@ fn set_key(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<(),
 }
 
 impl Config {
-    /// The `algo` and `[mpdqn]` checks of [`Config::validate`].
     /// `plus.frozen_params` names labels and parameters of the domain's actions, each once.
     fn validate_frozen_params(&self) -> Result<(), ConfigError> {
         use pearl_core::env::Env;
@@ -689,6 +688,7 @@ impl Config {
         Ok(())
     }
 
+    /// The `algo` and `[mpdqn]` checks of [`Config::validate`].
     fn validate_mpdqn(&self) -> Result<(), ConfigError> {
         let mp = match (self.algo, &self.mpdqn) {
             (Algo::Pearl | Algo::Hyar, None) => return Ok(()),
