@@ -132,6 +132,18 @@ pub struct DomainOptions {
 pub const SETTINGS_LEN: usize = 3;
 
 impl DomainOptions {
+    /// The reward of reaching the goal of `domain` under these options: Office 1 000, Pinball
+    /// and Transport 10 000, Soccer its variant's goal reward (200, or 50 for gym-goal). The
+    /// scale that reward-relative settings (pearl-host's `plus.bootstrap_bonus`) multiply.
+    pub const fn goal_reward(&self, domain: Domain) -> f64 {
+        match domain {
+            Domain::Office => crate::office::GOAL_REWARD,
+            Domain::Pinball => crate::pinball::GOAL_REWARD,
+            Domain::Transport => crate::transport::GOAL_REWARD,
+            Domain::Soccer => self.soccer_variant.goal_reward(),
+        }
+    }
+
     /// The settings bytes a policy blob records these options by: `[noise, soccer variant,
     /// kick-to]`, each 0 or 1 (noise 1 = on; variant 0 = PEARL, 1 = gym-goal; kick-to 0 =
     /// upstream x, 1 = corrected).

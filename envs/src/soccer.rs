@@ -268,6 +268,16 @@ pub enum SoccerVariant {
     GymGoal,
 }
 
+impl SoccerVariant {
+    /// The reward of a goal: 200 in PEARL's copy, 50 upstream.
+    pub const fn goal_reward(self) -> f64 {
+        match self {
+            SoccerVariant::Pearl => 200.0,
+            SoccerVariant::GymGoal => 50.0,
+        }
+    }
+}
+
 /// Where kick-to aims.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -902,10 +912,7 @@ impl Soccer {
     }
 
     fn goal_reward(&self) -> f64 {
-        match self.config.variant {
-            SoccerVariant::Pearl => 200.0,
-            SoccerVariant::GymGoal => 50.0,
-        }
+        self.config.variant.goal_reward()
     }
 
     /// PEARL's `get_state`: the 14 values clipped to `[LOW, HIGH]` and loaded back into the

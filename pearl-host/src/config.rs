@@ -160,6 +160,20 @@ pub struct Plus {
     /// not empty, as `greedy_tried`.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub frozen_params: Vec<[u32; 2]>,
+    /// An optimism bonus in the TD target as a share of the domain's goal reward `R`
+    /// (envs' `DomainOptions::goal_reward`: Office 1 000, Pinball and Transport 10 000,
+    /// Soccer 200, gym-goal Soccer 50): the target bootstraps from `max [Q + b·R/√n]` over
+    /// the next state's pairs, `n` a pair's update count, untried pairs at their Q (default
+    /// `0.0`: the plain `max Q`; pearl-core's
+    /// [`pearl_core::agent::AgentConfig::bootstrap_bonus`], which takes `b·R`). Finite and
+    /// in [0, 100]. Written to `config.toml` only when not 0, as `greedy_tried`.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub bootstrap_bonus: f64,
+}
+
+/// `skip_serializing_if` of a key whose default is 0.
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 impl Default for Plus {
@@ -176,6 +190,7 @@ impl Default for Plus {
             alpha_visits: false,
             explore_visits: false,
             frozen_params: Vec::new(),
+            bootstrap_bonus: 0.0,
         }
     }
 }
@@ -221,6 +236,15 @@ impl Plus {
                     "must be at most {}, got {}",
                     pearl_core::agent::MAX_LOOP_ESCAPE,
                     self.loop_escape
+                ),
+            ));
+        }
+        if !(self.bootstrap_bonus.is_finite() && (0.0..=100.0).contains(&self.bootstrap_bonus)) {
+            return Err(ConfigError::key(
+                "plus.bootstrap_bonus",
+                format!(
+                    "must be finite and in [0, 100] (a share of the goal reward), got {}",
+                    self.bootstrap_bonus
                 ),
             ));
         }
@@ -888,6 +912,8 @@ impl Config {
             for key in ["greedy_tried", "alpha_visits", "explore_visits"] {
                 plus.entry(key).or_insert(toml::Value::Boolean(false));
             }
+            plus.entry("bootstrap_bonus")
+                .or_insert(toml::Value::Float(0.0));
             plus.entry("frozen_params")
                 .or_insert(toml::Value::Array(Vec::new()));
         }

@@ -8,7 +8,7 @@
 //!
 //! # Format versions
 //!
-//! - Version 5 (written for a trial with `plus.alpha_visits` or `plus.explore_visits`):
+//! - Version 5 (written for a trial with `plus.alpha_visits`, `plus.explore_visits` or `plus.bootstrap_bonus`):
 //!   version 4's layout with the pairs' update counts ([`ModelDump::visits`], the postcard
 //!   form of `Vec<u32>`) between the RFF section and the trailer. Every other trial is still written as version 4, byte
 //!   for byte as before.
@@ -57,8 +57,8 @@ use crate::learner::{OwnedStorage, StorageSizes};
 pub const MODEL_MAGIC: [u8; 4] = *b"PRLM";
 /// The model format version written (4: the RFF section always, then the CRC-32 trailer).
 pub const MODEL_VERSION: u16 = 4;
-/// The model format version with the update counts of `plus.alpha_visits` or
-/// `plus.explore_visits` (written only for such a trial; every other model is
+/// The model format version with the update counts of `plus.alpha_visits`,
+/// `plus.explore_visits` or `plus.bootstrap_bonus` (written only for such a trial; every other model is
 /// [`MODEL_VERSION`]).
 pub const MODEL_VERSION_VISITS: u16 = 5;
 /// The older model format version with a trailing section of RFF classifiers and no checksum
@@ -101,8 +101,8 @@ pub struct ModelDump {
     /// [`MODEL_MAGIC`].
     pub magic: [u8; 4],
     /// The format version: [`MODEL_VERSION`] for every model pearl writes now, or
-    /// [`MODEL_VERSION_VISITS`] for a trial that counts updates (`plus.alpha_visits` or
-    /// `plus.explore_visits`); [`MODEL_VERSION_LINEAR`] or [`MODEL_VERSION_RFF`] for one read
+    /// [`MODEL_VERSION_VISITS`] for a trial that counts updates (`plus.alpha_visits`,
+    /// `plus.explore_visits` or `plus.bootstrap_bonus`); [`MODEL_VERSION_LINEAR`] or [`MODEL_VERSION_RFF`] for one read
     /// from an older file.
     pub version: u16,
     /// The domain's name (`office`, …).
@@ -140,7 +140,7 @@ pub struct ModelDump {
     #[serde(skip)]
     pub rff: Vec<RffClassifier>,
     /// The update count of every APT node (index = `ActionId`) of a trial with
-    /// `plus.alpha_visits` or `plus.explore_visits`, empty otherwise. Not part of the serde form:
+    /// `plus.alpha_visits`, `plus.explore_visits` or `plus.bootstrap_bonus`, empty otherwise. Not part of the serde form:
     /// [`ModelDump::to_bytes`] appends them after the RFF section (version 5).
     #[serde(skip)]
     pub visits: Vec<u32>,
@@ -278,7 +278,7 @@ impl ModelDump {
         if acfg.counts_visits() && self.visits.len() != self.apt.len() {
             return Err(format!(
                 "the model has {} update counts for {} APT nodes: a checkpoint of a run with \
-                 plus.alpha_visits or plus.explore_visits needs one per node (format version \
+                 plus.alpha_visits, plus.explore_visits or plus.bootstrap_bonus needs one per node (format version \
                  {MODEL_VERSION_VISITS}); export it again with this pearl",
                 self.visits.len(),
                 self.apt.len()
@@ -316,7 +316,7 @@ impl ModelDump {
     }
 
     /// The file's bytes in the layout of [`ModelDump::version`] (module documentation):
-    /// version 4 (5 with the update counts of `plus.alpha_visits` or `plus.explore_visits`),
+    /// version 4 (5 with the update counts of `plus.alpha_visits`, `plus.explore_visits` or `plus.bootstrap_bonus`),
     /// with the RFF section and the CRC-32 trailer, for every model [`ModelDump::from_agent`]
     /// makes; the older layouts only for a dump whose version was set
     /// to one (tests of the reader of older files).

@@ -158,6 +158,7 @@ pub fn agent_config(cfg: &Config) -> AgentConfig {
     a.alpha_visits = cfg.plus.alpha_visits;
     a.explore_visits = cfg.plus.explore_visits;
     a.frozen_params = cfg.plus.frozen_masks();
+    a.bootstrap_bonus = cfg.plus.bootstrap_bonus * domain_options(cfg).goal_reward(cfg.domain);
     a
 }
 

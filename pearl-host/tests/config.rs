@@ -681,6 +681,55 @@ fn plus_keys_set_on_any_family_and_are_validated_by_name() {
 }
 
 #[test]
+fn plus_bootstrap_bonus_scales_with_the_goal_reward_and_is_validated_by_name() {
+    let resolve = |domain: Domain, args: &[&str]| {
+        let overrides: Vec<Override> = args
+            .iter()
+            .map(|a| Override::from_set(a).expect("KEY=VALUE"))
+            .collect();
+        presets::find(Family::Reference, domain, Variant::Flexible)
+            .expect("preset")
+            .resolve(&overrides)
+    };
+    // The agent takes b·R: R = 200 in PEARL's Soccer, 50 in gym-goal's, 1 000 in Office.
+    for (domain, args, bonus) in [
+        (Domain::Soccer, &["plus.bootstrap_bonus=0.3"][..], 60.0),
+        (
+            Domain::Soccer,
+            &["plus.bootstrap_bonus=0.3", "env.soccer_variant=\"gym-goal\""][..],
+            15.0,
+        ),
+        (Domain::Office, &["plus.bootstrap_bonus=0.01"][..], 10.0),
+    ] {
+        let c = resolve(domain, args).expect("valid");
+        let a = pearl_host::trial::agent_config(&c);
+        assert!((a.bootstrap_bonus - bonus).abs() < 1e-9, "{args:?}: {}", a.bootstrap_bonus);
+        assert!(a.counts_visits());
+        let text = c.to_toml();
+        assert!(text.contains("bootstrap_bonus = "), "{text}");
+        let back = Config::from_toml_str(&text, Origin::Preset("x".into())).expect("reads back");
+        assert_eq!(back, c);
+    }
+    // Off by default, and not written then: earlier tables read and fingerprint as before.
+    let off = resolve(Domain::Soccer, &["plus.bootstrap_bonus=0"]).expect("valid");
+    assert_eq!(off.plus.bootstrap_bonus, 0.0);
+    assert!(!off.to_toml().contains("bootstrap_bonus"));
+    assert_eq!(off, resolve(Domain::Soccer, &[]).expect("valid"));
+    let a = pearl_host::trial::agent_config(&off);
+    assert_eq!(a.bootstrap_bonus, 0.0);
+    for arg in [
+        "plus.bootstrap_bonus=-0.1",
+        "plus.bootstrap_bonus=nan",
+        "plus.bootstrap_bonus=inf",
+        "plus.bootstrap_bonus=101",
+        "plus.bootstrap_bonus=true",
+    ] {
+        let e = resolve(Domain::Soccer, &[arg]).expect_err(arg);
+        assert_eq!(e.key.as_deref(), Some("plus.bootstrap_bonus"), "{arg}: {e}");
+    }
+}
+
+#[test]
 fn plus_frozen_params_reach_the_agent_and_are_validated_by_name() {
     let resolve = |domain: Domain, args: &[&str]| {
         let overrides: Vec<Override> = args

@@ -247,6 +247,16 @@ fn office_alpha_visits_resumes_exactly_with_its_update_counts() {
         (MODEL_VERSION_VISITS, m.apt.len())
     );
     check_resume_is_exact_with(ev, 4);
+    // So does bootstrap_bonus alone.
+    let mut bb = config(Variant::Uniform);
+    bb.plus.bootstrap_bonus = 0.01;
+    let first = run_trial_until(&bb, 4, 300, &mut |_| {}).expect("first half");
+    let m = ModelDump::from_bytes(artifact(&first, MODEL_FILE)).expect("decodes");
+    assert_eq!(
+        (m.version, m.visits.len()),
+        (MODEL_VERSION_VISITS, m.apt.len())
+    );
+    check_resume_is_exact_with(bb, 4);
     // Without the switches the model stays version 4, without counts.
     let plain = run_trial_until(&config(Variant::Uniform), 4, 300, &mut |_| {}).expect("plain");
     let p = ModelDump::from_bytes(artifact(&plain, MODEL_FILE)).expect("decodes");

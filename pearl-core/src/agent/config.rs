@@ -329,6 +329,17 @@ pub struct AgentConfig {
     /// abstract actions (default all zero: every parameter is cut, as in the paper and the
     /// reference).
     pub frozen_params: [u8; MAX_ACTIONS],
+    /// An optimism bonus in the TD target, in reward units: the bootstrap is
+    /// `max_ā′ [Q(s̄′, ā′) + bootstrap_bonus / √n(s̄′, ā′)]` over the next state's abstract
+    /// actions, `n` a pair's update count; a pair not updated yet (`n = 0`) counts with its Q
+    /// alone. So a successor's value is read optimistically while its pairs have few updates,
+    /// and the reading tends to the plain `max Q` as they accumulate. Only the TD target
+    /// changes: the greedy choice and the refinement statistics (δ̂ against the snapshot) do
+    /// not. Counts the updates as [`AgentConfig::alpha_visits`] does, in
+    /// [`AgentStorage::visits`](super::AgentStorage::visits) (default `0.0`: the plain
+    /// `max Q` of the paper and the reference). Meant to be finite and not negative; the host
+    /// validates it.
+    pub bootstrap_bonus: f64,
 }
 
 /// The largest [`AgentConfig::loop_escape`] window.
@@ -337,9 +348,10 @@ pub const MAX_LOOP_ESCAPE: u8 = 16;
 impl AgentConfig {
     /// Whether the agent counts each pair's updates in
     /// [`AgentStorage::visits`](super::AgentStorage::visits):
-    /// [`AgentConfig::alpha_visits`] or [`AgentConfig::explore_visits`].
+    /// [`AgentConfig::alpha_visits`], [`AgentConfig::explore_visits`] or a positive
+    /// [`AgentConfig::bootstrap_bonus`].
     pub const fn counts_visits(&self) -> bool {
-        self.alpha_visits || self.explore_visits
+        self.alpha_visits || self.explore_visits || self.bootstrap_bonus > 0.0
     }
 
     /// The TD step size of training episode `episode` (0-based; [`AgentConfig::alpha_decay`]):
@@ -406,6 +418,7 @@ impl AgentConfig {
             greedy_tried: false,
             alpha_visits: false,
             explore_visits: false,
+            bootstrap_bonus: 0.0,
             frozen_params: [0; MAX_ACTIONS],
         }
     }

@@ -127,6 +127,32 @@ fn visit_step<V: Value>(visits: &[u32], a: ActionId, alpha: f64) -> V {
     V::from_f64(if inv > alpha { inv } else { alpha })
 }
 
+/// [`AgentConfig::bootstrap_bonus`]: the bootstrap of a TD target into `leaf`,
+/// `max_ā [Q(ā) + bonus / √n(ā)]` over its abstract actions, `n(ā)` the update count of
+/// `visits` (a pair with none counts with its Q alone); [`Abstraction::max_q`]'s 0 when `leaf`
+/// has no actions.
+fn optimistic_max<V: Value>(
+    abs: &Abstraction<'_, V>,
+    visits: &[u32],
+    leaf: NodeId,
+    bonus: f64,
+) -> V {
+    let mut best: Option<f64> = None;
+    for a in abs.actions(leaf) {
+        let n = count_of(visits, a);
+        let q = f64::from(abs.q(a).to_f32());
+        let v = if n == 0 {
+            q
+        } else {
+            q + bonus / math::sqrt(f64::from(n))
+        };
+        if best.is_none_or(|b| v > b) {
+            best = Some(v);
+        }
+    }
+    best.map_or(V::ZERO, V::from_f64)
+}
+
 /// [`AgentConfig::explore_visits`]: a uniformly random label, then among that label's abstract
 /// actions of `leaf` one with the fewest updates (uniform among ties): one draw for the label
 /// and one for the tie, as [`Abstraction::random_action`] draws.
@@ -853,13 +879,19 @@ impl<'a, V: Value> Agent<'a, V> {
                         let repeat = V::from_f64(r_stuck / (1.0 - self.cfg.gamma));
                         crate::td::td_error(rb, g_boot, repeat, self.abs.q(a), false)
                     }
-                    _ => crate::td::td_error(
-                        rb,
-                        g_boot,
-                        self.abs.max_q(next_leaf),
-                        self.abs.q(a),
-                        terminal,
-                    ),
+                    _ => {
+                        let max_next = if self.cfg.bootstrap_bonus > 0.0 {
+                            optimistic_max(
+                                &self.abs,
+                                self.visits,
+                                next_leaf,
+                                self.cfg.bootstrap_bonus,
+                            )
+                        } else {
+                            self.abs.max_q(next_leaf)
+                        };
+                        crate::td::td_error(rb, g_boot, max_next, self.abs.q(a), terminal)
+                    }
                 };
                 if self.cfg.counts_visits()
                     && let Some(n) = self.visits.get_mut(a.index())

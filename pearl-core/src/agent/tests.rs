@@ -1104,3 +1104,157 @@ fn explore_visits_tries_every_action_before_any_twice() {
         Some(AgentError::StorageTooSmall("visits"))
     );
 }
+
+/// Two decisions: from x = 0.25 one step to x = 0.75 (reward −1), from there one step that
+/// ends the episode (reward 5). With one bisection of x each decision has its own abstract
+/// state, with one parameterless action.
+struct TwoStep {
+    x: f64,
+    obs: StateSpace,
+    act: ActionSpace,
+}
+
+impl TwoStep {
+    fn new() -> Self {
+        TwoStep {
+            x: 0.25,
+            obs: StateSpace::new(&[Var::continuous(0.0, 1.0)]).unwrap(),
+            act: ActionSpace::new(&[ActionSpec::new(&[]).unwrap()]).unwrap(),
+        }
+    }
+}
+
+impl Env for TwoStep {
+    fn id(&self) -> &'static str {
+        "TwoStep-v0"
+    }
+    fn observation_space(&self) -> &StateSpace {
+        &self.obs
+    }
+    fn action_space(&self) -> &ActionSpace {
+        &self.act
+    }
+    fn reset(&mut self, _rng: &mut Pcg32) -> Obs {
+        self.x = 0.25;
+        obs_from(&[self.x])
+    }
+    fn reset_from(&mut self, _s: &[f64], rng: &mut Pcg32) -> Result<Obs, StartError> {
+        Ok(self.reset(rng))
+    }
+    fn step(&mut self, _a: &Action, _rng: &mut Pcg32) -> Step {
+        let first = self.x < 0.5;
+        self.x = 0.75;
+        Step {
+            obs: obs_from(&[self.x]),
+            reward: if first { -1.0 } else { 5.0 },
+            terminated: !first,
+            truncated: false,
+            info: Info { success: !first },
+        }
+    }
+}
+
+/// Three training episodes of [`TwoStep`] under `alpha_visits` with `bootstrap_bonus`:
+/// the first and second pair's Q values, and the counts.
+fn two_step_run(bonus: f64) -> (f64, f64, Vec<u32>) {
+    let mut env = TwoStep::new();
+    let mut cfg = config();
+    cfg.lambda = 0.0;
+    cfg.n_refine = 1_000;
+    cfg.eval_every = 1_000;
+    cfg.alpha_visits = true;
+    cfg.bootstrap_bonus = bonus;
+    let mut arenas = uniform_arenas::<f32>(16, 64);
+    arenas.visits = vec![0; arenas.q.len()];
+    let mut agent = Agent::new(cfg, &env, arenas.lend(), &[&[0]], 0, 5).unwrap();
+    let mut streams = Streams::new(5);
+    for _ in 0..3 {
+        agent.train_episode(&mut env, &mut streams.env).unwrap();
+    }
+    let abs = agent.abstraction();
+    let q_of = |x: f32| {
+        let mut it = abs.actions(abs.state_of(&[x]));
+        let a = it.next().unwrap();
+        assert!(it.next().is_none());
+        f64::from(abs.q(a))
+    };
+    (q_of(0.25), q_of(0.75), agent.visits().to_vec())
+}
+
+#[test]
+fn bootstrap_bonus_reads_a_tried_successor_optimistically() {
+    let gamma = config().gamma;
+    for bonus in [0.0, 2.0] {
+        let (q1, q2, visits) = two_step_run(bonus);
+        // Episode 1: the successor is untried (its Q alone, 0): Q1 = −1. Episodes 2 and 3:
+        // it has 1 and 2 updates, Q2 = 5, so the targets are −1 + γ·(5 + bonus/√n).
+        let mut expect = -1.0;
+        for (k, n) in [(2.0, 1.0f64), (3.0, 2.0)] {
+            let target = -1.0 + gamma * (5.0 + bonus / n.sqrt());
+            expect += (target - expect) / k;
+        }
+        assert!(
+            (q1 - expect).abs() < 1e-5,
+            "bonus {bonus}: Q1 {q1}, expected {expect}"
+        );
+        // The terminal pair has no bootstrap: its value is its reward, bonus or not.
+        assert!((q2 - 5.0).abs() < 1e-6, "bonus {bonus}: Q2 {q2}");
+        assert_eq!(visits.iter().sum::<u32>(), 6);
+    }
+    // The bonus moves the first pair's value by γ·2·(1/2)·(2/3) (episode 2's target, then
+    // weighted 2/3 by episode 3's step) plus γ·(2/√2)/3 (episode 3's).
+    let (plain, _, _) = two_step_run(0.0);
+    let (bonused, _, _) = two_step_run(2.0);
+    let lift = gamma * (2.0 / 3.0 + 2.0 / 2f64.sqrt() / 3.0);
+    assert!(
+        ((bonused - plain) - lift).abs() < 1e-5,
+        "{bonused} − {plain} vs {lift}"
+    );
+}
+
+#[test]
+fn bootstrap_bonus_takes_the_best_bonused_action_and_needs_the_counts() {
+    // One state, 8 actions of one label (3 bisections of one parameter).
+    let mut env = Bandit::new();
+    env.act = ActionSpace::new(&[ActionSpec::new(&[Param::real(0.0, 1.0)]).unwrap()]).unwrap();
+    let mut cfg = config();
+    cfg.bootstrap_bonus = 3.0;
+    let mut arenas = uniform_arenas::<f32>(16, 64);
+    arenas.visits = vec![0; arenas.q.len()];
+    let mut agent = Agent::new(cfg, &env, arenas.lend(), &[], 3, 4).unwrap();
+    let leaf = agent.abs.state_of(&[0.5]);
+    let acts: Vec<ActionId> = agent.abs.actions(leaf).collect();
+    assert_eq!(acts.len(), 8);
+    // Q −2 for all; one untried pair at −0.5, one pair at −1 with 9 updates (−1 + 3/3 = 0),
+    // one at −2 with 1 update (−2 + 3 = 1): the last wins although its Q is the lowest.
+    for &a in &acts {
+        agent.abs.q_values_mut()[a.index()] = -2.0;
+        agent.visits[a.index()] = 4;
+    }
+    agent.abs.q_values_mut()[acts[1].index()] = -0.5;
+    agent.visits[acts[1].index()] = 0;
+    agent.abs.q_values_mut()[acts[2].index()] = -1.0;
+    agent.visits[acts[2].index()] = 9;
+    agent.visits[acts[5].index()] = 1;
+    let v = optimistic_max(&agent.abs, agent.visits, leaf, 3.0);
+    assert!((v - 1.0).abs() < 1e-6, "{v}");
+    // Without the bonus: the plain max Q, the untried pair's −0.5.
+    assert_eq!(optimistic_max(&agent.abs, agent.visits, leaf, 0.0), -0.5);
+    assert_eq!(agent.abs.max_q(leaf), -0.5);
+    // With pair 5 at 16 updates, −2 + 3/4 = −1.25 and −2 + 3/2 = −0.5 elsewhere: the best is
+    // the tie at −0.5 (pair 1 untried, the pairs at 4 updates), and pair 2's 0 beats it.
+    agent.visits[acts[5].index()] = 16;
+    let v = optimistic_max(&agent.abs, agent.visits, leaf, 3.0);
+    assert!(v.abs() < 1e-6, "{v}");
+    // The counts are needed: sizes follow the switch, and an agent without them is refused.
+    let cap = Capacity {
+        actions: 700,
+        ..Capacity::DEFAULT
+    };
+    assert_eq!(StorageSizes::new(&cfg, &cap).visits, 700);
+    let mut bare = uniform_arenas::<f32>(16, 64);
+    assert_eq!(
+        Agent::new(cfg, &env, bare.lend(), &[], 3, 4).err(),
+        Some(AgentError::StorageTooSmall("visits"))
+    );
+}
