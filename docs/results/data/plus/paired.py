@@ -1,19 +1,29 @@
-"""Paired Wilcoxon tests of every run in final_success.csv against the reference run of its
-domain and variant (`<domain>_<variant>__ref` for a run `<domain>_<variant>__<tag>`), trials
-paired by seed: the p-values of docs/results/PLUS.md. Domains: `soccer`, `office`,
-`transport`, and `gymgoal` (Soccer with `env.soccer_variant = "gym-goal"`).
+"""Paired Wilcoxon tests of every run in final_success.csv against a base run of its domain and
+variant, trials paired by seed: the p-values of docs/results/PLUS.md. Domains: `soccer`,
+`office`, `transport`, and `gymgoal` (Soccer with `env.soccer_variant = "gym-goal"`).
 
-The test is pearl report's: scipy.stats.wilcoxon(ref, run, correction=True, method="auto")
+Without an argument the base of a run `<domain>_<variant>__<tag>` is the reference run
+`<domain>_<variant>__ref`, except for a held-out run (tag `ho_<x>`, seeds 50-99), whose base is
+`<domain>_<variant>__ho_fz` (those seeds without `plus.bootstrap_bonus`). With an argument TAG
+the base of every run is `<domain>_<variant>__TAG` (e.g. `av_fz_ab5`, the Soccer `plus` preset
+before `plus.bootstrap_bonus`); runs without such a base are skipped silently then.
+
+The test is pearl report's: scipy.stats.wilcoxon(base, run, correction=True, method="auto")
 (zero differences dropped). Needs scipy (1.17.1 gave the page's numbers):
 
-    python3 docs/results/data/plus/paired.py
+    python3 docs/results/data/plus/paired.py [TAG]
 """
 
 import collections
 import csv
 import pathlib
+import sys
 
 from scipy.stats import wilcoxon
+
+if len(sys.argv) > 2 or (len(sys.argv) == 2 and sys.argv[1].startswith("-")):
+    sys.exit(__doc__)
+base_tag = sys.argv[1] if len(sys.argv) == 2 else None
 
 runs = collections.defaultdict(dict)
 with open(pathlib.Path(__file__).with_name("final_success.csv"), newline="") as f:
@@ -21,19 +31,29 @@ with open(pathlib.Path(__file__).with_name("final_success.csv"), newline="") as 
         runs[row["run"]][int(row["trial"])] = float(row["final_success"])
 
 for name in sorted(runs):
-    base = name.split("__")[0]
-    if name.endswith("__ref"):
+    base, tag = name.split("__", 1)
+    if base_tag is not None:
+        ref_name = f"{base}__{base_tag}"
+        if ref_name not in runs:
+            continue
+    else:
+        # Held-out runs (seeds 50-99, tags `ho_*`) pair with the `ho_fz` run of those seeds.
+        ref_name = f"{base}__ho_fz" if tag.startswith("ho_") else f"{base}__ref"
+    if name == ref_name or (base_tag is None and tag == "ref"):
         continue
-    ref = runs.get(f"{base}__ref")
+    ref = runs.get(ref_name)
     if ref is None:
-        print(f"{name}: no reference run {base}__ref in the file")
+        print(f"{name}: no base run {ref_name} in the file")
         continue
     trials = sorted(set(ref) & set(runs[name]))
+    if not trials:
+        print(f"{name}: no seed in common with {ref_name}")
+        continue
     a = [ref[k] for k in trials]
     b = [runs[name][k] for k in trials]
     mean = sum(x - y for x, y in zip(a, b)) / len(trials)
     if all(x == y for x, y in zip(a, b)):
-        print(f"{name}: {len(trials)} pairs, identical")
+        print(f"{name}: {len(trials)} pairs with {ref_name}, identical")
         continue
     p = wilcoxon(a, b, correction=True, method="auto").pvalue
-    print(f"{name}: {len(trials)} pairs, mean ref - run {mean:+.3f}, p = {p:.2g}")
+    print(f"{name}: {len(trials)} pairs, mean {ref_name} - run {mean:+.3f}, p = {p:.2g}")
