@@ -169,6 +169,14 @@ pub struct Plus {
     /// in [0, 100]. Written to `config.toml` only when not 0, as `greedy_tried`.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub bootstrap_bonus: f64,
+    /// Training episodes `[start, end]` over which `bootstrap_bonus` fades: the whole bonus up
+    /// to episode `start` (0-based), then linearly down to 0 at episode `end`, 0 after
+    /// (default empty: never fades; pearl-core's
+    /// [`pearl_core::agent::AgentConfig::bootstrap_bonus_fade`]). Empty or two episode
+    /// numbers with `start <= end`. Written to `config.toml` only when not empty, as
+    /// `greedy_tried`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub bootstrap_bonus_fade: Vec<u32>,
 }
 
 /// `skip_serializing_if` of a key whose default is 0.
@@ -191,6 +199,7 @@ impl Default for Plus {
             explore_visits: false,
             frozen_params: Vec::new(),
             bootstrap_bonus: 0.0,
+            bootstrap_bonus_fade: Vec::new(),
         }
     }
 }
@@ -247,6 +256,27 @@ impl Plus {
                     self.bootstrap_bonus
                 ),
             ));
+        }
+        match self.bootstrap_bonus_fade[..] {
+            [] => {}
+            [start, end] if start <= end => {}
+            [start, end] => {
+                return Err(ConfigError::key(
+                    "plus.bootstrap_bonus_fade",
+                    format!(
+                        "the fade must end no earlier than it starts ([start, end] with start <= end), got [{start}, {end}]"
+                    ),
+                ));
+            }
+            _ => {
+                return Err(ConfigError::key(
+                    "plus.bootstrap_bonus_fade",
+                    format!(
+                        "must be empty (no fade) or two training episodes [start, end], got {} values",
+                        self.bootstrap_bonus_fade.len()
+                    ),
+                ));
+            }
         }
         if !(0.0..=1.0).contains(&self.eval_epsilon) {
             return Err(ConfigError::key(
@@ -914,6 +944,8 @@ impl Config {
             }
             plus.entry("bootstrap_bonus")
                 .or_insert(toml::Value::Float(0.0));
+            plus.entry("bootstrap_bonus_fade")
+                .or_insert(toml::Value::Array(Vec::new()));
             plus.entry("frozen_params")
                 .or_insert(toml::Value::Array(Vec::new()));
         }

@@ -159,6 +159,9 @@ pub fn agent_config(cfg: &Config) -> AgentConfig {
     a.explore_visits = cfg.plus.explore_visits;
     a.frozen_params = cfg.plus.frozen_masks();
     a.bootstrap_bonus = cfg.plus.bootstrap_bonus * domain_options(cfg).goal_reward(cfg.domain);
+    if let [start, end] = cfg.plus.bootstrap_bonus_fade[..] {
+        a.bootstrap_bonus_fade = [start, end];
+    }
     a
 }
 

@@ -696,14 +696,21 @@ fn plus_bootstrap_bonus_scales_with_the_goal_reward_and_is_validated_by_name() {
         (Domain::Soccer, &["plus.bootstrap_bonus=0.3"][..], 60.0),
         (
             Domain::Soccer,
-            &["plus.bootstrap_bonus=0.3", "env.soccer_variant=\"gym-goal\""][..],
+            &[
+                "plus.bootstrap_bonus=0.3",
+                "env.soccer_variant=\"gym-goal\"",
+            ][..],
             15.0,
         ),
         (Domain::Office, &["plus.bootstrap_bonus=0.01"][..], 10.0),
     ] {
         let c = resolve(domain, args).expect("valid");
         let a = pearl_host::trial::agent_config(&c);
-        assert!((a.bootstrap_bonus - bonus).abs() < 1e-9, "{args:?}: {}", a.bootstrap_bonus);
+        assert!(
+            (a.bootstrap_bonus - bonus).abs() < 1e-9,
+            "{args:?}: {}",
+            a.bootstrap_bonus
+        );
         assert!(a.counts_visits());
         let text = c.to_toml();
         assert!(text.contains("bootstrap_bonus = "), "{text}");
@@ -726,6 +733,77 @@ fn plus_bootstrap_bonus_scales_with_the_goal_reward_and_is_validated_by_name() {
     ] {
         let e = resolve(Domain::Soccer, &[arg]).expect_err(arg);
         assert_eq!(e.key.as_deref(), Some("plus.bootstrap_bonus"), "{arg}: {e}");
+    }
+}
+
+#[test]
+fn plus_bootstrap_bonus_fade_reaches_the_agent_and_is_validated_by_name() {
+    let resolve = |family: Family, args: &[&str]| {
+        let overrides: Vec<Override> = args
+            .iter()
+            .map(|a| Override::from_set(a).expect("KEY=VALUE"))
+            .collect();
+        presets::find(family, Domain::Soccer, Variant::Flexible)
+            .expect("preset")
+            .resolve(&overrides)
+    };
+    // Never fades by default, and is not written then.
+    let plain = resolve(Family::Reference, &["plus.bootstrap_bonus=0.3"]).expect("valid");
+    assert!(plain.plus.bootstrap_bonus_fade.is_empty());
+    assert!(!plain.to_toml().contains("bootstrap_bonus_fade"));
+    let a = pearl_host::trial::agent_config(&plain);
+    assert_eq!(a.bootstrap_bonus_fade, [u32::MAX, u32::MAX]);
+    assert_eq!(a.bootstrap_bonus_at(u32::MAX), a.bootstrap_bonus);
+    // Set: the agent fades its b·R over the episodes given, and the table reads back.
+    let c = resolve(
+        Family::Reference,
+        &[
+            "plus.bootstrap_bonus=0.3",
+            "plus.bootstrap_bonus_fade=[1000, 3000]",
+        ],
+    )
+    .expect("valid");
+    let a = pearl_host::trial::agent_config(&c);
+    assert_eq!(a.bootstrap_bonus_fade, [1000, 3000]);
+    assert!((a.bootstrap_bonus_at(1000) - 60.0).abs() < 1e-9);
+    assert!((a.bootstrap_bonus_at(2000) - 30.0).abs() < 1e-9);
+    assert_eq!(a.bootstrap_bonus_at(3000), 0.0);
+    let text = c.to_toml();
+    assert!(
+        text.contains("bootstrap_bonus_fade = [1000, 3000]"),
+        "{text}"
+    );
+    let back = Config::from_toml_str(&text, Origin::Preset("x".into())).expect("reads back");
+    assert_eq!(back, c);
+    // The Soccer plus presets fade over [5000, 10000]: their 5 000-episode runs keep the whole
+    // bonus.
+    let plus = resolve(Family::Plus, &[]).expect("valid");
+    assert_eq!(plus.plus.bootstrap_bonus_fade, vec![5000, 10000]);
+    let a = pearl_host::trial::agent_config(&plus);
+    assert_eq!(a.bootstrap_bonus_at(4999), a.bootstrap_bonus);
+    assert!(a.bootstrap_bonus > 0.0);
+    // Refused by name: the wrong length, an end before the start, negative or fractional
+    // episodes.
+    for (arg, needle) in [
+        ("plus.bootstrap_bonus_fade=[5000]", "two training episodes"),
+        (
+            "plus.bootstrap_bonus_fade=[1, 2, 3]",
+            "two training episodes",
+        ),
+        (
+            "plus.bootstrap_bonus_fade=[3000, 1000]",
+            "no earlier than it starts",
+        ),
+        ("plus.bootstrap_bonus_fade=[-1, 10]", ""),
+        ("plus.bootstrap_bonus_fade=[0.5, 10]", ""),
+        ("plus.bootstrap_bonus_fade=5000", ""),
+    ] {
+        let e = resolve(Family::Reference, &[arg]).expect_err(arg);
+        assert!(
+            e.key.as_deref() == Some("plus.bootstrap_bonus_fade"),
+            "{arg}: {e}"
+        );
+        assert!(e.to_string().contains(needle), "{arg}: {e}");
     }
 }
 

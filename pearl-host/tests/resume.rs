@@ -247,9 +247,11 @@ fn office_alpha_visits_resumes_exactly_with_its_update_counts() {
         (MODEL_VERSION_VISITS, m.apt.len())
     );
     check_resume_is_exact_with(ev, 4);
-    // So does bootstrap_bonus alone.
+    // So does bootstrap_bonus alone, fading over episodes 200-500 across the resume at 300
+    // (the resumed agent must take up the fade at its own episode count).
     let mut bb = config(Variant::Uniform);
     bb.plus.bootstrap_bonus = 0.01;
+    bb.plus.bootstrap_bonus_fade = vec![200, 500];
     let first = run_trial_until(&bb, 4, 300, &mut |_| {}).expect("first half");
     let m = ModelDump::from_bytes(artifact(&first, MODEL_FILE)).expect("decodes");
     assert_eq!(

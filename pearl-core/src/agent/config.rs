@@ -338,8 +338,14 @@ pub struct AgentConfig {
     /// not. Counts the updates as [`AgentConfig::alpha_visits`] does, in
     /// [`AgentStorage::visits`](super::AgentStorage::visits) (default `0.0`: the plain
     /// `max Q` of the paper and the reference). Meant to be finite and not negative; the host
-    /// validates it.
+    /// validates it. [`AgentConfig::bootstrap_bonus_fade`] can fade it out over training.
     pub bootstrap_bonus: f64,
+    /// Training episodes `[start, end]` (0-based) over which [`AgentConfig::bootstrap_bonus`]
+    /// fades: the whole bonus up to episode `start`, then falling linearly to 0 at episode
+    /// `end`, and 0 from there on ([`AgentConfig::bootstrap_bonus_at`]). A bonus that helps
+    /// early keeps biasing the values of a long run, whose new split children count their
+    /// updates afresh; the fade ends that (default `[u32::MAX, u32::MAX]`: never fades).
+    pub bootstrap_bonus_fade: [u32; 2],
 }
 
 /// The largest [`AgentConfig::loop_escape`] window.
@@ -352,6 +358,21 @@ impl AgentConfig {
     /// [`AgentConfig::bootstrap_bonus`].
     pub const fn counts_visits(&self) -> bool {
         self.alpha_visits || self.explore_visits || self.bootstrap_bonus > 0.0
+    }
+
+    /// The bootstrap bonus of training episode `episode` (0-based;
+    /// [`AgentConfig::bootstrap_bonus_fade`]): exactly `bootstrap_bonus` up to episode `start`,
+    /// `bootstrap_bonus · (end − episode) / (end − start)` between, 0 from episode `end` on.
+    pub fn bootstrap_bonus_at(&self, episode: u32) -> f64 {
+        let [start, end] = self.bootstrap_bonus_fade;
+        if episode <= start {
+            self.bootstrap_bonus
+        } else if episode >= end {
+            0.0
+        } else {
+            // start < episode < end: neither difference is 0 or wraps.
+            self.bootstrap_bonus * (f64::from(end - episode) / f64::from(end - start))
+        }
     }
 
     /// The TD step size of training episode `episode` (0-based; [`AgentConfig::alpha_decay`]):
@@ -419,6 +440,7 @@ impl AgentConfig {
             alpha_visits: false,
             explore_visits: false,
             bootstrap_bonus: 0.0,
+            bootstrap_bonus_fade: [u32::MAX, u32::MAX],
             frozen_params: [0; MAX_ACTIONS],
         }
     }

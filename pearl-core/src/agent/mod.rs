@@ -880,13 +880,9 @@ impl<'a, V: Value> Agent<'a, V> {
                         crate::td::td_error(rb, g_boot, repeat, self.abs.q(a), false)
                     }
                     _ => {
-                        let max_next = if self.cfg.bootstrap_bonus > 0.0 {
-                            optimistic_max(
-                                &self.abs,
-                                self.visits,
-                                next_leaf,
-                                self.cfg.bootstrap_bonus,
-                            )
+                        let bonus = self.cfg.bootstrap_bonus_at(self.episodes);
+                        let max_next = if bonus > 0.0 {
+                            optimistic_max(&self.abs, self.visits, next_leaf, bonus)
                         } else {
                             self.abs.max_q(next_leaf)
                         };

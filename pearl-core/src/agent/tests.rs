@@ -1154,9 +1154,14 @@ impl Env for TwoStep {
     }
 }
 
-/// Three training episodes of [`TwoStep`] under `alpha_visits` with `bootstrap_bonus`:
-/// the first and second pair's Q values, and the counts.
+/// Three training episodes of [`TwoStep`] under `alpha_visits` with `bootstrap_bonus`
+/// (never fading): the first and second pair's Q values, and the counts.
 fn two_step_run(bonus: f64) -> (f64, f64, Vec<u32>) {
+    two_step_run_fading(bonus, [u32::MAX, u32::MAX])
+}
+
+/// [`two_step_run`] with `bootstrap_bonus_fade = fade`.
+fn two_step_run_fading(bonus: f64, fade: [u32; 2]) -> (f64, f64, Vec<u32>) {
     let mut env = TwoStep::new();
     let mut cfg = config();
     cfg.lambda = 0.0;
@@ -1164,6 +1169,7 @@ fn two_step_run(bonus: f64) -> (f64, f64, Vec<u32>) {
     cfg.eval_every = 1_000;
     cfg.alpha_visits = true;
     cfg.bootstrap_bonus = bonus;
+    cfg.bootstrap_bonus_fade = fade;
     let mut arenas = uniform_arenas::<f32>(16, 64);
     arenas.visits = vec![0; arenas.q.len()];
     let mut agent = Agent::new(cfg, &env, arenas.lend(), &[&[0]], 0, 5).unwrap();
@@ -1210,6 +1216,55 @@ fn bootstrap_bonus_reads_a_tried_successor_optimistically() {
         ((bonused - plain) - lift).abs() < 1e-5,
         "{bonused} − {plain} vs {lift}"
     );
+}
+
+#[test]
+fn bootstrap_bonus_at_is_whole_then_fades_linearly_to_zero() {
+    let mut cfg = config();
+    cfg.bootstrap_bonus = 6.0;
+    // The default never fades.
+    assert_eq!(cfg.bootstrap_bonus_fade, [u32::MAX, u32::MAX]);
+    for e in [0, 1, 5_000, u32::MAX - 1, u32::MAX] {
+        assert_eq!(cfg.bootstrap_bonus_at(e), 6.0, "episode {e}");
+    }
+    cfg.bootstrap_bonus_fade = [100, 400];
+    assert_eq!(cfg.bootstrap_bonus_at(0), 6.0);
+    assert_eq!(cfg.bootstrap_bonus_at(100), 6.0);
+    assert_eq!(cfg.bootstrap_bonus_at(101), 6.0 * (299.0 / 300.0));
+    assert_eq!(cfg.bootstrap_bonus_at(250), 3.0);
+    assert_eq!(cfg.bootstrap_bonus_at(399), 6.0 * (1.0 / 300.0));
+    assert_eq!(cfg.bootstrap_bonus_at(400), 0.0);
+    assert_eq!(cfg.bootstrap_bonus_at(u32::MAX), 0.0);
+    // A fade that starts and ends at once is a step; one that ends before it starts (the host
+    // refuses it) steps at its start and never panics.
+    cfg.bootstrap_bonus_fade = [7, 7];
+    assert_eq!(cfg.bootstrap_bonus_at(7), 6.0);
+    assert_eq!(cfg.bootstrap_bonus_at(8), 0.0);
+    cfg.bootstrap_bonus_fade = [9, 3];
+    assert_eq!(cfg.bootstrap_bonus_at(9), 6.0);
+    assert_eq!(cfg.bootstrap_bonus_at(10), 0.0);
+}
+
+#[test]
+fn a_fading_bootstrap_bonus_bonuses_each_episode_by_its_share() {
+    let gamma = config().gamma;
+    let bonus = 2.0;
+    // Fade over episodes [0, 2]: episode 0 the whole bonus (its successor is untried anyway),
+    // episode 1 half of it, episode 2 none.
+    let (q1, q2, _) = two_step_run_fading(bonus, [0, 2]);
+    let mut expect = -1.0;
+    for (k, n, share) in [(2.0, 1.0f64, 0.5), (3.0, 2.0, 0.0)] {
+        let target = -1.0 + gamma * (5.0 + share * bonus / n.sqrt());
+        expect += (target - expect) / k;
+    }
+    assert!((q1 - expect).abs() < 1e-5, "Q1 {q1}, expected {expect}");
+    assert!((q2 - 5.0).abs() < 1e-6, "Q2 {q2}");
+    // It lies strictly between no bonus and the bonus that never fades.
+    let (plain, _, _) = two_step_run(0.0);
+    let (whole, _, _) = two_step_run(bonus);
+    assert!(plain < q1 && q1 < whole, "{plain} < {q1} < {whole}");
+    // A fade that starts after the run is the bonus that never fades, bit for bit.
+    assert_eq!(two_step_run_fading(bonus, [3, 10]).0, whole);
 }
 
 #[test]
