@@ -219,6 +219,21 @@ impl Plus {
         m
     }
 
+    /// The `[plus]` keys that `config.toml` leaves out when they are at their default (so that
+    /// older configurations read and fingerprint as before), with those defaults: what
+    /// [`Config::resolve`] writes out for `--set` to find, and what `pearl report` names for a
+    /// run whose configuration lacks them.
+    pub fn omitted_defaults() -> [(&'static str, toml::Value); 6] {
+        [
+            ("greedy_tried", toml::Value::Boolean(false)),
+            ("alpha_visits", toml::Value::Boolean(false)),
+            ("explore_visits", toml::Value::Boolean(false)),
+            ("frozen_params", toml::Value::Array(Vec::new())),
+            ("bootstrap_bonus", toml::Value::Float(0.0)),
+            ("bootstrap_bonus_fade", toml::Value::Array(Vec::new())),
+        ]
+    }
+
     /// `true` when every key has its default (the reference's behaviour).
     pub fn is_default(&self) -> bool {
         *self == Plus::default()
@@ -939,15 +954,9 @@ impl Config {
         }
         // Keys that `config.toml` leaves out at their default, written out for `--set` too.
         if let Some(toml::Value::Table(plus)) = table.get_mut("plus") {
-            for key in ["greedy_tried", "alpha_visits", "explore_visits"] {
-                plus.entry(key).or_insert(toml::Value::Boolean(false));
+            for (key, value) in Plus::omitted_defaults() {
+                plus.entry(key).or_insert(value);
             }
-            plus.entry("bootstrap_bonus")
-                .or_insert(toml::Value::Float(0.0));
-            plus.entry("bootstrap_bonus_fade")
-                .or_insert(toml::Value::Array(Vec::new()));
-            plus.entry("frozen_params")
-                .or_insert(toml::Value::Array(Vec::new()));
         }
         // The base alone must be a complete, well-typed configuration.
         Config::deserialize(table.clone()).map_err(|e| ConfigError {
@@ -1027,13 +1036,33 @@ impl Config {
         )
     }
 
+    /// The configuration as a TOML table with every `[plus]` key present: `config.toml` leaves
+    /// out the whole `[plus]` table when it is at its defaults, and some of its keys when they
+    /// are ([`Plus::omitted_defaults`]); here they are written out, so two equal configurations
+    /// give equal tables whatever was left out.
+    pub fn complete_table(&self) -> toml::Table {
+        let mut t = match toml::Value::try_from(self) {
+            Ok(toml::Value::Table(t)) => t,
+            _ => toml::Table::new(),
+        };
+        if !t.contains_key("plus")
+            && let Ok(plus) = toml::Value::try_from(&self.plus)
+        {
+            t.insert("plus".into(), plus);
+        }
+        if let Some(toml::Value::Table(plus)) = t.get_mut("plus") {
+            for (key, value) in Plus::omitted_defaults() {
+                plus.entry(key).or_insert(value);
+            }
+        }
+        t
+    }
+
     /// The dotted keys whose values differ between `self` and `other` (empty when equal).
     pub fn diff(&self, other: &Config) -> Vec<String> {
         let flat = |c: &Config| {
             let mut out = Vec::new();
-            if let Ok(toml::Value::Table(t)) = toml::Value::try_from(c) {
-                flatten("", &t, &mut out);
-            }
+            flatten("", &c.complete_table(), &mut out);
             out
         };
         let a = flat(self);

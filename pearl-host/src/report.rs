@@ -488,9 +488,7 @@ fn flat(c: &Config) -> Vec<(String, String)> {
         }
     }
     let mut out = Vec::new();
-    if let Ok(toml::Value::Table(t)) = toml::Value::try_from(c) {
-        walk("", &t, &mut out);
-    }
+    walk("", &c.complete_table(), &mut out);
     // Keys written only when not at their default (so that older configurations fingerprint
     // the same) are absent when at it: name the default value.
     let defaults = [
@@ -1864,6 +1862,46 @@ mod tests {
         );
         // One configuration per setting: no labels.
         assert_eq!(labels(&[&r]), vec![""]);
+        // A [plus] switch on the reference preset is described against the reference by that
+        // key alone (config.toml leaves out a [plus] table at its defaults, and some keys at
+        // theirs; neither counts as a difference).
+        let av = preset(
+            Family::Reference,
+            &["episodes=300", "plus.alpha_visits=true"],
+        );
+        assert_eq!(
+            describe(&av),
+            vec![
+                ("preset".to_string(), "reference".to_string()),
+                ("episodes".to_string(), "300".to_string()),
+                ("plus.alpha_visits".to_string(), "true".to_string())
+            ]
+        );
+        assert_eq!(labels(&[&r, &av]), vec!["", "plus.alpha_visits=true"]);
+        // A key left out at its default is named with that default, not an empty value: the
+        // Soccer plus preset without its bonus fade.
+        let soccer_plus = |o: &[&str]| {
+            let o: Vec<crate::config::Override> = o
+                .iter()
+                .map(|s| crate::config::Override::from_set(s).unwrap())
+                .collect();
+            presets::find(Family::Plus, Domain::Soccer, Variant::Flexible)
+                .unwrap()
+                .resolve(&o)
+                .unwrap()
+        };
+        let unfaded = soccer_plus(&["plus.bootstrap_bonus_fade=[]"]);
+        assert_eq!(
+            describe(&unfaded),
+            vec![
+                ("preset".to_string(), "plus".to_string()),
+                ("plus.bootstrap_bonus_fade".to_string(), "[]".to_string())
+            ]
+        );
+        assert_eq!(
+            labels(&[&soccer_plus(&[]), &unfaded]),
+            vec!["", "plus.bootstrap_bonus_fade=[]"]
+        );
         // β is its own column, not a label.
         let td = preset(Family::Reference, &["episodes=300", "beta_mode=\"td\""]);
         assert_eq!(labels(&[&r, &td]), vec!["", ""]);
