@@ -655,6 +655,21 @@ fn flatten(prefix: &str, table: &toml::Table, out: &mut Vec<(String, toml::Value
     }
 }
 
+/// Writes every `[plus]` key into `table`: `plus` as the `[plus]` table when `table` has none,
+/// then each of [`Plus::omitted_defaults`] that the table leaves out.
+fn write_plus_keys(table: &mut toml::Table, plus: &Plus) {
+    if !table.contains_key("plus")
+        && let Ok(value) = toml::Value::try_from(plus)
+    {
+        table.insert("plus".into(), value);
+    }
+    if let Some(toml::Value::Table(t)) = table.get_mut("plus") {
+        for (key, value) in Plus::omitted_defaults() {
+            t.entry(key).or_insert(value);
+        }
+    }
+}
+
 /// Set `key` (dotted) in `table` to `value`, where `table` is a complete configuration.
 fn set_key(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<(), String> {
     let parts: Vec<&str> = key.split('.').collect();
@@ -945,19 +960,9 @@ impl Config {
             origin: Some(base_origin.clone()),
             message: e.to_string(),
         })?;
-        // A base without the `[plus]` table has its defaults, written out so that
-        // `--set plus.KEY=VALUE` finds the keys.
-        if !table.contains_key("plus")
-            && let Ok(toml::Value::Table(plus)) = toml::Value::try_from(Plus::default())
-        {
-            table.insert("plus".into(), toml::Value::Table(plus));
-        }
-        // Keys that `config.toml` leaves out at their default, written out for `--set` too.
-        if let Some(toml::Value::Table(plus)) = table.get_mut("plus") {
-            for (key, value) in Plus::omitted_defaults() {
-                plus.entry(key).or_insert(value);
-            }
-        }
+        // A base without the `[plus]` table has its defaults, and `config.toml` leaves some
+        // keys out at their default: all written out so that `--set plus.KEY=VALUE` finds them.
+        write_plus_keys(&mut table, &Plus::default());
         // The base alone must be a complete, well-typed configuration.
         Config::deserialize(table.clone()).map_err(|e| ConfigError {
             key: None,
@@ -1036,23 +1041,33 @@ impl Config {
         )
     }
 
-    /// The configuration as a TOML table with every `[plus]` key present: `config.toml` leaves
-    /// out the whole `[plus]` table when it is at its defaults, and some of its keys when they
-    /// are ([`Plus::omitted_defaults`]); here they are written out, so two equal configurations
-    /// give equal tables whatever was left out.
+    /// The configuration as a TOML table with every key present: `config.toml` leaves out the
+    /// whole `[plus]` table when it is at its defaults, some of its keys when they are
+    /// ([`Plus::omitted_defaults`]), and `env.nonfinite` and `compat.cluster_points` at theirs;
+    /// here they are written out, so two equal configurations give equal tables whatever was
+    /// left out.
     pub fn complete_table(&self) -> toml::Table {
         let mut t = match toml::Value::try_from(self) {
             Ok(toml::Value::Table(t)) => t,
             _ => toml::Table::new(),
         };
-        if !t.contains_key("plus")
-            && let Ok(plus) = toml::Value::try_from(&self.plus)
-        {
-            t.insert("plus".into(), plus);
-        }
-        if let Some(toml::Value::Table(plus)) = t.get_mut("plus") {
-            for (key, value) in Plus::omitted_defaults() {
-                plus.entry(key).or_insert(value);
+        write_plus_keys(&mut t, &self.plus);
+        // The other keys written only when not at their default.
+        let others = [
+            (
+                "env",
+                "nonfinite",
+                toml::Value::try_from(self.env.nonfinite),
+            ),
+            (
+                "compat",
+                "cluster_points",
+                toml::Value::try_from(self.compat.cluster_points),
+            ),
+        ];
+        for (section, key, value) in others {
+            if let (Some(toml::Value::Table(table)), Ok(value)) = (t.get_mut(section), value) {
+                table.entry(key).or_insert(value);
             }
         }
         t

@@ -487,22 +487,9 @@ fn flat(c: &Config) -> Vec<(String, String)> {
             }
         }
     }
+    // Every key, those `config.toml` leaves out at their default included, with that default.
     let mut out = Vec::new();
     walk("", &c.complete_table(), &mut out);
-    // Keys written only when not at their default (so that older configurations fingerprint
-    // the same) are absent when at it: name the default value.
-    let defaults = [
-        ("env.nonfinite", toml::Value::try_from(c.env.nonfinite)),
-        (
-            "compat.cluster_points",
-            toml::Value::try_from(c.compat.cluster_points),
-        ),
-    ];
-    for (key, value) in defaults {
-        if let (false, Ok(toml::Value::String(v))) = (out.iter().any(|(k, _)| k == key), value) {
-            out.push((key.to_string(), v));
-        }
-    }
     out
 }
 
@@ -1830,11 +1817,16 @@ mod tests {
     }
 
     fn preset(family: Family, overrides: &[&str]) -> Config {
+        preset_of(family, Domain::Office, overrides)
+    }
+
+    /// The flexible preset of `family` and `domain` with `overrides`.
+    fn preset_of(family: Family, domain: Domain, overrides: &[&str]) -> Config {
         let o: Vec<crate::config::Override> = overrides
             .iter()
             .map(|s| crate::config::Override::from_set(s).unwrap())
             .collect();
-        presets::find(family, Domain::Office, Variant::Flexible)
+        presets::find(family, domain, Variant::Flexible)
             .unwrap()
             .resolve(&o)
             .unwrap()
@@ -1880,16 +1872,7 @@ mod tests {
         assert_eq!(labels(&[&r, &av]), vec!["", "plus.alpha_visits=true"]);
         // A key left out at its default is named with that default, not an empty value: the
         // Soccer plus preset without its bonus fade.
-        let soccer_plus = |o: &[&str]| {
-            let o: Vec<crate::config::Override> = o
-                .iter()
-                .map(|s| crate::config::Override::from_set(s).unwrap())
-                .collect();
-            presets::find(Family::Plus, Domain::Soccer, Variant::Flexible)
-                .unwrap()
-                .resolve(&o)
-                .unwrap()
-        };
+        let soccer_plus = |o: &[&str]| preset_of(Family::Plus, Domain::Soccer, o);
         let unfaded = soccer_plus(&["plus.bootstrap_bonus_fade=[]"]);
         assert_eq!(
             describe(&unfaded),

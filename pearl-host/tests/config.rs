@@ -15,11 +15,20 @@ fn preset(family: Family, domain: Domain, variant: Variant) -> Config {
 }
 
 fn set(args: &[&str]) -> Result<Config, pearl_host::config::ConfigError> {
+    resolve_with(Family::PaperTables, Domain::Office, args)
+}
+
+/// The flexible preset of `family` and `domain` with the `--set` overrides `args`.
+fn resolve_with(
+    family: Family,
+    domain: Domain,
+    args: &[&str],
+) -> Result<Config, pearl_host::config::ConfigError> {
     let overrides: Vec<Override> = args
         .iter()
         .map(|a| Override::from_set(a).expect("KEY=VALUE"))
         .collect();
-    presets::find(Family::PaperTables, Domain::Office, Variant::Flexible)
+    presets::find(family, domain, Variant::Flexible)
         .expect("preset")
         .resolve(&overrides)
 }
@@ -682,15 +691,7 @@ fn plus_keys_set_on_any_family_and_are_validated_by_name() {
 
 #[test]
 fn plus_bootstrap_bonus_scales_with_the_goal_reward_and_is_validated_by_name() {
-    let resolve = |domain: Domain, args: &[&str]| {
-        let overrides: Vec<Override> = args
-            .iter()
-            .map(|a| Override::from_set(a).expect("KEY=VALUE"))
-            .collect();
-        presets::find(Family::Reference, domain, Variant::Flexible)
-            .expect("preset")
-            .resolve(&overrides)
-    };
+    let resolve = |domain: Domain, args: &[&str]| resolve_with(Family::Reference, domain, args);
     // The agent takes b·R: R = 200 in PEARL's Soccer, 50 in gym-goal's, 1 000 in Office.
     for (domain, args, bonus) in [
         (Domain::Soccer, &["plus.bootstrap_bonus=0.3"][..], 60.0),
@@ -738,15 +739,7 @@ fn plus_bootstrap_bonus_scales_with_the_goal_reward_and_is_validated_by_name() {
 
 #[test]
 fn plus_bootstrap_bonus_fade_reaches_the_agent_and_is_validated_by_name() {
-    let resolve = |family: Family, args: &[&str]| {
-        let overrides: Vec<Override> = args
-            .iter()
-            .map(|a| Override::from_set(a).expect("KEY=VALUE"))
-            .collect();
-        presets::find(family, Domain::Soccer, Variant::Flexible)
-            .expect("preset")
-            .resolve(&overrides)
-    };
+    let resolve = |family: Family, args: &[&str]| resolve_with(family, Domain::Soccer, args);
     // Never fades by default, and is not written then.
     let plain = resolve(Family::Reference, &["plus.bootstrap_bonus=0.3"]).expect("valid");
     assert!(plain.plus.bootstrap_bonus_fade.is_empty());
@@ -809,15 +802,7 @@ fn plus_bootstrap_bonus_fade_reaches_the_agent_and_is_validated_by_name() {
 
 #[test]
 fn plus_frozen_params_reach_the_agent_and_are_validated_by_name() {
-    let resolve = |domain: Domain, args: &[&str]| {
-        let overrides: Vec<Override> = args
-            .iter()
-            .map(|a| Override::from_set(a).expect("KEY=VALUE"))
-            .collect();
-        presets::find(Family::Reference, domain, Variant::Flexible)
-            .expect("preset")
-            .resolve(&overrides)
-    };
+    let resolve = |domain: Domain, args: &[&str]| resolve_with(Family::Reference, domain, args);
     let c = resolve(Domain::Soccer, &["plus.frozen_params=[[0, 1], [2, 0]]"]).expect("valid");
     assert_eq!(c.plus.frozen_params, vec![[0, 1], [2, 0]]);
     let a = pearl_host::trial::agent_config(&c);
