@@ -171,6 +171,7 @@ fn take() -> Option<(AgentStorage<'static, V>, &'static mut [NodeId])> {
             features: arena!(f32, Z.flex_features, 0.0),
         },
         visits: arena!(u32, Z.visits, 0),
+        q_average: arena!(V, Z.q_average, V::ZERO),
     };
     Some((storage, arena!(NodeId, Z.nodes, NodeId::NONE)))
 }

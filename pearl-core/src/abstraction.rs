@@ -480,10 +480,25 @@ impl<'a, V: Value> Abstraction<'a, V> {
     /// actions (Q not `untried`) when `untried` is given and `leaf` has one, else over all:
     /// the deterministic choice an exported policy stores. `None` when `leaf` has no action.
     pub fn greedy_first(&self, leaf: NodeId, untried: Option<V>) -> Option<ActionId> {
+        self.greedy_first_in(leaf, self.q_values(), untried)
+    }
+    /// [`Abstraction::greedy_first`] over the values `values` (one per APT slot, indexed by
+    /// [`ActionId`], as [`Abstraction::q_values`]) instead of Q: the choice of a policy that
+    /// plays other values than the learned ones (the average of
+    /// [`crate::agent::AgentConfig::greedy_average`]). An action without a value in `values`
+    /// is skipped.
+    pub fn greedy_first_in(
+        &self,
+        leaf: NodeId,
+        values: &[V],
+        untried: Option<V>,
+    ) -> Option<ActionId> {
         let pick = |skip: Option<V>| {
             let mut best: Option<(ActionId, V)> = None;
             for a in self.actions(leaf) {
-                let v = self.q(a);
+                let Some(&v) = values.get(a.index()) else {
+                    continue;
+                };
                 if Some(v) == skip {
                     continue;
                 }

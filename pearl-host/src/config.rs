@@ -177,6 +177,15 @@ pub struct Plus {
     /// `greedy_tried`.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub bootstrap_bonus_fade: Vec<u32>,
+    /// Greedy episodes and the exported policy play the arg-max of an average of Q: after each
+    /// training episode every pair's average moves this fraction of the way to its Q (an
+    /// exponential moving average over about `1 / greedy_average` episodes; a split's new
+    /// pairs start at their Q), while training still learns and acts on Q itself (default
+    /// `0.0`: the greedy policy plays Q; pearl-core's
+    /// [`pearl_core::agent::AgentConfig::greedy_average`]). In [0, 1]. Written to
+    /// `config.toml` only when not 0, as `greedy_tried`.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub greedy_average: f64,
 }
 
 /// `skip_serializing_if` of a key whose default is 0.
@@ -200,6 +209,7 @@ impl Default for Plus {
             frozen_params: Vec::new(),
             bootstrap_bonus: 0.0,
             bootstrap_bonus_fade: Vec::new(),
+            greedy_average: 0.0,
         }
     }
 }
@@ -223,7 +233,7 @@ impl Plus {
     /// older configurations read and fingerprint as before), with those defaults: what
     /// [`Config::resolve`] writes out for `--set` to find, and what `pearl report` names for a
     /// run whose configuration lacks them.
-    pub fn omitted_defaults() -> [(&'static str, toml::Value); 6] {
+    pub fn omitted_defaults() -> [(&'static str, toml::Value); 7] {
         [
             ("greedy_tried", toml::Value::Boolean(false)),
             ("alpha_visits", toml::Value::Boolean(false)),
@@ -231,6 +241,7 @@ impl Plus {
             ("frozen_params", toml::Value::Array(Vec::new())),
             ("bootstrap_bonus", toml::Value::Float(0.0)),
             ("bootstrap_bonus_fade", toml::Value::Array(Vec::new())),
+            ("greedy_average", toml::Value::Float(0.0)),
         ]
     }
 
@@ -269,6 +280,16 @@ impl Plus {
                 format!(
                     "must be finite and in [0, 100] (a share of the goal reward), got {}",
                     self.bootstrap_bonus
+                ),
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.greedy_average) {
+            return Err(ConfigError::key(
+                "plus.greedy_average",
+                format!(
+                    "must be in [0, 1] (the share of the way to Q an average moves after each \
+                     training episode; 0 = off), got {}",
+                    self.greedy_average
                 ),
             ));
         }

@@ -209,11 +209,12 @@ pub fn greedy_first<V: Value>(abs: &Abstraction<'_, V>, leaf: NodeId) -> Option<
 /// over the tried actions when `untried` is given).
 fn leaf_node<V: Value>(
     abs: &Abstraction<'_, V>,
+    values: &[V],
     leaf: NodeId,
     untried: Option<V>,
 ) -> Result<DraftNode, ExportError> {
     let b = abs
-        .greedy_first(leaf, untried)
+        .greedy_first_in(leaf, values, untried)
         .and_then(|a| abs.action_box(a))
         .ok_or(ExportError::LeafWithoutAction(leaf.0))?;
     let k = usize::from(b.n);
@@ -340,7 +341,7 @@ impl PolicyDraft {
                     next_child += usize::from(n_children);
                     d
                 }
-                _ => leaf_node(abs, id, None)?,
+                _ => leaf_node(abs, abs.q_values(), id, None)?,
             };
             nodes.push(draft);
         }
@@ -367,9 +368,27 @@ impl PolicyDraft {
     /// [`ExportError::LeafWithoutAction`]; [`ExportError::NotTheDraftsAbstraction`] when the
     /// node counts differ.
     pub fn with_tried_leaves<V: Value>(
-        mut self,
+        self,
         abs: &Abstraction<'_, V>,
         untried: V,
+    ) -> Result<PolicyDraft, ExportError> {
+        self.with_leaves_by(abs, abs.q_values(), Some(untried))
+    }
+
+    /// The same policy with every leaf playing the first maximum of `values` (one per APT
+    /// slot, as [`Abstraction::q_values`]; [`Abstraction::greedy_first_in`]) instead of Q:
+    /// the average of [`pearl_core::agent::AgentConfig::greedy_average`]
+    /// ([`pearl_core::agent::Agent::greedy_values`]), over the tried actions as
+    /// [`PolicyDraft::with_tried_leaves`] when `untried` is given. `abs` must be the
+    /// abstraction the draft was made from.
+    ///
+    /// # Errors
+    /// As [`PolicyDraft::with_tried_leaves`].
+    pub fn with_leaves_by<V: Value>(
+        mut self,
+        abs: &Abstraction<'_, V>,
+        values: &[V],
+        untried: Option<V>,
     ) -> Result<PolicyDraft, ExportError> {
         let order = breadth_first(abs);
         if order.len() != self.nodes.len() {
@@ -380,7 +399,7 @@ impl PolicyDraft {
         }
         for (slot, &id) in self.nodes.iter_mut().zip(&order) {
             if matches!(slot, DraftNode::Leaf { .. }) {
-                *slot = leaf_node(abs, id, Some(untried))?;
+                *slot = leaf_node(abs, values, id, untried)?;
             }
         }
         Ok(self)
@@ -609,8 +628,9 @@ pub fn export_policy<V: Value>(
         cfg.horizon,
         cfg.sampling,
     )?;
-    if cfg.greedy_tried {
-        draft = draft.with_tried_leaves(agent.abstraction(), V::from_f64(cfg.q_init))?;
+    let untried = cfg.greedy_tried.then(|| V::from_f64(cfg.q_init));
+    if cfg.greedy_tried || cfg.averages_q() {
+        draft = draft.with_leaves_by(agent.abstraction(), agent.greedy_values(), untried)?;
     }
     draft.stuck_escape = cfg.stuck_escape;
     draft.to_bytes()

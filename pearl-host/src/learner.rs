@@ -128,6 +128,7 @@ mod tests {
             flex_features: st.flex.features.len(),
             rff: st.abstraction.rff.len(),
             visits: st.visits.len(),
+            q_average: st.q_average.len(),
         };
         assert_eq!(got, z);
     }

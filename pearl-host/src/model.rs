@@ -8,6 +8,9 @@
 //!
 //! # Format versions
 //!
+//! - Version 6 (written for a trial with `plus.greedy_average`): version 5's layout with the
+//!   pairs' Q averages ([`ModelDump::q_average`], the postcard form of `Vec<f32>`) after the
+//!   update counts (which are empty when the trial does not count updates).
 //! - Version 5 (written for a trial with `plus.alpha_visits`, `plus.explore_visits` or `plus.bootstrap_bonus`):
 //!   version 4's layout with the pairs' update counts ([`ModelDump::visits`], the postcard
 //!   form of `Vec<u32>`) between the RFF section and the trailer. Every other trial is still written as version 4, byte
@@ -61,6 +64,9 @@ pub const MODEL_VERSION: u16 = 4;
 /// `plus.explore_visits` or `plus.bootstrap_bonus` (written only for such a trial; every other model is
 /// [`MODEL_VERSION`]).
 pub const MODEL_VERSION_VISITS: u16 = 5;
+/// The model format version with the Q averages of `plus.greedy_average` (written only for such
+/// a trial), after version 5's update counts.
+pub const MODEL_VERSION_AVERAGE: u16 = 6;
 /// The older model format version with a trailing section of RFF classifiers and no checksum
 /// (still read).
 pub const MODEL_VERSION_RFF: u16 = 3;
@@ -102,7 +108,8 @@ pub struct ModelDump {
     pub magic: [u8; 4],
     /// The format version: [`MODEL_VERSION`] for every model pearl writes now, or
     /// [`MODEL_VERSION_VISITS`] for a trial that counts updates (`plus.alpha_visits`,
-    /// `plus.explore_visits` or `plus.bootstrap_bonus`); [`MODEL_VERSION_LINEAR`] or [`MODEL_VERSION_RFF`] for one read
+    /// `plus.explore_visits` or `plus.bootstrap_bonus`), [`MODEL_VERSION_AVERAGE`] for one
+    /// with `plus.greedy_average`; [`MODEL_VERSION_LINEAR`] or [`MODEL_VERSION_RFF`] for one read
     /// from an older file.
     pub version: u16,
     /// The domain's name (`office`, …).
@@ -144,6 +151,11 @@ pub struct ModelDump {
     /// [`ModelDump::to_bytes`] appends them after the RFF section (version 5).
     #[serde(skip)]
     pub visits: Vec<u32>,
+    /// The Q average of every APT node (index = `ActionId`) of a trial with
+    /// `plus.greedy_average`, the values its greedy policy plays; empty otherwise. Not part of
+    /// the serde form: [`ModelDump::to_bytes`] appends them after the update counts (version 6).
+    #[serde(skip)]
+    pub q_average: Vec<f32>,
 }
 
 /// The postcard section at the start of `rest` and the bytes after it when the file's version
@@ -197,12 +209,15 @@ impl ModelDump {
         let rff = abs.tree().rff_classifiers().to_vec();
         let n_apt = abs.apts().nodes().len();
         let visits = agent.visits().get(..n_apt).unwrap_or_default().to_vec();
+        let q_average = agent.q_average().get(..n_apt).unwrap_or_default().to_vec();
         ModelDump {
             magic: MODEL_MAGIC,
-            version: if visits.is_empty() {
-                MODEL_VERSION
-            } else {
+            version: if !q_average.is_empty() {
+                MODEL_VERSION_AVERAGE
+            } else if !visits.is_empty() {
                 MODEL_VERSION_VISITS
+            } else {
+                MODEL_VERSION
             },
             domain: cfg.domain.name().to_string(),
             variant: cfg.variant.name().to_string(),
@@ -221,6 +236,17 @@ impl ModelDump {
             memo,
             rff,
             visits,
+            q_average,
+        }
+    }
+
+    /// The values the model's greedy policy plays, one per APT node: the Q averages of a run
+    /// with `plus.greedy_average` ([`ModelDump::q_average`]), Q otherwise.
+    pub fn greedy_values(&self) -> &[f32] {
+        if self.q_average.is_empty() {
+            &self.q
+        } else {
+            &self.q_average
         }
     }
 
@@ -285,12 +311,23 @@ impl ModelDump {
             ));
         }
         fill("update counts", st.visits.len(), self.visits.len())?;
+        if acfg.averages_q() && self.q_average.len() != self.apt.len() {
+            return Err(format!(
+                "the model has {} Q averages for {} APT nodes: a checkpoint of a run with \
+                 plus.greedy_average needs one per node (format version \
+                 {MODEL_VERSION_AVERAGE}); export it again with this pearl",
+                self.q_average.len(),
+                self.apt.len()
+            ));
+        }
+        fill("Q averages", st.q_average.len(), self.q_average.len())?;
         st.abstraction.nodes[..self.nodes.len()].copy_from_slice(&self.nodes);
         st.abstraction.classifiers[..self.classifiers.len()].clone_from_slice(&self.classifiers);
         st.abstraction.actions[..self.apt.len()].copy_from_slice(&self.apt);
         st.abstraction.q[..self.q.len()].copy_from_slice(&self.q);
         st.abstraction.rff[..self.rff.len()].clone_from_slice(&self.rff);
         st.visits[..self.visits.len()].copy_from_slice(&self.visits);
+        st.q_average[..self.q_average.len()].copy_from_slice(&self.q_average);
         let mut last = None;
         for &(i, slot) in &self.memo {
             let dst = usize::try_from(i)
@@ -316,7 +353,8 @@ impl ModelDump {
     }
 
     /// The file's bytes in the layout of [`ModelDump::version`] (module documentation):
-    /// version 4 (5 with the update counts of `plus.alpha_visits`, `plus.explore_visits` or `plus.bootstrap_bonus`),
+    /// version 4 (5 with the update counts of `plus.alpha_visits`, `plus.explore_visits` or `plus.bootstrap_bonus`,
+    /// 6 with the Q averages of `plus.greedy_average`),
     /// with the RFF section and the CRC-32 trailer, for every model [`ModelDump::from_agent`]
     /// makes; the older layouts only for a dump whose version was set
     /// to one (tests of the reader of older files).
@@ -331,6 +369,9 @@ impl ModelDump {
         }
         if self.version >= MODEL_VERSION_VISITS {
             bytes.extend(postcard::to_stdvec(&self.visits).map_err(err)?);
+        }
+        if self.version >= MODEL_VERSION_AVERAGE {
+            bytes.extend(postcard::to_stdvec(&self.q_average).map_err(err)?);
         }
         if self.version >= MODEL_VERSION {
             let crc = pearl_core::checksum::trailer(&bytes);
@@ -351,10 +392,10 @@ impl ModelDump {
         }
         let version = header_version(bytes)
             .ok_or_else(|| "malformed model file: its version is not a u16 varint".to_string())?;
-        if !(MODEL_VERSION_LINEAR..=MODEL_VERSION_VISITS).contains(&version) {
+        if !(MODEL_VERSION_LINEAR..=MODEL_VERSION_AVERAGE).contains(&version) {
             return Err(format!(
                 "model file version {version} (this pearl reads {MODEL_VERSION_LINEAR} to \
-                 {MODEL_VERSION_VISITS})"
+                 {MODEL_VERSION_AVERAGE})"
             ));
         }
         let body = if version >= MODEL_VERSION {
@@ -377,8 +418,11 @@ impl ModelDump {
         }
         let (rff, rest) = section(rest, version >= MODEL_VERSION_RFF).map_err(malformed)?;
         let (visits, rest) = section(rest, version >= MODEL_VERSION_VISITS).map_err(malformed)?;
+        let (q_average, rest) =
+            section(rest, version >= MODEL_VERSION_AVERAGE).map_err(malformed)?;
         m.rff = rff;
         m.visits = visits;
+        m.q_average = q_average;
         if !rest.is_empty() {
             return Err(format!(
                 "malformed model file: {} bytes after its end",
@@ -409,6 +453,20 @@ impl ModelDump {
                 "malformed model file: {} update counts for {} APT nodes",
                 self.visits.len(),
                 self.apt.len()
+            ));
+        }
+        if !self.q_average.is_empty() && self.q_average.len() != self.apt.len() {
+            return Err(format!(
+                "malformed model file: {} Q averages for {} APT nodes",
+                self.q_average.len(),
+                self.apt.len()
+            ));
+        }
+        if let Some(i) = self.q_average.iter().position(|v| !v.is_finite()) {
+            return Err(format!(
+                "malformed model file: the Q average of APT node {i} is not finite ({}); the \
+                 file was damaged or not written by pearl",
+                self.q_average[i]
             ));
         }
         pearl_core::abstraction::check_structure(&self.nodes, &self.apt, self.action_space.len())

@@ -9,7 +9,8 @@
 //! - Under each leaf hang its APTs, one per action label (paper §"State and Action
 //!   Abstractions"): every APT node with its parameter box, APT leaves (abstract actions) with
 //!   their Q value; the greedy abstract action — the first maximum of Q in the leaf's action
-//!   order, as the exported policy takes it (`export::greedy_first`) — is filled.
+//!   order, as the exported policy takes it (`export::greedy_first`), or of the Q averages of a
+//!   run with `plus.greedy_average` ([`ModelDump::greedy_values`]) — is filled.
 //!
 //! [`AptNode`] keeps its parameter box private (only
 //! `AptForest::param_box` reads it, and a forest cannot be rebuilt from a dump), so the boxes
@@ -234,7 +235,8 @@ fn apt_leaves_under(model: &ModelDump, root: usize, out: &mut Vec<usize>) {
     }
 }
 
-/// The greedy abstract action of SPA-CAT leaf `leaf`: the first maximum of Q over
+/// The greedy abstract action of SPA-CAT leaf `leaf`: the first maximum of the model's greedy
+/// values ([`ModelDump::greedy_values`]: Q, or its averages under `plus.greedy_average`) over
 /// [`leaf_actions`] (as `export::greedy_first`, i.e. the deployed policy's choice).
 pub fn greedy_action(model: &ModelDump, leaf: usize) -> Option<usize> {
     first_max(model, leaf, None)
@@ -248,11 +250,13 @@ pub fn greedy_tried_action(model: &ModelDump, leaf: usize, q_init: f32) -> Optio
     first_max(model, leaf, Some(q_init)).or_else(|| greedy_action(model, leaf))
 }
 
-/// The first maximum of Q over the leaf's actions, those with Q = `untried` left out.
+/// The first maximum of the greedy values over the leaf's actions, those with value
+/// `untried` left out.
 fn first_max(model: &ModelDump, leaf: usize, untried: Option<f32>) -> Option<usize> {
+    let values = model.greedy_values();
     let mut best: Option<(usize, f32)> = None;
     for a in leaf_actions(model, leaf) {
-        let q = model.q.get(a).copied().unwrap_or(f32::NAN);
+        let q = values.get(a).copied().unwrap_or(f32::NAN);
         if untried == Some(q) {
             continue;
         }

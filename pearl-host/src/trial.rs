@@ -162,6 +162,7 @@ pub fn agent_config(cfg: &Config) -> AgentConfig {
     if let [start, end] = cfg.plus.bootstrap_bonus_fade[..] {
         a.bootstrap_bonus_fade = [start, end];
     }
+    a.greedy_average = cfg.plus.greedy_average;
     a
 }
 

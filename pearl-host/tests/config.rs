@@ -801,6 +801,42 @@ fn plus_bootstrap_bonus_fade_reaches_the_agent_and_is_validated_by_name() {
 }
 
 #[test]
+fn plus_greedy_average_reaches_the_agent_and_is_validated_by_name() {
+    let resolve = |args: &[&str]| resolve_with(Family::Reference, Domain::Office, args);
+    // Off by default, and not written then.
+    let plain = resolve(&[]).expect("valid");
+    assert_eq!(plain.plus.greedy_average, 0.0);
+    assert!(!plain.to_toml().contains("greedy_average"));
+    assert!(!pearl_host::trial::agent_config(&plain).averages_q());
+    // Set: the agent averages with that share, and the table reads back.
+    let c = resolve(&["plus.greedy_average=0.02"]).expect("valid");
+    let a = pearl_host::trial::agent_config(&c);
+    assert_eq!(a.greedy_average, 0.02);
+    assert!(a.averages_q());
+    let text = c.to_toml();
+    assert!(text.contains("greedy_average = 0.02"), "{text}");
+    assert_eq!(
+        Config::from_toml_str(&text, Origin::Preset("x".into())).expect("reads back"),
+        c
+    );
+    // 1 is allowed (the average is Q after every episode); outside [0, 1] or NaN is refused by name.
+    assert!(resolve(&["plus.greedy_average=1.0"]).is_ok());
+    for arg in [
+        "plus.greedy_average=1.5",
+        "plus.greedy_average=-0.1",
+        "plus.greedy_average=nan",
+        "plus.greedy_average=inf",
+    ] {
+        let e = resolve(&[arg]).expect_err(arg);
+        assert!(
+            e.key.as_deref() == Some("plus.greedy_average"),
+            "{arg}: {e}"
+        );
+        assert!(e.to_string().contains("must be in [0, 1]"), "{arg}: {e}");
+    }
+}
+
+#[test]
 fn plus_frozen_params_reach_the_agent_and_are_validated_by_name() {
     let resolve = |domain: Domain, args: &[&str]| resolve_with(Family::Reference, domain, args);
     let c = resolve(Domain::Soccer, &["plus.frozen_params=[[0, 1], [2, 0]]"]).expect("valid");

@@ -1,5 +1,5 @@
-//! Resumable learning state (model format version 4, 5 with `plus.alpha_visits`; versions 2
-//! and 3 of older files): a trial
+//! Resumable learning state (model format version 4, 5 with `plus.alpha_visits`, 6 with
+//! `plus.greedy_average`; versions 2 and 3 of older files): a trial
 //! stopped at a refinement boundary,
 //! saved to `model.bin` bytes, restored into fresh arenas and continued is bit for bit the
 //! uninterrupted trial; corrupted model files are errors, never panics.
@@ -8,7 +8,8 @@ use pearl_core::tree::Node;
 use pearl_host::config::{Config, Domain, Kernel, Variant};
 use pearl_host::learner::OwnedStorage;
 use pearl_host::model::{
-    MODEL_VERSION, MODEL_VERSION_LINEAR, MODEL_VERSION_RFF, MODEL_VERSION_VISITS, ModelDump,
+    MODEL_VERSION, MODEL_VERSION_AVERAGE, MODEL_VERSION_LINEAR, MODEL_VERSION_RFF,
+    MODEL_VERSION_VISITS, ModelDump,
 };
 use pearl_host::presets::{self, Family};
 use pearl_host::trial::{
@@ -263,6 +264,65 @@ fn office_alpha_visits_resumes_exactly_with_its_update_counts() {
     let plain = run_trial_until(&config(Variant::Uniform), 4, 300, &mut |_| {}).expect("plain");
     let p = ModelDump::from_bytes(artifact(&plain, MODEL_FILE)).expect("decodes");
     assert_eq!((p.version, p.visits.len()), (MODEL_VERSION, 0));
+}
+
+/// With `plus.greedy_average`: the checkpoint carries every pair's Q average (version 6), the
+/// trial resumes exactly, and a checkpoint without the averages, with averages of the wrong
+/// length or with a non-finite one is refused by name.
+#[test]
+fn office_greedy_average_resumes_exactly_with_its_averages() {
+    let mut cfg = config(Variant::Uniform);
+    cfg.plus.greedy_average = 0.02;
+    let first = run_trial_until(&cfg, 4, 300, &mut |_| {}).expect("first half");
+    let m = ModelDump::from_bytes(artifact(&first, MODEL_FILE)).expect("decodes");
+    assert_eq!(m.version, MODEL_VERSION_AVERAGE);
+    assert!(m.visits.is_empty());
+    assert_eq!(m.q_average.len(), m.apt.len());
+    assert_ne!(m.q_average, m.q, "the averages lag Q");
+    let env = make_env(&cfg).expect("env");
+    // Averages dropped (as a version 4 file of the same trial): refused, naming them.
+    let mut v4 = m.clone();
+    v4.version = MODEL_VERSION;
+    v4.q_average.clear();
+    let back = ModelDump::from_bytes(&v4.to_bytes().expect("bytes")).expect("decodes");
+    let mut storage = OwnedStorage::<f32>::new(&storage_sizes(&cfg));
+    let e = back
+        .restore(&cfg, &env, &mut storage)
+        .err()
+        .expect("refused");
+    assert!(e.contains("Q averages"), "{e}");
+    // Of the wrong length, or not finite: a malformed file.
+    let mut short = m.clone();
+    short.q_average.pop();
+    let e = ModelDump::from_bytes(&short.to_bytes().expect("bytes")).unwrap_err();
+    assert!(e.contains("Q averages"), "{e}");
+    let mut nan = m.clone();
+    nan.q_average[3] = f32::NAN;
+    let e = ModelDump::from_bytes(&nan.to_bytes().expect("bytes")).unwrap_err();
+    assert!(e.contains("Q average of APT node 3"), "{e}");
+    check_resume_is_exact_with(cfg.clone(), 4);
+    // Resuming with the averages set to Q would not be exact: they are learning state.
+    let mut reset = m.clone();
+    reset.q_average = reset.q.clone();
+    let full = run_trial(&cfg, 4, &mut |_| {}).expect("full run");
+    let wrong = resume_trial(&cfg, 4, &reset.to_bytes().expect("bytes"), 300, &mut |_| {})
+        .expect("resumes");
+    let last = |out: &TrialOutput| {
+        ModelDump::from_bytes(artifact(out, MODEL_FILE))
+            .expect("decodes")
+            .q_average
+    };
+    assert_ne!(last(&wrong), last(&full));
+    // With update counts as well: both sections, version 6.
+    let mut both = cfg.clone();
+    both.plus.alpha_visits = true;
+    let first = run_trial_until(&both, 4, 300, &mut |_| {}).expect("first half");
+    let m = ModelDump::from_bytes(artifact(&first, MODEL_FILE)).expect("decodes");
+    assert_eq!(
+        (m.version, m.visits.len(), m.q_average.len()),
+        (MODEL_VERSION_AVERAGE, m.apt.len(), m.apt.len())
+    );
+    check_resume_is_exact_with(both, 4);
 }
 
 /// The boundary model of Office uniform trial 3 after 200 episodes (computed once).

@@ -343,3 +343,53 @@ fn an_agent_with_greedy_tried_exports_its_best_tried_actions() {
         "{leaves} leaves, {differ} differ"
     );
 }
+
+/// With `greedy_average`, the exported leaves play the first maximum of the averages, not of
+/// Q: leaf by leaf, the draft from Q rewritten with the agent's greedy values is the blob, and
+/// after 300 Soccer episodes it differs from the draft of Q (in one leaf with this seed).
+#[test]
+fn an_agent_with_greedy_average_exports_the_arg_max_of_its_averages() {
+    use pearl_host::export::{DraftNode, PolicyDraft};
+    let domain = Domain::Soccer;
+    let opts = DomainOptions::default();
+    let (mut env, state, actions, mut cfg) = setup(domain);
+    cfg.greedy_average = 0.01;
+    let (blob, plain, averaged, differ) = run_agent::<f32, _>(
+        &mut env,
+        cfg,
+        &Capacity::default(),
+        1,
+        300,
+        |_, _| {},
+        |agent| {
+            let abs = agent.abstraction();
+            let c = agent.config();
+            let plain = PolicyDraft::from_abstraction(
+                abs,
+                &state,
+                &actions,
+                domain.tag(),
+                opts.settings_bytes().to_vec(),
+                c.horizon,
+                c.sampling,
+            )
+            .unwrap();
+            let avg = agent.q_average();
+            assert_eq!(agent.greedy_values(), avg);
+            assert_eq!(avg.len(), abs.apts().len());
+            let averaged = plain.clone().with_leaves_by(abs, avg, None).unwrap();
+            let differ = plain
+                .nodes
+                .iter()
+                .zip(&averaged.nodes)
+                .filter(|(p, a)| matches!(p, DraftNode::Leaf { .. }) && p != a)
+                .count();
+            let blob = export_policy(agent, domain, &opts, &state, &actions).unwrap();
+            (blob, plain, averaged, differ)
+        },
+    )
+    .unwrap();
+    assert_eq!(blob, averaged.to_bytes().unwrap());
+    assert_ne!(blob, plain.to_bytes().unwrap());
+    assert!(differ > 0, "{differ} leaves differ");
+}

@@ -346,6 +346,19 @@ pub struct AgentConfig {
     /// early keeps biasing the values of a long run, whose new split children count their
     /// updates afresh; the fade ends that (default `[u32::MAX, u32::MAX]`: never fades).
     pub bootstrap_bonus_fade: [u32; 2],
+    /// Greedy episodes play the arg-max of an average of Q instead of Q itself: after every
+    /// training episode each pair's average `Q̄` moves by this fraction of the way to its Q,
+    /// `Q̄ ← Q̄ + greedy_average · (Q − Q̄)` (an exponential moving average over about
+    /// `1 / greedy_average` episodes, Polyak–Ruppert averaging of the iterates), and a pair a
+    /// split makes starts at its Q. Training, its ε-greedy choices and the TD targets still use
+    /// Q; [`Agent::evaluate`](super::Agent::evaluate),
+    /// [`Agent::greedy_episode`](super::Agent::greedy_episode) and an exported policy
+    /// ([`Agent::greedy_values`](super::Agent::greedy_values)) use `Q̄`, so a few
+    /// late TD updates can no longer flip a leaf's greedy choice. Kept in
+    /// [`AgentStorage::q_average`](super::AgentStorage::q_average) (default `0.0`: the greedy
+    /// policy is the arg-max of Q, the paper's and the reference's). Meant to be in `(0, 1]`
+    /// when on (`1` keeps `Q̄ = Q` after each episode); the host validates it.
+    pub greedy_average: f64,
 }
 
 /// The largest [`AgentConfig::loop_escape`] window.
@@ -358,6 +371,13 @@ impl AgentConfig {
     /// [`AgentConfig::bootstrap_bonus`].
     pub const fn counts_visits(&self) -> bool {
         self.alpha_visits || self.explore_visits || self.bootstrap_bonus > 0.0
+    }
+
+    /// Whether the agent keeps the average `Q̄` of [`AgentConfig::greedy_average`] in
+    /// [`AgentStorage::q_average`](super::AgentStorage::q_average): a positive
+    /// `greedy_average`.
+    pub const fn averages_q(&self) -> bool {
+        self.greedy_average > 0.0
     }
 
     /// The bootstrap bonus of training episode `episode` (0-based;
@@ -441,6 +461,7 @@ impl AgentConfig {
             explore_visits: false,
             bootstrap_bonus: 0.0,
             bootstrap_bonus_fade: [u32::MAX, u32::MAX],
+            greedy_average: 0.0,
             frozen_params: [0; MAX_ACTIONS],
         }
     }

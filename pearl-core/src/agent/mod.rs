@@ -58,7 +58,7 @@ pub use report::{
 pub use storage::{
     AgentError, AgentStorage, Capacity, FEATURES_PER_SAMPLE, FlexStorage, StorageSizes,
 };
-use storage::{check_optional_storage, check_stat_sizes, check_visits};
+use storage::{check_optional_storage, check_q_average, check_stat_sizes, check_visits};
 
 use crate::abstraction::{Abstraction, Storage};
 use crate::apt::ActionId;
@@ -109,6 +109,10 @@ pub struct Agent<'a, V: Value> {
     splits_subsampled: u32,
     points_dropped: u64,
     visits: &'a mut [u32],
+    /// [`AgentConfig::greedy_average`]: the average `Q̄` per APT slot.
+    q_average: &'a mut [V],
+    /// The APT slots whose `Q̄` is set (the used slots at the last fill).
+    q_average_used: usize,
 }
 
 /// The largest reward or observation magnitude that enters the learner (the `f32` range).
@@ -406,9 +410,11 @@ impl<'a, V: Value> Agent<'a, V> {
             action_candidates,
             flex,
             visits,
+            q_average,
         } = storage;
         check_optional_storage(&cfg, memo.len(), memo_frozen.len(), interval_states.len())?;
         check_visits(&cfg, &abstraction, visits.len())?;
+        check_q_average(&cfg, &abstraction, q_average.len())?;
         if !restored {
             visits.fill(0);
         }
@@ -468,7 +474,14 @@ impl<'a, V: Value> Agent<'a, V> {
             splits_subsampled: 0,
             points_dropped: 0,
             visits,
+            q_average,
+            q_average_used: 0,
         };
+        if restored {
+            // The saved averages of the used slots are in place.
+            agent.q_average_used = agent.abs.apts().len();
+        }
+        agent.fill_q_average();
         agent.take_snapshot();
         Ok(agent)
     }
@@ -517,6 +530,76 @@ impl<'a, V: Value> Agent<'a, V> {
     /// of them was clustered ([`ClusterPoints::IntervalStates`]).
     pub fn splits_subsampled(&self) -> u32 {
         self.splits_subsampled
+    }
+
+    /// [`AgentConfig::greedy_average`]: the slots used since the last fill (a split's new
+    /// pairs, or every pair of a new agent) start their average at their Q.
+    fn fill_q_average(&mut self) {
+        if !self.cfg.averages_q() {
+            return;
+        }
+        let used = self.abs.apts().len();
+        let q = self.abs.q_values();
+        if let (Some(dst), Some(src)) = (
+            self.q_average.get_mut(self.q_average_used..used),
+            q.get(self.q_average_used..used),
+        ) {
+            dst.copy_from_slice(src);
+        }
+        self.q_average_used = used;
+    }
+
+    /// [`AgentConfig::greedy_average`], after a training episode: `Q̄ ← Q̄ + τ · (Q − Q̄)`.
+    fn update_q_average(&mut self) {
+        let tau = V::from_f64(self.cfg.greedy_average);
+        let q = self.abs.q_values();
+        for (avg, &v) in self
+            .q_average
+            .iter_mut()
+            .zip(q.iter())
+            .take(self.q_average_used)
+        {
+            *avg = avg.add(tau.mul(v.sub(*avg)));
+        }
+    }
+
+    /// Exchanges Q and its average `Q̄` in the used slots ([`AgentConfig::greedy_average`]);
+    /// a second call undoes the first. Nothing when the agent does not average.
+    fn swap_q_average(&mut self) {
+        if !self.cfg.averages_q() {
+            return;
+        }
+        let n = self.q_average_used;
+        if let (Some(q), Some(avg)) = (
+            self.abs.q_values_mut().get_mut(..n),
+            self.q_average.get_mut(..n),
+        ) {
+            q.swap_with_slice(avg);
+        }
+    }
+
+    /// The average `Q̄` of every used APT slot when the configuration keeps one
+    /// ([`AgentConfig::greedy_average`]; empty otherwise): save it with the state and lend it
+    /// back to [`Agent::restore`] in [`AgentStorage::q_average`].
+    pub fn q_average(&self) -> &[V] {
+        if self.cfg.averages_q() {
+            self.q_average
+                .get(..self.q_average_used)
+                .unwrap_or_default()
+        } else {
+            &[]
+        }
+    }
+
+    /// The values the greedy policy plays, one per used APT slot: the average `Q̄` under
+    /// [`AgentConfig::greedy_average`], Q itself otherwise. For whatever reads the greedy
+    /// choice off the agent (an exported policy: [`Abstraction::greedy_first_in`]).
+    pub fn greedy_values(&self) -> &[V] {
+        if self.cfg.averages_q() {
+            self.q_average()
+        } else {
+            self.abs.q_values()
+        }
     }
 
     fn take_snapshot(&mut self) {
@@ -923,6 +1006,9 @@ impl<'a, V: Value> Agent<'a, V> {
             leaf = next_leaf;
         }
         if learn {
+            if self.cfg.averages_q() {
+                self.update_q_average();
+            }
             self.episodes += 1;
             let e = self.epsilon * self.cfg.epsilon_decay;
             self.epsilon = if e > self.cfg.epsilon_min {
@@ -947,7 +1033,8 @@ impl<'a, V: Value> Agent<'a, V> {
         self.episode(env, env_rng, None)
     }
 
-    /// One greedy episode without learning; ties and parameter draws from `policy_rng`.
+    /// One greedy episode without learning; ties and parameter draws from `policy_rng`. It
+    /// plays the arg-max of `Q̄` under [`AgentConfig::greedy_average`], of Q otherwise.
     ///
     /// # Errors
     /// As [`Agent::train_episode`].
@@ -957,7 +1044,10 @@ impl<'a, V: Value> Agent<'a, V> {
         env_rng: &mut Pcg32,
         policy_rng: &mut Pcg32,
     ) -> Result<EpisodeStats, EnvFault> {
-        self.episode(env, env_rng, Some(policy_rng))
+        self.swap_q_average();
+        let out = self.episode(env, env_rng, Some(policy_rng));
+        self.swap_q_average();
+        out
     }
 
     /// `episodes` greedy episodes (docs/algorithm.md §4); remembers the success rate for the next
@@ -974,17 +1064,28 @@ impl<'a, V: Value> Agent<'a, V> {
     ) -> Result<EvalStats, EnvFault> {
         let mut succ = 0u32;
         let mut total = 0.0f64;
+        // One exchange of Q and Q̄ for the whole evaluation (AgentConfig::greedy_average), undone
+        // before returning, a fault included.
+        self.swap_q_average();
+        let mut fault = None;
         for i in 0..episodes {
-            let ep = self
-                .greedy_episode(env, env_rng, policy_rng)
-                .map_err(|mut f| {
+            match self.episode(env, env_rng, Some(&mut *policy_rng)) {
+                Ok(ep) => {
+                    succ += u32::from(ep.success);
+                    total += ep.ret;
+                }
+                Err(mut f) => {
                     if let FaultPhase::Evaluation { episode, .. } = &mut f.phase {
                         *episode = i.saturating_add(1);
                     }
-                    f
-                })?;
-            succ += u32::from(ep.success);
-            total += ep.ret;
+                    fault = Some(f);
+                    break;
+                }
+            }
+        }
+        self.swap_q_average();
+        if let Some(f) = fault {
+            return Err(f);
         }
         let n = f64::from(episodes.max(1));
         let out = EvalStats {
@@ -1129,6 +1230,7 @@ impl<'a, V: Value> Agent<'a, V> {
         self.points_dropped += u64::from(self.points.dropped());
         self.points.clear();
         self.take_snapshot();
+        self.fill_q_average();
         self.at_boundary = true;
         report
     }

@@ -45,6 +45,7 @@ pub struct OwnedStorage<V> {
     pub(crate) flex_features: Vec<f32>,
     pub(crate) rff: Vec<RffClassifier>,
     pub(crate) visits: Vec<u32>,
+    pub(crate) q_average: Vec<V>,
 }
 
 impl<V: Value> OwnedStorage<V> {
@@ -78,6 +79,7 @@ impl<V: Value> OwnedStorage<V> {
             flex_features: vec![0.0; z.flex_features],
             rff: vec![RffClassifier::EMPTY; z.rff],
             visits: vec![0; z.visits],
+            q_average: vec![V::ZERO; z.q_average],
         }
     }
 
@@ -118,6 +120,7 @@ impl<V: Value> OwnedStorage<V> {
                 features: &mut self.flex_features,
             },
             visits: &mut self.visits,
+            q_average: &mut self.q_average,
         }
     }
 }

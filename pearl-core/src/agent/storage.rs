@@ -55,6 +55,11 @@ pub struct AgentStorage<'a, V> {
     /// [`AgentConfig::explore_visits`](super::AgentConfig::explore_visits), otherwise unused
     /// (may be empty).
     pub visits: &'a mut [u32],
+    /// The average `Q̄` of every APT slot (as long as `abstraction.q`) with
+    /// [`AgentConfig::greedy_average`](super::AgentConfig::greedy_average), otherwise unused
+    /// (may be empty). On [`Agent::restore`](super::Agent::restore) its first `used.actions`
+    /// slots are the saved averages.
+    pub q_average: &'a mut [V],
 }
 
 /// SVM feature entries a flexible split needs per sample: `max(MAX_STATE_VARS, MAX_RFF)` (the
@@ -141,7 +146,8 @@ impl Default for Capacity {
 /// [`ClusterPoints::IntervalStates`], and one row of every [`FlexStorage`] slice per reservoir
 /// slot ([`FEATURES_PER_SAMPLE`] feature entries each); the frozen memo is as long as the memo
 /// with [`ConcreteQ::Frozen`], empty otherwise; the update counts as long as the APT arena with
-/// [`AgentConfig::counts_visits`], empty otherwise; the Q values, their snapshot and the TD
+/// [`AgentConfig::counts_visits`], empty otherwise; the Q averages as long as the APT arena with
+/// [`AgentConfig::averages_q`], empty otherwise; the Q values, their snapshot and the TD
 /// statistics are as long as the APT arena, the leaf statistics and reservoir handles as the
 /// SPA-CAT arena.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -196,6 +202,8 @@ pub struct StorageSizes {
     pub rff: usize,
     /// [`AgentStorage::visits`].
     pub visits: usize,
+    /// [`AgentStorage::q_average`].
+    pub q_average: usize,
 }
 
 impl StorageSizes {
@@ -245,6 +253,7 @@ impl StorageSizes {
             flex_features: flex.saturating_mul(FEATURES_PER_SAMPLE),
             rff: classifiers,
             visits: if cfg.counts_visits() { cap.actions } else { 0 },
+            q_average: if cfg.averages_q() { cap.actions } else { 0 },
         }
     }
 }
@@ -328,7 +337,8 @@ impl core::error::Error for AgentError {}
 /// The storage that only some configurations need is there when they need it: the frozen memo
 /// as long as the memo ([`ConcreteQ::Frozen`]), and an interval-state table for a flexible
 /// agent with [`ClusterPoints::IntervalStates`]. (The update counts of
-/// [`AgentConfig::counts_visits`] are checked against the Q values by [`check_visits`].)
+/// [`AgentConfig::counts_visits`] are checked against the Q values by [`check_visits`], the
+/// averages of [`AgentConfig::averages_q`] by [`check_q_average`].)
 pub(super) fn check_optional_storage(
     cfg: &AgentConfig,
     memo: usize,
@@ -355,6 +365,18 @@ pub(super) fn check_visits<V>(
 ) -> Result<(), AgentError> {
     if cfg.counts_visits() && visits < abstraction.q.len() {
         return Err(AgentError::StorageTooSmall("visits"));
+    }
+    Ok(())
+}
+
+/// With [`AgentConfig::averages_q`], one average per Q value.
+pub(super) fn check_q_average<V>(
+    cfg: &AgentConfig,
+    abstraction: &Storage<'_, V>,
+    q_average: usize,
+) -> Result<(), AgentError> {
+    if cfg.averages_q() && q_average < abstraction.q.len() {
+        return Err(AgentError::StorageTooSmall("q_average"));
     }
     Ok(())
 }

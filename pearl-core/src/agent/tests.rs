@@ -1313,3 +1313,225 @@ fn bootstrap_bonus_takes_the_best_bonused_action_and_needs_the_counts() {
         Some(AgentError::StorageTooSmall("visits"))
     );
 }
+
+/// 12 training episodes of [`Bandit`] with α = 0.25 and `greedy_average = tau`: after each,
+/// the one pair's Q and its average, as the agent reports them.
+fn averaged_bandit(tau: f64) -> Vec<(f32, f32)> {
+    let mut env = Bandit::new();
+    let mut cfg = config();
+    cfg.alpha = 0.25;
+    cfg.lambda = 0.0;
+    cfg.n_refine = 1_000;
+    cfg.eval_every = 1_000;
+    cfg.greedy_average = tau;
+    let cap = Capacity {
+        nodes: 16,
+        classifiers: 0,
+        actions: 64,
+        traces: 16,
+        memo: 4096,
+        samples_per_state: 0,
+        sample_states: 0,
+        interval_states: 0,
+        candidates: 64,
+    };
+    let mut arenas = OwnedStorage::<f32>::new(&StorageSizes::new(&cfg, &cap));
+    // Stale values in the arena: a new agent starts every average at its Q.
+    arenas.q_average.fill(7.0);
+    let mut agent = Agent::new(cfg, &env, arenas.lend(), &[], 0, 4).unwrap();
+    let a = {
+        let abs = agent.abstraction();
+        abs.actions(abs.state_of(&[0.5])).next().unwrap()
+    };
+    let mut streams = Streams::new(4);
+    (0..12)
+        .map(|_| {
+            agent.train_episode(&mut env, &mut streams.env).unwrap();
+            let q = agent.abstraction().q(a);
+            let avg = agent.greedy_values()[a.index()];
+            (q, avg)
+        })
+        .collect()
+}
+
+#[test]
+fn greedy_average_moves_by_its_share_towards_q_after_each_training_episode() {
+    let tau = 0.2f32;
+    let run = averaged_bandit(f64::from(tau));
+    // Q̄ starts at Q = 0 and follows Q̄ ← Q̄ + τ (Q − Q̄) after every episode, in the agent's f32.
+    let mut expect = 0.0f32;
+    for &(q, avg) in &run {
+        expect += tau * (q - expect);
+        assert_eq!(avg, expect, "{run:?}");
+    }
+    // It lags: Q has reached the rewards (1..3) while the average is still on its way up.
+    let (q, avg) = run[run.len() - 1];
+    assert!(q > 1.0 && avg < q - 0.1, "Q {q}, average {avg}");
+    // Off: the greedy values are Q itself, and the training is the same.
+    let off = averaged_bandit(0.0);
+    assert!(off.iter().zip(&run).all(|(o, r)| o.0 == r.0 && o.1 == o.0));
+    // τ = 1: the average is Q after every episode.
+    assert!(averaged_bandit(1.0).iter().all(|&(q, avg)| q == avg));
+}
+
+#[test]
+fn greedy_average_needs_its_storage_and_is_empty_when_off() {
+    let env = Bandit::new();
+    let mut cfg = config();
+    cfg.greedy_average = 0.05;
+    let cap = Capacity {
+        actions: 700,
+        ..Capacity::DEFAULT
+    };
+    assert_eq!(StorageSizes::new(&cfg, &cap).q_average, 700);
+    assert_eq!(StorageSizes::new(&config(), &cap).q_average, 0);
+    let mut arenas = uniform_arenas::<f32>(16, 64);
+    assert_eq!(
+        Agent::new(cfg, &env, arenas.lend(), &[], 0, 8).err(),
+        Some(AgentError::StorageTooSmall("q_average"))
+    );
+    let mut arenas = uniform_arenas::<f32>(16, 64);
+    let agent = Agent::new(config(), &env, arenas.lend(), &[], 0, 8).unwrap();
+    assert!(agent.q_average().is_empty());
+    assert_eq!(agent.greedy_values(), agent.abstraction().q_values());
+}
+
+/// One state, two parameterless actions, one step: label 0 succeeds (reward 1), label 1 does
+/// not (reward 0).
+struct Choice {
+    obs: StateSpace,
+    act: ActionSpace,
+}
+
+impl Choice {
+    fn new() -> Self {
+        Choice {
+            obs: StateSpace::new(&[Var::continuous(0.0, 1.0)]).unwrap(),
+            act: ActionSpace::new(&[ActionSpec::new(&[]).unwrap(), ActionSpec::new(&[]).unwrap()])
+                .unwrap(),
+        }
+    }
+}
+
+impl Env for Choice {
+    fn id(&self) -> &'static str {
+        "Choice-v0"
+    }
+    fn observation_space(&self) -> &StateSpace {
+        &self.obs
+    }
+    fn action_space(&self) -> &ActionSpace {
+        &self.act
+    }
+    fn reset(&mut self, _rng: &mut Pcg32) -> Obs {
+        obs_from(&[0.5])
+    }
+    fn reset_from(&mut self, _s: &[f64], rng: &mut Pcg32) -> Result<Obs, StartError> {
+        Ok(self.reset(rng))
+    }
+    fn step(&mut self, a: &Action, _rng: &mut Pcg32) -> Step {
+        Step {
+            obs: obs_from(&[0.5]),
+            reward: if a.label == 0 { 1.0 } else { 0.0 },
+            terminated: true,
+            truncated: false,
+            info: Info {
+                success: a.label == 0,
+            },
+        }
+    }
+}
+
+#[test]
+fn greedy_episodes_play_the_average_and_leave_q_as_it_was() {
+    let mut env = Choice::new();
+    let mut cfg = config();
+    cfg.greedy_average = 0.5;
+    let cap = Capacity {
+        nodes: 16,
+        classifiers: 0,
+        actions: 64,
+        traces: 16,
+        memo: 4096,
+        samples_per_state: 0,
+        sample_states: 0,
+        interval_states: 0,
+        candidates: 64,
+    };
+    let mut arenas = OwnedStorage::<f32>::new(&StorageSizes::new(&cfg, &cap));
+    let mut agent = Agent::new(cfg, &env, arenas.lend(), &[], 0, 2).unwrap();
+    let leaf = agent.abstraction().state_of(&[0.5]);
+    let acts: Vec<ActionId> = agent.abstraction().actions(leaf).collect();
+    let (good, bad) = (acts[0], acts[1]);
+    assert_eq!(agent.abstraction().action_box(good).unwrap().label, 0);
+    // Q prefers the good action, its average the bad one (a late update that the average has
+    // not followed yet).
+    agent.abs.q_values_mut()[good.index()] = 1.0;
+    agent.abs.q_values_mut()[bad.index()] = 0.0;
+    agent.q_average[good.index()] = 0.0;
+    agent.q_average[bad.index()] = 1.0;
+    let q_before = agent.abstraction().q_values().to_vec();
+    let mut streams = Streams::new(2);
+    let ev = agent
+        .evaluate(&mut env, &mut streams.eval_env, &mut streams.eval, 10)
+        .unwrap();
+    assert_eq!(ev.success_rate, 0.0);
+    let ep = agent
+        .greedy_episode(&mut env, &mut streams.eval_env, &mut streams.eval)
+        .unwrap();
+    assert!(!ep.success);
+    // Nothing changed, and the exported choice is the average's.
+    assert_eq!(agent.abstraction().q_values(), &q_before[..]);
+    assert_eq!(agent.q_average()[bad.index()], 1.0);
+    let abs = agent.abstraction();
+    assert_eq!(abs.greedy_first(leaf, None), Some(good));
+    assert_eq!(
+        abs.greedy_first_in(leaf, agent.greedy_values(), None),
+        Some(bad)
+    );
+    // Training still acts on Q: greedy training decisions (ε = 0) take the good action.
+    agent.epsilon = 0.0;
+    let ep = agent.train_episode(&mut env, &mut streams.env).unwrap();
+    assert!(ep.success);
+}
+
+#[test]
+fn a_split_starts_the_averages_of_its_new_pairs_at_their_q() {
+    let mut env = Corridor::new();
+    let mut cfg = config();
+    cfg.greedy_average = 0.01;
+    let cap = Capacity {
+        nodes: 256,
+        classifiers: 0,
+        actions: 4096,
+        traces: 16,
+        memo: 4096,
+        samples_per_state: 0,
+        sample_states: 0,
+        interval_states: 0,
+        candidates: 64,
+    };
+    let mut arenas = OwnedStorage::<f32>::new(&StorageSizes::new(&cfg, &cap));
+    let mut agent = Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 5).unwrap();
+    let mut streams = Streams::new(5);
+    for _ in 0..20 {
+        agent.train_episode(&mut env, &mut streams.env).unwrap();
+    }
+    let before = agent.abstraction().apts().len();
+    let old = agent.q_average().to_vec();
+    assert_eq!(old.len(), before);
+    // After 20 episodes with τ = 0.01 the averages lag Q.
+    assert_ne!(&old[..], &agent.abstraction().q_values()[..before]);
+    let rep = agent.refine();
+    assert!(rep.states_split + rep.actions_split > 0, "{rep:?}");
+    let after = agent.abstraction().apts().len();
+    assert!(after > before);
+    let avg = agent.q_average();
+    assert_eq!(avg.len(), after);
+    // The old slots keep their averages, the new ones start at their (copied) Q.
+    assert_eq!(&avg[..before], &old[..]);
+    assert_eq!(
+        &avg[before..],
+        &agent.abstraction().q_values()[before..after]
+    );
+}
