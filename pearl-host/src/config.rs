@@ -186,6 +186,12 @@ pub struct Plus {
     /// `config.toml` only when not 0, as `greedy_tried`.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub greedy_average: f64,
+    /// Refinement phases split nothing until a training episode has succeeded (default
+    /// `false`: refinement from the first phase on; pearl-core's
+    /// [`pearl_core::agent::AgentConfig::refine_after_success`]). Written to `config.toml`
+    /// only when `true`, as `greedy_tried`.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub refine_after_success: bool,
 }
 
 /// `skip_serializing_if` of a key whose default is 0.
@@ -210,6 +216,7 @@ impl Default for Plus {
             bootstrap_bonus: 0.0,
             bootstrap_bonus_fade: Vec::new(),
             greedy_average: 0.0,
+            refine_after_success: false,
         }
     }
 }
@@ -233,7 +240,7 @@ impl Plus {
     /// older configurations read and fingerprint as before), with those defaults: what
     /// [`Config::resolve`] writes out for `--set` to find, and what `pearl report` names for a
     /// run whose configuration lacks them.
-    pub fn omitted_defaults() -> [(&'static str, toml::Value); 7] {
+    pub fn omitted_defaults() -> [(&'static str, toml::Value); 8] {
         [
             ("greedy_tried", toml::Value::Boolean(false)),
             ("alpha_visits", toml::Value::Boolean(false)),
@@ -242,6 +249,7 @@ impl Plus {
             ("bootstrap_bonus", toml::Value::Float(0.0)),
             ("bootstrap_bonus_fade", toml::Value::Array(Vec::new())),
             ("greedy_average", toml::Value::Float(0.0)),
+            ("refine_after_success", toml::Value::Boolean(false)),
         ]
     }
 

@@ -8,9 +8,12 @@
 //!
 //! # Format versions
 //!
-//! - Version 6 (written for a trial with `plus.greedy_average`): version 5's layout with the
-//!   pairs' Q averages ([`ModelDump::q_average`], the postcard form of `Vec<f32>`) after the
-//!   update counts (which are empty when the trial does not count updates).
+//! - Version 6 (written for a trial with `plus.greedy_average` or `plus.refine_after_success`):
+//!   version 5's layout with, after the update counts (empty when the trial does not count
+//!   updates), the pairs' Q averages ([`ModelDump::q_average`], the postcard form of
+//!   `Vec<f32>`, empty without `plus.greedy_average`) and whether a training episode has
+//!   succeeded ([`AgentState::succeeded`], a postcard `bool`, which the serde form of
+//!   [`AgentState`] leaves out).
 //! - Version 5 (written for a trial with `plus.alpha_visits`, `plus.explore_visits` or `plus.bootstrap_bonus`):
 //!   version 4's layout with the pairs' update counts ([`ModelDump::visits`], the postcard
 //!   form of `Vec<u32>`) between the RFF section and the trailer. Every other trial is still written as version 4, byte
@@ -64,8 +67,9 @@ pub const MODEL_VERSION: u16 = 4;
 /// `plus.explore_visits` or `plus.bootstrap_bonus` (written only for such a trial; every other model is
 /// [`MODEL_VERSION`]).
 pub const MODEL_VERSION_VISITS: u16 = 5;
-/// The model format version with the Q averages of `plus.greedy_average` (written only for such
-/// a trial), after version 5's update counts.
+/// The model format version with the Q averages of `plus.greedy_average` and the success flag of
+/// `plus.refine_after_success` (written only for a trial with either), after version 5's
+/// update counts.
 pub const MODEL_VERSION_AVERAGE: u16 = 6;
 /// The older model format version with a trailing section of RFF classifiers and no checksum
 /// (still read).
@@ -109,7 +113,7 @@ pub struct ModelDump {
     /// The format version: [`MODEL_VERSION`] for every model pearl writes now, or
     /// [`MODEL_VERSION_VISITS`] for a trial that counts updates (`plus.alpha_visits`,
     /// `plus.explore_visits` or `plus.bootstrap_bonus`), [`MODEL_VERSION_AVERAGE`] for one
-    /// with `plus.greedy_average`; [`MODEL_VERSION_LINEAR`] or [`MODEL_VERSION_RFF`] for one read
+    /// with `plus.greedy_average` or `plus.refine_after_success`; [`MODEL_VERSION_LINEAR`] or [`MODEL_VERSION_RFF`] for one read
     /// from an older file.
     pub version: u16,
     /// The domain's name (`office`, …).
@@ -210,9 +214,10 @@ impl ModelDump {
         let n_apt = abs.apts().nodes().len();
         let visits = agent.visits().get(..n_apt).unwrap_or_default().to_vec();
         let q_average = agent.q_average().get(..n_apt).unwrap_or_default().to_vec();
+        let acfg = agent.config();
         ModelDump {
             magic: MODEL_MAGIC,
-            version: if !q_average.is_empty() {
+            version: if acfg.averages_q() || acfg.refine_after_success {
                 MODEL_VERSION_AVERAGE
             } else if !visits.is_empty() {
                 MODEL_VERSION_VISITS
@@ -301,6 +306,14 @@ impl ModelDump {
         fill("RFF classifiers", st.abstraction.rff.len(), self.rff.len())?;
         fill("Q values", st.abstraction.q.len(), self.q.len())?;
         let acfg = crate::trial::agent_config(cfg);
+        if acfg.refine_after_success && self.version < MODEL_VERSION_AVERAGE {
+            return Err(format!(
+                "the model (format version {}) does not say whether a training episode has \
+                 succeeded: a checkpoint of a run with plus.refine_after_success needs format \
+                 version {MODEL_VERSION_AVERAGE}; export it again with this pearl",
+                self.version
+            ));
+        }
         if acfg.counts_visits() && self.visits.len() != self.apt.len() {
             return Err(format!(
                 "the model has {} update counts for {} APT nodes: a checkpoint of a run with \
@@ -372,6 +385,7 @@ impl ModelDump {
         }
         if self.version >= MODEL_VERSION_AVERAGE {
             bytes.extend(postcard::to_stdvec(&self.q_average).map_err(err)?);
+            bytes.extend(postcard::to_stdvec(&self.agent.succeeded).map_err(err)?);
         }
         if self.version >= MODEL_VERSION {
             let crc = pearl_core::checksum::trailer(&bytes);
@@ -420,9 +434,12 @@ impl ModelDump {
         let (visits, rest) = section(rest, version >= MODEL_VERSION_VISITS).map_err(malformed)?;
         let (q_average, rest) =
             section(rest, version >= MODEL_VERSION_AVERAGE).map_err(malformed)?;
+        let (succeeded, rest) =
+            section(rest, version >= MODEL_VERSION_AVERAGE).map_err(malformed)?;
         m.rff = rff;
         m.visits = visits;
         m.q_average = q_average;
+        m.agent.succeeded = succeeded;
         if !rest.is_empty() {
             return Err(format!(
                 "malformed model file: {} bytes after its end",

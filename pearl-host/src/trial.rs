@@ -163,6 +163,7 @@ pub fn agent_config(cfg: &Config) -> AgentConfig {
         a.bootstrap_bonus_fade = [start, end];
     }
     a.greedy_average = cfg.plus.greedy_average;
+    a.refine_after_success = cfg.plus.refine_after_success;
     a
 }
 

@@ -837,6 +837,25 @@ fn plus_greedy_average_reaches_the_agent_and_is_validated_by_name() {
 }
 
 #[test]
+fn plus_refine_after_success_reaches_the_agent_and_is_written_only_when_on() {
+    let resolve = |args: &[&str]| resolve_with(Family::Reference, Domain::Office, args);
+    let plain = resolve(&[]).expect("valid");
+    assert!(!plain.plus.refine_after_success);
+    assert!(!plain.to_toml().contains("refine_after_success"));
+    assert!(!pearl_host::trial::agent_config(&plain).refine_after_success);
+    let c = resolve(&["plus.refine_after_success=true"]).expect("valid");
+    assert!(pearl_host::trial::agent_config(&c).refine_after_success);
+    let text = c.to_toml();
+    assert!(text.contains("refine_after_success = true"), "{text}");
+    assert_eq!(
+        Config::from_toml_str(&text, Origin::Preset("x".into())).expect("reads back"),
+        c
+    );
+    let e = resolve(&["plus.refine_after_success=1"]).expect_err("not a bool");
+    assert_eq!(e.key.as_deref(), Some("plus.refine_after_success"), "{e}");
+}
+
+#[test]
 fn plus_frozen_params_reach_the_agent_and_are_validated_by_name() {
     let resolve = |domain: Domain, args: &[&str]| resolve_with(Family::Reference, domain, args);
     let c = resolve(Domain::Soccer, &["plus.frozen_params=[[0, 1], [2, 0]]"]).expect("valid");

@@ -1,5 +1,6 @@
 //! Resumable learning state (model format version 4, 5 with `plus.alpha_visits`, 6 with
-//! `plus.greedy_average`; versions 2 and 3 of older files): a trial
+//! `plus.greedy_average` or `plus.refine_after_success`; versions 2 and 3 of older files): a
+//! trial
 //! stopped at a refinement boundary,
 //! saved to `model.bin` bytes, restored into fresh arenas and continued is bit for bit the
 //! uninterrupted trial; corrupted model files are errors, never panics.
@@ -323,6 +324,51 @@ fn office_greedy_average_resumes_exactly_with_its_averages() {
         (MODEL_VERSION_AVERAGE, m.apt.len(), m.apt.len())
     );
     check_resume_is_exact_with(both, 4);
+}
+
+/// With `plus.refine_after_success`: the checkpoint says whether a training episode has
+/// succeeded (version 6), the trial resumes exactly, and an older checkpoint is refused by name.
+#[test]
+fn office_refine_after_success_resumes_exactly_with_its_flag() {
+    // Trial 0 first succeeds in training episode 336: at the boundary after 300 it has not,
+    // and has refined nothing (16 initial states); after the resume it succeeds and refines.
+    let mut cfg = config(Variant::Uniform);
+    cfg.plus.refine_after_success = true;
+    let first = run_trial_until(&cfg, 0, 300, &mut |_| {}).expect("first half");
+    assert_eq!(first.abstract_states, 16);
+    let m = ModelDump::from_bytes(artifact(&first, MODEL_FILE)).expect("decodes");
+    assert_eq!(m.version, MODEL_VERSION_AVERAGE);
+    assert!(m.q_average.is_empty() && m.visits.is_empty());
+    assert!(!m.agent.succeeded);
+    let env = make_env(&cfg).expect("env");
+    // The flag survives the file both ways.
+    for flag in [false, true] {
+        let mut f = m.clone();
+        f.agent.succeeded = flag;
+        let back = ModelDump::from_bytes(&f.to_bytes().expect("bytes")).expect("decodes");
+        assert_eq!(back.agent.succeeded, flag);
+    }
+    // As a version 4 file of the same trial: refused, naming the switch.
+    let mut v4 = m.clone();
+    v4.version = MODEL_VERSION;
+    let back = ModelDump::from_bytes(&v4.to_bytes().expect("bytes")).expect("decodes");
+    let mut storage = OwnedStorage::<f32>::new(&storage_sizes(&cfg));
+    let e = back
+        .restore(&cfg, &env, &mut storage)
+        .err()
+        .expect("refused");
+    assert!(e.contains("plus.refine_after_success"), "{e}");
+    check_resume_is_exact_with(cfg.clone(), 0);
+    // Trial 1 never succeeds in its 600 episodes and never refines; resumed as if it had
+    // succeeded, it refines at the next boundary: the flag is learning state.
+    let full = run_trial(&cfg, 1, &mut |_| {}).expect("full run");
+    assert_eq!(full.abstract_states, 16);
+    let first = run_trial_until(&cfg, 1, 300, &mut |_| {}).expect("first half");
+    let mut wrong = ModelDump::from_bytes(artifact(&first, MODEL_FILE)).expect("decodes");
+    wrong.agent.succeeded = true;
+    let resumed = resume_trial(&cfg, 1, &wrong.to_bytes().expect("bytes"), 300, &mut |_| {})
+        .expect("resumes");
+    assert!(resumed.abstract_states > 16);
 }
 
 /// The boundary model of Office uniform trial 3 after 200 episodes (computed once).

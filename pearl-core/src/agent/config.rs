@@ -359,6 +359,14 @@ pub struct AgentConfig {
     /// policy is the arg-max of Q, the paper's and the reference's). Meant to be in `(0, 1]`
     /// when on (`1` keeps `Q̄ = Q` after each episode); the host validates it.
     pub greedy_average: f64,
+    /// A refinement phase splits nothing, no state and no action, until a training episode has
+    /// succeeded ([`AgentState::succeeded`](super::AgentState::succeeded)); the rest of the
+    /// phase (β schedule, statistics emptied, new snapshot) happens as usual. Before the first
+    /// success the TD errors carry no news of the task, only of step costs and walls, and the
+    /// splits they select crowd the states the agent happens to visit (in Office, around the
+    /// start), which shortens each macro-action and keeps the random walk there (default
+    /// `false`: refinement from the first phase on, the paper's and the reference's).
+    pub refine_after_success: bool,
 }
 
 /// The largest [`AgentConfig::loop_escape`] window.
@@ -462,6 +470,7 @@ impl AgentConfig {
             bootstrap_bonus: 0.0,
             bootstrap_bonus_fade: [u32::MAX, u32::MAX],
             greedy_average: 0.0,
+            refine_after_success: false,
             frozen_params: [0; MAX_ACTIONS],
         }
     }

@@ -113,6 +113,8 @@ pub struct Agent<'a, V: Value> {
     q_average: &'a mut [V],
     /// The APT slots whose `Q̄` is set (the used slots at the last fill).
     q_average_used: usize,
+    /// A training episode has succeeded (AgentConfig::refine_after_success).
+    succeeded: bool,
 }
 
 /// The largest reward or observation magnitude that enters the learner (the `f32` range).
@@ -256,6 +258,7 @@ impl<'a, V: Value> Agent<'a, V> {
             rng: Pcg32::from_seed_stream(seed, 0),
             stats_rng: Pcg32::from_seed_stream(seed, 2),
             at_boundary: true,
+            succeeded: false,
         };
         let q_init = cfg.q_init;
         Self::assemble(cfg, storage, start, false, |abstraction, rule| {
@@ -311,6 +314,7 @@ impl<'a, V: Value> Agent<'a, V> {
             rng: self.rng.clone(),
             stats_rng: self.stats_rng.clone(),
             at_boundary: self.at_boundary,
+            succeeded: self.succeeded,
         }
     }
 
@@ -440,6 +444,7 @@ impl<'a, V: Value> Agent<'a, V> {
             rng,
             stats_rng,
             at_boundary: _,
+            succeeded,
         } = state;
         let mut agent = Agent {
             cfg,
@@ -476,6 +481,7 @@ impl<'a, V: Value> Agent<'a, V> {
             visits,
             q_average,
             q_average_used: 0,
+            succeeded,
         };
         if restored {
             // The saved averages of the used slots are in place.
@@ -1006,6 +1012,7 @@ impl<'a, V: Value> Agent<'a, V> {
             leaf = next_leaf;
         }
         if learn {
+            self.succeeded |= out.success;
             if self.cfg.averages_q() {
                 self.update_q_average();
             }
@@ -1097,9 +1104,16 @@ impl<'a, V: Value> Agent<'a, V> {
     }
 
     /// One refinement phase (docs/algorithm.md §3): select, split states, bisect actions, carry values
-    /// over; then β decays, the statistics are emptied and a new snapshot is taken.
+    /// over; then β decays, the statistics are emptied and a new snapshot is taken. Under
+    /// [`AgentConfig::refine_after_success`], before the first successful training episode,
+    /// the refinement fraction is 0: nothing is selected or split.
     pub fn refine(&mut self) -> RefineReport {
-        let fraction = refine::refinement_fraction(self.epsilon, self.last_success);
+        let fraction = if self.cfg.refine_after_success && !self.succeeded {
+            // AgentConfig::refine_after_success: nothing is selected before the first success.
+            0.0
+        } else {
+            refine::refinement_fraction(self.epsilon, self.last_success)
+        };
         let sel_cfg = SelectConfig {
             beta: self.beta,
             fraction,

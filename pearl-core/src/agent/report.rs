@@ -227,6 +227,12 @@ pub struct AgentState {
     /// No training episode since the agent was built or last refined: the statistics are empty
     /// and the snapshot equals the Q values, so they need not be saved.
     pub at_boundary: bool,
+    /// A training episode has succeeded ([`AgentConfig::refine_after_success`](super::AgentConfig::refine_after_success)
+    /// refines nothing before). Not in the serde form, so that files holding that form from
+    /// before the field read as before: a host that saves the state with serde saves this
+    /// beside it (pearl-host's model format version 6) and reads `false` from older files.
+    #[cfg_attr(feature = "serde", serde(skip))]
+    pub succeeded: bool,
 }
 
 /// What [`Agent::run`](super::Agent::run) reports.

@@ -1535,3 +1535,82 @@ fn a_split_starts_the_averages_of_its_new_pairs_at_their_q() {
         &agent.abstraction().q_values()[before..after]
     );
 }
+
+/// [`Corridor`] without success: the goal pays as before but neither ends the episode nor
+/// counts as a success (episodes end at the horizon).
+struct NoGoal(Corridor);
+
+impl Env for NoGoal {
+    fn id(&self) -> &'static str {
+        "NoGoal-v0"
+    }
+    fn observation_space(&self) -> &StateSpace {
+        self.0.observation_space()
+    }
+    fn action_space(&self) -> &ActionSpace {
+        self.0.action_space()
+    }
+    fn reset(&mut self, rng: &mut Pcg32) -> Obs {
+        self.0.reset(rng)
+    }
+    fn reset_from(&mut self, s: &[f64], rng: &mut Pcg32) -> Result<Obs, StartError> {
+        self.0.reset_from(s, rng)
+    }
+    fn step(&mut self, a: &Action, rng: &mut Pcg32) -> Step {
+        let mut step = self.0.step(a, rng);
+        step.terminated = false;
+        step.info.success = false;
+        step
+    }
+}
+
+#[test]
+fn refine_after_success_splits_nothing_until_a_training_episode_succeeds() {
+    // No episode succeeds, and the TD errors give the phase candidates to split.
+    let phase = |gate: bool, succeeded: bool| {
+        let mut env = NoGoal(Corridor::new());
+        let mut cfg = config();
+        cfg.refine_after_success = gate;
+        let mut arenas = uniform_arenas::<f32>(256, 4096);
+        let mut agent = Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 6).unwrap();
+        let mut streams = Streams::new(6);
+        for _ in 0..10 {
+            let ep = agent.train_episode(&mut env, &mut streams.env).unwrap();
+            assert!(!ep.success);
+        }
+        assert!(!agent.state().succeeded);
+        agent.succeeded = succeeded;
+        let rep = agent.refine();
+        (
+            rep.fraction,
+            rep.states_split + rep.actions_split,
+            agent.state(),
+        )
+    };
+    let (f_off, split_off, _) = phase(false, false);
+    assert!(f_off > 0.0 && split_off > 0, "{f_off} {split_off}");
+    // Gated before a success: nothing selected, nothing split, but the phase ran (β decayed,
+    // the agent is at a boundary).
+    let (f, split, st) = phase(true, false);
+    assert_eq!((f, split), (0.0, 0));
+    assert!(st.at_boundary && st.beta < 1.0, "{st:?}");
+    // After a success the gated agent refines as the ungated one.
+    let (f_on, split_on, _) = phase(true, true);
+    assert_eq!((f_on, split_on), (f_off, split_off));
+    // A successful training episode sets the flag, and the state carries it.
+    let mut env = Choice::new();
+    let mut cfg = config();
+    cfg.refine_after_success = true;
+    let mut arenas = uniform_arenas::<f32>(16, 64);
+    let mut agent = Agent::new(cfg, &env, arenas.lend(), &[], 0, 1).unwrap();
+    let mut streams = Streams::new(1);
+    let mut any = false;
+    for _ in 0..20 {
+        any |= agent
+            .train_episode(&mut env, &mut streams.env)
+            .unwrap()
+            .success;
+        assert_eq!(agent.state().succeeded, any);
+    }
+    assert!(any);
+}
