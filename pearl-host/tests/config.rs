@@ -819,6 +819,20 @@ fn plus_greedy_average_reaches_the_agent_and_is_validated_by_name() {
         Config::from_toml_str(&text, Origin::Preset("x".into())).expect("reads back"),
         c
     );
+    // On in the Office and Transport-flexible plus presets (0.02), with refine_after_success in
+    // Office's; off everywhere else.
+    for domain in Domain::ALL {
+        for variant in Variant::ALL {
+            let p = preset(Family::Plus, domain, variant).plus;
+            let office = domain == Domain::Office;
+            let on = office || (domain == Domain::Transport && variant == Variant::Flexible);
+            assert_eq!(
+                (p.greedy_average, p.refine_after_success),
+                (if on { 0.02 } else { 0.0 }, office),
+                "plus/{domain}_{variant}"
+            );
+        }
+    }
     // 1 is allowed (the average is Q after every episode); outside [0, 1] or NaN is refused by name.
     assert!(resolve(&["plus.greedy_average=1.0"]).is_ok());
     for arg in [
