@@ -1,0 +1,157 @@
+"""The tables of docs/results/PLUS.md, section "Stable greedy policies", from greedy_evals.csv
+(beside this script): each run of PAIRS below against its base run, trials paired by seed.
+
+Per run: the final greedy success (mean ± population std), the mean of each trial's best
+evaluation, trials ending ≥ 0.9, falling trials (an evaluation more than 0.3 below the running
+best after the trial first reached 0.9, as greedy.py counts them), the mean over all
+evaluations. Tests, two-sided, over the paired seeds: the final success by the Wilcoxon
+signed-rank test (scipy.stats.wilcoxon(base, run, correction=True, method="auto"), pearl
+report's test; zero differences dropped); the falling trials and the trials ending ≥ 0.9 by
+McNemar's exact test (a binomial test of the pairs where the two runs disagree); each trial's
+mean over its evaluations (the area under its learning curve) by the Wilcoxon test. A pair whose
+held-out counterpart (`ho_` runs, seeds 50-99) is in the file is also tested over all 100
+seeds. Needs scipy:
+
+    python3 docs/results/data/plus/stability.py          # every pair below
+    python3 docs/results/data/plus/stability.py RUN BASE # one pair
+"""
+
+import collections
+import csv
+import pathlib
+import statistics
+import sys
+
+from scipy.stats import binomtest, wilcoxon
+
+# (run, base): `esc` = the Office and Transport plus presets before this section (stuck
+# escape), `ga<τ>` = plus.greedy_average = τ, `gate` = plus.refine_after_success, `ho_` = held-out
+# seeds 50-99, `plus` = the Soccer plus presets, `ref` = Pinball's (its plus presets are its
+# reference presets).
+PAIRS = [
+    *(
+        ("office_flexible__esc_ga" + t, "office_flexible__esc")
+        for t in ["0.005", "0.01", "0.02", "0.05", "0.1"]
+    ),
+    ("office_flexible__esc_gate", "office_flexible__esc"),
+    ("office_flexible__esc_gate_ga0.02", "office_flexible__esc"),
+    ("office_flexible__esc_gate_ga0.02", "office_flexible__esc_ga0.02"),
+    ("office_flexible__esc_gate_ga0.02", "office_flexible__esc_gate"),
+    ("office_uniform__esc_ga0.02", "office_uniform__esc"),
+    ("office_uniform__esc_gate_ga0.02", "office_uniform__esc"),
+    ("office_uniform__esc_gate_ga0.02", "office_uniform__esc_ga0.02"),
+    ("office_flexible__ho_esc_ga0.02", "office_flexible__ho_esc"),
+    ("office_flexible__ho_esc_gate_ga0.02", "office_flexible__ho_esc"),
+    ("office_flexible__ho_esc_gate_ga0.02", "office_flexible__ho_esc_ga0.02"),
+    ("office_uniform__ho_esc_ga0.02", "office_uniform__ho_esc"),
+    ("office_uniform__ho_esc_gate_ga0.02", "office_uniform__ho_esc"),
+    ("office_uniform__ho_esc_gate_ga0.02", "office_uniform__ho_esc_ga0.02"),
+    ("transport_flexible__esc_ga0.02", "transport_flexible__esc"),
+    ("transport_flexible__esc_gate_ga0.02", "transport_flexible__esc"),
+    ("transport_flexible__ho_esc_ga0.02", "transport_flexible__ho_esc"),
+    ("transport_uniform__esc_ga0.02", "transport_uniform__esc"),
+    ("transport_uniform__esc_gate_ga0.02", "transport_uniform__esc"),
+    ("soccer_flexible__plus_ga0.02", "soccer_flexible__plus"),
+    ("soccer_uniform__plus_ga0.02", "soccer_uniform__plus"),
+    ("gymgoal_flexible__plus_ga0.02", "gymgoal_flexible__plus"),
+    ("gymgoal_uniform__plus_ga0.02", "gymgoal_uniform__plus"),
+    ("pinball_flexible__ga0.02", "pinball_flexible__ref"),
+    ("pinball_uniform__ga0.02", "pinball_uniform__ref"),
+]
+
+curves = collections.defaultdict(lambda: collections.defaultdict(list))
+with open(pathlib.Path(__file__).with_name("greedy_evals.csv"), newline="") as f:
+    for row in csv.DictReader(f):
+        curves[row["run"]][int(row["trial"])].append(
+            (int(row["episode"]), float(row["success_rate"]))
+        )
+
+
+def falls(curve):
+    best, reached = 0.0, False
+    for _, s in sorted(curve):
+        if reached and s < best - 0.3 - 1e-12:
+            return True
+        best = max(best, s)
+        reached |= best >= 0.9
+    return False
+
+
+def summary(name):
+    c = curves[name]
+    final = {k: sorted(v)[-1][1] for k, v in c.items()}
+    fall = {k: falls(v) for k, v in c.items()}
+    xs = list(final.values())
+    every = [s for v in c.values() for _, s in v]
+    mean = {k: statistics.fmean(s for _, s in v) for k, v in c.items()}
+    return final, fall, (
+        f"final {statistics.fmean(xs):.3f} ± {statistics.pstdev(xs):.3f}, "
+        f"best {statistics.fmean(max(s for _, s in v) for v in c.values()):.3f}, "
+        f"end>=0.9 {sum(x >= 0.9 for x in xs)}, falling {sum(fall.values())}, "
+        f"mean over evals {statistics.fmean(every):.3f}"
+    ), mean
+
+
+def mcnemar(a, b):
+    """Exact two-sided McNemar p of paired booleans, "—" when no pair disagrees."""
+    only_a = sum(x and not y for x, y in zip(a, b))
+    only_b = sum(y and not x for x, y in zip(a, b))
+    if only_a + only_b == 0:
+        return "—"
+    return f"{binomtest(only_b, only_a + only_b, 0.5).pvalue:.2g}"
+
+
+def merged(name, other):
+    """The trials of runs `name` and `other` (disjoint seeds) as one run."""
+    both = dict(curves[name])
+    both.update(curves[other])
+    return both
+
+
+def compare(run, base, label=None):
+    if run not in curves or base not in curves:
+        print(f"{run} vs {base}: not in greedy_evals.csv")
+        return
+    f1, d1, s1, m1 = summary(run)
+    f0, d0, s0, m0 = summary(base)
+    ks = sorted(set(f0) & set(f1))
+    a, b = [f0[k] for k in ks], [f1[k] for k in ks]
+    p = "—" if a == b else f"{wilcoxon(a, b, correction=True, method='auto').pvalue:.2g}"
+    wa, wb = [m0[k] for k in ks], [m1[k] for k in ks]
+    p_auc = "—" if wa == wb else f"{wilcoxon(wa, wb, correction=True, method='auto').pvalue:.2g}"
+    print(f"{label or run + ' vs ' + base} ({len(ks)} seeds)")
+    print(f"  run:  {s1}")
+    print(f"  base: {s0}")
+    print(
+        f"  final run − base {statistics.fmean(y - x for x, y in zip(a, b)):+.3f} (Wilcoxon p {p}); "
+        f"falling McNemar p {mcnemar([d0[k] for k in ks], [d1[k] for k in ks])}; "
+        f"end>=0.9 McNemar p {mcnemar([x >= 0.9 for x in a], [y >= 0.9 for y in b])}; "
+        f"mean over evals Wilcoxon p {p_auc}"
+    )
+
+
+def held_out(name):
+    domain, tag = name.split("__", 1)
+    return f"{domain}__ho_{tag}"
+
+
+def compare_pooled(run, base):
+    """`run` against `base` over seeds 0-99: each with its held-out run (seeds 50-99)."""
+    hr, hb = held_out(run), held_out(base)
+    if not all(n in curves for n in (run, base, hr, hb)):
+        return
+    pooled_r, pooled_b = f"{run}+ho", f"{base}+ho"
+    curves[pooled_r] = merged(run, hr)
+    curves[pooled_b] = merged(base, hb)
+    compare(pooled_r, pooled_b, f"{run} vs {base}, seeds 0-99")
+
+
+if __name__ == "__main__":
+    if len(sys.argv) == 3:
+        compare(sys.argv[1], sys.argv[2])
+    else:
+        for run, base in PAIRS:
+            compare(run, base)
+        for run, base in PAIRS:
+            if not run.split("__", 1)[1].startswith("ho_"):
+                compare_pooled(run, base)
