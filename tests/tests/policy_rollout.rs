@@ -265,9 +265,31 @@ fn an_agent_trained_with_the_stuck_escape_exports_it() {
 /// `greedy_tried` (docs/results/PLUS.md): the exported leaves play their best tried action,
 /// checked leaf by leaf against the agent's values; a short Soccer run leaves untried actions
 /// (Q = 0) above tried ones (negative returns), so the choice differs from the plain arg-max.
+/// The draft of `agent`'s plain greedy policy, the first maximum of Q in every leaf (what the
+/// switches below rewrite).
+fn draft_of_q(
+    agent: &pearl_core::agent::Agent<'_, f32>,
+    domain: Domain,
+    opts: &DomainOptions,
+    state: &pearl_core::space::StateSpace,
+    actions: &pearl_core::space::ActionSpace,
+) -> pearl_host::export::PolicyDraft {
+    let c = agent.config();
+    pearl_host::export::PolicyDraft::from_abstraction(
+        agent.abstraction(),
+        state,
+        actions,
+        domain.tag(),
+        opts.settings_bytes().to_vec(),
+        c.horizon,
+        c.sampling,
+    )
+    .unwrap()
+}
+
 #[test]
 fn an_agent_with_greedy_tried_exports_its_best_tried_actions() {
-    use pearl_host::export::{DraftNode, PolicyDraft};
+    use pearl_host::export::DraftNode;
     use std::collections::VecDeque;
     let domain = Domain::Soccer;
     let opts = DomainOptions::default();
@@ -282,17 +304,7 @@ fn an_agent_with_greedy_tried_exports_its_best_tried_actions() {
         |_, _| {},
         |agent| {
             let abs = agent.abstraction();
-            let c = agent.config();
-            let plain = PolicyDraft::from_abstraction(
-                abs,
-                &state,
-                &actions,
-                domain.tag(),
-                opts.settings_bytes().to_vec(),
-                c.horizon,
-                c.sampling,
-            )
-            .unwrap();
+            let plain = draft_of_q(agent, domain, &opts, &state, &actions);
             let tried = plain.clone().with_tried_leaves(abs, 0.0).unwrap();
             // Breadth-first, as the draft's nodes.
             let mut order = Vec::new();
@@ -349,7 +361,7 @@ fn an_agent_with_greedy_tried_exports_its_best_tried_actions() {
 /// after 300 Soccer episodes it differs from the draft of Q (in one leaf with this seed).
 #[test]
 fn an_agent_with_greedy_average_exports_the_arg_max_of_its_averages() {
-    use pearl_host::export::{DraftNode, PolicyDraft};
+    use pearl_host::export::DraftNode;
     let domain = Domain::Soccer;
     let opts = DomainOptions::default();
     let (mut env, state, actions, mut cfg) = setup(domain);
@@ -363,17 +375,7 @@ fn an_agent_with_greedy_average_exports_the_arg_max_of_its_averages() {
         |_, _| {},
         |agent| {
             let abs = agent.abstraction();
-            let c = agent.config();
-            let plain = PolicyDraft::from_abstraction(
-                abs,
-                &state,
-                &actions,
-                domain.tag(),
-                opts.settings_bytes().to_vec(),
-                c.horizon,
-                c.sampling,
-            )
-            .unwrap();
+            let plain = draft_of_q(agent, domain, &opts, &state, &actions);
             let avg = agent.q_average();
             assert_eq!(agent.greedy_values(), avg);
             assert_eq!(avg.len(), abs.apts().len());

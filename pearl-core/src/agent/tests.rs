@@ -72,6 +72,12 @@ const CORRIDOR_SPLIT: &[&[usize]] = &[&[0], &[0], &[0]];
 /// Arenas for a uniform agent: `nodes` SPA-CAT nodes, `actions` APT nodes (and Q values),
 /// 16 traces, 4096 memo slots, 64 candidates, nothing for flexible splits.
 fn uniform_arenas<V: Value>(nodes: usize, actions: usize) -> OwnedStorage<V> {
+    // Uniform, no frozen memo: only the variant and modes of a configuration decide the sizes.
+    arenas_for(&AgentConfig::new(0.1, 0.9, 0.0, 0.9), nodes, actions)
+}
+
+/// [`uniform_arenas`] with the optional storage `cfg` needs (update counts, Q averages).
+fn arenas_for<V: Value>(cfg: &AgentConfig, nodes: usize, actions: usize) -> OwnedStorage<V> {
     let cap = Capacity {
         nodes,
         classifiers: 0,
@@ -83,9 +89,7 @@ fn uniform_arenas<V: Value>(nodes: usize, actions: usize) -> OwnedStorage<V> {
         interval_states: 0,
         candidates: 64,
     };
-    // Uniform, no frozen memo: only the variant and modes of a configuration decide the sizes.
-    let cfg = AgentConfig::new(0.1, 0.9, 0.0, 0.9);
-    OwnedStorage::new(&StorageSizes::new(&cfg, &cap))
+    OwnedStorage::new(&StorageSizes::new(cfg, &cap))
 }
 
 #[test]
@@ -1324,18 +1328,7 @@ fn averaged_bandit(tau: f64) -> Vec<(f32, f32)> {
     cfg.n_refine = 1_000;
     cfg.eval_every = 1_000;
     cfg.greedy_average = tau;
-    let cap = Capacity {
-        nodes: 16,
-        classifiers: 0,
-        actions: 64,
-        traces: 16,
-        memo: 4096,
-        samples_per_state: 0,
-        sample_states: 0,
-        interval_states: 0,
-        candidates: 64,
-    };
-    let mut arenas = OwnedStorage::<f32>::new(&StorageSizes::new(&cfg, &cap));
+    let mut arenas = arenas_for::<f32>(&cfg, 16, 64);
     // Stale values in the arena: a new agent starts every average at its Q.
     arenas.q_average.fill(7.0);
     let mut agent = Agent::new(cfg, &env, arenas.lend(), &[], 0, 4).unwrap();
@@ -1447,18 +1440,7 @@ fn greedy_episodes_play_the_average_and_leave_q_as_it_was() {
     let mut env = Choice::new();
     let mut cfg = config();
     cfg.greedy_average = 0.5;
-    let cap = Capacity {
-        nodes: 16,
-        classifiers: 0,
-        actions: 64,
-        traces: 16,
-        memo: 4096,
-        samples_per_state: 0,
-        sample_states: 0,
-        interval_states: 0,
-        candidates: 64,
-    };
-    let mut arenas = OwnedStorage::<f32>::new(&StorageSizes::new(&cfg, &cap));
+    let mut arenas = arenas_for::<f32>(&cfg, 16, 64);
     let mut agent = Agent::new(cfg, &env, arenas.lend(), &[], 0, 2).unwrap();
     let leaf = agent.abstraction().state_of(&[0.5]);
     let acts: Vec<ActionId> = agent.abstraction().actions(leaf).collect();
@@ -1500,18 +1482,7 @@ fn a_split_starts_the_averages_of_its_new_pairs_at_their_q() {
     let mut env = Corridor::new();
     let mut cfg = config();
     cfg.greedy_average = 0.01;
-    let cap = Capacity {
-        nodes: 256,
-        classifiers: 0,
-        actions: 4096,
-        traces: 16,
-        memo: 4096,
-        samples_per_state: 0,
-        sample_states: 0,
-        interval_states: 0,
-        candidates: 64,
-    };
-    let mut arenas = OwnedStorage::<f32>::new(&StorageSizes::new(&cfg, &cap));
+    let mut arenas = arenas_for::<f32>(&cfg, 256, 4096);
     let mut agent = Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 5).unwrap();
     let mut streams = Streams::new(5);
     for _ in 0..20 {

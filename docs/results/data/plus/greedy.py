@@ -9,29 +9,16 @@ correction=True, method="auto"), pearl report's test (zero differences dropped).
     python3 docs/results/data/plus/greedy.py
 """
 
-import collections
-import csv
-import pathlib
 import statistics
+import sys
 
 from scipy.stats import wilcoxon
 
-curves = collections.defaultdict(lambda: collections.defaultdict(list))
-with open(pathlib.Path(__file__).with_name("greedy_evals.csv"), newline="") as f:
-    for row in csv.DictReader(f):
-        curves[row["run"]][int(row["trial"])].append(
-            (int(row["episode"]), float(row["success_rate"]))
-        )
+sys.dont_write_bytecode = True  # importing evals writes no __pycache__ here
 
+from evals import falls, read_curves  # noqa: E402
 
-def falls(curve):
-    best, reached = 0.0, False
-    for _, s in sorted(curve):
-        if reached and s < best - 0.3 - 1e-12:
-            return True
-        best = max(best, s)
-        reached |= best >= 0.9
-    return False
+curves = read_curves()
 
 
 def row(name):

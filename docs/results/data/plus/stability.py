@@ -16,13 +16,14 @@ seeds. Needs scipy:
     python3 docs/results/data/plus/stability.py RUN BASE # one pair
 """
 
-import collections
-import csv
-import pathlib
 import statistics
 import sys
 
 from scipy.stats import binomtest, wilcoxon
+
+sys.dont_write_bytecode = True  # importing evals writes no __pycache__ here
+
+from evals import falls, read_curves  # noqa: E402
 
 # (run, base): `esc` = the Office and Transport plus presets before this section (stuck
 # escape), `ga<τ>` = plus.greedy_average = τ, `gate` = plus.refine_after_success, `ho_` = held-out
@@ -59,22 +60,7 @@ PAIRS = [
     ("pinball_uniform__ga0.02", "pinball_uniform__ref"),
 ]
 
-curves = collections.defaultdict(lambda: collections.defaultdict(list))
-with open(pathlib.Path(__file__).with_name("greedy_evals.csv"), newline="") as f:
-    for row in csv.DictReader(f):
-        curves[row["run"]][int(row["trial"])].append(
-            (int(row["episode"]), float(row["success_rate"]))
-        )
-
-
-def falls(curve):
-    best, reached = 0.0, False
-    for _, s in sorted(curve):
-        if reached and s < best - 0.3 - 1e-12:
-            return True
-        best = max(best, s)
-        reached |= best >= 0.9
-    return False
+curves = read_curves()
 
 
 def summary(name):
