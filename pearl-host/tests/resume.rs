@@ -208,17 +208,11 @@ fn office_alpha_visits_resumes_exactly_with_its_update_counts() {
         m.visits.iter().any(|&n| n > 1),
         "pairs were updated more than once"
     );
-    let env = make_env(&cfg).expect("env");
     // Counts dropped (as a version 4 file of the same trial): refused, naming them.
     let mut v4 = m.clone();
     v4.version = MODEL_VERSION;
     v4.visits.clear();
-    let back = ModelDump::from_bytes(&v4.to_bytes().expect("bytes")).expect("decodes");
-    let mut storage = OwnedStorage::<f32>::new(&storage_sizes(&cfg));
-    let e = back
-        .restore(&cfg, &env, &mut storage)
-        .err()
-        .expect("refused");
+    let e = restore_refusal(&cfg, &v4);
     assert!(e.contains("update counts"), "{e}");
     // Counts of the wrong length: a malformed file.
     let mut short = m.clone();
@@ -280,17 +274,11 @@ fn office_greedy_average_resumes_exactly_with_its_averages() {
     assert!(m.visits.is_empty());
     assert_eq!(m.q_average.len(), m.apt.len());
     assert_ne!(m.q_average, m.q, "the averages lag Q");
-    let env = make_env(&cfg).expect("env");
     // Averages dropped (as a version 4 file of the same trial): refused, naming them.
     let mut v4 = m.clone();
     v4.version = MODEL_VERSION;
     v4.q_average.clear();
-    let back = ModelDump::from_bytes(&v4.to_bytes().expect("bytes")).expect("decodes");
-    let mut storage = OwnedStorage::<f32>::new(&storage_sizes(&cfg));
-    let e = back
-        .restore(&cfg, &env, &mut storage)
-        .err()
-        .expect("refused");
+    let e = restore_refusal(&cfg, &v4);
     assert!(e.contains("Q averages"), "{e}");
     // Of the wrong length, or not finite: a malformed file.
     let mut short = m.clone();
@@ -340,7 +328,6 @@ fn office_refine_after_success_resumes_exactly_with_its_flag() {
     assert_eq!(m.version, MODEL_VERSION_AVERAGE);
     assert!(m.q_average.is_empty() && m.visits.is_empty());
     assert!(!m.agent.succeeded);
-    let env = make_env(&cfg).expect("env");
     // The flag survives the file both ways.
     for flag in [false, true] {
         let mut f = m.clone();
@@ -351,12 +338,7 @@ fn office_refine_after_success_resumes_exactly_with_its_flag() {
     // As a version 4 file of the same trial: refused, naming the switch.
     let mut v4 = m.clone();
     v4.version = MODEL_VERSION;
-    let back = ModelDump::from_bytes(&v4.to_bytes().expect("bytes")).expect("decodes");
-    let mut storage = OwnedStorage::<f32>::new(&storage_sizes(&cfg));
-    let e = back
-        .restore(&cfg, &env, &mut storage)
-        .err()
-        .expect("refused");
+    let e = restore_refusal(&cfg, &v4);
     assert!(e.contains("plus.refine_after_success"), "{e}");
     check_resume_is_exact_with(cfg.clone(), 0);
     // Trial 1 never succeeds in its 600 episodes and never refines; resumed as if it had
@@ -389,6 +371,16 @@ fn restore(cfg: &Config, bytes: &[u8]) -> Result<u32, String> {
     let mut storage = OwnedStorage::<f32>::new(&storage_sizes(cfg));
     let (agent, _) = model.restore(cfg, &env, &mut storage)?;
     Ok(agent.episodes())
+}
+
+/// The error of restoring `m`, which must decode (the refusal comes from the restore).
+fn restore_refusal(cfg: &Config, m: &ModelDump) -> String {
+    let back = ModelDump::from_bytes(&m.to_bytes().expect("bytes")).expect("decodes");
+    let env = make_env(cfg).expect("env");
+    let mut storage = OwnedStorage::<f32>::new(&storage_sizes(cfg));
+    back.restore(cfg, &env, &mut storage)
+        .err()
+        .expect("refused")
 }
 
 fn restore_dump(cfg: &Config, m: &ModelDump) -> Result<u32, String> {

@@ -109,10 +109,9 @@ pub struct Agent<'a, V: Value> {
     splits_subsampled: u32,
     points_dropped: u64,
     visits: &'a mut [u32],
-    /// [`AgentConfig::greedy_average`]: the average `Q̄` per APT slot.
+    /// [`AgentConfig::greedy_average`]: the average `Q̄` of each used APT slot (slots are
+    /// only added, by construction and refinement, which fill them).
     q_average: &'a mut [V],
-    /// The APT slots whose `Q̄` is set (the used slots at the last fill).
-    q_average_used: usize,
     /// A training episode has succeeded (AgentConfig::refine_after_success).
     succeeded: bool,
 }
@@ -480,14 +479,12 @@ impl<'a, V: Value> Agent<'a, V> {
             points_dropped: 0,
             visits,
             q_average,
-            q_average_used: 0,
             succeeded,
         };
-        if restored {
-            // The saved averages of the used slots are in place.
-            agent.q_average_used = agent.abs.apts().len();
+        if !restored {
+            // A restored agent's storage holds the saved averages of its used slots.
+            agent.fill_q_average(0);
         }
-        agent.fill_q_average();
         agent.take_snapshot();
         Ok(agent)
     }
@@ -538,33 +535,31 @@ impl<'a, V: Value> Agent<'a, V> {
         self.splits_subsampled
     }
 
-    /// [`AgentConfig::greedy_average`]: the slots used since the last fill (a split's new
-    /// pairs, or every pair of a new agent) start their average at their Q.
-    fn fill_q_average(&mut self) {
+    /// [`AgentConfig::greedy_average`]: the used slots from `first` on (a split's new pairs,
+    /// or every pair of a new agent) start their average at their Q.
+    fn fill_q_average(&mut self, first: usize) {
         if !self.cfg.averages_q() {
             return;
         }
         let used = self.abs.apts().len();
-        let q = self.abs.q_values();
         if let (Some(dst), Some(src)) = (
-            self.q_average.get_mut(self.q_average_used..used),
-            q.get(self.q_average_used..used),
+            self.q_average.get_mut(first..used),
+            self.abs.q_values().get(first..used),
         ) {
             dst.copy_from_slice(src);
         }
-        self.q_average_used = used;
     }
 
     /// [`AgentConfig::greedy_average`], after a training episode: `Q̄ ← Q̄ + τ · (Q − Q̄)`.
+    /// Nothing when the agent does not average.
     fn update_q_average(&mut self) {
+        if !self.cfg.averages_q() {
+            return;
+        }
         let tau = V::from_f64(self.cfg.greedy_average);
+        let used = self.abs.apts().len();
         let q = self.abs.q_values();
-        for (avg, &v) in self
-            .q_average
-            .iter_mut()
-            .zip(q.iter())
-            .take(self.q_average_used)
-        {
+        for (avg, &v) in self.q_average.iter_mut().zip(q.iter()).take(used) {
             *avg = avg.add(tau.mul(v.sub(*avg)));
         }
     }
@@ -575,7 +570,7 @@ impl<'a, V: Value> Agent<'a, V> {
         if !self.cfg.averages_q() {
             return;
         }
-        let n = self.q_average_used;
+        let n = self.abs.apts().len();
         if let (Some(q), Some(avg)) = (
             self.abs.q_values_mut().get_mut(..n),
             self.q_average.get_mut(..n),
@@ -590,7 +585,7 @@ impl<'a, V: Value> Agent<'a, V> {
     pub fn q_average(&self) -> &[V] {
         if self.cfg.averages_q() {
             self.q_average
-                .get(..self.q_average_used)
+                .get(..self.abs.apts().len())
                 .unwrap_or_default()
         } else {
             &[]
@@ -1013,9 +1008,7 @@ impl<'a, V: Value> Agent<'a, V> {
         }
         if learn {
             self.succeeded |= out.success;
-            if self.cfg.averages_q() {
-                self.update_q_average();
-            }
+            self.update_q_average();
             self.episodes += 1;
             let e = self.epsilon * self.cfg.epsilon_decay;
             self.epsilon = if e > self.cfg.epsilon_min {
@@ -1108,6 +1101,8 @@ impl<'a, V: Value> Agent<'a, V> {
     /// [`AgentConfig::refine_after_success`], before the first successful training episode,
     /// the refinement fraction is 0: nothing is selected or split.
     pub fn refine(&mut self) -> RefineReport {
+        // The APT slots added from here on are this phase's new pairs.
+        let apts_before = self.abs.apts().len();
         let fraction = if self.cfg.refine_after_success && !self.succeeded {
             // AgentConfig::refine_after_success: nothing is selected before the first success.
             0.0
@@ -1244,7 +1239,7 @@ impl<'a, V: Value> Agent<'a, V> {
         self.points_dropped += u64::from(self.points.dropped());
         self.points.clear();
         self.take_snapshot();
-        self.fill_q_average();
+        self.fill_q_average(apts_before);
         self.at_boundary = true;
         report
     }
