@@ -18,7 +18,9 @@
 # would remove one (a newer qemu-utils, say), the script names it and stops, and goes on only
 # with PEARL_APT_ALLOW_REMOVE=1 or under CI (CI set). Through sudo when not root, or, when sudo
 # cannot run without a password, the exact command is printed and the script stops.
-# Builds go under target/: the firmware's into target/firmware/<name>, the host's into
+# Builds go under target/: every firmware build into one cargo target folder, target/firmware/build
+# (the host-side build scripts and proc macros compile once, not once per firmware: about 250 MB
+# each), the learning runs' files into target/firmware/<name>, the host's build into
 # $HOST_TARGET_DIR (default target/firmware-host).
 #
 #   FIRMWARE_DRY_RUN=1 scripts/firmware.sh   # print the install command and build folders only
@@ -35,6 +37,9 @@ LEARN_FIXED_EPISODES=${LEARN_FIXED_EPISODES:-600}
 LEARN_SEED=${LEARN_SEED:-4}
 LEARN_TIMEOUT=${LEARN_TIMEOUT:-900}
 FIRMWARE_TARGET_DIR=$ROOT/target/firmware
+# One cargo target folder for all firmware builds; each build overwrites the ELF, which is run
+# before the next build.
+FIRMWARE_BUILD_DIR=$FIRMWARE_TARGET_DIR/build
 
 APT_UPDATE=(apt-get update -qq)
 APT_INSTALL=(apt-get install -y -qq --no-install-recommends --no-remove qemu-system-arm)
@@ -78,7 +83,8 @@ if [ -n "${FIRMWARE_DRY_RUN:-}" ]; then
     else
         echo "install: ${SUDO[*]}${SUDO[*]:+ }${APT_INSTALL[*]}"
     fi
-    echo "firmware builds: $FIRMWARE_TARGET_DIR/<name>"
+    echo "firmware builds: $FIRMWARE_BUILD_DIR"
+    echo "learning runs' files: $FIRMWARE_TARGET_DIR/<name>"
     echo "host build: ${HOST_TARGET_DIR:-$ROOT/target/firmware-host}"
     exit 0
 fi
@@ -111,7 +117,7 @@ fail=0
 run() {
     local name=$1 target=$2 features=$3 episodes=$4 fixed=$5
     shift 5
-    local tdir=$FIRMWARE_TARGET_DIR/$name
+    local tdir=$FIRMWARE_BUILD_DIR
     local blob=firmware/policies/${name%%-*}.bin
     echo "== $name ($target${features:+, features $features})"
     (cd firmware && CARGO_TARGET_DIR=$tdir PEARL_EPISODES=$episodes PEARL_SEED=$SEED \
@@ -158,8 +164,8 @@ check_refused() {
 # run_learn NAME FEATURES EPISODES [--fixed]
 run_learn() {
     local name=$1 features=$2 episodes=$3 fixed=${4:-} target=thumbv7em-none-eabihf
-    local tdir=$FIRMWARE_TARGET_DIR/$name
-    local dev_dir=$tdir/dump host_dir=$tdir/host
+    local tdir=$FIRMWARE_BUILD_DIR
+    local dev_dir=$FIRMWARE_TARGET_DIR/$name/dump host_dir=$FIRMWARE_TARGET_DIR/$name/host
     echo "== $name ($target, features $features, $episodes episodes, seed $LEARN_SEED)"
     [ -z "$fixed" ] && check_refused "$name" "$tdir" "$target" "$features"
     (cd firmware && CARGO_TARGET_DIR=$tdir PEARL_EPISODES=$episodes PEARL_SEED=$LEARN_SEED \

@@ -6,6 +6,18 @@ cd "$(dirname "$0")/.."
 
 step() { printf '\n==> %s\n' "$*"; }
 
+# Disk: the whole check builds about 7 GB under the target folder. Under CI (CI set), which builds
+# once from a fresh clone, incremental caches are not written and each step's build folder that
+# no later step reads is removed after it (ci_drop); a local run keeps them for the next run.
+if [ -n "${CI:-}" ]; then
+    export CARGO_INCREMENTAL=0
+fi
+ci_drop() {
+    if [ -n "${CI:-}" ]; then
+        rm -rf "$@"
+    fi
+}
+
 step "toolchain targets and components"
 rustup target add thumbv7em-none-eabihf thumbv6m-none-eabi >/dev/null
 rustup component add rustfmt clippy >/dev/null 2>&1 || true
@@ -33,6 +45,7 @@ cargo build -p pearl-envs --target thumbv6m-none-eabi
 
 step "firmware under QEMU (Cortex-M4F f32 and Q16.16, Cortex-M0 Q16.16): checksums equal to the host's; Office learned on the Cortex-M4F (f32 and Q16.16): lines and files equal to the host twin's"
 HOST_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}" bash scripts/firmware.sh
+ci_drop target/firmware
 
 step "Slurm: a one-node slurmctld + slurmd here (slurm-wlm and munge installed when missing; root only) runs 2 array tasks x 2 trials of Office through scripts/slurm/grid.sh; the merged shards equal a local run bit for bit"
 if [ -n "${PEARL_SKIP_SLURM:-}" ]; then
@@ -44,6 +57,7 @@ fi
 step "fuzz targets build (cargo-fuzz itself needs nightly; this checks they compile, warnings denied)"
 RUSTFLAGS="-D warnings" cargo check --locked --manifest-path fuzz/Cargo.toml \
     --target-dir "${CARGO_TARGET_DIR:-target}/fuzz-check"
+ci_drop "${CARGO_TARGET_DIR:-target}/fuzz-check"
 
 step "Python bindings (python/, not a workspace member): clippy, wheel by maturin, pytest in a fresh venv"
 # The venv and the build live under the target directory; nothing is written into python/.
@@ -64,6 +78,7 @@ step "Python bindings (python/, not a workspace member): clippy, wheel by maturi
     # pytest's exit 5 (no tests collected) fails the step like any other non-zero exit.
     cd "$T" && "$T/python-venv/bin/pytest" -q -p no:cacheprovider "$OLDPWD/python/tests"
 )
+ci_drop "${CARGO_TARGET_DIR:-target}/python-venv"
 
 step "docs without warnings"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
@@ -91,13 +106,14 @@ cargo package -p pearl-core -p pearl-envs -p pearl-baselines -p pearl-host --off
 # include_bytes! a file of the repository outside the crate fails here). The unpacked packages
 # find each other through a [patch] (they are not on crates.io yet); pearl-core's integration
 # tests need its `alloc` feature from a package (the repository's self dev-dependency is
-# path-only and not published).
+# path-only and not published). Only that they build is checked, so without debug information
+# (it would triple the folder's size).
 for crate in pearl-core pearl-envs pearl-baselines pearl-host; do
     (
         cd "$PKG_DIR/$crate-0.1.0"
         features=()
         [ "$crate" = pearl-core ] && features=(--features alloc,policy-rff)
-        cargo test --offline --no-run --all-targets "${features[@]}" \
+        CARGO_PROFILE_DEV_DEBUG=0 cargo test --offline --no-run --all-targets "${features[@]}" \
             --config "patch.crates-io.pearl-core.path=\"$PKG_DIR/pearl-core-0.1.0\"" \
             --config "patch.crates-io.pearl-envs.path=\"$PKG_DIR/pearl-envs-0.1.0\"" \
             --config "patch.crates-io.pearl-baselines.path=\"$PKG_DIR/pearl-baselines-0.1.0\"" \
