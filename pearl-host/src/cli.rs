@@ -111,6 +111,12 @@ pub struct RolloutArgs {
     /// Evaluate the policy in Q16.16 fixed point (as the Cortex-M0 firmware does).
     #[arg(long)]
     pub fixed: bool,
+    /// Also write every step of the rollout to this CSV file: episode, step, the policy's leaf,
+    /// whether the step was the stuck escape's random action, the action (label, name,
+    /// parameters), the observation it was chosen in, reward, success, done. The printed line
+    /// is the same with or without it.
+    #[arg(long, value_name = "CSV")]
+    pub trace: Option<PathBuf>,
 }
 
 /// `pearl bench`.

@@ -86,6 +86,65 @@ pub fn rollout(
     Ok(policy::rollout(&policy, &mut env, episodes, seed, arith))
 }
 
+/// [`rollout`] with its trace: the report (the same, to the bit) and every primitive step as a
+/// CSV row, under the header `episode, step, leaf, escape, label, action, param_0 …, <state
+/// variables>, reward, success, done` (the leaf is the blob's leaf index of the observation in
+/// the rollout's arithmetic; `escape` is 1 when the step was the stuck escape's random action;
+/// `param_<i>` is empty where the action's label has fewer parameters; the state variables are
+/// named as `pearl tree` names them). Numbers are in Rust's shortest round-trip form.
+///
+/// # Errors
+/// [`RolloutError`].
+pub fn rollout_trace(
+    bytes: &[u8],
+    episodes: u32,
+    seed: u64,
+    fixed: bool,
+) -> Result<(RolloutReport, Vec<u8>), RolloutError> {
+    let (policy, mut env, domain, _) = open(bytes)?;
+    let arith = if fixed { Arith::Fixed } else { Arith::F32 };
+    let n_params: Vec<usize> = env
+        .action_space()
+        .actions()
+        .iter()
+        .map(|a| a.params.len())
+        .collect();
+    let width = n_params.iter().copied().max().unwrap_or(0);
+    let vars = crate::tree_dot::var_names(domain.name(), env.observation_space().len());
+    let mut header: Vec<String> = ["episode", "step", "leaf", "escape", "label", "action"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    header.extend((0..width).map(|i| format!("param_{i}")));
+    header.extend(vars);
+    header.extend(["reward", "success", "done"].iter().map(|s| s.to_string()));
+    let mut w = csv::Writer::from_writer(Vec::new());
+    // Writing to memory cannot fail.
+    let _ = w.write_record(&header);
+    let report = policy::rollout_traced(&policy, &mut env, episodes, seed, arith, |st| {
+        let label = st.action.label;
+        let used = n_params.get(usize::from(label)).copied().unwrap_or(0);
+        let mut row = vec![
+            st.episode.to_string(),
+            st.step.to_string(),
+            policy.leaf_of(st.obs, arith).to_string(),
+            u8::from(st.escape).to_string(),
+            label.to_string(),
+            domain.action_name(label).to_string(),
+        ];
+        row.extend((0..width).map(|i| match st.action.params.get(i) {
+            Some(p) if i < used => p.to_string(),
+            _ => String::new(),
+        }));
+        row.extend(st.obs.iter().map(|x| x.to_string()));
+        row.push(st.reward.to_string());
+        row.push(u8::from(st.success).to_string());
+        row.push(u8::from(st.done).to_string());
+        let _ = w.write_record(&row);
+    });
+    Ok((report, w.into_inner().unwrap_or_default()))
+}
+
 /// How the fixed-point policy compares with the `f32` one (see [`compare_fixed`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct FixedComparison {
@@ -177,9 +236,27 @@ pub fn run(args: &crate::cli::RolloutArgs) -> Result<(), crate::error::HostError
                 .into(),
         ));
     }
+    if let Some(path) = &args.trace {
+        crate::output::check_out_file(path, "--trace")?;
+    }
     let bytes = std::fs::read(&args.policy).map_err(|e| HostError::io("read", &args.policy, e))?;
-    let report = rollout(&bytes, args.episodes, args.seed, args.fixed)
-        .map_err(|e| HostError::parse(&args.policy, None, e.to_string()))?;
-    println!("{report}");
+    let parse = |e: RolloutError| HostError::parse(&args.policy, None, e.to_string());
+    match &args.trace {
+        None => {
+            let report = rollout(&bytes, args.episodes, args.seed, args.fixed).map_err(parse)?;
+            println!("{report}");
+        }
+        Some(path) => {
+            let (report, csv) =
+                rollout_trace(&bytes, args.episodes, args.seed, args.fixed).map_err(parse)?;
+            crate::output::write_atomic(path, &csv)?;
+            println!("{report}");
+            eprintln!(
+                "trace: {} steps written to {}",
+                report.steps,
+                path.display()
+            );
+        }
+    }
     Ok(())
 }

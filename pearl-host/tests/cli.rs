@@ -269,6 +269,48 @@ fn arguments_are_checked_before_any_work() {
         err.contains("--episodes 0") && err.contains("at least 1"),
         "{err}"
     );
+    // rollout --trace into a missing directory is refused by name; into a file, it writes one
+    // row per step and prints the line a rollout without it prints.
+    let err = fails(&pearl(
+        &[
+            "rollout",
+            "run/trial_0/policy.bin",
+            "--trace",
+            "no/such/trace.csv",
+        ],
+        &dir,
+    ));
+    assert!(
+        err.contains("--trace no/such/trace.csv") && err.contains("does not exist"),
+        "{err}"
+    );
+    let plain = ok(&pearl(
+        &["rollout", "run/trial_0/policy.bin", "--episodes", "3"],
+        &dir,
+    ));
+    let traced = ok(&pearl(
+        &[
+            "rollout",
+            "run/trial_0/policy.bin",
+            "--episodes",
+            "3",
+            "--trace",
+            "trace.csv",
+        ],
+        &dir,
+    ));
+    assert_eq!(plain, traced);
+    let steps: usize = plain
+        .split_whitespace()
+        .find_map(|w| w.strip_prefix("steps="))
+        .and_then(|n| n.parse().ok())
+        .unwrap();
+    let trace = std::fs::read_to_string(dir.join("trace.csv")).unwrap();
+    assert!(
+        trace.starts_with("episode,step,leaf,escape,label,action,"),
+        "{trace}"
+    );
+    assert_eq!(trace.lines().count(), steps + 1);
 
     // bench --repeats 0 is refused (it ran once), and bench --out into a missing directory
     // fails before timing anything.

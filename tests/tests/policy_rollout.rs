@@ -7,7 +7,7 @@ use pearl_core::apt::Sampling;
 use pearl_core::env::Env;
 use pearl_host::export::export_policy;
 use pearl_host::learner::{Capacity, run_agent};
-use pearl_host::rollout::{RolloutError, compare_fixed, rollout};
+use pearl_host::rollout::{RolloutError, compare_fixed, rollout, rollout_trace};
 
 const OFFICE: &[u8] = include_bytes!("../../firmware/policies/office.bin");
 
@@ -24,6 +24,41 @@ fn office_blob_rolls_out_deterministically() {
     let line = a.to_string();
     assert!(line.starts_with("episodes=50 successes="), "{line}");
     assert!(line.contains(&format!("checksum={:016x}", a.checksum)));
+}
+
+/// `pearl rollout --trace`'s CSV: one row per step of the same rollout, the blob's leaf of each
+/// observation, the action's parameters where its label has them.
+#[test]
+fn the_trace_csv_has_a_row_per_step_with_its_leaf() {
+    use pearl_core::policy::{Arith, Policy};
+    let (report, csv) = rollout_trace(OFFICE, 5, 1, false).unwrap();
+    assert_eq!(report, rollout(OFFICE, 5, 1, false).unwrap());
+    let mut r = csv::Reader::from_reader(csv.as_slice());
+    let header: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+    assert_eq!(
+        header,
+        [
+            "episode", "step", "leaf", "escape", "label", "action", "param_0", "s0", "s1",
+            "coffee", "mail", "reward", "success", "done"
+        ]
+    );
+    let policy = Policy::from_bytes(OFFICE).unwrap();
+    let rows: Vec<csv::StringRecord> = r.records().map(|x| x.unwrap()).collect();
+    assert_eq!(rows.len() as u64, report.steps);
+    let mut successes = 0;
+    for row in &rows {
+        let obs: Vec<f64> = (7..11).map(|i| row[i].parse().unwrap()).collect();
+        assert_eq!(
+            row[2].parse::<usize>().unwrap(),
+            policy.leaf_of(&obs, Arith::F32)
+        );
+        // Office's moves have one parameter, a finite step.
+        assert!(row[6].parse::<f64>().unwrap().is_finite(), "{row:?}");
+        successes += u32::from(&row[12] == "1");
+    }
+    assert_eq!(successes, report.successes);
+    assert_eq!(rows.iter().filter(|r| &r[13] == "1").count(), 5);
+    assert!(rollout_trace(&OFFICE[..10], 1, 1, false).is_err());
 }
 
 #[test]
@@ -234,6 +269,49 @@ fn a_version_4_policy_escapes_the_wall_and_a_version_3_one_stays() {
         a,
         rollout(&escape, &mut WallCorridor::new(), 20, 7, Arith::F32)
     );
+}
+
+/// `rollout_traced` reports every step of the rollout it runs: its report is `rollout`'s, the
+/// steps fold to the report's checksum, step counts and successes, and the stuck escape's
+/// random steps are flagged (exactly the steps after one that left the state unchanged).
+#[test]
+fn a_traced_rollout_reports_each_step_of_the_same_rollout() {
+    use pearl_core::policy::{Arith, FNV_OFFSET, Policy, checksum_action, rollout_traced};
+    for (lo, hi, escape) in [(-1.0, -0.9, true), (-1.0, -0.9, false), (0.1, 0.3, true)] {
+        let blob = corridor_policy(lo, hi, escape);
+        let policy = Policy::from_bytes(&blob).unwrap();
+        let plain =
+            pearl_core::policy::rollout(&policy, &mut WallCorridor::new(), 20, 7, Arith::F32);
+        let mut steps = Vec::new();
+        let traced = rollout_traced(&policy, &mut WallCorridor::new(), 20, 7, Arith::F32, |st| {
+            steps.push((
+                st.episode, st.step, st.obs[0], st.escape, *st.action, st.success, st.done,
+            ));
+        });
+        assert_eq!(traced, plain, "({lo}, {hi}, {escape})");
+        assert_eq!(steps.len() as u64, plain.steps);
+        let checksum = steps
+            .iter()
+            .fold(FNV_OFFSET, |h, s| checksum_action(h, &s.4, 1));
+        assert_eq!(checksum, plain.checksum);
+        // Each episode's steps are numbered from 0 and the last one, only it, is done.
+        let mut successes = 0;
+        for ep in 0..20 {
+            let e: Vec<_> = steps.iter().filter(|s| s.0 == ep).collect();
+            assert!(!e.is_empty());
+            assert!(e.iter().enumerate().all(|(i, s)| s.1 == i as u32));
+            assert!(e.last().unwrap().6 && e.iter().rev().skip(1).all(|s| !s.6));
+            successes += u32::from(e.iter().any(|s| s.5));
+            // An escape step follows a step that left x where it was (the wall at 0).
+            for w in e.windows(2) {
+                assert_eq!(w[1].3, escape && w[1].2 == w[0].2, "{w:?}");
+            }
+        }
+        assert_eq!(successes, plain.successes);
+        if escape && lo < 0.0 {
+            assert!(steps.iter().any(|s| s.3), "the wall policy escapes");
+        }
+    }
 }
 
 #[test]

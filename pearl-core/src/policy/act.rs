@@ -355,9 +355,50 @@ pub fn rollout<E: Env>(
     seed: u64,
     arith: Arith,
 ) -> RolloutReport {
-    rollout_by(policy, env, episodes, seed, |obs, sampling, rng| {
-        policy.act_with(obs, arith, sampling, Some(rng))
-    })
+    rollout_traced(policy, env, episodes, seed, arith, |_| {})
+}
+
+/// One primitive step of a rollout, as [`rollout_traced`] reports it.
+#[derive(Clone, Copy, Debug)]
+pub struct RolloutStep<'s> {
+    /// The episode, from 0.
+    pub episode: u32,
+    /// The step within the episode, from 0.
+    pub step: u32,
+    /// The observation the action was chosen in.
+    pub obs: &'s [f64],
+    /// The step was the stuck escape's uniformly random action ([`Policy::stuck_escape`]), not
+    /// the policy's.
+    pub escape: bool,
+    /// The action taken.
+    pub action: &'s Action,
+    /// The step's reward.
+    pub reward: f64,
+    /// The step reported success.
+    pub success: bool,
+    /// The step ended the episode (by the task or the environment's horizon; a rollout also
+    /// ends its episode after [`Policy::horizon`] steps).
+    pub done: bool,
+}
+
+/// [`rollout`], calling `on_step` after every primitive step with what the step was: the
+/// trace of a rollout (`pearl rollout --trace`). The report is [`rollout`]'s, to the bit.
+pub fn rollout_traced<E: Env>(
+    policy: &Policy<'_>,
+    env: &mut E,
+    episodes: u32,
+    seed: u64,
+    arith: Arith,
+    on_step: impl FnMut(&RolloutStep<'_>),
+) -> RolloutReport {
+    rollout_by(
+        policy,
+        env,
+        episodes,
+        seed,
+        |obs, sampling, rng| policy.act_with(obs, arith, sampling, Some(rng)),
+        on_step,
+    )
 }
 
 /// [`rollout`] as a device whose observations are `f32` runs it: each step's observation is
@@ -372,19 +413,28 @@ pub fn rollout_f32<E: Env>(
     seed: u64,
     arith: Arith,
 ) -> RolloutReport {
-    rollout_by(policy, env, episodes, seed, |obs, sampling, rng| {
-        let (o, n) = to_f32(obs);
-        policy.act_with_f32(o.get(..n).unwrap_or_default(), arith, sampling, Some(rng))
-    })
+    rollout_by(
+        policy,
+        env,
+        episodes,
+        seed,
+        |obs, sampling, rng| {
+            let (o, n) = to_f32(obs);
+            policy.act_with_f32(o.get(..n).unwrap_or_default(), arith, sampling, Some(rng))
+        },
+        |_| {},
+    )
 }
 
-/// The episode loop of [`rollout`] and [`rollout_f32`], `act` choosing each step's action.
+/// The episode loop of [`rollout`], [`rollout_traced`] and [`rollout_f32`], `act` choosing each
+/// step's action, `on_step` told of each step.
 fn rollout_by<E: Env>(
     policy: &Policy<'_>,
     env: &mut E,
     episodes: u32,
     seed: u64,
     mut act: impl FnMut(&[f64], Sampling, &mut Pcg32) -> Action,
+    mut on_step: impl FnMut(&RolloutStep<'_>),
 ) -> RolloutReport {
     let mut env_rng = Pcg32::from_seed_stream(seed, 4);
     let mut policy_rng = Pcg32::from_seed_stream(seed, 3);
@@ -395,12 +445,12 @@ fn rollout_by<E: Env>(
     };
     let sampling = policy.sampling();
     let escape = policy.stuck_escape();
-    for _ in 0..episodes {
+    for episode in 0..episodes {
         let mut obs = env.reset(&mut env_rng);
         let mut success = false;
         // The last step left the observation unchanged (Policy::stuck_escape).
         let mut stuck = false;
-        for _ in 0..policy.horizon() {
+        for t in 0..policy.horizon() {
             let action = if stuck {
                 uniform_action(env.action_space(), &mut policy_rng)
             } else {
@@ -411,6 +461,16 @@ fn rollout_by<E: Env>(
             out.steps += 1;
             success |= step.info.success;
             let done = step.done();
+            on_step(&RolloutStep {
+                episode,
+                step: t,
+                obs: &obs,
+                escape: stuck,
+                action: &action,
+                reward: step.reward,
+                success: step.info.success,
+                done: done || t + 1 == policy.horizon(),
+            });
             stuck = escape && !done && obs_key(&obs) == obs_key(&step.obs);
             obs = step.obs;
             if done {

@@ -149,7 +149,7 @@ mod tests;
 mod write;
 
 pub use crate::rng::FNV_OFFSET;
-pub use act::{RolloutReport, checksum_action, rollout, rollout_f32};
+pub use act::{RolloutReport, RolloutStep, checksum_action, rollout, rollout_f32, rollout_traced};
 pub use arith::Arith;
 #[cfg(feature = "policy-rff")]
 pub use arith::fix_cos;
