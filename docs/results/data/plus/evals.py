@@ -17,13 +17,19 @@ def read_curves():
     return curves
 
 
+def first_fall(curve):
+    """The first evaluation more than 0.3 below the running best after the curve first reached
+    0.9, as (episode, running best, success); None when there is none."""
+    best, reached = 0.0, False
+    for e, s in sorted(curve):
+        if reached and s < best - 0.3 - 1e-12:
+            return e, best, s
+        best = max(best, s)
+        reached |= best >= 0.9
+    return None
+
+
 def falls(curve):
     """Whether an evaluation is more than 0.3 below the running best after the curve first
     reached 0.9."""
-    best, reached = 0.0, False
-    for _, s in sorted(curve):
-        if reached and s < best - 0.3 - 1e-12:
-            return True
-        best = max(best, s)
-        reached |= best >= 0.9
-    return False
+    return first_fall(curve) is not None

@@ -58,6 +58,14 @@ PAIRS = [
     ("gymgoal_uniform__plus_ga0.02", "gymgoal_uniform__plus"),
     ("pinball_flexible__ga0.02", "pinball_flexible__ref"),
     ("pinball_uniform__ga0.02", "pinball_uniform__ref"),
+    # `x_*`: the scratch patches of patches/ (not switches of pearl; patches/README.md), each
+    # against today's Office-flexible plus preset.
+    *(
+        ("office_flexible__x_" + t, "office_flexible__esc_gate_ga0.02")
+        for t in ["shadow", "twoleaf", "esc_k2", "esc_k3", "esc_k5", "esc_k8", "esc_leaf",
+                  "esc_second", "snap1", "snap3", "snap10"]
+    ),
+    ("office_flexible__ho_x_esc_k3", "office_flexible__ho_esc_gate_ga0.02"),
 ]
 
 curves = read_curves()
