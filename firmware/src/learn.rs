@@ -172,6 +172,7 @@ fn take() -> Option<(AgentStorage<'static, V>, &'static mut [NodeId])> {
         },
         visits: arena!(u32, Z.visits, 0),
         q_average: arena!(V, Z.q_average, V::ZERO),
+        q_guard: arena!(V, Z.q_guard, V::ZERO),
     };
     Some((storage, arena!(NodeId, Z.nodes, NodeId::NONE)))
 }

@@ -93,6 +93,18 @@ pub struct Abstraction<'a, V: Value> {
     apts: AptForest<'a>,
     q: &'a mut [V],
     n_actions: u32,
+    /// Values that refinement copies along with Q ([`Abstraction::lend_carried`]; empty when
+    /// none are lent).
+    carried: &'a mut [V],
+}
+
+/// `values[dst] = values[src]`, when both are in `values`.
+fn copy_slot<V: Value>(values: &mut [V], src: ActionId, dst: ActionId) {
+    if let Some(&v) = values.get(src.index())
+        && let Some(slot) = values.get_mut(dst.index())
+    {
+        *slot = v;
+    }
 }
 
 impl<'a, V: Value> Abstraction<'a, V> {
@@ -157,6 +169,7 @@ impl<'a, V: Value> Abstraction<'a, V> {
             apts,
             q,
             n_actions: n,
+            carried: &mut [],
         })
     }
 
@@ -253,6 +266,7 @@ impl<'a, V: Value> Abstraction<'a, V> {
             apts,
             q,
             n_actions,
+            carried: &mut [],
         })
     }
 
@@ -595,13 +609,12 @@ impl<'a, V: Value> Abstraction<'a, V> {
         let n_labels = self.num_labels() as u32;
         for child in children.iter() {
             let q = &mut *self.q;
+            let carried = &mut *self.carried;
             let copied = self
                 .apts
                 .copy_trees(data.first_action, n_labels, child, |src, dst| {
-                    let v = q.get(src.index()).copied().unwrap_or(V::ZERO);
-                    if let Some(slot) = q.get_mut(dst.index()) {
-                        *slot = v;
-                    }
+                    copy_slot(q, src, dst);
+                    copy_slot(carried, src, dst);
                 });
             let base = match copied {
                 Ok(b) => b,
@@ -641,11 +654,9 @@ impl<'a, V: Value> Abstraction<'a, V> {
         let owner = self.state_of_action(a).ok_or(RefineError::NotALeaf)?;
         let mut data = self.tree.leaf_data(owner).ok_or(RefineError::NotALeaf)?;
         let children = self.apts.bisect(a)?;
-        let v = self.q(a);
         for c in children.iter() {
-            if let Some(slot) = self.q.get_mut(c.index()) {
-                *slot = v;
-            }
+            copy_slot(self.q, a, c);
+            copy_slot(self.carried, a, c);
         }
         data.apt_nodes = data.apt_nodes.saturating_add(children.len);
         data.actions = data.actions.saturating_add(children.len.saturating_sub(1));
@@ -657,6 +668,20 @@ impl<'a, V: Value> Abstraction<'a, V> {
             .n_actions
             .saturating_add(children.len.saturating_sub(1));
         Ok(children)
+    }
+
+    /// Lends the abstraction values, one per APT slot (as long as the Q values), that every
+    /// refinement from now on copies as it copies Q: a split's new slot takes the value of the
+    /// slot it copies. The agent lends the incumbent policy's values of
+    /// [`crate::agent::AgentConfig::guard_episodes`] for a refinement phase and takes them back
+    /// with [`Abstraction::take_carried`].
+    pub fn lend_carried(&mut self, values: &'a mut [V]) {
+        self.carried = values;
+    }
+
+    /// Takes back what [`Abstraction::lend_carried`] lent (an empty slice when nothing is lent).
+    pub fn take_carried(&mut self) -> &'a mut [V] {
+        core::mem::take(&mut self.carried)
     }
 
     /// The initial abstraction (docs/algorithm.md §5; reference `initialize_abstraction`): for each

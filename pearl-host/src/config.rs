@@ -192,6 +192,23 @@ pub struct Plus {
     /// only when `true`, as `greedy_tried`.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub refine_after_success: bool,
+    /// Greedy episodes and the exported policy play a guarded policy: at each evaluation the
+    /// current greedy policy (the candidate) and the incumbent each play this many validation
+    /// episodes on the same draws, and the candidate replaces the incumbent only when it
+    /// succeeds at least as often; the evaluation then plays the incumbent (default `0`: no
+    /// guard; pearl-core's [`pearl_core::agent::AgentConfig::guard_episodes`]). The validation
+    /// episodes, `2 · guard_episodes` per evaluation, learn nothing. At most
+    /// [`MAX_GUARD_EPISODES`]. Written to `config.toml` only when not 0, as `greedy_tried`.
+    #[serde(default, skip_serializing_if = "is_zero_u32")]
+    pub guard_episodes: u32,
+}
+
+/// The largest [`Plus::guard_episodes`].
+pub const MAX_GUARD_EPISODES: u32 = 10_000;
+
+/// `skip_serializing_if` of a count whose default is 0.
+fn is_zero_u32(x: &u32) -> bool {
+    *x == 0
 }
 
 /// `skip_serializing_if` of a key whose default is 0.
@@ -217,6 +234,7 @@ impl Default for Plus {
             bootstrap_bonus_fade: Vec::new(),
             greedy_average: 0.0,
             refine_after_success: false,
+            guard_episodes: 0,
         }
     }
 }
@@ -240,7 +258,7 @@ impl Plus {
     /// older configurations read and fingerprint as before), with those defaults: what
     /// [`Config::resolve`] writes out for `--set` to find, and what `pearl report` names for a
     /// run whose configuration lacks them.
-    pub fn omitted_defaults() -> [(&'static str, toml::Value); 8] {
+    pub fn omitted_defaults() -> [(&'static str, toml::Value); 9] {
         [
             ("greedy_tried", toml::Value::Boolean(false)),
             ("alpha_visits", toml::Value::Boolean(false)),
@@ -250,6 +268,7 @@ impl Plus {
             ("bootstrap_bonus_fade", toml::Value::Array(Vec::new())),
             ("greedy_average", toml::Value::Float(0.0)),
             ("refine_after_success", toml::Value::Boolean(false)),
+            ("guard_episodes", toml::Value::Integer(0)),
         ]
     }
 
@@ -298,6 +317,16 @@ impl Plus {
                     "must be in [0, 1] (the share of the way to Q an average moves after each \
                      training episode; 0 = off), got {}",
                     self.greedy_average
+                ),
+            ));
+        }
+        if self.guard_episodes > MAX_GUARD_EPISODES {
+            return Err(ConfigError::key(
+                "plus.guard_episodes",
+                format!(
+                    "must be at most {MAX_GUARD_EPISODES} (validation episodes per policy at each \
+                     evaluation; 0 = off), got {}",
+                    self.guard_episodes
                 ),
             ));
         }

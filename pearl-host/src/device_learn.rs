@@ -106,6 +106,7 @@ pub fn learn_with<V: Value>(episodes: u32, seed: u64, cap: &Capacity) -> Result<
         rff: abs.tree().rff_classifiers().to_vec(),
         visits: Vec::new(),
         q_average: Vec::new(),
+        q_guard: Vec::new(),
     };
     let model = model.to_bytes().map_err(|e| e.to_string())?;
     Ok(DeviceRun {

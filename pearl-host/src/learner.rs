@@ -129,6 +129,7 @@ mod tests {
             rff: st.abstraction.rff.len(),
             visits: st.visits.len(),
             q_average: st.q_average.len(),
+            q_guard: st.q_guard.len(),
         };
         assert_eq!(got, z);
     }

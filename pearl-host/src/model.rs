@@ -8,6 +8,10 @@
 //!
 //! # Format versions
 //!
+//! - Version 7 (written for a trial with `plus.guard_episodes`): version 6's layout with, after
+//!   the success flag, the incumbent greedy policy's values ([`ModelDump::q_guard`], the
+//!   postcard form of `Vec<f32>`) and whether there is an incumbent yet
+//!   ([`AgentState::guard_set`], a postcard `bool`).
 //! - Version 6 (written for a trial with `plus.greedy_average` or `plus.refine_after_success`):
 //!   version 5's layout with, after the update counts (empty when the trial does not count
 //!   updates), the pairs' Q averages ([`ModelDump::q_average`], the postcard form of
@@ -71,6 +75,9 @@ pub const MODEL_VERSION_VISITS: u16 = 5;
 /// `plus.refine_after_success` (written only for a trial with either), after version 5's
 /// update counts.
 pub const MODEL_VERSION_AVERAGE: u16 = 6;
+/// The model format version with the incumbent policy of `plus.guard_episodes` (written only
+/// for such a trial), after version 6's sections.
+pub const MODEL_VERSION_GUARD: u16 = 7;
 /// The older model format version with a trailing section of RFF classifiers and no checksum
 /// (still read).
 pub const MODEL_VERSION_RFF: u16 = 3;
@@ -160,6 +167,12 @@ pub struct ModelDump {
     /// the serde form: [`ModelDump::to_bytes`] appends them after the update counts (version 6).
     #[serde(skip)]
     pub q_average: Vec<f32>,
+    /// The incumbent greedy policy's value of every APT node (index = `ActionId`) of a trial
+    /// with `plus.guard_episodes`, the values its greedy policy plays once
+    /// [`AgentState::guard_set`]; empty otherwise. Not part of the serde form:
+    /// [`ModelDump::to_bytes`] appends them after the success flag (version 7).
+    #[serde(skip)]
+    pub q_guard: Vec<f32>,
 }
 
 /// The postcard section at the start of `rest` and the bytes after it when the file's version
@@ -214,10 +227,13 @@ impl ModelDump {
         let n_apt = abs.apts().nodes().len();
         let visits = agent.visits().get(..n_apt).unwrap_or_default().to_vec();
         let q_average = agent.q_average().get(..n_apt).unwrap_or_default().to_vec();
+        let q_guard = agent.q_guard().get(..n_apt).unwrap_or_default().to_vec();
         let acfg = agent.config();
         ModelDump {
             magic: MODEL_MAGIC,
-            version: if acfg.averages_q() || acfg.refine_after_success {
+            version: if acfg.guards_policy() {
+                MODEL_VERSION_GUARD
+            } else if acfg.averages_q() || acfg.refine_after_success {
                 MODEL_VERSION_AVERAGE
             } else if !visits.is_empty() {
                 MODEL_VERSION_VISITS
@@ -242,13 +258,17 @@ impl ModelDump {
             rff,
             visits,
             q_average,
+            q_guard,
         }
     }
 
-    /// The values the model's greedy policy plays, one per APT node: the Q averages of a run
-    /// with `plus.greedy_average` ([`ModelDump::q_average`]), Q otherwise.
+    /// The values the model's greedy policy plays, one per APT node: the incumbent's of a run
+    /// with `plus.guard_episodes` once it has one ([`ModelDump::q_guard`]), else the Q averages
+    /// of a run with `plus.greedy_average` ([`ModelDump::q_average`]), else Q.
     pub fn greedy_values(&self) -> &[f32] {
-        if self.q_average.is_empty() {
+        if self.agent.guard_set && !self.q_guard.is_empty() {
+            &self.q_guard
+        } else if self.q_average.is_empty() {
             &self.q
         } else {
             &self.q_average
@@ -334,6 +354,16 @@ impl ModelDump {
             ));
         }
         fill("Q averages", st.q_average.len(), self.q_average.len())?;
+        if acfg.guards_policy() && self.q_guard.len() != self.apt.len() {
+            return Err(format!(
+                "the model has {} incumbent values for {} APT nodes: a checkpoint of a run \
+                 with plus.guard_episodes needs one per node (format version \
+                 {MODEL_VERSION_GUARD}); export it again with this pearl",
+                self.q_guard.len(),
+                self.apt.len()
+            ));
+        }
+        fill("incumbent values", st.q_guard.len(), self.q_guard.len())?;
         st.abstraction.nodes[..self.nodes.len()].copy_from_slice(&self.nodes);
         st.abstraction.classifiers[..self.classifiers.len()].clone_from_slice(&self.classifiers);
         st.abstraction.actions[..self.apt.len()].copy_from_slice(&self.apt);
@@ -341,6 +371,7 @@ impl ModelDump {
         st.abstraction.rff[..self.rff.len()].clone_from_slice(&self.rff);
         st.visits[..self.visits.len()].copy_from_slice(&self.visits);
         st.q_average[..self.q_average.len()].copy_from_slice(&self.q_average);
+        st.q_guard[..self.q_guard.len()].copy_from_slice(&self.q_guard);
         let mut last = None;
         for &(i, slot) in &self.memo {
             let dst = usize::try_from(i)
@@ -367,7 +398,8 @@ impl ModelDump {
 
     /// The file's bytes in the layout of [`ModelDump::version`] (module documentation):
     /// version 4 (5 with the update counts of `plus.alpha_visits`, `plus.explore_visits` or `plus.bootstrap_bonus`,
-    /// 6 with the Q averages of `plus.greedy_average`),
+    /// 6 with the Q averages of `plus.greedy_average`, 7 with the incumbent of
+    /// `plus.guard_episodes`),
     /// with the RFF section and the CRC-32 trailer, for every model [`ModelDump::from_agent`]
     /// makes; the older layouts only for a dump whose version was set
     /// to one (tests of the reader of older files).
@@ -386,6 +418,10 @@ impl ModelDump {
         if self.version >= MODEL_VERSION_AVERAGE {
             bytes.extend(postcard::to_stdvec(&self.q_average).map_err(err)?);
             bytes.extend(postcard::to_stdvec(&self.agent.succeeded).map_err(err)?);
+        }
+        if self.version >= MODEL_VERSION_GUARD {
+            bytes.extend(postcard::to_stdvec(&self.q_guard).map_err(err)?);
+            bytes.extend(postcard::to_stdvec(&self.agent.guard_set).map_err(err)?);
         }
         if self.version >= MODEL_VERSION {
             let crc = pearl_core::checksum::trailer(&bytes);
@@ -406,10 +442,10 @@ impl ModelDump {
         }
         let version = header_version(bytes)
             .ok_or_else(|| "malformed model file: its version is not a u16 varint".to_string())?;
-        if !(MODEL_VERSION_LINEAR..=MODEL_VERSION_AVERAGE).contains(&version) {
+        if !(MODEL_VERSION_LINEAR..=MODEL_VERSION_GUARD).contains(&version) {
             return Err(format!(
                 "model file version {version} (this pearl reads {MODEL_VERSION_LINEAR} to \
-                 {MODEL_VERSION_AVERAGE})"
+                 {MODEL_VERSION_GUARD})"
             ));
         }
         let body = if version >= MODEL_VERSION {
@@ -436,10 +472,14 @@ impl ModelDump {
             section(rest, version >= MODEL_VERSION_AVERAGE).map_err(malformed)?;
         let (succeeded, rest) =
             section(rest, version >= MODEL_VERSION_AVERAGE).map_err(malformed)?;
+        let (q_guard, rest) = section(rest, version >= MODEL_VERSION_GUARD).map_err(malformed)?;
+        let (guard_set, rest) = section(rest, version >= MODEL_VERSION_GUARD).map_err(malformed)?;
         m.rff = rff;
         m.visits = visits;
         m.q_average = q_average;
         m.agent.succeeded = succeeded;
+        m.q_guard = q_guard;
+        m.agent.guard_set = guard_set;
         if !rest.is_empty() {
             return Err(format!(
                 "malformed model file: {} bytes after its end",
@@ -484,6 +524,20 @@ impl ModelDump {
                 "malformed model file: the Q average of APT node {i} is not finite ({}); the \
                  file was damaged or not written by pearl",
                 self.q_average[i]
+            ));
+        }
+        if !self.q_guard.is_empty() && self.q_guard.len() != self.apt.len() {
+            return Err(format!(
+                "malformed model file: {} incumbent values for {} APT nodes",
+                self.q_guard.len(),
+                self.apt.len()
+            ));
+        }
+        if let Some(i) = self.q_guard.iter().position(|v| !v.is_finite()) {
+            return Err(format!(
+                "malformed model file: the incumbent value of APT node {i} is not finite ({}); \
+                 the file was damaged or not written by pearl",
+                self.q_guard[i]
             ));
         }
         pearl_core::abstraction::check_structure(&self.nodes, &self.apt, self.action_space.len())

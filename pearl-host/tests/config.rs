@@ -801,6 +801,51 @@ fn plus_bootstrap_bonus_fade_reaches_the_agent_and_is_validated_by_name() {
 }
 
 #[test]
+fn plus_guard_episodes_reaches_the_agent_and_is_validated_by_name() {
+    let resolve = |args: &[&str]| resolve_with(Family::Reference, Domain::Office, args);
+    // Off by default, and not written then.
+    let plain = resolve(&[]).expect("valid");
+    assert_eq!(plain.plus.guard_episodes, 0);
+    assert!(!plain.to_toml().contains("guard_episodes"));
+    assert!(!pearl_host::trial::agent_config(&plain).guards_policy());
+    // Set: the agent guards with that many validation episodes, and the table reads back.
+    let c = resolve(&["plus.guard_episodes=50"]).expect("valid");
+    let a = pearl_host::trial::agent_config(&c);
+    assert_eq!(a.guard_episodes, 50);
+    assert!(a.guards_policy());
+    let text = c.to_toml();
+    assert!(text.contains("guard_episodes = 50"), "{text}");
+    assert_eq!(
+        Config::from_toml_str(&text, Origin::Preset("x".into())).expect("reads back"),
+        c
+    );
+    let sizes = pearl_host::trial::storage_sizes(&c);
+    assert_eq!(sizes.q_guard, sizes.actions);
+    assert_eq!(pearl_host::trial::storage_sizes(&plain).q_guard, 0);
+    // On (50) in the Office and Transport plus presets; off everywhere else.
+    for domain in Domain::ALL {
+        for variant in Variant::ALL {
+            let p = preset(Family::Plus, domain, variant).plus;
+            let on = matches!(domain, Domain::Office | Domain::Transport);
+            assert_eq!(
+                p.guard_episodes,
+                if on { 50 } else { 0 },
+                "plus/{domain}_{variant}"
+            );
+        }
+    }
+    // Above the cap or not a count: refused by name.
+    assert!(resolve(&["plus.guard_episodes=10000"]).is_ok());
+    let e = resolve(&["plus.guard_episodes=10001"]).expect_err("too many");
+    assert_eq!(e.key.as_deref(), Some("plus.guard_episodes"), "{e}");
+    assert!(e.to_string().contains("at most 10000"), "{e}");
+    for arg in ["plus.guard_episodes=-1", "plus.guard_episodes=2.5"] {
+        let e = resolve(&[arg]).expect_err(arg);
+        assert!(e.to_string().contains("guard_episodes"), "{arg}: {e}");
+    }
+}
+
+#[test]
 fn plus_greedy_average_reaches_the_agent_and_is_validated_by_name() {
     let resolve = |args: &[&str]| resolve_with(Family::Reference, Domain::Office, args);
     // Off by default, and not written then.

@@ -9,8 +9,8 @@ use pearl_core::tree::Node;
 use pearl_host::config::{Config, Domain, Kernel, Variant};
 use pearl_host::learner::OwnedStorage;
 use pearl_host::model::{
-    MODEL_VERSION, MODEL_VERSION_AVERAGE, MODEL_VERSION_LINEAR, MODEL_VERSION_RFF,
-    MODEL_VERSION_VISITS, ModelDump,
+    MODEL_VERSION, MODEL_VERSION_AVERAGE, MODEL_VERSION_GUARD, MODEL_VERSION_LINEAR,
+    MODEL_VERSION_RFF, MODEL_VERSION_VISITS, ModelDump,
 };
 use pearl_host::presets::{self, Family};
 use pearl_host::trial::{
@@ -312,6 +312,47 @@ fn office_greedy_average_resumes_exactly_with_its_averages() {
         (MODEL_VERSION_AVERAGE, m.apt.len(), m.apt.len())
     );
     check_resume_is_exact_with(both, 4);
+}
+
+/// With `plus.guard_episodes`: the checkpoint holds the incumbent policy's values and whether
+/// there is one (version 7), the trial resumes exactly, and a checkpoint without them is
+/// refused by name.
+#[test]
+fn office_guard_resumes_exactly_with_its_incumbent() {
+    let mut cfg = config(Variant::Uniform);
+    cfg.plus.greedy_average = 0.02;
+    cfg.plus.guard_episodes = 5;
+    let first = run_trial_until(&cfg, 4, 300, &mut |_| {}).expect("first half");
+    let m = ModelDump::from_bytes(artifact(&first, MODEL_FILE)).expect("decodes");
+    assert_eq!(m.version, MODEL_VERSION_GUARD);
+    assert!(m.agent.guard_set);
+    assert_eq!(m.q_guard.len(), m.apt.len());
+    assert_eq!(m.greedy_values(), &m.q_guard[..]);
+    // Without the incumbent (as a version 6 file of the same trial): refused, naming it.
+    let mut v6 = m.clone();
+    v6.version = MODEL_VERSION_AVERAGE;
+    v6.q_guard.clear();
+    let e = restore_refusal(&cfg, &v6);
+    assert!(e.contains("incumbent values"), "{e}");
+    // Of the wrong length, or not finite: a malformed file.
+    let mut short = m.clone();
+    short.q_guard.pop();
+    let e = ModelDump::from_bytes(&short.to_bytes().expect("bytes")).unwrap_err();
+    assert!(e.contains("incumbent values"), "{e}");
+    let mut nan = m.clone();
+    nan.q_guard[2] = f32::INFINITY;
+    let e = ModelDump::from_bytes(&nan.to_bytes().expect("bytes")).unwrap_err();
+    assert!(e.contains("incumbent value of APT node 2"), "{e}");
+    check_resume_is_exact_with(cfg.clone(), 4);
+    // The restored agent plays the saved incumbent, not Q or the averages: learning state.
+    let back = ModelDump::from_bytes(&m.to_bytes().expect("bytes")).expect("decodes");
+    let env = make_env(&cfg).expect("env");
+    let mut storage = OwnedStorage::<f32>::new(&storage_sizes(&cfg));
+    let (agent, _) = back.restore(&cfg, &env, &mut storage).expect("restores");
+    assert!(agent.state().guard_set);
+    assert_eq!(agent.q_guard(), &m.q_guard[..]);
+    assert_eq!(agent.greedy_values(), &m.q_guard[..]);
+    assert_ne!(agent.greedy_values(), agent.q_average());
 }
 
 /// With `plus.refine_after_success`: the checkpoint says whether a training episode has

@@ -473,3 +473,49 @@ fn an_agent_with_greedy_average_exports_the_arg_max_of_its_averages() {
     assert_ne!(blob, plain.to_bytes().unwrap());
     assert!(differ > 0, "{differ} leaves differ");
 }
+
+/// With `guard_episodes`, the exported leaves are the arg-max of the incumbent's values, not of
+/// the average the agent has moved on to since its last evaluation.
+#[test]
+fn an_agent_with_the_guard_exports_its_incumbent() {
+    use pearl_host::export::DraftNode;
+    let domain = Domain::Office;
+    let opts = DomainOptions::default();
+    let (mut env, state, actions, mut cfg) = setup(domain);
+    cfg.greedy_average = 0.05;
+    cfg.guard_episodes = 5;
+    cfg.eval_every = 100;
+    let (blob, guarded, averaged, differ) = run_agent::<f32, _>(
+        &mut env,
+        cfg,
+        &Capacity::default(),
+        1,
+        250,
+        |_, _| {},
+        |agent| {
+            let abs = agent.abstraction();
+            assert!(agent.state().guard_set);
+            let guard = agent.q_guard();
+            assert_eq!(agent.greedy_values(), guard);
+            assert_eq!(guard.len(), abs.apts().len());
+            let plain = draft_of_q(agent, domain, &opts, &state, &actions);
+            let guarded = plain.clone().with_leaves_by(abs, guard, None).unwrap();
+            let averaged = plain
+                .clone()
+                .with_leaves_by(abs, agent.q_average(), None)
+                .unwrap();
+            let differ = guarded
+                .nodes
+                .iter()
+                .zip(&averaged.nodes)
+                .filter(|(g, a)| matches!(g, DraftNode::Leaf { .. }) && g != a)
+                .count();
+            let blob = export_policy(agent, domain, &opts, &state, &actions).unwrap();
+            (blob, guarded, averaged, differ)
+        },
+    )
+    .unwrap();
+    assert_eq!(blob, guarded.to_bytes().unwrap());
+    assert!(differ > 0, "{differ} leaves differ");
+    assert_ne!(blob, averaged.to_bytes().unwrap());
+}

@@ -367,6 +367,22 @@ pub struct AgentConfig {
     /// start), which shortens each macro-action and keeps the random walk there (default
     /// `false`: refinement from the first phase on, the paper's and the reference's).
     pub refine_after_success: bool,
+    /// Greedy episodes play a guarded policy: the incumbent, values per APT slot kept in
+    /// [`AgentStorage::q_guard`](super::AgentStorage::q_guard), which a new candidate replaces
+    /// only when it does at least as well. At each [`Agent::evaluate`](super::Agent::evaluate)
+    /// the candidate (the values the greedy policy would play without the guard: `Q̄` under
+    /// [`AgentConfig::greedy_average`], Q otherwise) and the incumbent each play
+    /// `guard_episodes` greedy validation episodes from the same draws (two streams seeded by
+    /// one draw from the evaluation's policy stream; no learning); the candidate becomes the
+    /// incumbent when it succeeds in at least as many, and the evaluation's episodes then play
+    /// the incumbent. The first evaluation's candidate is the first incumbent. A split's new
+    /// pairs take the incumbent values of the pairs they copy, so a split leaves the incumbent
+    /// policy, as a map from states to actions, as it was. [`Agent::greedy_episode`](super::Agent::greedy_episode)
+    /// and an exported policy ([`Agent::greedy_values`](super::Agent::greedy_values)) play the
+    /// incumbent once there is one. The validation episodes are environment interaction that
+    /// no learning sees: `2 · guard_episodes` greedy episodes per evaluation (default `0`: no
+    /// guard, the greedy policy is the current one, the paper's and the reference's).
+    pub guard_episodes: u32,
 }
 
 /// The largest [`AgentConfig::loop_escape`] window.
@@ -386,6 +402,13 @@ impl AgentConfig {
     /// `greedy_average`.
     pub const fn averages_q(&self) -> bool {
         self.greedy_average > 0.0
+    }
+
+    /// Whether the greedy policy is guarded ([`AgentConfig::guard_episodes`] positive): the
+    /// agent keeps the incumbent's values in
+    /// [`AgentStorage::q_guard`](super::AgentStorage::q_guard).
+    pub const fn guards_policy(&self) -> bool {
+        self.guard_episodes > 0
     }
 
     /// The bootstrap bonus of training episode `episode` (0-based;
@@ -471,6 +494,7 @@ impl AgentConfig {
             bootstrap_bonus_fade: [u32::MAX, u32::MAX],
             greedy_average: 0.0,
             refine_after_success: false,
+            guard_episodes: 0,
             frozen_params: [0; MAX_ACTIONS],
         }
     }

@@ -58,7 +58,9 @@ pub use report::{
 pub use storage::{
     AgentError, AgentStorage, Capacity, FEATURES_PER_SAMPLE, FlexStorage, StorageSizes,
 };
-use storage::{check_optional_storage, check_q_average, check_stat_sizes, check_visits};
+use storage::{
+    check_optional_storage, check_q_average, check_q_guard, check_stat_sizes, check_visits,
+};
 
 use crate::abstraction::{Abstraction, Storage};
 use crate::apt::ActionId;
@@ -114,6 +116,11 @@ pub struct Agent<'a, V: Value> {
     q_average: &'a mut [V],
     /// A training episode has succeeded (AgentConfig::refine_after_success).
     succeeded: bool,
+    /// [`AgentConfig::guard_episodes`]: the incumbent greedy policy's value of each used APT
+    /// slot, once `guard_set`.
+    q_guard: &'a mut [V],
+    /// The guard has an incumbent (an evaluation has run).
+    guard_set: bool,
 }
 
 /// The largest reward or observation magnitude that enters the learner (the `f32` range).
@@ -258,6 +265,7 @@ impl<'a, V: Value> Agent<'a, V> {
             stats_rng: Pcg32::from_seed_stream(seed, 2),
             at_boundary: true,
             succeeded: false,
+            guard_set: false,
         };
         let q_init = cfg.q_init;
         Self::assemble(cfg, storage, start, false, |abstraction, rule| {
@@ -314,6 +322,7 @@ impl<'a, V: Value> Agent<'a, V> {
             stats_rng: self.stats_rng.clone(),
             at_boundary: self.at_boundary,
             succeeded: self.succeeded,
+            guard_set: self.guard_set,
         }
     }
 
@@ -414,10 +423,12 @@ impl<'a, V: Value> Agent<'a, V> {
             flex,
             visits,
             q_average,
+            q_guard,
         } = storage;
         check_optional_storage(&cfg, memo.len(), memo_frozen.len(), interval_states.len())?;
         check_visits(&cfg, &abstraction, visits.len())?;
         check_q_average(&cfg, &abstraction, q_average.len())?;
+        check_q_guard(&cfg, &abstraction, q_guard.len())?;
         if !restored {
             visits.fill(0);
         }
@@ -444,6 +455,7 @@ impl<'a, V: Value> Agent<'a, V> {
             stats_rng,
             at_boundary: _,
             succeeded,
+            guard_set,
         } = state;
         let mut agent = Agent {
             cfg,
@@ -480,6 +492,8 @@ impl<'a, V: Value> Agent<'a, V> {
             visits,
             q_average,
             succeeded,
+            q_guard,
+            guard_set,
         };
         if !restored {
             // A restored agent's storage holds the saved averages of its used slots.
@@ -592,15 +606,91 @@ impl<'a, V: Value> Agent<'a, V> {
         }
     }
 
-    /// The values the greedy policy plays, one per used APT slot: the average `Q̄` under
-    /// [`AgentConfig::greedy_average`], Q itself otherwise. For whatever reads the greedy
+    /// The values the greedy policy plays, one per used APT slot: the incumbent's under
+    /// [`AgentConfig::guard_episodes`] once there is one ([`Agent::q_guard`]), else the average
+    /// `Q̄` under [`AgentConfig::greedy_average`], else Q itself. For whatever reads the greedy
     /// choice off the agent (an exported policy: [`Abstraction::greedy_first_in`]).
     pub fn greedy_values(&self) -> &[V] {
+        if self.guard_set && self.cfg.guards_policy() {
+            self.q_guard()
+        } else {
+            self.candidate_values()
+        }
+    }
+
+    /// The values the greedy policy would play without [`AgentConfig::guard_episodes`]: `Q̄`
+    /// under [`AgentConfig::greedy_average`], Q otherwise (the guard's candidate).
+    fn candidate_values(&self) -> &[V] {
         if self.cfg.averages_q() {
             self.q_average()
         } else {
             self.abs.q_values()
         }
+    }
+
+    /// The incumbent greedy policy's value of every used APT slot under
+    /// [`AgentConfig::guard_episodes`] (empty otherwise; meaningful once
+    /// [`AgentState::guard_set`]): save it with the state and lend it back to
+    /// [`Agent::restore`] in [`AgentStorage::q_guard`].
+    pub fn q_guard(&self) -> &[V] {
+        if self.cfg.guards_policy() {
+            self.q_guard
+                .get(..self.abs.apts().len())
+                .unwrap_or_default()
+        } else {
+            &[]
+        }
+    }
+
+    /// Exchanges Q and the incumbent's values in the used slots
+    /// ([`AgentConfig::guard_episodes`]); a second call undoes the first.
+    fn swap_q_guard(&mut self) {
+        let n = self.abs.apts().len();
+        if let (Some(q), Some(g)) = (
+            self.abs.q_values_mut().get_mut(..n),
+            self.q_guard.get_mut(..n),
+        ) {
+            q.swap_with_slice(g);
+        }
+    }
+
+    /// Puts the values the greedy policy plays into Q (the incumbent once the guard has one,
+    /// else `Q̄` when averaging); a second call undoes the first.
+    fn swap_greedy(&mut self) {
+        if self.guard_set && self.cfg.guards_policy() {
+            self.swap_q_guard();
+        } else {
+            self.swap_q_average();
+        }
+    }
+
+    /// The guard's candidate (the values [`Agent::candidate_values`]) becomes the incumbent.
+    fn adopt_candidate(&mut self) {
+        let n = self.abs.apts().len();
+        let src = if self.cfg.averages_q() {
+            self.q_average.get(..n)
+        } else {
+            self.abs.q_values().get(..n)
+        };
+        if let (Some(dst), Some(src)) = (self.q_guard.get_mut(..n), src) {
+            dst.copy_from_slice(src);
+        }
+    }
+
+    /// [`AgentConfig::guard_episodes`] greedy validation episodes of the values now in Q,
+    /// from fresh generators seeded by `seed` (the same draws for the candidate and the
+    /// incumbent); the successes. A fault ends the validation (its episodes so far count).
+    fn validate<E: Env>(&mut self, env: &mut E, seed: u64) -> u32 {
+        let mut env_rng = Pcg32::from_seed_stream(seed, 0);
+        let mut policy_rng = Pcg32::from_seed_stream(seed, 1);
+        let mut succ = 0u32;
+        for _ in 0..self.cfg.guard_episodes {
+            match self.episode(env, &mut env_rng, Some(&mut policy_rng)) {
+                Ok(ep) => succ += u32::from(ep.success),
+                Err(_) => break,
+            }
+        }
+        succ
     }
 
     fn take_snapshot(&mut self) {
@@ -1044,9 +1134,9 @@ impl<'a, V: Value> Agent<'a, V> {
         env_rng: &mut Pcg32,
         policy_rng: &mut Pcg32,
     ) -> Result<EpisodeStats, EnvFault> {
-        self.swap_q_average();
+        self.swap_greedy();
         let out = self.episode(env, env_rng, Some(policy_rng));
-        self.swap_q_average();
+        self.swap_greedy();
         out
     }
 
@@ -1064,9 +1154,27 @@ impl<'a, V: Value> Agent<'a, V> {
     ) -> Result<EvalStats, EnvFault> {
         let mut succ = 0u32;
         let mut total = 0.0f64;
-        // One exchange of Q and Q̄ for the whole evaluation (AgentConfig::greedy_average), undone
-        // before returning, a fault included.
-        self.swap_q_average();
+        if self.cfg.guards_policy() {
+            // AgentConfig::guard_episodes: the candidate against the incumbent, on the same
+            // draws; the candidate is adopted when it succeeds at least as often.
+            if !self.guard_set {
+                self.adopt_candidate();
+                self.guard_set = true;
+            }
+            let seed = policy_rng.next_u64();
+            self.swap_q_average();
+            let candidate = self.validate(env, seed);
+            self.swap_q_average();
+            self.swap_q_guard();
+            let incumbent = self.validate(env, seed);
+            self.swap_q_guard();
+            if candidate >= incumbent {
+                self.adopt_candidate();
+            }
+        }
+        // One exchange of Q and the values the greedy policy plays (Q̄ or the incumbent) for the
+        // whole evaluation, undone before returning, a fault included.
+        self.swap_greedy();
         let mut fault = None;
         for i in 0..episodes {
             match self.episode(env, env_rng, Some(&mut *policy_rng)) {
@@ -1083,7 +1191,7 @@ impl<'a, V: Value> Agent<'a, V> {
                 }
             }
         }
-        self.swap_q_average();
+        self.swap_greedy();
         if let Some(f) = fault {
             return Err(f);
         }
@@ -1103,6 +1211,11 @@ impl<'a, V: Value> Agent<'a, V> {
     pub fn refine(&mut self) -> RefineReport {
         // The APT slots added from here on are this phase's new pairs.
         let apts_before = self.abs.apts().len();
+        // AgentConfig::guard_episodes: the splits copy the incumbent's values with Q.
+        if self.cfg.guards_policy() {
+            let guard = core::mem::take(&mut self.q_guard);
+            self.abs.lend_carried(guard);
+        }
         let fraction = if self.cfg.refine_after_success && !self.succeeded {
             // AgentConfig::refine_after_success: nothing is selected before the first success.
             0.0
@@ -1240,6 +1353,9 @@ impl<'a, V: Value> Agent<'a, V> {
         self.points.clear();
         self.take_snapshot();
         self.fill_q_average(apts_before);
+        if self.cfg.guards_policy() {
+            self.q_guard = self.abs.take_carried();
+        }
         self.at_boundary = true;
         report
     }

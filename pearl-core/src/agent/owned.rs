@@ -46,6 +46,7 @@ pub struct OwnedStorage<V> {
     pub(crate) rff: Vec<RffClassifier>,
     pub(crate) visits: Vec<u32>,
     pub(crate) q_average: Vec<V>,
+    pub(crate) q_guard: Vec<V>,
 }
 
 impl<V: Value> OwnedStorage<V> {
@@ -80,6 +81,7 @@ impl<V: Value> OwnedStorage<V> {
             rff: vec![RffClassifier::EMPTY; z.rff],
             visits: vec![0; z.visits],
             q_average: vec![V::ZERO; z.q_average],
+            q_guard: vec![V::ZERO; z.q_guard],
         }
     }
 
@@ -121,6 +123,7 @@ impl<V: Value> OwnedStorage<V> {
             },
             visits: &mut self.visits,
             q_average: &mut self.q_average,
+            q_guard: &mut self.q_guard,
         }
     }
 }

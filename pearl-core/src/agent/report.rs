@@ -233,6 +233,11 @@ pub struct AgentState {
     /// beside it (pearl-host's model format version 6) and reads `false` from older files.
     #[cfg_attr(feature = "serde", serde(skip))]
     pub succeeded: bool,
+    /// The guard has an incumbent ([`AgentConfig::guard_episodes`](super::AgentConfig::guard_episodes):
+    /// an evaluation has run). Not in the serde form, as [`AgentState::succeeded`]: pearl-host's
+    /// model format version 7 saves it beside the incumbent's values.
+    #[cfg_attr(feature = "serde", serde(skip))]
+    pub guard_set: bool,
 }
 
 /// What [`Agent::run`](super::Agent::run) reports.

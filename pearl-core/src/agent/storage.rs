@@ -60,6 +60,11 @@ pub struct AgentStorage<'a, V> {
     /// (may be empty). On [`Agent::restore`](super::Agent::restore) its first `used.actions`
     /// slots are the saved averages.
     pub q_average: &'a mut [V],
+    /// The incumbent greedy policy's values, one per APT slot (as long as `abstraction.q`) with
+    /// [`AgentConfig::guard_episodes`](super::AgentConfig::guard_episodes), otherwise unused
+    /// (may be empty). On [`Agent::restore`](super::Agent::restore) its first `used.actions`
+    /// slots are the saved values.
+    pub q_guard: &'a mut [V],
 }
 
 /// SVM feature entries a flexible split needs per sample: `max(MAX_STATE_VARS, MAX_RFF)` (the
@@ -204,6 +209,8 @@ pub struct StorageSizes {
     pub visits: usize,
     /// [`AgentStorage::q_average`].
     pub q_average: usize,
+    /// [`AgentStorage::q_guard`].
+    pub q_guard: usize,
 }
 
 impl StorageSizes {
@@ -254,6 +261,7 @@ impl StorageSizes {
             rff: classifiers,
             visits: if cfg.counts_visits() { cap.actions } else { 0 },
             q_average: if cfg.averages_q() { cap.actions } else { 0 },
+            q_guard: if cfg.guards_policy() { cap.actions } else { 0 },
         }
     }
 }
@@ -377,6 +385,18 @@ pub(super) fn check_q_average<V>(
 ) -> Result<(), AgentError> {
     if cfg.averages_q() && q_average < abstraction.q.len() {
         return Err(AgentError::StorageTooSmall("q_average"));
+    }
+    Ok(())
+}
+
+/// With [`AgentConfig::guards_policy`], one incumbent value per Q value.
+pub(super) fn check_q_guard<V>(
+    cfg: &AgentConfig,
+    abstraction: &Storage<'_, V>,
+    q_guard: usize,
+) -> Result<(), AgentError> {
+    if cfg.guards_policy() && q_guard < abstraction.q.len() {
+        return Err(AgentError::StorageTooSmall("q_guard"));
     }
     Ok(())
 }

@@ -1585,3 +1585,148 @@ fn refine_after_success_splits_nothing_until_a_training_episode_succeeds() {
     }
     assert!(any);
 }
+
+#[test]
+fn the_guard_needs_its_storage_and_is_empty_when_off() {
+    let env = Bandit::new();
+    let mut cfg = config();
+    cfg.guard_episodes = 10;
+    let cap = Capacity {
+        actions: 700,
+        ..Capacity::DEFAULT
+    };
+    assert_eq!(StorageSizes::new(&cfg, &cap).q_guard, 700);
+    assert_eq!(StorageSizes::new(&config(), &cap).q_guard, 0);
+    let mut arenas = uniform_arenas::<f32>(16, 64);
+    assert_eq!(
+        Agent::new(cfg, &env, arenas.lend(), &[], 0, 8).err(),
+        Some(AgentError::StorageTooSmall("q_guard"))
+    );
+    let mut arenas = uniform_arenas::<f32>(16, 64);
+    let agent = Agent::new(config(), &env, arenas.lend(), &[], 0, 8).unwrap();
+    assert!(agent.q_guard().is_empty());
+    assert!(!agent.state().guard_set);
+}
+
+/// The guard on [`Choice`] (candidate = Q, no average): the first evaluation's candidate is the
+/// first incumbent; a candidate that fails its validation episodes is not adopted, and the
+/// evaluation, greedy episodes and the exported choice play the incumbent; a candidate that
+/// validates at least as well (a tie included) is adopted. Validation learns nothing and
+/// leaves the training stream alone.
+#[test]
+fn the_guard_adopts_a_candidate_only_when_it_validates_at_least_as_well() {
+    let mut env = Choice::new();
+    let mut cfg = config();
+    cfg.guard_episodes = 5;
+    let mut arenas = arenas_for::<f32>(&cfg, 16, 64);
+    let mut agent = Agent::new(cfg, &env, arenas.lend(), &[], 0, 2).unwrap();
+    let leaf = agent.abstraction().state_of(&[0.5]);
+    let acts: Vec<ActionId> = agent.abstraction().actions(leaf).collect();
+    let (good, bad) = (acts[0], acts[1]);
+    let set_q = |agent: &mut Agent<'_, f32>, g: f32, b: f32| {
+        agent.abs.q_values_mut()[good.index()] = g;
+        agent.abs.q_values_mut()[bad.index()] = b;
+    };
+    let mut streams = Streams::new(2);
+    let eval = |agent: &mut Agent<'_, f32>, env: &mut Choice, streams: &mut Streams| {
+        agent
+            .evaluate(env, &mut streams.eval_env, &mut streams.eval, 10)
+            .unwrap()
+            .success_rate
+    };
+    // First evaluation: the candidate (good) is the incumbent.
+    set_q(&mut agent, 1.0, 0.0);
+    assert_eq!(eval(&mut agent, &mut env, &mut streams), 1.0);
+    assert!(agent.state().guard_set);
+    assert_eq!(agent.q_guard()[good.index()], 1.0);
+    // Q now prefers the bad action: its 5 validation episodes all fail, the incumbent's all
+    // succeed; the incumbent stays and is what every greedy use of the agent plays.
+    set_q(&mut agent, 0.0, 1.0);
+    let q_before = agent.abstraction().q_values().to_vec();
+    let rng_before = agent.state().rng;
+    assert_eq!(eval(&mut agent, &mut env, &mut streams), 1.0);
+    assert_eq!(agent.q_guard()[good.index()], 1.0);
+    assert_eq!(agent.q_guard()[bad.index()], 0.0);
+    assert_eq!(agent.abstraction().q_values(), &q_before[..]);
+    assert_eq!(agent.state().rng, rng_before);
+    let abs = agent.abstraction();
+    assert_eq!(abs.greedy_first(leaf, None), Some(bad));
+    assert_eq!(
+        abs.greedy_first_in(leaf, agent.greedy_values(), None),
+        Some(good)
+    );
+    let ep = agent
+        .greedy_episode(&mut env, &mut streams.eval_env, &mut streams.eval)
+        .unwrap();
+    assert!(ep.success);
+    assert_eq!(agent.abstraction().q_values(), &q_before[..]);
+    // A tie (both succeed every time) adopts the candidate: its values become the incumbent's.
+    set_q(&mut agent, 2.0, 0.5);
+    assert_eq!(eval(&mut agent, &mut env, &mut streams), 1.0);
+    assert_eq!(agent.q_guard()[good.index()], 2.0);
+    assert_eq!(agent.q_guard()[bad.index()], 0.5);
+    // An incumbent that fails is replaced by a candidate that succeeds.
+    agent.q_guard[good.index()] = 0.0;
+    agent.q_guard[bad.index()] = 1.0;
+    set_q(&mut agent, 1.0, 0.0);
+    assert_eq!(eval(&mut agent, &mut env, &mut streams), 1.0);
+    assert_eq!(agent.q_guard()[good.index()], 1.0);
+    // Training still acts on Q (ε = 0: greedy on Q).
+    set_q(&mut agent, 0.0, 1.0);
+    agent.epsilon = 0.0;
+    assert!(
+        !agent
+            .train_episode(&mut env, &mut streams.env)
+            .unwrap()
+            .success
+    );
+}
+
+/// With the guard, a split's new pairs take the incumbent values of the pairs they copy: the
+/// incumbent policy, as a map from states to (label, parameter interval, value), is the same
+/// after a refinement as before (its chosen actions may now be sub-intervals of the old ones).
+#[test]
+fn a_split_leaves_the_incumbent_policy_as_it_was() {
+    let mut env = Corridor::new();
+    let mut cfg = config();
+    cfg.guard_episodes = 3;
+    let mut arenas = arenas_for::<f32>(&cfg, 256, 4096);
+    let mut agent = Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 5).unwrap();
+    let mut streams = Streams::new(5);
+    for _ in 0..20 {
+        agent.train_episode(&mut env, &mut streams.env).unwrap();
+    }
+    agent
+        .evaluate(&mut env, &mut streams.eval_env, &mut streams.eval, 2)
+        .unwrap();
+    // Make the incumbent differ from Q everywhere, so that a copy of Q would show.
+    let n = agent.abstraction().apts().len();
+    for i in 0..n {
+        agent.q_guard[i] = -(i as f32) * 0.25;
+    }
+    let choice = |agent: &Agent<'_, f32>, x: f64| {
+        let abs = agent.abstraction();
+        let leaf = abs.state_of(&[x as f32]);
+        let a = abs
+            .greedy_first_in(leaf, agent.greedy_values(), None)
+            .unwrap();
+        (abs.action_box(a).unwrap(), agent.greedy_values()[a.index()])
+    };
+    let xs: Vec<f64> = (0..50).map(|i| f64::from(i) / 50.0 + 0.01).collect();
+    let before: Vec<_> = xs.iter().map(|&x| choice(&agent, x)).collect();
+    for _ in 0..20 {
+        agent.train_episode(&mut env, &mut streams.env).unwrap();
+    }
+    let rep = agent.refine();
+    assert!(rep.states_split + rep.actions_split > 0, "{rep:?}");
+    assert!(agent.abstraction().apts().len() > n);
+    for (&x, (b, v)) in xs.iter().zip(&before) {
+        let (a, w) = choice(&agent, x);
+        assert_eq!(w, *v, "x = {x}");
+        assert_eq!(a.label, b.label, "x = {x}");
+        assert!(
+            a.lo[0] >= b.lo[0] && a.hi[0] <= b.hi[0],
+            "x = {x}: {a:?} in {b:?}"
+        );
+    }
+}

@@ -66,6 +66,15 @@ PAIRS = [
                   "esc_second", "snap1", "snap3", "snap10"]
     ),
     ("office_flexible__ho_x_esc_k3", "office_flexible__ho_esc_gate_ga0.02"),
+    # `guard50` = plus.guard_episodes = 50 on the plus preset before it (section "A guarded
+    # greedy policy").
+    ("office_flexible__guard50", "office_flexible__esc_gate_ga0.02"),
+    ("office_uniform__guard50", "office_uniform__esc_gate_ga0.02"),
+    ("transport_flexible__guard50", "transport_flexible__esc_ga0.02"),
+    ("transport_uniform__guard50", "transport_uniform__esc"),
+    ("office_flexible__ho_guard50", "office_flexible__ho_esc_gate_ga0.02"),
+    ("office_uniform__ho_guard50", "office_uniform__ho_esc_gate_ga0.02"),
+    ("transport_flexible__ho_guard50", "transport_flexible__ho_esc_ga0.02"),
 ]
 
 curves = read_curves()
