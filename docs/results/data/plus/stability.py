@@ -75,6 +75,9 @@ PAIRS = [
     ("office_flexible__ho_guard50", "office_flexible__ho_esc_gate_ga0.02"),
     ("office_uniform__ho_guard50", "office_uniform__ho_esc_gate_ga0.02"),
     ("transport_flexible__ho_guard50", "transport_flexible__ho_esc_ga0.02"),
+    # `guard100` = plus.guard_episodes = 100, against 50 (binary dffcf15, --set).
+    ("office_flexible__guard100", "office_flexible__guard50"),
+    ("office_flexible__ho_guard100", "office_flexible__ho_guard50"),
 ]
 
 curves = read_curves()
