@@ -442,8 +442,8 @@ fn boundary_model_restores_and_targeted_corruptions_are_errors() {
     let e = restore_dump(cfg, &m).unwrap_err();
     assert!(e.contains("version 1"), "{e}");
     let mut m = good.clone();
-    m.version = MODEL_VERSION_AVERAGE + 1;
-    assert!(restore_dump(cfg, &m).unwrap_err().contains("version 7"));
+    m.version = MODEL_VERSION_GUARD + 1;
+    assert!(restore_dump(cfg, &m).unwrap_err().contains("version 8"));
     // A byte appended to a version 4 model: the trailer no longer matches.
     let mut long = bytes.clone();
     long.push(0);
