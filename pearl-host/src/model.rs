@@ -262,11 +262,23 @@ impl ModelDump {
         }
     }
 
+    /// Whether the greedy policy plays the incumbent of `plus.guard_episodes`
+    /// ([`ModelDump::q_guard`]; there is one).
+    pub fn plays_incumbent(&self) -> bool {
+        self.agent.guard_set && !self.q_guard.is_empty()
+    }
+
+    /// Whether the greedy policy plays other values than Q: the incumbent of
+    /// `plus.guard_episodes` or the averages of `plus.greedy_average`.
+    pub fn greedy_is_not_q(&self) -> bool {
+        self.plays_incumbent() || !self.q_average.is_empty()
+    }
+
     /// The values the model's greedy policy plays, one per APT node: the incumbent's of a run
     /// with `plus.guard_episodes` once it has one ([`ModelDump::q_guard`]), else the Q averages
     /// of a run with `plus.greedy_average` ([`ModelDump::q_average`]), else Q.
     pub fn greedy_values(&self) -> &[f32] {
-        if self.agent.guard_set && !self.q_guard.is_empty() {
+        if self.plays_incumbent() {
             &self.q_guard
         } else if self.q_average.is_empty() {
             &self.q

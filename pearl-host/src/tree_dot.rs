@@ -9,8 +9,10 @@
 //! - Under each leaf hang its APTs, one per action label (paper §"State and Action
 //!   Abstractions"): every APT node with its parameter box, APT leaves (abstract actions) with
 //!   their Q value; the greedy abstract action — the first maximum of Q in the leaf's action
-//!   order, as the exported policy takes it (`export::greedy_first`), or of the Q averages of a
-//!   run with `plus.greedy_average` ([`ModelDump::greedy_values`]) — is filled.
+//!   order, as the exported policy takes it (`export::greedy_first`), or of the values the
+//!   greedy policy plays instead, the Q averages of `plus.greedy_average` or the incumbent of
+//!   `plus.guard_episodes` ([`ModelDump::greedy_values`]) — is filled. Where those are not Q,
+//!   every abstract action shows its greedy value too.
 //!
 //! [`AptNode`] keeps its parameter box private (only
 //! `AptForest::param_box` reads it, and a forest cannot be rebuilt from a dump), so the boxes
@@ -614,6 +616,11 @@ fn write_apts(t: &mut String, model: &ModelDump, leaf: usize, tried: Option<f32>
                 count += 1;
                 let q = model.q.get(a).copied().unwrap_or(f32::NAN);
                 label.push_str(&format!("\\nQ = {q:.3}"));
+                if model.greedy_is_not_q() {
+                    // The highlighted choice is the arg-max of these, not of Q.
+                    let v = model.greedy_values().get(a).copied().unwrap_or(f32::NAN);
+                    label.push_str(&format!("\\ngreedy value = {v:.3}"));
+                }
             }
             let style = if Some(a) == greedy {
                 ", style=\"filled,bold\", fillcolor=\"#f4c542\", penwidth=2"

@@ -296,6 +296,67 @@ fn tree_names_every_leaf_and_every_abstract_action() {
     let _ = fs::remove_dir_all(run.parent().expect("dir"));
 }
 
+/// Where the greedy policy plays other values than Q (averages, an incumbent), every abstract
+/// action shows its greedy value beside Q, and the highlighted action is their arg-max.
+#[test]
+fn tree_shows_the_greedy_values_where_they_are_not_q() {
+    let run = tiny_run("tree-greedy-values");
+    let mut m = model(&run, 0);
+    let plain = tree_dot::to_dot(&m, &DotOptions::default());
+    assert!(!plain.text.contains("greedy value"));
+    // Values that reverse Q's order: the highlighted action must follow them.
+    m.q_average = m.q.iter().map(|q| -q).collect();
+    for guard in [false, true] {
+        if guard {
+            m.q_guard = m.q_average.clone();
+            m.q_average.clear();
+            m.agent.guard_set = true;
+        }
+        assert!(
+            m.greedy_is_not_q()
+                && m.greedy_values() == &m.q.iter().map(|q| -q).collect::<Vec<_>>()[..]
+        );
+        let dot = tree_dot::to_dot(&m, &DotOptions::default());
+        let mut differ = 0;
+        for l in (0..m.nodes.len()).filter(|&i| m.nodes[i].is_leaf()) {
+            let acts = tree_dot::leaf_actions(&m, l);
+            let best = acts
+                .iter()
+                .map(|&a| -m.q[a])
+                .fold(f32::NEG_INFINITY, f32::max);
+            let first = acts
+                .iter()
+                .copied()
+                .find(|&a| -m.q[a] == best)
+                .expect("an action");
+            let q_best = acts
+                .iter()
+                .map(|&a| m.q[a])
+                .fold(f32::NEG_INFINITY, f32::max);
+            // Leaves where Q's own first arg-max is another action than the greedy values'.
+            differ += usize::from(acts.iter().copied().find(|&a| m.q[a] == q_best) != Some(first));
+            for &a in &acts {
+                let line = dot
+                    .text
+                    .lines()
+                    .find(|x| x.starts_with(&format!("  a{a} [")))
+                    .expect("line");
+                assert!(
+                    line.contains(&format!("greedy value = {:.3}", -m.q[a])),
+                    "{line}"
+                );
+                assert_eq!(
+                    line.contains("#f4c542"),
+                    a == first,
+                    "guard {guard}: {line}"
+                );
+            }
+        }
+        assert!(differ > 0);
+    }
+    let _ = fs::remove_dir_all(run.parent().expect("dir"));
+}
+
 #[test]
 fn tree_highlights_the_tried_arg_max_when_the_run_skips_untried_actions() {
     let run = tiny_run("tree-tried");
