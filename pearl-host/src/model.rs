@@ -346,35 +346,42 @@ impl ModelDump {
                 self.version
             ));
         }
-        if acfg.counts_visits() && self.visits.len() != self.apt.len() {
-            return Err(format!(
-                "the model has {} update counts for {} APT nodes: a checkpoint of a run with \
-                 plus.alpha_visits, plus.explore_visits or plus.bootstrap_bonus needs one per node (format version \
-                 {MODEL_VERSION_VISITS}); export it again with this pearl",
-                self.visits.len(),
-                self.apt.len()
-            ));
-        }
+        // A switch's per-node section (`what`, `have` entries) is needed in full when `on`.
+        let per_node = |on: bool, have: usize, what: &str, switch: &str, version: u16| {
+            if on && have != self.apt.len() {
+                Err(format!(
+                    "the model has {have} {what} for {} APT nodes: a checkpoint of a run with \
+                     {switch} needs one per node (format version {version}); export it again \
+                     with this pearl",
+                    self.apt.len()
+                ))
+            } else {
+                Ok(())
+            }
+        };
+        per_node(
+            acfg.counts_visits(),
+            self.visits.len(),
+            "update counts",
+            "plus.alpha_visits, plus.explore_visits or plus.bootstrap_bonus",
+            MODEL_VERSION_VISITS,
+        )?;
         fill("update counts", st.visits.len(), self.visits.len())?;
-        if acfg.averages_q() && self.q_average.len() != self.apt.len() {
-            return Err(format!(
-                "the model has {} Q averages for {} APT nodes: a checkpoint of a run with \
-                 plus.greedy_average needs one per node (format version \
-                 {MODEL_VERSION_AVERAGE}); export it again with this pearl",
-                self.q_average.len(),
-                self.apt.len()
-            ));
-        }
+        per_node(
+            acfg.averages_q(),
+            self.q_average.len(),
+            "Q averages",
+            "plus.greedy_average",
+            MODEL_VERSION_AVERAGE,
+        )?;
         fill("Q averages", st.q_average.len(), self.q_average.len())?;
-        if acfg.guards_policy() && self.q_guard.len() != self.apt.len() {
-            return Err(format!(
-                "the model has {} incumbent values for {} APT nodes: a checkpoint of a run \
-                 with plus.guard_episodes needs one per node (format version \
-                 {MODEL_VERSION_GUARD}); export it again with this pearl",
-                self.q_guard.len(),
-                self.apt.len()
-            ));
-        }
+        per_node(
+            acfg.guards_policy(),
+            self.q_guard.len(),
+            "incumbent values",
+            "plus.guard_episodes",
+            MODEL_VERSION_GUARD,
+        )?;
         fill("incumbent values", st.q_guard.len(), self.q_guard.len())?;
         st.abstraction.nodes[..self.nodes.len()].copy_from_slice(&self.nodes);
         st.abstraction.classifiers[..self.classifiers.len()].clone_from_slice(&self.classifiers);
@@ -517,41 +524,30 @@ impl ModelDump {
                 self.apt.len()
             ));
         }
-        if !self.visits.is_empty() && self.visits.len() != self.apt.len() {
-            return Err(format!(
-                "malformed model file: {} update counts for {} APT nodes",
-                self.visits.len(),
-                self.apt.len()
-            ));
-        }
-        if !self.q_average.is_empty() && self.q_average.len() != self.apt.len() {
-            return Err(format!(
-                "malformed model file: {} Q averages for {} APT nodes",
-                self.q_average.len(),
-                self.apt.len()
-            ));
-        }
-        if let Some(i) = self.q_average.iter().position(|v| !v.is_finite()) {
-            return Err(format!(
-                "malformed model file: the Q average of APT node {i} is not finite ({}); the \
-                 file was damaged or not written by pearl",
-                self.q_average[i]
-            ));
-        }
-        if !self.q_guard.is_empty() && self.q_guard.len() != self.apt.len() {
-            return Err(format!(
-                "malformed model file: {} incumbent values for {} APT nodes",
-                self.q_guard.len(),
-                self.apt.len()
-            ));
-        }
-        if let Some(i) = self.q_guard.iter().position(|v| !v.is_finite()) {
-            return Err(format!(
-                "malformed model file: the incumbent value of APT node {i} is not finite ({}); \
-                 the file was damaged or not written by pearl",
-                self.q_guard[i]
-            ));
-        }
+        // The per-node sections: absent (empty) or one entry per APT node; values finite.
+        let sized = |have: usize, what: &str| {
+            if have != 0 && have != self.apt.len() {
+                Err(format!(
+                    "malformed model file: {have} {what} for {} APT nodes",
+                    self.apt.len()
+                ))
+            } else {
+                Ok(())
+            }
+        };
+        let finite = |values: &[f32], what: &str| match values.iter().position(|v| !v.is_finite()) {
+            Some(i) => Err(format!(
+                "malformed model file: the {what} of APT node {i} is not finite ({}); the file \
+                 was damaged or not written by pearl",
+                values[i]
+            )),
+            None => Ok(()),
+        };
+        sized(self.visits.len(), "update counts")?;
+        sized(self.q_average.len(), "Q averages")?;
+        finite(&self.q_average, "Q average")?;
+        sized(self.q_guard.len(), "incumbent values")?;
+        finite(&self.q_guard, "incumbent value")?;
         pearl_core::abstraction::check_structure(&self.nodes, &self.apt, self.action_space.len())
             .map(|_| ())
             .map_err(|e| {

@@ -58,9 +58,7 @@ pub use report::{
 pub use storage::{
     AgentError, AgentStorage, Capacity, FEATURES_PER_SAMPLE, FlexStorage, StorageSizes,
 };
-use storage::{
-    check_optional_storage, check_q_average, check_q_guard, check_stat_sizes, check_visits,
-};
+use storage::{check_optional_storage, check_per_slot, check_stat_sizes};
 
 use crate::abstraction::{Abstraction, Storage};
 use crate::apt::ActionId;
@@ -125,6 +123,21 @@ pub struct Agent<'a, V: Value> {
 
 /// The largest reward or observation magnitude that enters the learner (the `f32` range).
 const INPUT_LIMIT: f64 = f32::MAX as f64;
+
+/// The entries of a per-slot buffer (`values`, indexed by [`ActionId`]) for the used APT slots
+/// of `abs`; empty when the buffer is shorter.
+fn used_slots<'s, V: Value>(abs: &Abstraction<'_, V>, values: &'s [V]) -> &'s [V] {
+    values.get(..abs.apts().len()).unwrap_or_default()
+}
+
+/// Exchanges Q and `values` (a per-slot buffer) in the used APT slots of `abs`: a second call
+/// undoes the first. Nothing when the buffer is shorter.
+fn exchange_with_q<V: Value>(abs: &mut Abstraction<'_, V>, values: &mut [V]) {
+    let n = abs.apts().len();
+    if let (Some(q), Some(v)) = (abs.q_values_mut().get_mut(..n), values.get_mut(..n)) {
+        q.swap_with_slice(v);
+    }
+}
 
 /// The update count of pair `a` (0 beyond the counts).
 fn count_of(visits: &[u32], a: ActionId) -> u32 {
@@ -426,9 +439,9 @@ impl<'a, V: Value> Agent<'a, V> {
             q_guard,
         } = storage;
         check_optional_storage(&cfg, memo.len(), memo_frozen.len(), interval_states.len())?;
-        check_visits(&cfg, &abstraction, visits.len())?;
-        check_q_average(&cfg, &abstraction, q_average.len())?;
-        check_q_guard(&cfg, &abstraction, q_guard.len())?;
+        check_per_slot(cfg.counts_visits(), &abstraction, visits.len(), "visits")?;
+        check_per_slot(cfg.averages_q(), &abstraction, q_average.len(), "q_average")?;
+        check_per_slot(cfg.guards_policy(), &abstraction, q_guard.len(), "q_guard")?;
         if !restored {
             visits.fill(0);
         }
@@ -581,15 +594,8 @@ impl<'a, V: Value> Agent<'a, V> {
     /// Exchanges Q and its average `Q̄` in the used slots ([`AgentConfig::greedy_average`]);
     /// a second call undoes the first. Nothing when the agent does not average.
     fn swap_q_average(&mut self) {
-        if !self.cfg.averages_q() {
-            return;
-        }
-        let n = self.abs.apts().len();
-        if let (Some(q), Some(avg)) = (
-            self.abs.q_values_mut().get_mut(..n),
-            self.q_average.get_mut(..n),
-        ) {
-            q.swap_with_slice(avg);
+        if self.cfg.averages_q() {
+            exchange_with_q(&mut self.abs, self.q_average);
         }
     }
 
@@ -598,9 +604,7 @@ impl<'a, V: Value> Agent<'a, V> {
     /// back to [`Agent::restore`] in [`AgentStorage::q_average`].
     pub fn q_average(&self) -> &[V] {
         if self.cfg.averages_q() {
-            self.q_average
-                .get(..self.abs.apts().len())
-                .unwrap_or_default()
+            used_slots(&self.abs, self.q_average)
         } else {
             &[]
         }
@@ -611,7 +615,7 @@ impl<'a, V: Value> Agent<'a, V> {
     /// `Q̄` under [`AgentConfig::greedy_average`], else Q itself. For whatever reads the greedy
     /// choice off the agent (an exported policy: [`Abstraction::greedy_first_in`]).
     pub fn greedy_values(&self) -> &[V] {
-        if self.guard_set && self.cfg.guards_policy() {
+        if self.plays_incumbent() {
             self.q_guard()
         } else {
             self.candidate_values()
@@ -634,30 +638,28 @@ impl<'a, V: Value> Agent<'a, V> {
     /// [`Agent::restore`] in [`AgentStorage::q_guard`].
     pub fn q_guard(&self) -> &[V] {
         if self.cfg.guards_policy() {
-            self.q_guard
-                .get(..self.abs.apts().len())
-                .unwrap_or_default()
+            used_slots(&self.abs, self.q_guard)
         } else {
             &[]
         }
     }
 
+    /// The greedy policy plays the incumbent ([`AgentConfig::guard_episodes`], and an
+    /// evaluation has set one).
+    fn plays_incumbent(&self) -> bool {
+        self.guard_set && self.cfg.guards_policy()
+    }
+
     /// Exchanges Q and the incumbent's values in the used slots
     /// ([`AgentConfig::guard_episodes`]); a second call undoes the first.
     fn swap_q_guard(&mut self) {
-        let n = self.abs.apts().len();
-        if let (Some(q), Some(g)) = (
-            self.abs.q_values_mut().get_mut(..n),
-            self.q_guard.get_mut(..n),
-        ) {
-            q.swap_with_slice(g);
-        }
+        exchange_with_q(&mut self.abs, self.q_guard);
     }
 
     /// Puts the values the greedy policy plays into Q (the incumbent once the guard has one,
     /// else `Q̄` when averaging); a second call undoes the first.
     fn swap_greedy(&mut self) {
-        if self.guard_set && self.cfg.guards_policy() {
+        if self.plays_incumbent() {
             self.swap_q_guard();
         } else {
             self.swap_q_average();

@@ -345,8 +345,9 @@ impl core::error::Error for AgentError {}
 /// The storage that only some configurations need is there when they need it: the frozen memo
 /// as long as the memo ([`ConcreteQ::Frozen`]), and an interval-state table for a flexible
 /// agent with [`ClusterPoints::IntervalStates`]. (The update counts of
-/// [`AgentConfig::counts_visits`] are checked against the Q values by [`check_visits`], the
-/// averages of [`AgentConfig::averages_q`] by [`check_q_average`].)
+/// [`AgentConfig::counts_visits`], the averages of [`AgentConfig::averages_q`] and the
+/// incumbent values of [`AgentConfig::guards_policy`] are checked against the Q values by
+/// [`check_per_slot`].)
 pub(super) fn check_optional_storage(
     cfg: &AgentConfig,
     memo: usize,
@@ -365,38 +366,19 @@ pub(super) fn check_optional_storage(
     Ok(())
 }
 
-/// With [`AgentConfig::counts_visits`], one update count per Q value.
-pub(super) fn check_visits<V>(
-    cfg: &AgentConfig,
+/// A buffer with one entry per APT slot, which a switch of the configuration needs: when `on`,
+/// it must hold at least as many entries (`len`) as there are Q values, or the error names it
+/// (`name`, the [`AgentStorage`] field). Used for the update counts of
+/// [`AgentConfig::counts_visits`], the averages of [`AgentConfig::averages_q`] and the
+/// incumbent values of [`AgentConfig::guards_policy`].
+pub(super) fn check_per_slot<V>(
+    on: bool,
     abstraction: &Storage<'_, V>,
-    visits: usize,
+    len: usize,
+    name: &'static str,
 ) -> Result<(), AgentError> {
-    if cfg.counts_visits() && visits < abstraction.q.len() {
-        return Err(AgentError::StorageTooSmall("visits"));
-    }
-    Ok(())
-}
-
-/// With [`AgentConfig::averages_q`], one average per Q value.
-pub(super) fn check_q_average<V>(
-    cfg: &AgentConfig,
-    abstraction: &Storage<'_, V>,
-    q_average: usize,
-) -> Result<(), AgentError> {
-    if cfg.averages_q() && q_average < abstraction.q.len() {
-        return Err(AgentError::StorageTooSmall("q_average"));
-    }
-    Ok(())
-}
-
-/// With [`AgentConfig::guards_policy`], one incumbent value per Q value.
-pub(super) fn check_q_guard<V>(
-    cfg: &AgentConfig,
-    abstraction: &Storage<'_, V>,
-    q_guard: usize,
-) -> Result<(), AgentError> {
-    if cfg.guards_policy() && q_guard < abstraction.q.len() {
-        return Err(AgentError::StorageTooSmall("q_guard"));
+    if on && len < abstraction.q.len() {
+        return Err(AgentError::StorageTooSmall(name));
     }
     Ok(())
 }
