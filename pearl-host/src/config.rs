@@ -201,6 +201,14 @@ pub struct Plus {
     /// [`MAX_GUARD_EPISODES`]. Written to `config.toml` only when not 0, as `greedy_tried`.
     #[serde(default, skip_serializing_if = "is_zero_u32")]
     pub guard_episodes: u32,
+    /// Under [`Plus::guard_episodes`], the incumbent is judged by all its validation episodes
+    /// since it became the incumbent: the candidate replaces it when the candidate's success
+    /// rate is at least that pooled rate (default `false`: this evaluation's episodes against
+    /// each other; pearl-core's [`pearl_core::agent::AgentConfig::guard_pool`]). No more
+    /// episodes are played. Needs `guard_episodes` > 0. Written to `config.toml` only when
+    /// `true`, as `greedy_tried`.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub guard_pool: bool,
 }
 
 /// The largest [`Plus::guard_episodes`].
@@ -235,6 +243,7 @@ impl Default for Plus {
             greedy_average: 0.0,
             refine_after_success: false,
             guard_episodes: 0,
+            guard_pool: false,
         }
     }
 }
@@ -258,7 +267,7 @@ impl Plus {
     /// older configurations read and fingerprint as before), with those defaults: what
     /// [`Config::resolve`] writes out for `--set` to find, and what `pearl report` names for a
     /// run whose configuration lacks them.
-    pub fn omitted_defaults() -> [(&'static str, toml::Value); 9] {
+    pub fn omitted_defaults() -> [(&'static str, toml::Value); 10] {
         [
             ("greedy_tried", toml::Value::Boolean(false)),
             ("alpha_visits", toml::Value::Boolean(false)),
@@ -269,6 +278,7 @@ impl Plus {
             ("greedy_average", toml::Value::Float(0.0)),
             ("refine_after_success", toml::Value::Boolean(false)),
             ("guard_episodes", toml::Value::Integer(0)),
+            ("guard_pool", toml::Value::Boolean(false)),
         ]
     }
 
@@ -328,6 +338,14 @@ impl Plus {
                      evaluation; 0 = off), got {}",
                     self.guard_episodes
                 ),
+            ));
+        }
+        if self.guard_pool && self.guard_episodes == 0 {
+            return Err(ConfigError::key(
+                "plus.guard_pool",
+                "pools the guard's validation episodes, so it needs plus.guard_episodes > 0 \
+                 (got 0); set plus.guard_episodes (the presets use 50) or leave guard_pool false"
+                    .to_string(),
             ));
         }
         match self.bootstrap_bonus_fade[..] {

@@ -8,6 +8,10 @@
 //!
 //! # Format versions
 //!
+//! - Version 8 (written for a trial with `plus.guard_episodes` and `plus.guard_pool`): version
+//!   7's layout with, after the incumbent flag, the incumbent's validation record
+//!   ([`AgentState::guard_record`], the postcard form of [`pearl_core::agent::GuardRecord`]:
+//!   two `u32` varints, successes then episodes).
 //! - Version 7 (written for a trial with `plus.guard_episodes`): version 6's layout with, after
 //!   the success flag, the incumbent greedy policy's values ([`ModelDump::q_guard`], the
 //!   postcard form of `Vec<f32>`) and whether there is an incumbent yet
@@ -78,6 +82,9 @@ pub const MODEL_VERSION_AVERAGE: u16 = 6;
 /// The model format version with the incumbent policy of `plus.guard_episodes` (written only
 /// for such a trial), after version 6's sections.
 pub const MODEL_VERSION_GUARD: u16 = 7;
+/// The model format version with the incumbent's validation record of `plus.guard_pool`
+/// (written only for such a trial), after version 7's sections.
+pub const MODEL_VERSION_GUARD_POOL: u16 = 8;
 /// The older model format version with a trailing section of RFF classifiers and no checksum
 /// (still read).
 pub const MODEL_VERSION_RFF: u16 = 3;
@@ -231,7 +238,9 @@ impl ModelDump {
         let acfg = agent.config();
         ModelDump {
             magic: MODEL_MAGIC,
-            version: if acfg.guards_policy() {
+            version: if acfg.guards_policy() && acfg.guard_pool {
+                MODEL_VERSION_GUARD_POOL
+            } else if acfg.guards_policy() {
                 MODEL_VERSION_GUARD
             } else if acfg.averages_q() || acfg.refine_after_success {
                 MODEL_VERSION_AVERAGE
@@ -346,6 +355,14 @@ impl ModelDump {
                 self.version
             ));
         }
+        if acfg.guards_policy() && acfg.guard_pool && self.version < MODEL_VERSION_GUARD_POOL {
+            return Err(format!(
+                "the model (format version {}) has no validation record of its incumbent: a \
+                 checkpoint of a run with plus.guard_pool needs format version \
+                 {MODEL_VERSION_GUARD_POOL}; export it again with this pearl",
+                self.version
+            ));
+        }
         // A switch's per-node section (`what`, `have` entries) is needed in full when `on`.
         let per_node = |on: bool, have: usize, what: &str, switch: &str, version: u16| {
             if on && have != self.apt.len() {
@@ -418,7 +435,7 @@ impl ModelDump {
     /// The file's bytes in the layout of [`ModelDump::version`] (module documentation):
     /// version 4 (5 with the update counts of `plus.alpha_visits`, `plus.explore_visits` or `plus.bootstrap_bonus`,
     /// 6 with the Q averages of `plus.greedy_average`, 7 with the incumbent of
-    /// `plus.guard_episodes`),
+    /// `plus.guard_episodes`, 8 with its validation record of `plus.guard_pool`),
     /// with the RFF section and the CRC-32 trailer, for every model [`ModelDump::from_agent`]
     /// makes; the older layouts only for a dump whose version was set
     /// to one (tests of the reader of older files).
@@ -442,6 +459,9 @@ impl ModelDump {
             bytes.extend(postcard::to_stdvec(&self.q_guard).map_err(err)?);
             bytes.extend(postcard::to_stdvec(&self.agent.guard_set).map_err(err)?);
         }
+        if self.version >= MODEL_VERSION_GUARD_POOL {
+            bytes.extend(postcard::to_stdvec(&self.agent.guard_record).map_err(err)?);
+        }
         if self.version >= MODEL_VERSION {
             let crc = pearl_core::checksum::trailer(&bytes);
             bytes.extend_from_slice(&crc);
@@ -461,10 +481,10 @@ impl ModelDump {
         }
         let version = header_version(bytes)
             .ok_or_else(|| "malformed model file: its version is not a u16 varint".to_string())?;
-        if !(MODEL_VERSION_LINEAR..=MODEL_VERSION_GUARD).contains(&version) {
+        if !(MODEL_VERSION_LINEAR..=MODEL_VERSION_GUARD_POOL).contains(&version) {
             return Err(format!(
                 "model file version {version} (this pearl reads {MODEL_VERSION_LINEAR} to \
-                 {MODEL_VERSION_GUARD})"
+                 {MODEL_VERSION_GUARD_POOL})"
             ));
         }
         let body = if version >= MODEL_VERSION {
@@ -493,12 +513,15 @@ impl ModelDump {
             section(rest, version >= MODEL_VERSION_AVERAGE).map_err(malformed)?;
         let (q_guard, rest) = section(rest, version >= MODEL_VERSION_GUARD).map_err(malformed)?;
         let (guard_set, rest) = section(rest, version >= MODEL_VERSION_GUARD).map_err(malformed)?;
+        let (guard_record, rest) =
+            section(rest, version >= MODEL_VERSION_GUARD_POOL).map_err(malformed)?;
         m.rff = rff;
         m.visits = visits;
         m.q_average = q_average;
         m.agent.succeeded = succeeded;
         m.q_guard = q_guard;
         m.agent.guard_set = guard_set;
+        m.agent.guard_record = guard_record;
         if !rest.is_empty() {
             return Err(format!(
                 "malformed model file: {} bytes after its end",
@@ -548,6 +571,14 @@ impl ModelDump {
         finite(&self.q_average, "Q average")?;
         sized(self.q_guard.len(), "incumbent values")?;
         finite(&self.q_guard, "incumbent value")?;
+        let record = self.agent.guard_record;
+        if !record.is_valid() {
+            return Err(format!(
+                "malformed model file: the incumbent's validation record has {} successes in {} \
+                 episodes; the file was damaged or not written by pearl",
+                record.successes, record.episodes
+            ));
+        }
         pearl_core::abstraction::check_structure(&self.nodes, &self.apt, self.action_space.len())
             .map(|_| ())
             .map_err(|e| {

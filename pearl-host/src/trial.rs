@@ -165,6 +165,7 @@ pub fn agent_config(cfg: &Config) -> AgentConfig {
     a.greedy_average = cfg.plus.greedy_average;
     a.refine_after_success = cfg.plus.refine_after_success;
     a.guard_episodes = cfg.plus.guard_episodes;
+    a.guard_pool = cfg.plus.guard_pool;
     a
 }
 

@@ -846,6 +846,41 @@ fn plus_guard_episodes_reaches_the_agent_and_is_validated_by_name() {
 }
 
 #[test]
+fn plus_guard_pool_reaches_the_agent_and_needs_the_guard() {
+    let resolve = |args: &[&str]| resolve_with(Family::Reference, Domain::Office, args);
+    // Off by default, and not written then.
+    let plain = resolve(&["plus.guard_episodes=50"]).expect("valid");
+    assert!(!plain.plus.guard_pool);
+    assert!(!plain.to_toml().contains("guard_pool"));
+    assert!(!pearl_host::trial::agent_config(&plain).guard_pool);
+    // Set: it reaches the agent and the table reads back.
+    let c = resolve(&["plus.guard_episodes=50", "plus.guard_pool=true"]).expect("valid");
+    assert!(pearl_host::trial::agent_config(&c).guard_pool);
+    let text = c.to_toml();
+    assert!(text.contains("guard_pool = true"), "{text}");
+    assert_eq!(
+        Config::from_toml_str(&text, Origin::Preset("x".into())).expect("reads back"),
+        c
+    );
+    // Without the guard: refused by name, saying what to set.
+    let e = resolve(&["plus.guard_pool=true"]).expect_err("no guard");
+    assert_eq!(e.key.as_deref(), Some("plus.guard_pool"), "{e}");
+    assert!(e.to_string().contains("plus.guard_episodes"), "{e}");
+    // On wherever the guard is (the Office and Transport plus presets); off everywhere else.
+    for domain in Domain::ALL {
+        for variant in Variant::ALL {
+            let p = preset(Family::Plus, domain, variant).plus;
+            assert_eq!(
+                p.guard_pool,
+                p.guard_episodes > 0,
+                "plus/{domain}_{variant}"
+            );
+            assert!(!preset(Family::Reference, domain, variant).plus.guard_pool);
+        }
+    }
+}
+
+#[test]
 fn plus_greedy_average_reaches_the_agent_and_is_validated_by_name() {
     let resolve = |args: &[&str]| resolve_with(Family::Reference, Domain::Office, args);
     // Off by default, and not written then.

@@ -9,8 +9,8 @@ use pearl_core::tree::Node;
 use pearl_host::config::{Config, Domain, Kernel, Variant};
 use pearl_host::learner::OwnedStorage;
 use pearl_host::model::{
-    MODEL_VERSION, MODEL_VERSION_AVERAGE, MODEL_VERSION_GUARD, MODEL_VERSION_LINEAR,
-    MODEL_VERSION_RFF, MODEL_VERSION_VISITS, ModelDump,
+    MODEL_VERSION, MODEL_VERSION_AVERAGE, MODEL_VERSION_GUARD, MODEL_VERSION_GUARD_POOL,
+    MODEL_VERSION_LINEAR, MODEL_VERSION_RFF, MODEL_VERSION_VISITS, ModelDump,
 };
 use pearl_host::presets::{self, Family};
 use pearl_host::trial::{
@@ -355,6 +355,48 @@ fn office_guard_resumes_exactly_with_its_incumbent() {
     assert_ne!(agent.greedy_values(), agent.q_average());
 }
 
+/// With `plus.guard_pool`: the checkpoint holds the incumbent's validation record (version
+/// 8), the trial resumes exactly, and a checkpoint without the record, or with an impossible
+/// one, is refused by name.
+#[test]
+fn office_guard_pool_resumes_exactly_with_its_record() {
+    let mut cfg = config(Variant::Uniform);
+    cfg.plus.guard_episodes = 5;
+    cfg.plus.guard_pool = true;
+    let first = run_trial_until(&cfg, 4, 300, &mut |_| {}).expect("first half");
+    let m = ModelDump::from_bytes(artifact(&first, MODEL_FILE)).expect("decodes");
+    assert_eq!(m.version, MODEL_VERSION_GUARD_POOL);
+    assert!(m.agent.guard_set);
+    let record = m.agent.guard_record;
+    // Three evaluations (episodes 100, 200, 300) of 5 validation episodes per policy.
+    assert!(
+        record.episodes >= 5 && record.episodes <= 15 && record.episodes.is_multiple_of(5),
+        "{record:?}"
+    );
+    assert!(record.successes <= record.episodes);
+    let back = ModelDump::from_bytes(&m.to_bytes().expect("bytes")).expect("decodes");
+    assert_eq!(back.agent.guard_record, record);
+    // As a version 7 file (no record): refused, naming the switch.
+    let mut v7 = m.clone();
+    v7.version = MODEL_VERSION_GUARD;
+    let e = restore_refusal(
+        &cfg,
+        &ModelDump::from_bytes(&v7.to_bytes().expect("bytes")).expect("decodes"),
+    );
+    assert!(e.contains("plus.guard_pool"), "{e}");
+    // More successes than episodes: a malformed file.
+    let mut bad = m.clone();
+    bad.agent.guard_record.successes = bad.agent.guard_record.episodes + 1;
+    let e = ModelDump::from_bytes(&bad.to_bytes().expect("bytes")).unwrap_err();
+    assert!(e.contains("validation record"), "{e}");
+    check_resume_is_exact_with(cfg.clone(), 4);
+    // The record is learning state: restored, the agent holds it.
+    let env = make_env(&cfg).expect("env");
+    let mut storage = OwnedStorage::<f32>::new(&storage_sizes(&cfg));
+    let (agent, _) = back.restore(&cfg, &env, &mut storage).expect("restores");
+    assert_eq!(agent.state().guard_record, record);
+}
+
 /// With `plus.refine_after_success`: the checkpoint says whether a training episode has
 /// succeeded (version 6), the trial resumes exactly, and an older checkpoint is refused by name.
 #[test]
@@ -442,8 +484,8 @@ fn boundary_model_restores_and_targeted_corruptions_are_errors() {
     let e = restore_dump(cfg, &m).unwrap_err();
     assert!(e.contains("version 1"), "{e}");
     let mut m = good.clone();
-    m.version = MODEL_VERSION_GUARD + 1;
-    assert!(restore_dump(cfg, &m).unwrap_err().contains("version 8"));
+    m.version = MODEL_VERSION_GUARD_POOL + 1;
+    assert!(restore_dump(cfg, &m).unwrap_err().contains("version 9"));
     // A byte appended to a version 4 model: the trailer no longer matches.
     let mut long = bytes.clone();
     long.push(0);

@@ -383,6 +383,18 @@ pub struct AgentConfig {
     /// no learning sees: `2 · guard_episodes` greedy episodes per evaluation (default `0`: no
     /// guard, the greedy policy is the current one, the paper's and the reference's).
     pub guard_episodes: u32,
+    /// Under [`AgentConfig::guard_episodes`], judge the incumbent by all its validation
+    /// episodes since it became the incumbent, not by this evaluation's alone: its validation
+    /// episodes at every evaluation are added to a record
+    /// ([`AgentState::guard_record`](super::AgentState::guard_record)), and the candidate
+    /// becomes the incumbent when its success rate over its `guard_episodes` validation episodes
+    /// is at least the record's (then the record starts afresh with the candidate's episodes).
+    /// The incumbent does not change between evaluations (a split leaves it as it was), so its
+    /// record estimates one success rate, and it grows more precise with every evaluation the
+    /// incumbent survives; a comparison of 50 episodes against 50 lets a worse candidate through
+    /// whenever the incumbent's 50 happen to be low. No more episodes are played (default
+    /// `false`: this evaluation's episodes against each other).
+    pub guard_pool: bool,
 }
 
 /// The largest [`AgentConfig::loop_escape`] window.
@@ -495,6 +507,7 @@ impl AgentConfig {
             greedy_average: 0.0,
             refine_after_success: false,
             guard_episodes: 0,
+            guard_pool: false,
             frozen_params: [0; MAX_ACTIONS],
         }
     }

@@ -29,7 +29,8 @@
 //!   [`AgentError`].
 //! - `report`: what the loop hands out and saves: [`EpisodeStats`], [`EvalStats`],
 //!   [`RefineReport`], [`FlexReport`], [`PointCounts`], [`Event`], [`EnvFault`],
-//!   [`InputCounts`], the trial's [`Streams`] and the resumable [`AgentState`].
+//!   [`InputCounts`], the trial's [`Streams`] and the resumable [`AgentState`] (with the
+//!   guard's [`GuardRecord`]).
 //! - this file: the [`Agent`] itself: construction and restore, the episode loop (acting,
 //!   TD(λ), statistics), evaluation, the refinement phase and [`Agent::run`].
 //! - `flexible`: the flexible split of one state (docs/algorithm.md §3.4): its points and their
@@ -53,7 +54,7 @@ pub use config::{
 pub use owned::OwnedStorage;
 pub use report::{
     AgentState, EnvFault, EpisodeStats, EvalStats, Event, FaultPhase, FaultSource, FlexReport,
-    InputCounts, PointCounts, RefineReport, Streams,
+    GuardRecord, InputCounts, PointCounts, RefineReport, Streams,
 };
 pub use storage::{
     AgentError, AgentStorage, Capacity, FEATURES_PER_SAMPLE, FlexStorage, StorageSizes,
@@ -119,6 +120,8 @@ pub struct Agent<'a, V: Value> {
     q_guard: &'a mut [V],
     /// The guard has an incumbent (an evaluation has run).
     guard_set: bool,
+    /// [`AgentConfig::guard_pool`]: the incumbent's validation episodes so far.
+    guard_record: GuardRecord,
 }
 
 /// The largest reward or observation magnitude that enters the learner (the `f32` range).
@@ -279,6 +282,7 @@ impl<'a, V: Value> Agent<'a, V> {
             at_boundary: true,
             succeeded: false,
             guard_set: false,
+            guard_record: GuardRecord::default(),
         };
         let q_init = cfg.q_init;
         Self::assemble(cfg, storage, start, false, |abstraction, rule| {
@@ -336,6 +340,7 @@ impl<'a, V: Value> Agent<'a, V> {
             at_boundary: self.at_boundary,
             succeeded: self.succeeded,
             guard_set: self.guard_set,
+            guard_record: self.guard_record,
         }
     }
 
@@ -394,6 +399,9 @@ impl<'a, V: Value> Agent<'a, V> {
         }
         if !unit(state.last_success) {
             return Err(AgentError::Restore(RestoreError::Value("last_success")));
+        }
+        if !state.guard_record.is_valid() {
+            return Err(AgentError::Restore(RestoreError::Value("guard_record")));
         }
         Self::assemble(cfg, storage, state.clone(), true, |abstraction, rule| {
             Abstraction::from_parts(
@@ -469,6 +477,7 @@ impl<'a, V: Value> Agent<'a, V> {
             at_boundary: _,
             succeeded,
             guard_set,
+            guard_record,
         } = state;
         let mut agent = Agent {
             cfg,
@@ -507,6 +516,7 @@ impl<'a, V: Value> Agent<'a, V> {
             succeeded,
             q_guard,
             guard_set,
+            guard_record,
         };
         if !restored {
             // A restored agent's storage holds the saved averages of its used slots.
@@ -1170,8 +1180,22 @@ impl<'a, V: Value> Agent<'a, V> {
             self.swap_q_guard();
             let incumbent = self.validate(env, seed);
             self.swap_q_guard();
-            if candidate >= incumbent {
+            let n = self.cfg.guard_episodes;
+            let adopt = if self.cfg.guard_pool {
+                // AgentConfig::guard_pool: against all the incumbent's validation episodes.
+                self.guard_record.add(incumbent, n);
+                self.guard_record.is_matched_by(candidate, n)
+            } else {
+                candidate >= incumbent
+            };
+            if adopt {
                 self.adopt_candidate();
+                if self.cfg.guard_pool {
+                    self.guard_record = GuardRecord {
+                        successes: candidate,
+                        episodes: n,
+                    };
+                }
             }
         }
         // One exchange of Q and the values the greedy policy plays (Q̄ or the incumbent) for the

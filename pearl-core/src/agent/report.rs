@@ -238,6 +238,43 @@ pub struct AgentState {
     /// model format version 7 saves it beside the incumbent's values.
     #[cfg_attr(feature = "serde", serde(skip))]
     pub guard_set: bool,
+    /// The incumbent's validation episodes since it became the incumbent
+    /// ([`AgentConfig::guard_pool`](super::AgentConfig::guard_pool); zero otherwise). Not in
+    /// the serde form, as [`AgentState::succeeded`]: pearl-host's model format version 8 saves
+    /// it beside the incumbent.
+    #[cfg_attr(feature = "serde", serde(skip))]
+    pub guard_record: GuardRecord,
+}
+
+/// Validation episodes of the guard's incumbent, pooled over the evaluations since it became
+/// the incumbent ([`AgentConfig::guard_pool`](super::AgentConfig::guard_pool)).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct GuardRecord {
+    /// Validation episodes that succeeded.
+    pub successes: u32,
+    /// Validation episodes played (at least `successes`; both saturate at `u32::MAX`).
+    pub episodes: u32,
+}
+
+impl GuardRecord {
+    /// Adds `successes` of `episodes` more validation episodes.
+    pub fn add(&mut self, successes: u32, episodes: u32) {
+        self.successes = self.successes.saturating_add(successes);
+        self.episodes = self.episodes.saturating_add(episodes);
+    }
+
+    /// Whether `successes` of `episodes` is a success rate at least this record's (true for an
+    /// empty record); exact, in integers.
+    pub fn is_matched_by(&self, successes: u32, episodes: u32) -> bool {
+        u64::from(successes) * u64::from(self.episodes)
+            >= u64::from(self.successes) * u64::from(episodes)
+    }
+
+    /// Whether the record is possible: no more successes than episodes.
+    pub fn is_valid(&self) -> bool {
+        self.successes <= self.episodes
+    }
 }
 
 /// What [`Agent::run`](super::Agent::run) reports.

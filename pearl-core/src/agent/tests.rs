@@ -1682,6 +1682,147 @@ fn the_guard_adopts_a_candidate_only_when_it_validates_at_least_as_well() {
     );
 }
 
+#[test]
+fn a_guard_record_compares_success_rates_exactly() {
+    let empty = GuardRecord::default();
+    assert!(empty.is_matched_by(0, 50));
+    let mut r = GuardRecord::default();
+    r.add(46, 50);
+    r.add(45, 50);
+    assert_eq!(
+        r,
+        GuardRecord {
+            successes: 91,
+            episodes: 100
+        }
+    );
+    // 91 % pooled: 46 of 50 (92 %) matches it, 45 of 50 (90 %) does not.
+    assert!(r.is_matched_by(46, 50));
+    assert!(!r.is_matched_by(45, 50));
+    assert!(r.is_valid());
+    assert!(
+        !GuardRecord {
+            successes: 3,
+            episodes: 2
+        }
+        .is_valid()
+    );
+    let mut full = GuardRecord {
+        successes: u32::MAX - 1,
+        episodes: u32::MAX - 1,
+    };
+    full.add(5, 5);
+    assert_eq!(full.episodes, u32::MAX);
+    assert!(full.is_matched_by(1, 1));
+}
+
+/// One state, two parameterless actions, one step: label 0 succeeds with probability 0.9,
+/// label 1 with 0.7 (the environment's draw).
+struct Coin {
+    inner: Choice,
+}
+
+impl Env for Coin {
+    fn id(&self) -> &'static str {
+        "Coin-v0"
+    }
+    fn observation_space(&self) -> &StateSpace {
+        self.inner.observation_space()
+    }
+    fn action_space(&self) -> &ActionSpace {
+        self.inner.action_space()
+    }
+    fn reset(&mut self, rng: &mut Pcg32) -> Obs {
+        self.inner.reset(rng)
+    }
+    fn reset_from(&mut self, s: &[f64], rng: &mut Pcg32) -> Result<Obs, StartError> {
+        self.inner.reset_from(s, rng)
+    }
+    fn step(&mut self, a: &Action, rng: &mut Pcg32) -> Step {
+        // One draw u: label 0 succeeds for u < 0.9, label 1 for u > 0.3, so that on the same
+        // draws (the guard's validation) the two actions' outcomes are not nested.
+        let u = rng.next_f64();
+        let success = if a.label == 0 { u < 0.9 } else { u > 0.3 };
+        Step {
+            obs: obs_from(&[0.5]),
+            reward: f64::from(u8::from(success)),
+            terminated: true,
+            truncated: false,
+            info: Info { success },
+        }
+    }
+}
+
+/// The worse candidate (0.7 against 0.9) against the better incumbent over 40 evaluations
+/// of 20 validation episodes each: how many times it was adopted, and the last record.
+fn worse_candidate_adoptions(pool: bool) -> (u32, GuardRecord) {
+    let mut env = Coin {
+        inner: Choice::new(),
+    };
+    let mut cfg = config();
+    cfg.guard_episodes = 20;
+    cfg.guard_pool = pool;
+    let mut arenas = arenas_for::<f32>(&cfg, 16, 64);
+    let mut agent = Agent::new(cfg, &env, arenas.lend(), &[], 0, 3).unwrap();
+    let leaf = agent.abstraction().state_of(&[0.5]);
+    let acts: Vec<ActionId> = agent.abstraction().actions(leaf).collect();
+    let (good, bad) = (acts[0], acts[1]);
+    let mut streams = Streams::new(3);
+    agent.abs.q_values_mut()[good.index()] = 1.0;
+    agent.abs.q_values_mut()[bad.index()] = 0.0;
+    agent
+        .evaluate(&mut env, &mut streams.eval_env, &mut streams.eval, 1)
+        .unwrap();
+    let first = agent.state().guard_record;
+    if pool {
+        // The first incumbent's record: the candidate's own 20 episodes (it was adopted).
+        assert_eq!(first.episodes, 20);
+    } else {
+        assert_eq!(first, GuardRecord::default());
+    }
+    let mut adopted = 0;
+    for _ in 0..40 {
+        // Every candidate prefers the worse action; the incumbent is restored to the better
+        // one after an adoption, so that each evaluation is the same contest.
+        agent.abs.q_values_mut()[good.index()] = 0.0;
+        agent.abs.q_values_mut()[bad.index()] = 1.0;
+        let before = agent.state().guard_record;
+        agent
+            .evaluate(&mut env, &mut streams.eval_env, &mut streams.eval, 1)
+            .unwrap();
+        if agent.q_guard()[bad.index()] == 1.0 {
+            adopted += 1;
+            agent.q_guard[good.index()] = 1.0;
+            agent.q_guard[bad.index()] = 0.0;
+            if pool {
+                // Adopted: the record starts afresh with the candidate's 20 episodes.
+                assert_eq!(agent.state().guard_record.episodes, 20);
+            }
+        } else if pool {
+            // Kept: the incumbent's 20 episodes join its record.
+            let after = agent.state().guard_record;
+            assert_eq!(after.episodes, before.episodes + 20);
+            assert!(after.successes >= before.successes);
+        }
+    }
+    (adopted, agent.state().guard_record)
+}
+
+#[test]
+fn a_pooled_guard_lets_fewer_worse_candidates_through() {
+    let (plain, plain_record) = worse_candidate_adoptions(false);
+    let (pooled, record) = worse_candidate_adoptions(true);
+    // Without the pool the worse candidate wins whenever the incumbent's 20 episodes happen
+    // to be as low as its own; with it, it must match the incumbent's record.
+    assert!(
+        plain >= 3,
+        "plain guard adopted the worse candidate {plain} times"
+    );
+    assert!(pooled < plain, "pooled {pooled} against plain {plain}");
+    assert_eq!(plain_record, GuardRecord::default());
+    assert!(record.is_valid() && record.episodes >= 20);
+}
+
 /// With the guard, a split's new pairs take the incumbent values of the pairs they copy: the
 /// incumbent policy, as a map from states to (label, parameter interval, value), is the same
 /// after a refinement as before (its chosen actions may now be sub-intervals of the old ones).
