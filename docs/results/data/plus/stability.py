@@ -78,6 +78,18 @@ PAIRS = [
     # `guard100` = plus.guard_episodes = 100, against 50 (binary dffcf15, --set).
     ("office_flexible__guard100", "office_flexible__guard50"),
     ("office_flexible__ho_guard100", "office_flexible__ho_guard50"),
+    # `pool` = plus.guard_pool on top of the guard: today's Office and Transport plus presets
+    # (binary bc9781d), against `guard50` (section "Pooling the incumbent's validation
+    # episodes"); `ho2_` = seeds 100-149, both binaries dffcf15 (guard50) and bc9781d.
+    *(
+        (f"{s}__{h}pool", f"{s}__{h}guard50")
+        for s, h in [
+            ("office_flexible", ""), ("office_flexible", "ho_"), ("office_flexible", "ho2_"),
+            ("office_uniform", ""), ("office_uniform", "ho_"),
+            ("transport_flexible", ""), ("transport_flexible", "ho_"),
+            ("transport_uniform", ""),
+        ]
+    ),
 ]
 
 curves = read_curves()
