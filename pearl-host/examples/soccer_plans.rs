@@ -8,6 +8,8 @@
 //! cargo run --release -p pearl-host --example soccer_plans -- grid Y
 //! # greedy success by start y of exported policies (40 episodes per y, 30 values of y)
 //! cargo run --release -p pearl-host --example soccer_plans -- starts RUN/trial_*/policy.bin
+//! # by start y: a policy's own success, and that of the best fixed first kick-to followed by it
+//! cargo run --release -p pearl-host --example soccer_plans -- first RUN/trial_*/policy.bin
 //! ```
 //!
 //! The environment is PEARL's Soccer (`Soccer-v0`, noise on). A kick-to `X` aims at `(X, X)`:
@@ -141,6 +143,74 @@ fn starts(paths: &[String]) -> Result<(), String> {
     Ok(())
 }
 
+/// Greedy success from start `y` over `n` episodes of `policy`, its first action replaced by
+/// kick-to `first` when given.
+#[allow(clippy::too_many_arguments)]
+fn play_from(
+    policy: &pearl_core::policy::Policy<'_>,
+    env: &mut envs::any::AnyEnv,
+    y: f64,
+    first: Option<f64>,
+    n: u32,
+    env_rng: &mut Pcg32,
+    policy_rng: &mut Pcg32,
+) -> Result<f64, String> {
+    let mut goals = 0u32;
+    for _ in 0..n {
+        let mut obs = env
+            .reset_from(&[y], env_rng)
+            .map_err(|e| format!("{e:?}"))?;
+        for t in 0..policy.horizon() {
+            let a = match (t, first) {
+                (0, Some(x)) => act(0, &[x, 0.0]),
+                _ => policy.act_with(&obs, Arith::F32, policy.sampling(), Some(&mut *policy_rng)),
+            };
+            let step = env.step(&a, env_rng);
+            goals += u32::from(step.info.success);
+            let done = step.done();
+            obs = step.obs;
+            if done {
+                break;
+            }
+        }
+    }
+    Ok(f64::from(goals) / f64::from(n.max(1)))
+}
+
+/// For each policy in `paths` and 15 start values of `y`: the policy's leaf of the start, its greedy success (100
+/// episodes), and that of the best fixed first kick-to followed by the policy. The best of the
+/// 32 kick-to midpoints of 5 bisections of `[0, 40]` is chosen on 25 episodes each and measured
+/// again on 100 fresh ones, so the second number is not a maximum of noisy means.
+fn first(paths: &[String]) -> Result<(), String> {
+    println!("policy,start_y,start_leaf,policy_success,best_first_x,best_first_success");
+    for path in paths {
+        let bytes = std::fs::read(path).map_err(|e| format!("{path}: {e}"))?;
+        let (policy, mut env, _, _) =
+            pearl_host::rollout::open(&bytes).map_err(|e| format!("{path}: {e}"))?;
+        let mut env_rng = Pcg32::from_seed_stream(7, 4);
+        let mut policy_rng = Pcg32::from_seed_stream(7, 3);
+        let (e, p) = (&mut env_rng, &mut policy_rng);
+        for i in 0..15 {
+            let y = -15.0 + 30.0 * (f64::from(i) + 0.5) / 15.0;
+            // The leaf of a start at y (the start's noise moves it little).
+            let start = env.reset_from(&[y], e).map_err(|err| format!("{err:?}"))?;
+            let leaf = policy.leaf_of(&start, Arith::F32);
+            let own = play_from(&policy, &mut env, y, None, 100, e, p)?;
+            let mut best = (0.0, -1.0);
+            for k in 0..32 {
+                let x = 1.25 * (f64::from(k) + 0.5);
+                let s = play_from(&policy, &mut env, y, Some(x), 25, e, p)?;
+                if s > best.1 {
+                    best = (x, s);
+                }
+            }
+            let again = play_from(&policy, &mut env, y, Some(best.0), 100, e, p)?;
+            println!("{path},{y:.1},{leaf},{own:.3},{:.3},{again:.3}", best.0);
+        }
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let num = |i: usize| args.get(i).and_then(|s| s.parse::<f64>().ok());
@@ -172,7 +242,11 @@ fn main() -> ExitCode {
             None => Err("grid needs Y (a number)".to_string()),
         },
         Some("starts") if args.len() > 1 => starts(&args[1..]),
-        _ => Err("usage: soccer_plans plan Y X1 X2 | grid Y | starts POLICY.bin...".to_string()),
+        Some("first") if args.len() > 1 => first(&args[1..]),
+        _ => Err(
+            "usage: soccer_plans plan Y X1 X2 | grid Y | starts POLICY.bin... | first POLICY.bin..."
+                .to_string(),
+        ),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
