@@ -10,7 +10,8 @@
 //!   `paper` before; that name is refused with a message naming the new one ([`parse_family`]);
 //! - family `plus`: the `reference` family with the `[plus]` table of learning switches beyond
 //!   the paper (issue 15; [`crate::config::Plus`]), each set away from its default only where 50
-//!   paired trials showed that it helps (docs/results/PLUS.md).
+//!   paired trials showed that it helps, except `plus.guard_pool`, on in Office and Transport
+//!   after a diagnosis without a significant test (docs/results/PLUS.md).
 //!
 //! A run directory's `config.toml` holds the resolved configuration, not the family's name, so
 //! run directories written under the old name read as before.
