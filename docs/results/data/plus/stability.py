@@ -85,9 +85,10 @@ PAIRS = [
         (f"{s}__{h}pool", f"{s}__{h}guard50")
         for s, h in [
             ("office_flexible", ""), ("office_flexible", "ho_"), ("office_flexible", "ho2_"),
-            ("office_uniform", ""), ("office_uniform", "ho_"),
+            ("office_uniform", ""), ("office_uniform", "ho_"), ("office_uniform", "ho2_"),
             ("transport_flexible", ""), ("transport_flexible", "ho_"),
-            ("transport_uniform", ""),
+            ("transport_flexible", "ho2_"),
+            ("transport_uniform", ""), ("transport_uniform", "ho_"),
         ]
     ),
 ]
