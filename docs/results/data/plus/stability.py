@@ -91,6 +91,13 @@ PAIRS = [
             ("transport_uniform", ""), ("transport_uniform", "ho_"),
         ]
     ),
+    # `x_gate<k>`: scratch patch patches/gate_k.diff (refinement waits for k successful
+    # training episodes), against today's Office-flexible preset, three seed sets.
+    *(
+        (f"office_flexible__{h}x_gate{k}", f"office_flexible__{h}pool")
+        for k in ["5", "20"]
+        for h in ["", "ho_", "ho2_"]
+    ),
 ]
 
 curves = read_curves()
