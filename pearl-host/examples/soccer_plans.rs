@@ -116,37 +116,30 @@ fn starts(paths: &[String]) -> Result<(), String> {
         let mut policy_rng = Pcg32::from_seed_stream(1, 3);
         for (i, (g, t)) in goals.iter_mut().zip(total.iter_mut()).enumerate() {
             let y = -15.0 + 30.0 * (i as f64 + 0.5) / N_Y as f64;
-            for _ in 0..EPISODES {
-                let mut obs = env
-                    .reset_from(&[y], &mut env_rng)
-                    .map_err(|e| format!("{path}: {e:?}"))?;
-                for _ in 0..policy.horizon() {
-                    let a =
-                        policy.act_with(&obs, Arith::F32, policy.sampling(), Some(&mut policy_rng));
-                    let step = env.step(&a, &mut env_rng);
-                    *g += u32::from(step.info.success);
-                    let done = step.done();
-                    obs = step.obs;
-                    if done {
-                        break;
-                    }
-                }
-                *t += 1;
-            }
+            *g += goals_from(
+                &policy,
+                &mut env,
+                y,
+                None,
+                EPISODES,
+                &mut env_rng,
+                &mut policy_rng,
+            )
+            .map_err(|e| format!("{path}: {e}"))?;
+            *t += EPISODES;
         }
     }
     println!("start_y,greedy_success");
     for (i, (g, t)) in goals.iter().zip(&total).enumerate() {
         let y = -15.0 + 30.0 * (i as f64 + 0.5) / N_Y as f64;
-        println!("{y:.1},{:.3}", f64::from(*g) / f64::from((*t).max(1)));
+        println!("{y:.1},{:.3}", rate(*g, *t));
     }
     Ok(())
 }
 
-/// Greedy success from start `y` over `n` episodes of `policy`, its first action replaced by
+/// Goals of `n` greedy episodes of `policy` from start `y`, its first action replaced by
 /// kick-to `first` when given.
-#[allow(clippy::too_many_arguments)]
-fn play_from(
+fn goals_from(
     policy: &pearl_core::policy::Policy<'_>,
     env: &mut envs::any::AnyEnv,
     y: f64,
@@ -154,7 +147,7 @@ fn play_from(
     n: u32,
     env_rng: &mut Pcg32,
     policy_rng: &mut Pcg32,
-) -> Result<f64, String> {
+) -> Result<u32, String> {
     let mut goals = 0u32;
     for _ in 0..n {
         let mut obs = env
@@ -174,7 +167,12 @@ fn play_from(
             }
         }
     }
-    Ok(f64::from(goals) / f64::from(n.max(1)))
+    Ok(goals)
+}
+
+/// `goals` of `n` episodes as a success rate.
+fn rate(goals: u32, n: u32) -> f64 {
+    f64::from(goals) / f64::from(n.max(1))
 }
 
 /// For each policy in `paths` and 15 start values of `y`: the policy's leaf of the start, its greedy success (100
@@ -195,16 +193,19 @@ fn first(paths: &[String]) -> Result<(), String> {
             // The leaf of a start at y (the start's noise moves it little).
             let start = env.reset_from(&[y], e).map_err(|err| format!("{err:?}"))?;
             let leaf = policy.leaf_of(&start, Arith::F32);
-            let own = play_from(&policy, &mut env, y, None, 100, e, p)?;
+            let own = rate(goals_from(&policy, &mut env, y, None, 100, e, p)?, 100);
             let mut best = (0.0, -1.0);
             for k in 0..32 {
                 let x = 1.25 * (f64::from(k) + 0.5);
-                let s = play_from(&policy, &mut env, y, Some(x), 25, e, p)?;
+                let s = rate(goals_from(&policy, &mut env, y, Some(x), 25, e, p)?, 25);
                 if s > best.1 {
                     best = (x, s);
                 }
             }
-            let again = play_from(&policy, &mut env, y, Some(best.0), 100, e, p)?;
+            let again = rate(
+                goals_from(&policy, &mut env, y, Some(best.0), 100, e, p)?,
+                100,
+            );
             println!("{path},{y:.1},{leaf},{own:.3},{:.3},{again:.3}", best.0);
         }
     }
