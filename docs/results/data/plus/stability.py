@@ -98,6 +98,12 @@ PAIRS = [
         for k in ["5", "20"]
         for h in ["", "ho_", "ho2_"]
     ),
+    # The confirmation of `x_gate5` on fresh seeds 150-299 (`ho3_` 150-199, `ho4_` 200-249,
+    # `ho5_` 250-299), the same two binaries.
+    *(
+        (f"office_flexible__{h}x_gate5", f"office_flexible__{h}pool")
+        for h in ["ho3_", "ho4_", "ho5_"]
+    ),
 ]
 
 curves = read_curves()
@@ -172,6 +178,21 @@ def compare_pooled(run, base):
     compare(pooled_r, pooled_b, f"{run} vs {base}, seeds 0-99")
 
 
+def compare_sets(run, base, prefixes, label):
+    """`run` against `base` over several seed sets (`<domain>__<prefix><tag>` runs) as one."""
+    domain, rt = run.split("__", 1)
+    bt = base.split("__", 1)[1]
+    names = [(f"{domain}__{h}{rt}", f"{domain}__{h}{bt}") for h in prefixes]
+    if not all(r in curves and b in curves for r, b in names):
+        return
+    pooled_r, pooled_b = f"{run}+sets", f"{base}+sets"
+    curves[pooled_r], curves[pooled_b] = {}, {}
+    for r, b in names:
+        curves[pooled_r].update(curves[r])
+        curves[pooled_b].update(curves[b])
+    compare(pooled_r, pooled_b, f"{run} vs {base}, {label}")
+
+
 if __name__ == "__main__":
     if len(sys.argv) == 3:
         compare(sys.argv[1], sys.argv[2])
@@ -181,3 +202,9 @@ if __name__ == "__main__":
         for run, base in PAIRS:
             if not run.split("__", 1)[1].startswith("ho_"):
                 compare_pooled(run, base)
+        compare_sets(
+            "office_flexible__x_gate5",
+            "office_flexible__pool",
+            ["", "ho_", "ho2_", "ho3_", "ho4_", "ho5_"],
+            "seeds 0-299",
+        )
