@@ -98,6 +98,11 @@ PAIRS = [
         for k in ["5", "20"]
         for h in ["", "ho_", "ho2_"]
     ),
+    # `ev`: plus.explore_visits on today's Office-flexible preset, seeds 0-299.
+    *(
+        (f"office_flexible__{h}ev", f"office_flexible__{h}pool")
+        for h in ["", "ho_", "ho2_", "ho3_", "ho4_", "ho5_"]
+    ),
     # The confirmation of `x_gate5` on fresh seeds 150-299 (`ho3_` 150-199, `ho4_` 200-249,
     # `ho5_` 250-299), the same two binaries.
     *(
@@ -202,6 +207,12 @@ if __name__ == "__main__":
         for run, base in PAIRS:
             if not run.split("__", 1)[1].startswith("ho_"):
                 compare_pooled(run, base)
+        compare_sets(
+            "office_flexible__ev",
+            "office_flexible__pool",
+            ["", "ho_", "ho2_", "ho3_", "ho4_", "ho5_"],
+            "seeds 0-299",
+        )
         compare_sets(
             "office_flexible__x_gate5",
             "office_flexible__pool",
