@@ -10,7 +10,8 @@ report's test; zero differences dropped); the falling trials and the trials endi
 McNemar's exact test (a binomial test of the pairs where the two runs disagree); each trial's
 mean over its evaluations (the area under its learning curve) by the Wilcoxon test. A pair whose
 held-out counterpart (`ho_` runs, seeds 50-99) is in the file is also tested over all 100
-seeds. Needs scipy:
+seeds, and the Office-flexible `x_gate5` and `ev` runs over the six seed sets of seeds 0-299
+(the last two lines). Needs scipy:
 
     python3 docs/results/data/plus/stability.py          # every pair below
     python3 docs/results/data/plus/stability.py RUN BASE # one pair
@@ -138,13 +139,6 @@ def mcnemar(a, b):
     return f"{binomtest(only_b, only_a + only_b, 0.5).pvalue:.2g}"
 
 
-def merged(name, other):
-    """The trials of runs `name` and `other` (disjoint seeds) as one run."""
-    both = dict(curves[name])
-    both.update(curves[other])
-    return both
-
-
 def compare(run, base, label=None):
     if run not in curves or base not in curves:
         print(f"{run} vs {base}: not in greedy_evals.csv")
@@ -165,22 +159,6 @@ def compare(run, base, label=None):
         f"end>=0.9 McNemar p {mcnemar([x >= 0.9 for x in a], [y >= 0.9 for y in b])}; "
         f"mean over evals Wilcoxon p {p_auc}"
     )
-
-
-def held_out(name):
-    domain, tag = name.split("__", 1)
-    return f"{domain}__ho_{tag}"
-
-
-def compare_pooled(run, base):
-    """`run` against `base` over seeds 0-99: each with its held-out run (seeds 50-99)."""
-    hr, hb = held_out(run), held_out(base)
-    if not all(n in curves for n in (run, base, hr, hb)):
-        return
-    pooled_r, pooled_b = f"{run}+ho", f"{base}+ho"
-    curves[pooled_r] = merged(run, hr)
-    curves[pooled_b] = merged(base, hb)
-    compare(pooled_r, pooled_b, f"{run} vs {base}, seeds 0-99")
 
 
 def compare_sets(run, base, prefixes, label):
@@ -206,7 +184,8 @@ if __name__ == "__main__":
             compare(run, base)
         for run, base in PAIRS:
             if not run.split("__", 1)[1].startswith("ho_"):
-                compare_pooled(run, base)
+                # Seeds 0-99: each run with its held-out run (seeds 50-99).
+                compare_sets(run, base, ["", "ho_"], "seeds 0-99")
         compare_sets(
             "office_flexible__ev",
             "office_flexible__pool",
