@@ -106,7 +106,6 @@ fn starts(paths: &[String]) -> Result<(), String> {
     const N_Y: usize = 30;
     const EPISODES: u32 = 40;
     let mut goals = [0u32; N_Y];
-    let mut total = [0u32; N_Y];
     for path in paths {
         let bytes = std::fs::read(path).map_err(|e| format!("{path}: {e}"))?;
         let (policy, mut env, _, _) =
@@ -114,7 +113,7 @@ fn starts(paths: &[String]) -> Result<(), String> {
         // The streams of `pearl rollout --seed 1`.
         let mut env_rng = Pcg32::from_seed_stream(1, 4);
         let mut policy_rng = Pcg32::from_seed_stream(1, 3);
-        for (i, (g, t)) in goals.iter_mut().zip(total.iter_mut()).enumerate() {
+        for (i, g) in goals.iter_mut().enumerate() {
             let y = -15.0 + 30.0 * (i as f64 + 0.5) / N_Y as f64;
             *g += goals_from(
                 &policy,
@@ -126,13 +125,14 @@ fn starts(paths: &[String]) -> Result<(), String> {
                 &mut policy_rng,
             )
             .map_err(|e| format!("{path}: {e}"))?;
-            *t += EPISODES;
         }
     }
+    // Every policy plays EPISODES episodes from every start.
+    let episodes = EPISODES.saturating_mul(u32::try_from(paths.len()).unwrap_or(u32::MAX));
     println!("start_y,greedy_success");
-    for (i, (g, t)) in goals.iter().zip(&total).enumerate() {
+    for (i, g) in goals.iter().enumerate() {
         let y = -15.0 + 30.0 * (i as f64 + 0.5) / N_Y as f64;
-        println!("{y:.1},{:.3}", rate(*g, *t));
+        println!("{y:.1},{:.3}", rate(*g, episodes));
     }
     Ok(())
 }

@@ -26,6 +26,10 @@ sys.dont_write_bytecode = True  # importing evals writes no __pycache__ here
 
 from evals import falls, read_curves  # noqa: E402
 
+# The six Office-flexible seed sets of seeds 0-299: 0-49, then `ho_` 50-99, `ho2_` 100-149,
+# `ho3_` 150-199, `ho4_` 200-249 and `ho5_` 250-299.
+SEED_SETS = ["", "ho_", "ho2_", "ho3_", "ho4_", "ho5_"]
+
 # (run, base): `esc` = the Office and Transport plus presets before this section (stuck
 # escape), `ga<τ>` = plus.greedy_average = τ, `gate` = plus.refine_after_success, `ho_` = held-out
 # seeds 50-99, `plus` = the Soccer plus presets, `ref` = Pinball's (its plus presets are its
@@ -100,16 +104,9 @@ PAIRS = [
         for h in ["", "ho_", "ho2_"]
     ),
     # `ev`: plus.explore_visits on today's Office-flexible preset, seeds 0-299.
-    *(
-        (f"office_flexible__{h}ev", f"office_flexible__{h}pool")
-        for h in ["", "ho_", "ho2_", "ho3_", "ho4_", "ho5_"]
-    ),
-    # The confirmation of `x_gate5` on fresh seeds 150-299 (`ho3_` 150-199, `ho4_` 200-249,
-    # `ho5_` 250-299), the same two binaries.
-    *(
-        (f"office_flexible__{h}x_gate5", f"office_flexible__{h}pool")
-        for h in ["ho3_", "ho4_", "ho5_"]
-    ),
+    *((f"office_flexible__{h}ev", f"office_flexible__{h}pool") for h in SEED_SETS),
+    # The confirmation of `x_gate5` on fresh seeds 150-299, the same two binaries.
+    *((f"office_flexible__{h}x_gate5", f"office_flexible__{h}pool") for h in SEED_SETS[3:]),
 ]
 
 curves = read_curves()
@@ -186,15 +183,5 @@ if __name__ == "__main__":
             if not run.split("__", 1)[1].startswith("ho_"):
                 # Seeds 0-99: each run with its held-out run (seeds 50-99).
                 compare_sets(run, base, ["", "ho_"], "seeds 0-99")
-        compare_sets(
-            "office_flexible__ev",
-            "office_flexible__pool",
-            ["", "ho_", "ho2_", "ho3_", "ho4_", "ho5_"],
-            "seeds 0-299",
-        )
-        compare_sets(
-            "office_flexible__x_gate5",
-            "office_flexible__pool",
-            ["", "ho_", "ho2_", "ho3_", "ho4_", "ho5_"],
-            "seeds 0-299",
-        )
+        for run in ["office_flexible__ev", "office_flexible__x_gate5"]:
+            compare_sets(run, "office_flexible__pool", SEED_SETS, "seeds 0-299")
