@@ -586,8 +586,9 @@ impl Env for Wall {
     }
 }
 
-/// Q of the one action at x = 0 after one training episode of [`Wall`] with α = 1, γ = 0.95.
-fn wall_q(stuck: StuckTarget) -> f32 {
+/// Q of the one action at x = 0 after one training episode of [`Wall`] with α = 1, γ = 0.95;
+/// the time limit bootstraps unless `timeout_terminal`.
+fn wall_q_with(stuck: StuckTarget, timeout_terminal: bool) -> f32 {
     let mut env = Wall {
         t: 0,
         obs: StateSpace::new(&[Var::continuous(0.0, 1.0)]).unwrap(),
@@ -598,7 +599,7 @@ fn wall_q(stuck: StuckTarget) -> f32 {
     cfg.gamma = 0.95;
     cfg.lambda = 0.0;
     cfg.stuck_target = stuck;
-    cfg.timeout_terminal = false;
+    cfg.timeout_terminal = timeout_terminal;
     let mut arenas = uniform_arenas::<f32>(256, 4096);
     let mut agent = Agent::new(cfg, &env, arenas.lend(), CORRIDOR_SPLIT, 0, 1).unwrap();
     let mut streams = Streams::new(1);
@@ -609,6 +610,20 @@ fn wall_q(stuck: StuckTarget) -> f32 {
     let leaf = abs.state_of(&[0.0]);
     let a = abs.actions(leaf).next().unwrap();
     abs.q(a)
+}
+
+/// [`wall_q_with`] with the time limit bootstrapping.
+fn wall_q(stuck: StuckTarget) -> f32 {
+    wall_q_with(stuck, false)
+}
+
+#[test]
+fn a_terminal_time_limit_cuts_the_last_bootstrap() {
+    // α = 1: Q is the last target. With the time limit terminal (the reference's rule, the
+    // default), the 60th step's target is its reward alone; bootstrapped there, it is
+    // −20·(1 − 0.95^60) (the next test).
+    assert!(AgentConfig::new(0.1, 0.9, 0.0, 0.9).timeout_terminal);
+    assert_eq!(wall_q_with(StuckTarget::Bootstrap, true), -1.0);
 }
 
 #[test]
