@@ -10,8 +10,9 @@ report's test; zero differences dropped); the falling trials and the trials endi
 McNemar's exact test (a binomial test of the pairs where the two runs disagree); each trial's
 mean over its evaluations (the area under its learning curve) by the Wilcoxon test. A pair whose
 held-out counterpart (`ho_` runs, seeds 50-99) is in the file is also tested over all 100
-seeds, and the Office-flexible `x_gate5` and `ev` runs over the six seed sets of seeds 0-299
-(the last two lines). Needs scipy:
+seeds, the Office-flexible `x_gate5`, `ev`, `x_pool_esc_k3`, `x_pool_esc_leaf` and `tnt` runs
+over the six seed sets of seeds 0-299, `x_pool_floor0.98` over seeds 0-149, `tnt` over seeds
+300-449 and 0-449, and Office uniform's `tnt` over seeds 0-149 (the last lines). Needs scipy:
 
     python3 docs/results/data/plus/stability.py          # every pair below
     python3 docs/results/data/plus/stability.py RUN BASE # one pair
@@ -29,6 +30,9 @@ from evals import falls, read_curves  # noqa: E402
 # The six Office-flexible seed sets of seeds 0-299: 0-49, then `ho_` 50-99, `ho2_` 100-149,
 # `ho3_` 150-199, `ho4_` 200-249 and `ho5_` 250-299.
 SEED_SETS = ["", "ho_", "ho2_", "ho3_", "ho4_", "ho5_"]
+# Three more for the time limit's confirmation (section "A time limit that bootstraps"): `ho6_`
+# 300-349, `ho7_` 350-399, `ho8_` 400-449.
+SEED_SETS_450 = SEED_SETS + ["ho6_", "ho7_", "ho8_"]
 
 # (run, base): `esc` = the Office and Transport plus presets before this section (stuck
 # escape), `ga<τ>` = plus.greedy_average = τ, `gate` = plus.refine_after_success, `ho_` = held-out
@@ -107,6 +111,26 @@ PAIRS = [
     *((f"office_flexible__{h}ev", f"office_flexible__{h}pool") for h in SEED_SETS),
     # The confirmation of `x_gate5` on fresh seeds 150-299, the same two binaries.
     *((f"office_flexible__{h}x_gate5", f"office_flexible__{h}pool") for h in SEED_SETS[3:]),
+    # `tnt`: compat.timeout_is_terminal = false on the presets of `pool` (binary bc9781d, --set;
+    # today's Office-flexible preset), nine seed sets of Office flexible (the `ho6_`-`ho8_` pool
+    # runs are the same binary's), three of Office uniform, two of each Transport variant.
+    *((f"office_flexible__{h}tnt", f"office_flexible__{h}pool") for h in SEED_SETS_450),
+    *((f"office_uniform__{h}tnt", f"office_uniform__{h}pool") for h in SEED_SETS[:3]),
+    *(
+        (f"transport_{v}__{h}tnt", f"transport_{v}__{h}pool")
+        for v in ["flexible", "uniform"]
+        for h in SEED_SETS[:2]
+    ),
+    # `x_pool_*`: scratch patches on the presets of `pool` (patches/README.md): the stuck escape
+    # of 3 random steps, or random steps until out of the stuck abstract state
+    # (escape_modes.diff), seeds 0-299; ε kept at least 0.98^(training successes)
+    # (epsilon_floor.diff), seeds 0-149.
+    *(
+        (f"office_flexible__{h}x_pool_{t}", f"office_flexible__{h}pool")
+        for t in ["esc_k3", "esc_leaf"]
+        for h in SEED_SETS
+    ),
+    *((f"office_flexible__{h}x_pool_floor0.98", f"office_flexible__{h}pool") for h in SEED_SETS[:3]),
 ]
 
 curves = read_curves()
@@ -185,3 +209,13 @@ if __name__ == "__main__":
                 compare_sets(run, base, ["", "ho_"], "seeds 0-99")
         for run in ["office_flexible__ev", "office_flexible__x_gate5"]:
             compare_sets(run, "office_flexible__pool", SEED_SETS, "seeds 0-299")
+        for run in ["office_flexible__x_pool_esc_k3", "office_flexible__x_pool_esc_leaf",
+                    "office_flexible__tnt"]:
+            compare_sets(run, "office_flexible__pool", SEED_SETS, "seeds 0-299")
+        compare_sets("office_flexible__x_pool_floor0.98", "office_flexible__pool", SEED_SETS[:3],
+                     "seeds 0-149")
+        compare_sets("office_flexible__tnt", "office_flexible__pool", SEED_SETS_450[6:],
+                     "seeds 300-449")
+        compare_sets("office_flexible__tnt", "office_flexible__pool", SEED_SETS_450,
+                     "seeds 0-449")
+        compare_sets("office_uniform__tnt", "office_uniform__pool", SEED_SETS[:3], "seeds 0-149")
