@@ -11,20 +11,15 @@ Default: office_flexible__esc_gate_ga0.02, the Office-flexible plus preset (seed
 Standard library only; about 3 s per trial.
 """
 
-import csv
 import os
-import pathlib
-import subprocess
 import sys
 import tempfile
 
-sys.dont_write_bytecode = True  # importing evals and loops writes no __pycache__ here
+sys.dont_write_bytecode = True  # importing evals, loops and replay writes no __pycache__ here
 
 from evals import first_fall, read_curves  # noqa: E402
 from loops import endings  # noqa: E402
-
-KINDS = ["held at a wall", "cycle of 2 leaves", "cycle of 3-4 leaves", "cycle of 5+ leaves",
-         "pinned", "other"]
+from replay import KINDS, is_replay, replay, write_table  # noqa: E402
 
 
 def main(run, domain, variant, preset):
@@ -37,31 +32,14 @@ def main(run, domain, variant, preset):
             if fall is None:
                 continue
             episode, best, success = fall
-            out = pathlib.Path(tmp) / f"t{trial}"
-            subprocess.run([pearl, "train", "--domain", domain, "--variant", variant,
-                            "--preset", preset, "--first-trial", str(trial), "--trials", "1",
-                            "--episodes", str(episode), "--out", str(out), "--threads", "1",
-                            "--no-plot", "-q"], check=True, stdout=subprocess.DEVNULL)
-            tdir = out / f"trial_{trial}"
-            with open(tdir / "eval.csv", newline="") as f:
-                last = list(csv.DictReader(f))[-1]
-            replayed = int(last["episode"]) == episode and float(last["success_rate"]) == success
-            trace = out / "trace.csv"
-            line = subprocess.run([pearl, "rollout", str(tdir / "policy.bin"), "--trace",
-                                   str(trace)], check=True, capture_output=True,
-                                  text=True).stdout
-            rate = float(line.split("success_rate=")[1].split()[0])
+            last, trace, rate = replay(pearl, tmp, domain, variant, preset, trial, episode)
+            replayed = is_replay(last, episode, success)
             n, ok, kinds = endings(trace)
             rows.append([trial, episode, f"{best:g}", f"{success:g}", int(replayed),
                          f"{rate:g}", n - ok] + [kinds.get(k, 0) for k in KINDS])
     header = ["trial", "episode", "best_before", "eval_success", "replayed",
               "rollout_success", "rollout_failed"] + [k.replace(" ", "_") for k in KINDS]
-    path = pathlib.Path(__file__).with_name("dips.csv")
-    with open(path, "w", newline="") as f:
-        w = csv.writer(f, lineterminator="\n")
-        w.writerow(header)
-        w.writerows(rows)
-    print(path.read_text(), end="")
+    write_table("dips.csv", header, rows)
 
 
 if __name__ == "__main__":

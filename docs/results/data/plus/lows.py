@@ -15,21 +15,18 @@ Standard library only; about 5 s per trial.
 
 import csv
 import os
-import pathlib
-import subprocess
 import sys
 import tempfile
 from collections import defaultdict
 
-sys.dont_write_bytecode = True  # importing evals and loops writes no __pycache__ here
+sys.dont_write_bytecode = True  # importing evals, loops and replay writes no __pycache__ here
 
 from evals import read_curves  # noqa: E402
 from loops import endings  # noqa: E402
+from replay import KINDS, is_replay, replay, write_table  # noqa: E402
 
 # The Office-flexible plus preset of commit bc9781d on seeds 0-299, six runs of 50 trials.
 RUNS = ["office_flexible__pool"] + [f"office_flexible__ho{k}_pool" for k in ("", "2", "3", "4", "5")]
-KINDS = ["held at a wall", "cycle of 2 leaves", "cycle of 3-4 leaves", "cycle of 5+ leaves",
-         "pinned", "other"]
 ITEMS = ["none", "coffee", "mail", "both"]
 
 
@@ -66,22 +63,9 @@ def main():
                 if success >= 0.9:
                     continue
                 best = max(s for _, s in c)
-                out = pathlib.Path(tmp) / f"t{trial}"
-                subprocess.run([pearl, "train", "--domain", "office", "--variant", "flexible",
-                                "--preset", "plus", "--set", "compat.timeout_is_terminal=true",
-                                "--first-trial", str(trial), "--trials", "1",
-                                "--episodes", str(episode), "--out", str(out), "--threads", "1",
-                                "--no-plot", "-q"], check=True, stdout=subprocess.DEVNULL)
-                tdir = out / f"trial_{trial}"
-                with open(tdir / "eval.csv", newline="") as f:
-                    last = list(csv.DictReader(f))[-1]
-                replayed = (int(last["episode"]) == episode
-                            and float(last["success_rate"]) == success)
-                trace = out / "trace.csv"
-                line = subprocess.run([pearl, "rollout", str(tdir / "policy.bin"), "--trace",
-                                       str(trace)], check=True, capture_output=True,
-                                      text=True).stdout
-                rate = float(line.split("success_rate=")[1].split()[0])
+                last, trace, rate = replay(pearl, tmp, "office", "flexible", "plus", trial,
+                                           episode, ["compat.timeout_is_terminal=true"])
+                replayed = is_replay(last, episode, success)
                 n, ok, kinds = endings(trace)
                 held, mail_first, coffee_first = items(trace)
                 rows.append([run, trial, f"{success:g}", f"{best:g}", int(replayed), f"{rate:g}",
@@ -90,12 +74,7 @@ def main():
     header = (["run", "trial", "final_success", "best_success", "replayed", "rollout_success",
                "won_coffee_first", "won_mail_first", "rollout_failed"]
               + [k.replace(" ", "_") for k in KINDS] + [f"failed_holding_{k}" for k in ITEMS])
-    path = pathlib.Path(__file__).with_name("lows.csv")
-    with open(path, "w", newline="") as f:
-        w = csv.writer(f, lineterminator="\n")
-        w.writerow(header)
-        w.writerows(rows)
-    print(path.read_text(), end="")
+    write_table("lows.csv", header, rows)
 
 
 if __name__ == "__main__":
