@@ -607,7 +607,11 @@ pub fn upgrade_policy(bytes: &[u8]) -> Result<Vec<u8>, pearl_core::policy::Decod
 /// The deployable policy of a trained agent over `domain` with `opts` (recorded in the blob so
 /// that `pearl rollout` needs nothing else), using the agent's horizon and sampling rule, its
 /// [`pearl_core::agent::AgentConfig::stuck_escape`] (format version 4 when it is on) and its
-/// [`pearl_core::agent::AgentConfig::greedy_tried`] (leaves play their best tried action).
+/// [`pearl_core::agent::AgentConfig::greedy_tried`] (leaves play their best tried action). The
+/// leaves store the arg-max of the values the agent's greedy policy plays
+/// ([`Agent::greedy_values`]): the incumbent's under
+/// [`pearl_core::agent::AgentConfig::guard_episodes`], the average under
+/// [`pearl_core::agent::AgentConfig::greedy_average`], else Q.
 ///
 /// # Errors
 /// See [`PolicyDraft::from_abstraction`] and [`PolicyDraft::to_bytes`].
@@ -629,7 +633,7 @@ pub fn export_policy<V: Value>(
         cfg.sampling,
     )?;
     let untried = cfg.greedy_tried.then(|| V::from_f64(cfg.q_init));
-    if cfg.greedy_tried || cfg.averages_q() {
+    if cfg.greedy_tried || cfg.averages_q() || cfg.guards_policy() {
         draft = draft.with_leaves_by(agent.abstraction(), agent.greedy_values(), untried)?;
     }
     draft.stuck_escape = cfg.stuck_escape;

@@ -519,3 +519,44 @@ fn an_agent_with_the_guard_exports_its_incumbent() {
     assert!(differ > 0, "{differ} leaves differ");
     assert_ne!(blob, averaged.to_bytes().unwrap());
 }
+
+/// The guard without the average (the Office-uniform and Transport-uniform `plus` presets):
+/// the leaves are the incumbent's arg-max too, not the arg-max of Q, which has moved on since
+/// the last evaluation.
+#[test]
+fn an_agent_with_the_guard_alone_exports_its_incumbent() {
+    use pearl_host::export::DraftNode;
+    let domain = Domain::Office;
+    let opts = DomainOptions::default();
+    let (mut env, state, actions, mut cfg) = setup(domain);
+    cfg.guard_episodes = 5;
+    cfg.eval_every = 100;
+    let (blob, guarded, plain, differ) = run_agent::<f32, _>(
+        &mut env,
+        cfg,
+        &Capacity::default(),
+        1,
+        250,
+        |_, _| {},
+        |agent| {
+            let abs = agent.abstraction();
+            assert!(agent.state().guard_set);
+            let guard = agent.q_guard();
+            assert_eq!(agent.greedy_values(), guard);
+            let plain = draft_of_q(agent, domain, &opts, &state, &actions);
+            let guarded = plain.clone().with_leaves_by(abs, guard, None).unwrap();
+            let differ = guarded
+                .nodes
+                .iter()
+                .zip(&plain.nodes)
+                .filter(|(g, p)| matches!(g, DraftNode::Leaf { .. }) && g != p)
+                .count();
+            let blob = export_policy(agent, domain, &opts, &state, &actions).unwrap();
+            (blob, guarded, plain, differ)
+        },
+    )
+    .unwrap();
+    assert!(differ > 0, "{differ} leaves differ");
+    assert_eq!(blob, guarded.to_bytes().unwrap());
+    assert_ne!(blob, plain.to_bytes().unwrap());
+}
