@@ -121,6 +121,7 @@ PAIRS = [
         for v in ["flexible", "uniform"]
         for h in SEED_SETS[:2]
     ),
+    ("pinball_uniform__tnt", "pinball_uniform__ref"),
     # `x_pool_*`: scratch patches on the presets of `pool` (patches/README.md): the stuck escape
     # of 3 random steps, or random steps until out of the stuck abstract state
     # (escape_modes.diff), seeds 0-299; ε kept at least 0.98^(training successes)
