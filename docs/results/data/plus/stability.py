@@ -122,6 +122,7 @@ PAIRS = [
         for h in SEED_SETS[:2]
     ),
     ("pinball_flexible__tnt", "pinball_flexible__ref"),
+    ("pinball_flexible__ho_tnt", "pinball_flexible__ho_ref"),
     ("pinball_uniform__tnt", "pinball_uniform__ref"),
     # `x_pool_*`: scratch patches on the presets of `pool` (patches/README.md): the stuck escape
     # of 3 random steps, or random steps until out of the stuck abstract state
