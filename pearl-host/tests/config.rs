@@ -1015,9 +1015,6 @@ fn plus_family_is_the_reference_family_plus_its_table() {
             let mut plus = preset(Family::Plus, domain, variant);
             let reference = preset(Family::Reference, domain, variant);
             plus.plus = reference.plus.clone();
-            // Soccer's finer initial action resolution goes with its frozen kick-to y
-            // (docs/results/PLUS.md, "Action resolution"): with Office flexible's above, the
-            // only keys outside `[plus]` that a `plus` preset changes.
             // Office flexible's 400-step cut bootstraps (docs/results/PLUS.md, "A time limit
             // that bootstraps"): the one `[compat]` key a `plus` preset changes.
             if (domain, variant) == (Domain::Office, Variant::Flexible) {
@@ -1025,6 +1022,9 @@ fn plus_family_is_the_reference_family_plus_its_table() {
                 assert!(reference.compat.timeout_is_terminal);
                 plus.compat.timeout_is_terminal = true;
             }
+            // Soccer's finer initial action resolution goes with its frozen kick-to y
+            // (docs/results/PLUS.md, "Action resolution"): with Office flexible's above, the
+            // only keys outside `[plus]` that a `plus` preset changes.
             if domain == Domain::Soccer {
                 assert_eq!(
                     (plus.initial_action_bisections, plus.capacity.apt_nodes),
