@@ -623,6 +623,9 @@ pub fn export_policy<V: Value>(
     actions: &ActionSpace,
 ) -> Result<Vec<u8>, ExportError> {
     let cfg = agent.config();
+    // The leaves follow the greedy policy's values whichever switch sets them (with Q itself
+    // and no `untried`, the same leaves as `from_abstraction`'s).
+    let untried = cfg.greedy_tried.then(|| V::from_f64(cfg.q_init));
     let mut draft = PolicyDraft::from_abstraction(
         agent.abstraction(),
         state,
@@ -631,11 +634,8 @@ pub fn export_policy<V: Value>(
         opts.settings_bytes().to_vec(),
         cfg.horizon,
         cfg.sampling,
-    )?;
-    let untried = cfg.greedy_tried.then(|| V::from_f64(cfg.q_init));
-    if cfg.greedy_tried || cfg.averages_q() || cfg.guards_policy() {
-        draft = draft.with_leaves_by(agent.abstraction(), agent.greedy_values(), untried)?;
-    }
+    )?
+    .with_leaves_by(agent.abstraction(), agent.greedy_values(), untried)?;
     draft.stuck_escape = cfg.stuck_escape;
     draft.to_bytes()
 }

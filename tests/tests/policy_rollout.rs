@@ -474,18 +474,18 @@ fn an_agent_with_greedy_average_exports_the_arg_max_of_its_averages() {
     assert!(differ > 0, "{differ} leaves differ");
 }
 
-/// With `guard_episodes`, the exported leaves are the arg-max of the incumbent's values, not of
-/// the average the agent has moved on to since its last evaluation.
-#[test]
-fn an_agent_with_the_guard_exports_its_incumbent() {
+/// Under `guard_episodes` (with the average `greedy_average` when it is positive), the exported
+/// leaves are the arg-max of the incumbent's values, not of the values the agent has moved on
+/// to since its last evaluation: the average, or Q without it.
+fn a_guarded_agent_exports_its_incumbent(greedy_average: f64) {
     use pearl_host::export::DraftNode;
     let domain = Domain::Office;
     let opts = DomainOptions::default();
     let (mut env, state, actions, mut cfg) = setup(domain);
-    cfg.greedy_average = 0.05;
+    cfg.greedy_average = greedy_average;
     cfg.guard_episodes = 5;
     cfg.eval_every = 100;
-    let (blob, guarded, averaged, differ) = run_agent::<f32, _>(
+    let (blob, guarded, candidate, differ) = run_agent::<f32, _>(
         &mut env,
         cfg,
         &Capacity::default(),
@@ -500,63 +500,34 @@ fn an_agent_with_the_guard_exports_its_incumbent() {
             assert_eq!(guard.len(), abs.apts().len());
             let plain = draft_of_q(agent, domain, &opts, &state, &actions);
             let guarded = plain.clone().with_leaves_by(abs, guard, None).unwrap();
-            let averaged = plain
-                .clone()
-                .with_leaves_by(abs, agent.q_average(), None)
-                .unwrap();
+            let candidate = if greedy_average > 0.0 {
+                plain.with_leaves_by(abs, agent.q_average(), None).unwrap()
+            } else {
+                plain
+            };
             let differ = guarded
                 .nodes
                 .iter()
-                .zip(&averaged.nodes)
-                .filter(|(g, a)| matches!(g, DraftNode::Leaf { .. }) && g != a)
+                .zip(&candidate.nodes)
+                .filter(|(g, c)| matches!(g, DraftNode::Leaf { .. }) && g != c)
                 .count();
             let blob = export_policy(agent, domain, &opts, &state, &actions).unwrap();
-            (blob, guarded, averaged, differ)
+            (blob, guarded, candidate, differ)
         },
     )
     .unwrap();
     assert_eq!(blob, guarded.to_bytes().unwrap());
     assert!(differ > 0, "{differ} leaves differ");
-    assert_ne!(blob, averaged.to_bytes().unwrap());
+    assert_ne!(blob, candidate.to_bytes().unwrap());
 }
 
-/// The guard without the average (the Office-uniform and Transport-uniform `plus` presets):
-/// the leaves are the incumbent's arg-max too, not the arg-max of Q, which has moved on since
-/// the last evaluation.
+#[test]
+fn an_agent_with_the_guard_exports_its_incumbent() {
+    a_guarded_agent_exports_its_incumbent(0.05);
+}
+
+/// The guard without the average: the Office-uniform and Transport-uniform `plus` presets.
 #[test]
 fn an_agent_with_the_guard_alone_exports_its_incumbent() {
-    use pearl_host::export::DraftNode;
-    let domain = Domain::Office;
-    let opts = DomainOptions::default();
-    let (mut env, state, actions, mut cfg) = setup(domain);
-    cfg.guard_episodes = 5;
-    cfg.eval_every = 100;
-    let (blob, guarded, plain, differ) = run_agent::<f32, _>(
-        &mut env,
-        cfg,
-        &Capacity::default(),
-        1,
-        250,
-        |_, _| {},
-        |agent| {
-            let abs = agent.abstraction();
-            assert!(agent.state().guard_set);
-            let guard = agent.q_guard();
-            assert_eq!(agent.greedy_values(), guard);
-            let plain = draft_of_q(agent, domain, &opts, &state, &actions);
-            let guarded = plain.clone().with_leaves_by(abs, guard, None).unwrap();
-            let differ = guarded
-                .nodes
-                .iter()
-                .zip(&plain.nodes)
-                .filter(|(g, p)| matches!(g, DraftNode::Leaf { .. }) && g != p)
-                .count();
-            let blob = export_policy(agent, domain, &opts, &state, &actions).unwrap();
-            (blob, guarded, plain, differ)
-        },
-    )
-    .unwrap();
-    assert!(differ > 0, "{differ} leaves differ");
-    assert_eq!(blob, guarded.to_bytes().unwrap());
-    assert_ne!(blob, plain.to_bytes().unwrap());
+    a_guarded_agent_exports_its_incumbent(0.0);
 }
