@@ -1,16 +1,22 @@
 //! `pearl_core::cluster` against `kodama` (scipy-compatible Ward linkage, dev-dependency).
 //!
-//! - Random continuous points (no ties with probability 1): the merge sequences must be identical
-//!   (labels, sizes) and the heights equal within 1e-5; the flat partitions at thresholds must
-//!   equal those the kodama dendrogram gives under scikit-learn's rule (merges with height `< t`).
+//! - Random points (`next_f32`, so on a grid of 2⁻²⁴: exact ties are rare but possible, e.g. two
+//!   pairs of 1-D points with the same gap): the merge sequences must be identical (labels,
+//!   sizes) and the heights equal within 1e-5, and the flat partitions at thresholds must equal
+//!   those the kodama dendrogram gives under scikit-learn's rule (merges with height `< t`). A
+//!   difference is allowed only where the dendrogram stops being unique: replaying our merges in
+//!   height order ([`replay`]) must find a step, at or before the first difference, where another
+//!   live pair was within 1e-9 of the minimum Ward distance, and every merge must be at the
+//!   current minimum. There equally valid dendrograms exist and rounding decides which one each
+//!   implementation returns.
 //! - Duplicate points: the merge *order* among duplicates is arbitrary (all at height 0), so the
 //!   test compares what is well-defined: the sorted heights, and the partitions at every
 //!   threshold between two distinct heights (after the zero merges the problem is a generic
 //!   weighted one, so those partitions are unique).
 //! - Ties at positive heights (grid data): different dendrograms are equally valid (e.g. 0, 1,
 //!   2, 3.5 can start with {0,1} or {1,2}, and the later heights differ), so not even the height
-//!   multiset is defined. The test checks validity instead: replaying the merges, each one joins a
-//!   pair at the current minimum Ward distance; plus the smallest height, the number of zero
+//!   multiset is defined. The test checks validity instead (the replay: each merge joins a pair
+//!   at the current minimum Ward distance), plus the smallest height, the number of zero
 //!   heights, and determinism.
 
 use kodama::{Method, linkage};
@@ -115,25 +121,97 @@ fn mid_thresholds(heights: &[f64]) -> Vec<f64> {
     t
 }
 
+/// Relative margin below which two Ward distances count as tied: far above the rounding of
+/// either implementation (~1e-15), so outside a tie both must make the same choice.
+const TIE: f64 = 1e-9;
+
+/// Replays `steps` (ours, in height order) on `pts` with direct `f64` Ward distances between
+/// live clusters. Fails unless every merge joins two live clusters at the current minimum
+/// distance (within 1e-9) with the right height and size. Returns the first step at which
+/// another live pair was within [`TIE`] of that minimum (so that another valid dendrogram
+/// exists), or `None` if the minimum was unique at every step.
+fn replay(pts: &[f32], d: usize, steps: &[MergeStep]) -> Result<Option<usize>, TestCaseError> {
+    let n = pts.len() / d;
+    let mut live: Vec<Option<(Vec<f64>, f64)>> = (0..n)
+        .map(|i| Some(((0..d).map(|k| f64::from(pts[i * d + k])).collect(), 1.0)))
+        .collect();
+    let ward = |a: &(Vec<f64>, f64), b: &(Vec<f64>, f64)| {
+        let s: f64 = a.0.iter().zip(&b.0).map(|(x, y)| (x - y) * (x - y)).sum();
+        (2.0 * a.1 * b.1 / (a.1 + b.1) * s).sqrt()
+    };
+    let mut first_tie = None;
+    for (j, st) in steps.iter().enumerate() {
+        let (a, b) = (st.cluster1 as usize, st.cluster2 as usize);
+        prop_assert!(
+            a < live.len() && b < live.len(),
+            "step {}: label out of range",
+            j
+        );
+        let ca = live[a].take().expect("cluster1 live");
+        let cb = live[b].take().expect("cluster2 live");
+        let h = ward(&ca, &cb);
+        prop_assert!(
+            (h - st.height).abs() <= 1e-9,
+            "step {}: {} vs {}",
+            j,
+            h,
+            st.height
+        );
+        let alive: Vec<&(Vec<f64>, f64)> = live.iter().flatten().collect();
+        let mut best = f64::INFINITY;
+        for x in 0..alive.len() {
+            best = best.min(ward(alive[x], &ca)).min(ward(alive[x], &cb));
+            for y in x + 1..alive.len() {
+                best = best.min(ward(alive[x], alive[y]));
+            }
+        }
+        prop_assert!(
+            h <= best + 1e-9,
+            "step {} at {} but a pair at {} was live",
+            j,
+            h,
+            best
+        );
+        if first_tie.is_none() && best - h <= TIE * h.max(f64::MIN_POSITIVE) {
+            first_tie = Some(j);
+        }
+        let size = ca.1 + cb.1;
+        let centroid =
+            ca.0.iter()
+                .zip(&cb.0)
+                .map(|(x, y)| (ca.1 * x + cb.1 * y) / size)
+                .collect();
+        prop_assert_eq!(st.size as f64, size);
+        live.push(Some((centroid, size)));
+    }
+    Ok(first_tie)
+}
+
+/// The first step at which `mine` and `kod` differ (labels, sizes, or heights beyond 1e-5).
+fn first_difference(mine: &[MergeStep], kod: &[(usize, usize, f64, usize)]) -> Option<usize> {
+    mine.iter().zip(kod).position(|(m, k)| {
+        (m.cluster1 as usize, m.cluster2 as usize, m.size as usize) != (k.0, k.1, k.3)
+            || (m.height - k.2).abs() > 1e-5
+    })
+}
+
 fn check_exact<const D: usize>(pts: &[f32]) -> Result<(), TestCaseError> {
     let n = pts.len() / D;
     let mine = ours::<D>(pts);
     let kod = theirs(pts, D);
     prop_assert_eq!(mine.len(), kod.len());
-    for (j, (m, k)) in mine.iter().zip(&kod).enumerate() {
-        prop_assert_eq!(
-            (m.cluster1 as usize, m.cluster2 as usize, m.size as usize),
-            (k.0, k.1, k.3),
-            "step {}",
-            j
-        );
+    if let Some(j) = first_difference(&mine, &kod) {
+        // Allowed only where the dendrogram stops being unique, at or before step j.
+        let first_tie = replay(pts, D, &mine)?;
         prop_assert!(
-            (m.height - k.2).abs() <= 1e-5,
-            "step {}: {} vs {}",
+            first_tie.is_some_and(|t| t <= j),
+            "step {}: {:?} vs {:?}, and the minimum was unique up to there (first tie {:?})",
             j,
-            m.height,
-            k.2
+            mine[j],
+            kod[j],
+            first_tie
         );
+        return Ok(());
     }
     for t in mid_thresholds(&kod.iter().map(|k| k.2).collect::<Vec<_>>()) {
         prop_assert_eq!(
@@ -195,33 +273,7 @@ proptest! {
         let again = if d == 1 { ours::<1>(&pts) } else { ours::<2>(&pts) };
         prop_assert_eq!(&mine, &again);
         // Replay: every merge joins two live clusters at the minimum current Ward distance.
-        let mut live: Vec<Option<(Vec<f64>, f64)>> = (0..n)
-            .map(|i| Some(((0..d).map(|k| f64::from(pts[i * d + k])).collect(), 1.0)))
-            .collect();
-        let ward = |a: &(Vec<f64>, f64), b: &(Vec<f64>, f64)| {
-            let s: f64 = a.0.iter().zip(&b.0).map(|(x, y)| (x - y) * (x - y)).sum();
-            (2.0 * a.1 * b.1 / (a.1 + b.1) * s).sqrt()
-        };
-        for (j, st) in mine.iter().enumerate() {
-            let (a, b) = (st.cluster1 as usize, st.cluster2 as usize);
-            let ca = live[a].take().expect("cluster1 live");
-            let cb = live[b].take().expect("cluster2 live");
-            let h = ward(&ca, &cb);
-            prop_assert!((h - st.height).abs() <= 1e-9, "step {}: {} vs {}", j, h, st.height);
-            let alive: Vec<&(Vec<f64>, f64)> = live.iter().flatten().collect();
-            let mut best = h;
-            for x in 0..alive.len() {
-                best = best.min(ward(alive[x], &ca)).min(ward(alive[x], &cb));
-                for y in x + 1..alive.len() {
-                    best = best.min(ward(alive[x], alive[y]));
-                }
-            }
-            prop_assert!(h <= best + 1e-9, "step {} at {} but a pair at {} was live", j, h, best);
-            let size = ca.1 + cb.1;
-            let centroid = ca.0.iter().zip(&cb.0).map(|(x, y)| (ca.1 * x + cb.1 * y) / size).collect();
-            prop_assert_eq!(st.size as f64, size);
-            live.push(Some((centroid, size)));
-        }
+        replay(&pts, d, &mine)?;
         let kod = theirs(&pts, d);
         let zeros = |h: &mut dyn Iterator<Item = f64>| h.filter(|&x| x == 0.0).count();
         prop_assert_eq!(
@@ -278,4 +330,25 @@ fn schedule_cut_equals_rerunning_sklearn_rule() {
             }
         }
     }
+}
+
+#[test]
+fn a_tie_in_random_points_is_found_and_the_steps_before_it_agree() {
+    // A case `same_dendrogram_as_kodama` once drew: two pairs of points with the same gap
+    // (heights 0.016679726009 at steps 47 and 48), which kodama merges in the opposite order.
+    let pts = random_points(15_267_877_124_581_684_984, 81, 1);
+    let mine = ours::<1>(&pts);
+    let kod = theirs(&pts, 1);
+    let first_tie = replay(&pts, 1, &mine).unwrap();
+    assert_eq!(first_tie, Some(47));
+    for (j, (m, k)) in mine.iter().zip(&kod).enumerate().take(47) {
+        assert_eq!(
+            (m.cluster1 as usize, m.cluster2 as usize, m.size as usize),
+            (k.0, k.1, k.3),
+            "step {j}"
+        );
+    }
+    assert!((mine[47].height - mine[48].height).abs() <= 1e-12);
+    assert_eq!(first_difference(&mine, &kod), Some(47));
+    check_exact::<1>(&pts).unwrap();
 }
