@@ -822,11 +822,11 @@ fn plus_guard_episodes_reaches_the_agent_and_is_validated_by_name() {
     let sizes = pearl_host::trial::storage_sizes(&c);
     assert_eq!(sizes.q_guard, sizes.actions);
     assert_eq!(pearl_host::trial::storage_sizes(&plain).q_guard, 0);
-    // On (50) in the Office and Transport plus presets; off everywhere else.
+    // On (50) in the Office, Transport and Pinball plus presets; off everywhere else.
     for domain in Domain::ALL {
         for variant in Variant::ALL {
             let p = preset(Family::Plus, domain, variant).plus;
-            let on = matches!(domain, Domain::Office | Domain::Transport);
+            let on = matches!(domain, Domain::Office | Domain::Transport | Domain::Pinball);
             assert_eq!(
                 p.guard_episodes,
                 if on { 50 } else { 0 },
@@ -866,7 +866,8 @@ fn plus_guard_pool_reaches_the_agent_and_needs_the_guard() {
     let e = resolve(&["plus.guard_pool=true"]).expect_err("no guard");
     assert_eq!(e.key.as_deref(), Some("plus.guard_pool"), "{e}");
     assert!(e.to_string().contains("plus.guard_episodes"), "{e}");
-    // On wherever the guard is (the Office and Transport plus presets); off everywhere else.
+    // On wherever the guard is (the Office, Transport and Pinball plus presets); off everywhere
+    // else.
     for domain in Domain::ALL {
         for variant in Variant::ALL {
             let p = preset(Family::Plus, domain, variant).plus;
