@@ -11,7 +11,8 @@
 //! - family `plus`: the `reference` family with the `[plus]` table of learning switches beyond
 //!   the paper (issue 15; [`crate::config::Plus`]), each set away from its default only where 50
 //!   paired trials showed that it helps, except `plus.guard_pool`, on in Office and Transport
-//!   after a diagnosis without a significant test; Office flexible's also sets
+//!   after a diagnosis without a significant test (and in Pinball, measured together with the
+//!   guard); Office flexible's also sets
 //!   `compat.timeout_is_terminal = false`, Soccer's `initial_action_bisections = 5` and
 //!   `capacity.apt_nodes = 524288` (docs/results/PLUS.md).
 //!

@@ -127,7 +127,11 @@ PAIRS = [
     # `pool`: plus.guard_episodes = 50 with plus.guard_pool on Pinball's presets of the time
     # (its reference presets; binary of 17d5350, --set), seeds 0-99 (section "The guard on
     # Pinball"); `pinball_uniform__ho_ref` is that binary's reference preset on seeds 50-99.
-    *((f"pinball_{v}__{h}pool", f"pinball_{v}__{h}ref") for v in ["flexible", "uniform"] for h in SEED_SETS[:2]),
+    *(
+        (f"pinball_{v}__{h}pool", f"pinball_{v}__{h}ref")
+        for v in ["flexible", "uniform"]
+        for h in SEED_SETS[:2]
+    ),
     # `x_pool_*`: scratch patches on the presets of `pool` (patches/README.md): the stuck escape
     # of 3 random steps, or random steps until out of the stuck abstract state
     # (escape_modes.diff), seeds 0-299; ε kept at least 0.98^(training successes)
