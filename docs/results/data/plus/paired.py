@@ -12,6 +12,13 @@ The test is pearl report's: scipy.stats.wilcoxon(base, run, correction=True, met
 (zero differences dropped). Needs scipy (1.17.1 gave the page's numbers):
 
     python3 docs/results/data/plus/paired.py [TAG]
+
+With pairs of arguments, `RUN BASE [RUN BASE ...]`, it tests those runs against those bases as
+one experiment, each pair's trials paired by seed and the pairs' seeds pooled (e.g. seeds 0-49
+and 50-99 together):
+
+    python3 docs/results/data/plus/paired.py soccer_flexible__plus_guard \
+        soccer_flexible__av_fz_ab5_bb0.3 soccer_flexible__ho_plus_guard soccer_flexible__ho_plus
 """
 
 import collections
@@ -21,14 +28,32 @@ import sys
 
 from scipy.stats import wilcoxon
 
-if len(sys.argv) > 2 or (len(sys.argv) == 2 and sys.argv[1].startswith("-")):
+args = sys.argv[1:]
+if (len(args) > 1 and len(args) % 2) or any(a.startswith("-") for a in args):
     sys.exit(__doc__)
-base_tag = sys.argv[1] if len(sys.argv) == 2 else None
+base_tag = args[0] if len(args) == 1 else None
 
 runs = collections.defaultdict(dict)
 with open(pathlib.Path(__file__).with_name("final_success.csv"), newline="") as f:
     for row in csv.DictReader(f):
         runs[row["run"]][int(row["trial"])] = float(row["final_success"])
+
+if len(args) > 1:
+    a, b = [], []
+    for name, ref_name in zip(args[::2], args[1::2]):
+        for n in (name, ref_name):
+            if n not in runs:
+                sys.exit(f"{n}: not in final_success.csv")
+        trials = sorted(set(runs[ref_name]) & set(runs[name]))
+        a += [runs[ref_name][k] for k in trials]
+        b += [runs[name][k] for k in trials]
+    p = "—" if a == b else f"{wilcoxon(a, b, correction=True, method='auto').pvalue:.2g}"
+    mean = lambda xs: sum(xs) / len(xs)  # noqa: E731
+    print(
+        f"{' + '.join(args[::2])}: {len(a)} pairs, run {mean(b):.3f}, base {mean(a):.3f}, "
+        f"base - run {mean(a) - mean(b):+.3f}, p = {p}"
+    )
+    sys.exit(0)
 
 for name in sorted(runs):
     base, tag = name.split("__", 1)
