@@ -341,14 +341,8 @@ fn a_tie_in_random_points_is_found_and_the_steps_before_it_agree() {
     let kod = theirs(&pts, 1);
     let first_tie = replay(&pts, 1, &mine).unwrap();
     assert_eq!(first_tie, Some(47));
-    for (j, (m, k)) in mine.iter().zip(&kod).enumerate().take(47) {
-        assert_eq!(
-            (m.cluster1 as usize, m.cluster2 as usize, m.size as usize),
-            (k.0, k.1, k.3),
-            "step {j}"
-        );
-    }
     assert!((mine[47].height - mine[48].height).abs() <= 1e-12);
+    // Steps 0-46 agree (labels, sizes, heights), step 47 does not.
     assert_eq!(first_difference(&mine, &kod), Some(47));
     check_exact::<1>(&pts).unwrap();
 }
